@@ -20,6 +20,7 @@ convergence under subdivision).
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 from math import comb
 
@@ -28,8 +29,13 @@ import numpy as np
 __all__ = [
     "bernstein_from_monomial",
     "bernstein_from_values",
+    "separating_directions",
+    "split_axis",
     "split_half",
 ]
+
+#: Share of the first differences in :func:`split_axis`'s score.
+_SPREAD = 0.1
 
 
 def bernstein_from_monomial(m: np.ndarray) -> np.ndarray:
@@ -96,3 +102,40 @@ def split_half(coeffs: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
         lower[..., r] = cur[..., 0]
         upper[..., d - r] = cur[..., -1]
     return np.moveaxis(lower, -1, axis), np.moveaxis(upper, -1, axis)
+
+
+def separating_directions(b: np.ndarray, tol: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of complex ``b`` (shape ``(B, K)``): is ``0`` outside the convex hull of the
+    row by more than ``tol``, and the unit normal ``u`` of a line through 0 with the row on
+    its positive side (``Re(conj(u) b) > 0``)?  The points lie in an open half plane
+    through 0 iff their arguments leave a gap wider than ``pi``; ``u`` bisects the largest
+    gap, turned by ``pi``."""
+    ang = np.sort(np.angle(b), axis=1)
+    gaps = np.diff(ang, axis=1, append=ang[:, :1] + 2 * math.pi)
+    j = np.argmax(gaps, axis=1)
+    rows = np.arange(b.shape[0])
+    u = np.exp(1j * (ang[rows, j] + 0.5 * gaps[rows, j] + math.pi))
+    sep = np.min(np.real(np.conj(u)[:, None] * b), axis=1)
+    return (gaps[rows, j] > math.pi) & (sep > tol), u
+
+
+def split_axis(b: np.ndarray) -> np.ndarray:
+    """Per cell (``b`` of shape ``(B, D + 1, d_1 + 1, ..)``): the axis to halve, the one
+    whose Bernstein coefficients are the most curved (second differences) or twisted
+    (mixed differences) -- the part of the hull that is not the value set."""
+    nb, dims = b.shape[0], b.ndim - 1
+    score = np.zeros((nb, dims))
+    first = [np.diff(b, axis=a + 1) for a in range(dims)]
+    for a in range(dims):
+        if b.shape[a + 1] > 1:
+            # a small share of the spread, so that an axis along which the family is
+            # affine (exact polygons, no curvature) is still halved once the others are fine
+            score[:, a] += _SPREAD * np.abs(first[a]).reshape(nb, -1).max(1)
+        if b.shape[a + 1] > 2:
+            score[:, a] += np.abs(np.diff(first[a], axis=a + 1)).reshape(nb, -1).max(1)
+        for c in range(a + 1, dims):
+            if b.shape[a + 1] > 1 and b.shape[c + 1] > 1:
+                mix = np.abs(np.diff(first[a], axis=c + 1)).reshape(nb, -1).max(1)
+                score[:, a] += mix
+                score[:, c] += mix
+    return np.argmax(score, axis=1)

@@ -15,23 +15,35 @@ intersection of regions is certified part by part (every root is in each part).
 
 The test is made rigorous between frequencies and between parameter points by a
 rational parametrisation ``s(t) = N(t) / D(t)``, ``t`` in ``[0, 1]``, of the boundary
-(:meth:`~mbd.analysis.regions.Region.boundary_curves`; the point at infinity of an
-unbounded boundary is ``t = 1``, where the cleared polynomial is ``a_n N(1)**n``):
+of a region ``Gamma'`` inside Gamma with rational data
+(:meth:`~mbd.analysis.regions.Region.rational_boundary`: ``Gamma' = Gamma`` except for
+the sector and the hyperbola, whose irrational angle is replaced by a rational one within
+``1e-15`` on the inner side); the point at infinity of an unbounded boundary is ``t = 1``,
+where the cleared polynomial is ``a_n N(1)**n``:
 
 ``G(t, q) = D(t)**n P(N(t) / D(t), q) = sum_k a_k(q) N(t)**k D(t)**(n - k)``
 
 is a complex polynomial in ``t`` and ``q`` with the zeros of ``P`` on the boundary.  In
 tensor Bernstein form on a cell ``[t0, t1] x B`` every value of ``G`` is a convex
 combination of the coefficients (:mod:`mbd.analysis.bernstein`), so if ``0`` lies outside
-their convex hull -- with a margin above the rounding error -- then ``G`` has no zero on
-the whole cell: every frequency and every parameter point of it, not a sample.  For
-affine dependence the Bernstein coefficients in ``q`` are the vertex images and their hull
-at fixed ``t`` is the value set itself (the polytope of Barmish Ch. 8); for multilinear
-dependence the hull is the mapping theorem's bound (Zadeh and Desoer 1963; Barmish Sec.
-14.5); for polynomial dependence it is Garloff's Bernstein enclosure.  Cells whose hull
-contains ``0`` are halved (branch and bound) along the axis whose coefficients are most
-curved or twisted, until every cell is excluded (a proof), the polynomial at a cell's
-centre is found unstable (a witness), or the budget of cells runs out (no verdict).
+their convex hull then ``G`` has no zero on the whole cell: every frequency and every
+parameter point of it, not a sample.  For affine dependence the Bernstein coefficients in
+``q`` are the vertex images and their hull at fixed ``t`` is the value set itself (the
+polytope of Barmish Ch. 8); for multilinear dependence the hull is the mapping theorem's
+bound (Zadeh and Desoer 1963; Barmish Sec. 14.5); for polynomial dependence it is
+Garloff's Bernstein enclosure.
+
+Two passes.  The *search* runs in floating point: cells whose hull contains ``0`` (or
+misses it by less than ``1e-14`` of the size of the terms, so that the second pass rarely
+has work left) are halved along the axis whose coefficients are most curved or twisted,
+until every cell is excluded, the polynomial at a probe of a cell is a certified witness
+(:func:`~mbd.analysis.witness.certified_witness`), or the budget of cells runs out.  The
+*proof* re-decides every cell of the final cover in exact rational arithmetic
+(:mod:`mbd.analysis.exact_cover`; cells that fail are split again, a bounded number of
+times) and proves the centre of the box ``Gamma'``-stable exactly
+(:meth:`~mbd.analysis.regions.Region.exact_inside`): only then is the status
+``"proved"``.  Families whose coefficients are not polynomials with rational coefficients
+have no exact form; their covers stay ``"unverified"``.
 
 ``t`` = 0 is ``s = 0`` for the Hurwitz region (``a_0 != 0``) and ``t = 1`` is infinity
 (``a_n != 0``): the real-root and infinite-root boundaries are part of the same test.
@@ -39,49 +51,85 @@ centre is found unstable (a witness), or the budget of cells runs out (no verdic
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
 import sympy as sp
 
-from mbd.analysis.bernstein import bernstein_from_monomial, bernstein_from_values, split_half
+from mbd.analysis.bernstein import (
+    bernstein_from_monomial,
+    bernstein_from_values,
+    separating_directions,
+    split_axis,
+    split_half,
+)
+from mbd.analysis.exact_cover import ExactRootTensor, dyadic
 from mbd.analysis.polynomial import CharPoly
 from mbd.analysis.regions import Intersection, Region
+from mbd.analysis.witness import Witness, certified_witness
 
 __all__ = [
-    "WITNESS_MARGIN",
     "BernsteinFamily",
+    "Cover",
     "ZeroExclusion",
     "exclude_zero",
-    "find_unstable_root",
+    "parts_of",
+    "probes",
+    "verify_cover",
 ]
 
-#: Separation required above the size of the terms: a floating-point safety margin far
-#: above the rounding error of the coefficient evaluation and the subdivisions.
-_SAFETY = 1e-11
-#: How far outside Gamma a witness root must be (relative to ``max(1, |root|)``), far
-#: above the forward error of ``numpy.roots`` on a simple root.
-WITNESS_MARGIN = 1e-9
+#: Separation the search requires above the size of the terms, so that the exact pass
+#: rarely meets a cell that float rounding let through.  A search tolerance, not a proof.
+SEARCH_MARGIN = 1e-14
+#: Cells the exact pass may add when it splits cells of the cover again.
+REFINE_CELLS = 2048
 _BATCH = 256
 _MEMORY = 1 << 23  # complex numbers (128 MiB) per batch and for the pending cells
-_SPREAD = 0.1
+
+
+@dataclass
+class Cover:
+    """The search's cover of one box: per boundary piece ``(part, curve)`` of the region
+    (indices into the parts and their :meth:`~mbd.analysis.regions.Region.rational_boundary`),
+    the excluded cells in unit coordinates (``c_lo``, ``c_hi``, shape ``(K, 1 + m)``, ``t``
+    first) and the directions that separate them from 0."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    scale: float
+    pieces: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=list)
+
+    @property
+    def cells(self) -> int:
+        return sum(len(p[2]) for p in self.pieces)
 
 
 @dataclass
 class ZeroExclusion:
     """Outcome of :func:`exclude_zero` on one box.
 
-    ``status``: ``"proved"`` (0 excluded on every cell), ``"witness"`` (``witness`` is a
-    parameter point of the box whose polynomial has a root outside Gamma by
-    ``numpy.roots``) or ``"budget"`` (neither within ``cells`` cells).
+    ``status``:
+
+    - ``"proved"``: 0 excluded on every cell in exact arithmetic and the centre proved
+      inside Gamma: the box is robustly Gamma-stable;
+    - ``"covered"``: the search excluded every cell, the exact pass was not run
+      (``verify=False``; :func:`verify_cover` runs it later on ``cover``);
+    - ``"unverified"``: the search excluded every cell but the exact pass did not confirm
+      it (``notes`` say why): no verdict;
+    - ``"witness"``: ``witness`` is a certified witness inside the box;
+    - ``"budget"``: neither within ``cells`` cells.
+
+    ``exact_cells`` counts the cells the exact pass decided.
     """
 
     status: str
     cells: int
-    witness: np.ndarray | None = None
-    root: complex | None = None
+    witness: Witness | None = None
+    cover: Cover | None = None
+    exact_cells: int = 0
+    notes: list[str] = field(default_factory=list)
 
 
 class BernsteinFamily:
@@ -163,68 +211,21 @@ class BernsteinFamily:
         return self._curves[key]
 
 
-def _parts(region: Region) -> tuple[Region, ...]:
+def parts_of(region: Region) -> tuple[Region, ...]:
+    """The regions whose boundaries are certified one by one (the parts of an
+    intersection)."""
     return region.parts if isinstance(region, Intersection) else (region,)
 
 
-def find_unstable_root(poly: CharPoly, region: Region, q: np.ndarray) -> complex | None:
-    """A root of ``P(., q)`` outside Gamma by ``numpy.roots`` (by more than
-    :data:`WITNESS_MARGIN`), else ``None``.  Every witness passes this test before it is
-    reported."""
-    a = poly.coefficients(np.atleast_2d(q))[0]
-    if not np.all(np.isfinite(a)) or a[-1] == 0:
-        return None
-    r = np.roots(a[::-1])
-    m = region.margin(r)
-    k = int(np.argmin(m))
-    if m[k] < -WITNESS_MARGIN * max(1.0, abs(r[k])):
-        return complex(r[k])
-    return None
-
-
-def _separated(b: np.ndarray, tol: np.ndarray) -> np.ndarray:
-    """Per row of complex ``b`` (shape ``(B, K)``): is ``0`` outside the convex hull of the
-    row by more than ``tol``?  The points then lie in an open half plane through 0, whose
-    normal is the bisector of the largest angular gap (> pi) between them."""
-    ang = np.sort(np.angle(b), axis=1)
-    gaps = np.diff(ang, axis=1, append=ang[:, :1] + 2 * math.pi)
-    j = np.argmax(gaps, axis=1)
-    rows = np.arange(b.shape[0])
-    u = np.exp(1j * (ang[rows, j] + 0.5 * gaps[rows, j] + math.pi))
-    sep = np.min(np.real(np.conj(u)[:, None] * b), axis=1)
-    return (gaps[rows, j] > math.pi) & (sep > tol)
-
-
-def _split_axis(b: np.ndarray) -> np.ndarray:
-    """Per cell (``b`` of shape ``(B, D + 1, d_1 + 1, ..)``): the axis to halve, the one
-    whose Bernstein coefficients are the most curved (second differences) or twisted
-    (mixed differences) -- the part of the hull that is not the value set."""
-    nb, dims = b.shape[0], b.ndim - 1
-    score = np.zeros((nb, dims))
-    first = [np.diff(b, axis=a + 1) for a in range(dims)]
-    for a in range(dims):
-        if b.shape[a + 1] > 1:
-            # a small share of the spread, so that an axis along which the family is
-            # affine (exact polygons, no curvature) is still halved once the others are fine
-            score[:, a] += _SPREAD * np.abs(first[a]).reshape(nb, -1).max(1)
-        if b.shape[a + 1] > 2:
-            score[:, a] += np.abs(np.diff(first[a], axis=a + 1)).reshape(nb, -1).max(1)
-        for c in range(a + 1, dims):
-            if b.shape[a + 1] > 1 and b.shape[c + 1] > 1:
-                mix = np.abs(np.diff(first[a], axis=c + 1)).reshape(nb, -1).max(1)
-                score[:, a] += mix
-                score[:, c] += mix
-    return np.argmax(score, axis=1)
-
-
-def _probes(lo, hi, c_lo, c_hi) -> np.ndarray:
+def probes(lo: np.ndarray, hi: np.ndarray, c_lo: np.ndarray, c_hi: np.ndarray) -> np.ndarray:
     """Witness probes of failing cells: each parameter cell's centre and vertices (the
-    unstable part of a scaled box beyond the margin often starts at a vertex)."""
+    unstable part of a scaled box beyond the margin often starts at a vertex), clipped to
+    the box against rounding."""
     m = c_lo.shape[1]
     corners = np.array(np.meshgrid(*[[0.0, 1.0]] * m, indexing="ij")).reshape(m, -1).T
     rel = np.concatenate([np.full((1, m), 0.5), corners]) if m <= 8 else np.full((1, m), 0.5)
     pts = c_lo[:, None, :] + rel[None] * (c_hi - c_lo)[:, None, :]
-    return lo + pts.reshape(-1, m) * (hi - lo)
+    return np.clip(lo + pts.reshape(-1, m) * (hi - lo), lo, hi)
 
 
 def exclude_zero(
@@ -235,37 +236,105 @@ def exclude_zero(
     *,
     budget: int = 20000,
     scale: float = 1.0,
+    verify: bool = True,
 ) -> ZeroExclusion:
-    """Prove that no root of ``P(., q)``, ``q`` in the box ``[lo, hi]``, lies on the
-    boundary of ``region``, or find a witness, within ``budget`` cells.
+    """Prove that every ``P(., q)``, ``q`` in the box ``[lo, hi]`` (the float bounds taken
+    as the exact rationals they are), is Gamma-stable, or find a witness, within
+    ``budget`` cells of the search.
 
-    Together with one Gamma-stable member (the caller checks the centre), ``"proved"`` is
-    a proof of robust Gamma-stability on the box (module docstring).  ``scale`` is the
+    ``"proved"`` is a proof of robust Gamma-stability on the box (module docstring): the
+    exact pass has re-decided the cover and the centre.  With ``verify=False`` the search
+    ends at ``"covered"``; :func:`verify_cover` proves it later.  ``scale`` is the
     frequency placed at ``t = 1/2`` on unbounded boundary pieces.
     """
     if not family.certifiable:
         raise ValueError(f"{family.poly.name}: coefficients are not polynomial in the parameters")
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     beta = family.coefficient_tensor(lo, hi)
+    size = np.maximum(family.term_size(lo, hi), np.abs(beta).reshape(beta.shape[0], -1).max(axis=1))
+    cover = Cover(lo.copy(), hi.copy(), float(scale))
     used = 0
-    for part in _parts(region):
-        for num, den in part.boundary_curves(scale):
+    for i, part in enumerate(parts_of(region)):
+        for j, (num, den) in enumerate(part.boundary_curves(scale)):
             w = family.curve_basis(num, den)
             root = np.tensordot(w, beta, axes=([0], [0]))
-            size = np.maximum(
-                family.term_size(lo, hi), np.abs(beta).reshape(beta.shape[0], -1).max(axis=1)
-            )
             out = _branch_and_bound(family, region, root, w, size, lo, hi, budget - used)
             used += out.cells
-            if out.status != "proved":
-                return ZeroExclusion(out.status, used, out.witness, out.root)
-    return ZeroExclusion("proved", used)
+            if out.status != "covered":
+                return ZeroExclusion(out.status, used, out.witness)
+            cover.pieces.append((i, j, *out.cells_found))
+    result = ZeroExclusion("covered", used, cover=cover)
+    return verify_cover(family, region, result) if verify else result
 
 
-def _branch_and_bound(family, region, root, w, size, lo, hi, budget) -> ZeroExclusion:
-    # rounding bound: the size of the terms summed into any coefficient, times the margin
+def verify_cover(family: BernsteinFamily, region: Region, result: ZeroExclusion) -> ZeroExclusion:
+    """The exact pass on a ``"covered"`` result: ``"proved"`` if every cell of its cover
+    excludes 0 in exact arithmetic (after at most :data:`REFINE_CELLS` further cells) and
+    the centre of the box is exactly inside ``Gamma'``; ``"unverified"`` otherwise."""
+    cover = result.cover
+    if result.status != "covered" or cover is None:
+        return result
+    poly = family.poly
+    exact = poly.exact
+    if exact is None:
+        return ZeroExclusion(
+            "unverified",
+            result.cells,
+            cover=cover,
+            notes=[
+                f"{poly.name}: the coefficients are not polynomials with rational "
+                "coefficients, so the search's cover has no exact check"
+            ],
+        )
+    lo = [Fraction(x) for x in cover.lo]
+    hi = [Fraction(x) for x in cover.hi]
+    if not region.exact_inside(exact.at([(a + b) / 2 for a, b in zip(lo, hi)])):
+        return ZeroExclusion(
+            "unverified",
+            result.cells,
+            cover=cover,
+            notes=["the centre of the box is not proved inside Gamma in exact arithmetic"],
+        )
+    degrees = family.degrees
+    parts = parts_of(region)
+    decided, extra = 0, 0
+    for i, j, c_lo, c_hi, u in cover.pieces:
+        curve = parts[i].rational_boundary(Fraction(cover.scale))[j]
+        tensor = ExactRootTensor(exact, degrees, lo, hi, curve)
+        for a, b, d in zip(c_lo, c_hi, u):
+            levels, js = zip(*(dyadic(x, y) for x, y in zip(a, b)))
+            decided += 1
+            if tensor.excludes(levels, js, complex(d)):
+                continue
+            ok, used = tensor.refine(levels, js, REFINE_CELLS - extra)
+            extra += used
+            decided += used
+            if not ok:
+                return ZeroExclusion(
+                    "unverified",
+                    result.cells,
+                    cover=cover,
+                    exact_cells=decided,
+                    notes=[
+                        "a cell excluded by the floating-point search was not confirmed in "
+                        f"exact arithmetic within {REFINE_CELLS} further cells: no proof"
+                    ],
+                )
+    return ZeroExclusion("proved", result.cells, cover=cover, exact_cells=decided)
+
+
+@dataclass
+class _Search:
+    status: str
+    cells: int
+    witness: Witness | None = None
+    cells_found: tuple = ()
+
+
+def _branch_and_bound(family, region, root, w, size, lo, hi, budget) -> _Search:
+    # the size of the terms summed into any coefficient, times the search margin
     terms = np.abs(w).max(axis=1) @ size
-    tol = _SAFETY * max(float(terms), np.finfo(float).tiny)
+    tol = SEARCH_MARGIN * max(float(terms), np.finfo(float).tiny)
     dims = root.ndim
     # memory bounds: a batch and the pending cells each hold at most _MEMORY numbers
     batch = int(max(1, min(_BATCH, _MEMORY // root.size)))
@@ -273,6 +342,7 @@ def _branch_and_bound(family, region, root, w, size, lo, hi, budget) -> ZeroExcl
     stack = [(root[None], np.zeros((1, dims)), np.ones((1, dims)))]
     pending = 1
     cells = 0
+    found_lo, found_hi, found_u = [], [], []
     while stack:
         take = [stack.pop()]
         while stack and sum(len(x[0]) for x in take) < batch:
@@ -283,20 +353,23 @@ def _branch_and_bound(family, region, root, w, size, lo, hi, budget) -> ZeroExcl
             b, c_lo, c_hi = b[:batch], c_lo[:batch], c_hi[:batch]
         pending -= len(b)
         cells += len(b)
-        ok = _separated(b.reshape(len(b), -1), np.full(len(b), tol))
+        ok, u = separating_directions(b.reshape(len(b), -1), np.full(len(b), tol))
+        found_lo.append(c_lo[ok])
+        found_hi.append(c_hi[ok])
+        found_u.append(u[ok])
         if ok.all():
             continue
         b, c_lo, c_hi = b[~ok], c_lo[~ok], c_hi[~ok]
-        q = _probes(lo, hi, c_lo[:, 1:], c_hi[:, 1:])
+        q = probes(lo, hi, c_lo[:, 1:], c_hi[:, 1:])
         bad = ~region.stable(family.poly.coefficients(q))
         for k in np.flatnonzero(bad)[:4]:
-            r = find_unstable_root(family.poly, region, q[k])
-            if r is not None:
-                return ZeroExclusion("witness", cells, q[k], r)
+            found = certified_witness(family.poly, region, q[k])
+            if found is not None:
+                return _Search("witness", cells, found)
         if cells >= budget or pending + 2 * len(b) > pending_cap:
-            return ZeroExclusion("budget", cells)
+            return _Search("budget", cells)
         pending += 2 * len(b)
-        axis = _split_axis(b)
+        axis = split_axis(b)
         for a in np.unique(axis):
             sel = axis == a
             low, up = split_half(b[sel], a + 1)
@@ -307,4 +380,5 @@ def _branch_and_bound(family, region, root, w, size, lo, hi, budget) -> ZeroExcl
             low_hi[:, a] = half
             stack.append((up, up_lo, m_hi))
             stack.append((low, m_lo, low_hi))
-    return ZeroExclusion("proved", cells)
+    found = (np.concatenate(found_lo), np.concatenate(found_hi), np.concatenate(found_u))
+    return _Search("covered", cells, cells_found=found)

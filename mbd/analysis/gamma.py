@@ -64,12 +64,11 @@ __all__ = [
     "METHODS",
     "UNKNOWN",
     "CostError",
-    "DegreeDrop",
     "GammaResult",
     "Unknown",
     "analyse",
-    "check_degree",
     "default_grid",
+    "degree_drops",
 ]
 
 METHODS = ("auto", "grid", "boundary", "kharitonov")
@@ -94,10 +93,6 @@ class Unknown(str):
 UNKNOWN = Unknown("unknown")
 
 
-class DegreeDrop(PolynomialError):
-    """The leading coefficient vanishes inside the box: the infinite-root boundary."""
-
-
 class CostError(PolynomialError):
     """A problem whose estimated cost is beyond what one run should spend."""
 
@@ -108,8 +103,10 @@ class GammaResult:
 
     ``stable``: ``True`` (proved for the box), ``False`` (a witness in the box) or
     ``"unknown"``.  ``margin`` = ``k_lo``, proved by ``certificate``; ``margin_upper`` =
-    ``k_hi``, witnessed by ``witness`` (``witness_root`` is its root outside Gamma by
-    ``numpy.roots``, ``witness_outside`` how far, in the units of the region's margin);
+    ``k_hi``, witnessed by ``witness`` (``witness_root`` is its root certified outside
+    Gamma, ``witness_outside`` how far, in the units of the region's margin;
+    ``witness_kind`` is ``"root"``, or ``"degree drop"`` where the leading coefficient
+    vanishes at the witness and ``witness_root`` is ``None``: a root at infinity);
     ``inf`` and ``None`` when no witness was found up to the search
     limit, then ``capped`` says whether the limit itself was proved.  ``worst`` is the
     grid point of smallest Gamma margin; ``critical`` the crossing next to the witness
@@ -122,6 +119,7 @@ class GammaResult:
     witness: dict[str, float] | None
     witness_root: complex | None
     witness_outside: float
+    witness_kind: str | None
     certificate: str
     capped: bool
     converged: bool
@@ -151,6 +149,7 @@ class GammaResult:
             "witness": self.witness,
             "witness_root": None if root is None else [root.real, root.imag],
             "witness_outside": num(self.witness_outside),
+            "witness_kind": self.witness_kind,
             "certificate": self.certificate,
             "margin_capped": self.capped,
             "margin_converged": self.converged,
@@ -166,34 +165,24 @@ class GammaResult:
         }
 
 
-def check_degree(poly: CharPoly, box: ParameterBox, n: int = 65) -> None:
-    """Raise :class:`DegreeDrop` if ``a_n`` vanishes somewhere in the box.
-
-    The sign of ``a_n`` is checked on the vertices and a grid; a zero or a sign change is
-    located exactly on a segment and reported with the parameter values.
-    """
+def degree_drops(poly: CharPoly, box: ParameterBox, n: int = 65) -> list[np.ndarray]:
+    """Points of the box where the leading coefficient ``a_n`` vanishes, found on the
+    vertices and a grid (a zero there, or a sign change located on a segment by Brent's
+    method): the infinite-root boundary.  Candidates for witnesses: where ``a_n`` is
+    exactly 0 the degree drops (a root at infinity), and just past a sign change a root
+    comes in from infinity (:func:`~mbd.analysis.witness.certified_witness` decides)."""
     pts = [box.vertices(), np.atleast_2d(box.center)]
     total = n**box.dim
     if total <= 1 << 18:
         pts.append(grid_points(box, n, 0, total))
     q = np.concatenate(pts)
     lead = poly.coefficients(q)[:, -1]
-    name = f"a{poly.degree} = {poly.coeffs[-1]}"
-    zero = np.flatnonzero(lead == 0)
-    if zero.size:
-        where = box.point(q[zero[0]])
-    elif np.any(lead > 0) and np.any(lead < 0):
+    out = list(q[lead == 0][:4])
+    if np.any(lead > 0) and np.any(lead < 0):
         qa, qb = q[np.argmax(lead > 0)], q[np.argmax(lead < 0)]
         x = brentq(lambda t: poly.coefficients((qa + t * (qb - qa))[None])[0, -1], 0, 1)
-        where = box.point(qa + x * (qb - qa))
-    else:
-        return
-    pretty = ", ".join(f"{k} = {v:.6g}" for k, v in where.items())
-    raise DegreeDrop(
-        f"leading coefficient {name} vanishes at {pretty} inside the box: the infinite-root "
-        "(degree-drop) boundary crosses the box, so the family is not robustly stable with "
-        "constant degree; shrink the box to one side of it"
-    )
+        out.append(qa + x * (qb - qa))
+    return out
 
 
 def default_grid(dim: int, grid: int | None = None) -> int:
@@ -305,7 +294,7 @@ def analyse(
 
     Raises
     ------
-    DegreeDrop, UnknownSymbol, RegionError, PolynomialError, CostError, BoxError
+    UnknownSymbol, RegionError, PolynomialError, CostError, BoxError
         Input that cannot give a trustworthy verdict.
     """
     if method not in METHODS:
@@ -329,9 +318,16 @@ def analyse(
     region.check_left_half_plane()
     n = default_grid(box.dim, grid)
     _validate(poly, box, k_max, max_degree, n)
-    check_degree(poly, box)
+    drops = degree_drops(poly, box)
     dep = poly.dependence()
     notes: list[str] = [f"coefficients depend on the parameters: {dep}"]
+    if drops:
+        where = ", ".join(f"{k} = {v:.6g}" for k, v in box.point(drops[0]).items())
+        notes.append(
+            f"the leading coefficient a{poly.degree} = {poly.coeffs[-1]} vanishes near {where} "
+            "(floating-point search): the infinite-root boundary crosses the box, where the "
+            "degree drops; witnesses are searched there"
+        )
     family = BernsteinFamily(poly)
     if family.certifiable:
         entries = (2 * poly.degree + 1) * math.prod(d + 1 for d in family.degrees)
@@ -368,7 +364,7 @@ def analyse(
             chosen = "grid"
         if bd is not None:
             notes += bd.notes
-    candidates = _candidates(poly, region, box, sw, bd, ve, n)
+    candidates = drops + _candidates(poly, region, box, sw, bd, ve, n)
     if rtol is None:
         rtol = 1e-6 if box.dim <= 2 else 1e-3
     br = margin_bracket(
@@ -407,6 +403,7 @@ def analyse(
         witness=witness,
         witness_root=br.witness_root,
         witness_outside=outside,
+        witness_kind=br.witness_kind,
         certificate=br.certificate,
         capped=br.capped,
         converged=br.converged,

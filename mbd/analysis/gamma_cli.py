@@ -21,6 +21,7 @@ proof and no witness within the budget), 1 an error in the input.
 from __future__ import annotations
 
 import argparse
+import decimal
 import json
 import sys
 from typing import Any
@@ -275,6 +276,13 @@ def _plot(result, poly, region, box, path, names, fixed):
     return plot_report(result, value_sets(poly, region, box), path, boundary=plane)
 
 
+def _rounded(x: float, rounding: str) -> str:
+    """``x`` to 10 significant digits, rounded towards the safe side (down for a proved
+    lower bound, up for a witnessed upper bound), so the printed bracket still holds."""
+    d = decimal.Context(prec=10, rounding=rounding).create_decimal(x)
+    return f"{float(d):.10g}"
+
+
 def _fmt(point: dict[str, float] | None) -> str:
     return ", ".join(f"{k} = {v:.6g}" for k, v in (point or {}).items()) or "-"
 
@@ -290,15 +298,21 @@ def _print(result, out: dict) -> None:
     print(f"P(s) = {result.polynomial}")
     print(f"region: {result.region}")
     print(f"verdict: {_VERDICTS.get(result.stable, _UNKNOWN)} (witness search: {result.method})")
-    hi = "inf" if out["margin_upper"] is None else f"{result.margin_upper:.10g}"
+    hi = "inf" if out["margin_upper"] is None else _rounded(result.margin_upper, "ROUND_CEILING")
+    lo = _rounded(result.margin, "ROUND_FLOOR")
     extra = " (search limit proved; larger)" if result.capped else ""
-    print(f"box scaling margin: {result.margin:.10g} <= k* <= {hi}{extra}")
+    print(f"box scaling margin: {lo} <= k* <= {hi}{extra}")
     print(f"  lower bound proved by: {result.certificate}")
-    if result.witness is not None:
+    if result.witness is not None and result.witness_root is None:
+        print(
+            f"  upper bound witnessed by: {_fmt(result.witness)} (the leading coefficient "
+            "vanishes there: the degree drops, a root at infinity)"
+        )
+    elif result.witness is not None:
         r = result.witness_root
         print(
             f"  upper bound witnessed by: {_fmt(result.witness)} "
-            f"(numpy.roots: root {r.real:.6g}{r.imag:+.6g}j, {result.witness_outside:.3g} "
+            f"(certified root {r.real:.6g}{r.imag:+.6g}j, {result.witness_outside:.3g} "
             "outside the region)"
         )
     if result.critical:

@@ -30,6 +30,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
+from mbd.analysis.exact import ExactFamily
 from mbd.expressions import (
     CONSTANTS,
     FUNCTIONS,
@@ -98,6 +99,12 @@ class CharPoly:
     @cached_property
     def symbols(self) -> tuple[sp.Symbol, ...]:
         return tuple(sp.Symbol(n) for n in self.params)
+
+    @cached_property
+    def exact(self) -> ExactFamily | None:
+        """The coefficients as polynomials in the parameters with rational coefficients
+        (:class:`~mbd.analysis.exact.ExactFamily`), or ``None`` if they are not."""
+        return ExactFamily.of(self.coeffs, self.symbols)
 
     @cached_property
     def _numeric(self):

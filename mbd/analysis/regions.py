@@ -11,8 +11,14 @@ Each region offers
   (:mod:`mbd.analysis.routh`) gives verdicts without computing roots (``None`` where no
   such polynomial map exists: the hyperbola has its own root-free Sturm test of the
   mapped boundary polynomial, :func:`hyperbola_stable_columns`);
-- :meth:`Region.boundary_curves`: the upper half of the boundary as rational curves, for
-  the certified zero exclusion of :mod:`mbd.analysis.certificate`;
+- :meth:`Region.rational_boundary`: the upper half of the boundary of a region
+  ``Gamma'`` inside ``Gamma`` as curves with rational coefficients (``Gamma' = Gamma``
+  when the region's data are rational), and :meth:`Region.exact_inside`, an exact test
+  of one polynomial with rational coefficients for ``Gamma'``: the certified zero
+  exclusion of :mod:`mbd.analysis.certificate` proves ``Gamma'``-stability, which is
+  ``Gamma``-stability;
+- :meth:`Region.disc_outside`: whether a disc around a point lies outside the region, in
+  interval arithmetic (certified witnesses, :mod:`mbd.analysis.witness`);
 - :meth:`Region.boundary_pieces`: a parametrisation of the upper half of the boundary
   (the region is symmetric about the real axis), used by the parameter space method and
   by zero exclusion;
@@ -27,11 +33,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from fractions import Fraction
+from functools import cached_property, lru_cache
 from math import comb
 
 import numpy as np
+from mpmath import iv
 
+from mbd.analysis.exact import (
+    Gaussian,
+    disc_map,
+    hyperbola_inside,
+    routh_exact,
+    sector_map,
+    shift,
+)
+from mbd.analysis.intervals import interval, precision
 from mbd.analysis.routh import hurwitz_stable_columns
 from mbd.system import ModelError
 
@@ -41,6 +58,7 @@ __all__ = [
     "Hurwitz",
     "Hyperbola",
     "Intersection",
+    "RationalCurve",
     "Region",
     "RegionError",
     "Sector",
@@ -49,6 +67,13 @@ __all__ = [
     "hyperbola_stable_columns",
     "roots_batch",
 ]
+
+
+#: A rational curve ``(N, D)``: complex rational coefficients of ``N(t)`` and ``D(t)``.
+RationalCurve = tuple[list[Gaussian], list[Gaussian]]
+
+_ONE = Fraction(1)
+_ZERO = Fraction(0)
 
 
 class RegionError(ModelError):
@@ -99,15 +124,51 @@ class Region:
         """Points where the boundary crosses the real axis."""
         raise NotImplementedError
 
-    def boundary_curves(self, scale: float = 1.0) -> list[tuple[np.ndarray, np.ndarray]]:
-        """The upper half of the boundary as rational curves ``s(t) = N(t) / D(t)``,
-        ``t`` in ``[0, 1]``: pairs of complex coefficient arrays (ascending powers of
-        ``t``) with ``D(t) != 0`` on ``[0, 1)``; an unbounded piece has ``D(1) = 0`` (its
-        end at infinity).  ``scale`` sets the frequency reached at ``t = 1/2`` on unbounded
-        pieces.  Used by the certified zero exclusion
-        (:mod:`mbd.analysis.certificate`); an :class:`Intersection` has none of its own
-        (each part is certified on its own boundary)."""
+    def rational_boundary(self, scale: Fraction = Fraction(1)) -> list[RationalCurve]:
+        """The upper half of the boundary of a region ``Gamma'`` inside this one
+        (``Gamma' = Gamma`` where the boundary has rational data: :class:`Hurwitz`,
+        :class:`HalfPlane`, :class:`Disc`; a rational direction or asymptote within
+        ``1e-15`` of the true one, on the inner side, for :class:`Sector` and
+        :class:`Hyperbola`) as rational curves ``s(t) = N(t) / D(t)``, ``t`` in ``[0, 1]``:
+        pairs of complex rational coefficient lists (ascending powers of ``t``) with
+        ``D(t) != 0`` on ``[0, 1)``; an unbounded piece has ``D(1) = 0`` (its end at
+        infinity).  ``scale`` sets the frequency reached at ``t = 1/2`` on unbounded
+        pieces.  Proofs are made for ``Gamma'``, which proves them for ``Gamma``; an
+        :class:`Intersection` has none of its own (each part is certified on its own
+        boundary)."""
         raise NotImplementedError
+
+    def boundary_curves(self, scale: float = 1.0) -> list[tuple[np.ndarray, np.ndarray]]:
+        """:meth:`rational_boundary` as complex float arrays (the certificate's search)."""
+
+        def as_array(p: list[Gaussian]) -> np.ndarray:
+            return np.array([complex(float(re), float(im)) for re, im in p])
+
+        return [(as_array(n), as_array(d)) for n, d in self.rational_boundary(Fraction(scale))]
+
+    def exact_inside(self, coeffs: list[Fraction]) -> bool:
+        """Every root of the polynomial with these exact rational coefficients (ascending)
+        inside the region ``Gamma'`` of :meth:`rational_boundary`?  Decided in exact
+        arithmetic; ``False`` also when it cannot be decided (no proof)."""
+        raise NotImplementedError
+
+    def margin_interval(self, x, y):
+        """:meth:`margin` of the point ``x + j y`` in interval arithmetic (``mpmath.iv``
+        intervals in and out): its upper end is a rigorous bound."""
+        raise NotImplementedError
+
+    def lipschitz_interval(self):
+        """An interval whose upper end bounds the Lipschitz constant of :meth:`margin`
+        (1: the margins are distances to the boundary, except the hyperbola's)."""
+        return interval(1)
+
+    def disc_outside(self, re: Fraction, im: Fraction, rho: Fraction) -> bool:
+        """Is every point of the closed disc ``|s - (re + j im)| <= rho`` outside the
+        region?  Rigorous: the upper end of the margin's enclosure at the centre plus the
+        Lipschitz bound times ``rho`` is below 0."""
+        with precision():
+            m = self.margin_interval(interval(re), interval(im))
+            return bool(m + self.lipschitz_interval() * interval(rho) < 0)
 
     def describe(self) -> str:
         raise NotImplementedError
@@ -196,9 +257,15 @@ class Hurwitz(Region):
     def real_points(self):
         return [0.0]
 
-    def boundary_curves(self, scale=1.0):
+    def rational_boundary(self, scale=_ONE):
         # s = j w, w = scale t / (1 - t) in [0, inf]
-        return [(np.array([0, 1j * scale]), np.array([1.0, -1.0]))]
+        return [([(_ZERO, _ZERO), (_ZERO, scale)], [(_ONE, _ZERO), (-_ONE, _ZERO)])]
+
+    def exact_inside(self, coeffs):
+        return routh_exact(coeffs)
+
+    def margin_interval(self, x, y):
+        return -x
 
     def describe(self):
         return "Hurwitz (Re s < 0)"
@@ -229,9 +296,16 @@ class HalfPlane(Region):
     def real_points(self):
         return [-self.sigma]
 
-    def boundary_curves(self, scale=1.0):
+    def rational_boundary(self, scale=_ONE):
         # s = -sigma + j w, w = scale t / (1 - t)
-        return [(np.array([-self.sigma, self.sigma + 1j * scale]), np.array([1.0, -1.0]))]
+        sigma = Fraction(self.sigma)
+        return [([(-sigma, _ZERO), (sigma, scale)], [(_ONE, _ZERO), (-_ONE, _ZERO)])]
+
+    def exact_inside(self, coeffs):
+        return routh_exact(shift(coeffs, Fraction(self.sigma)))
+
+    def margin_interval(self, x, y):
+        return -x - interval(Fraction(self.sigma))
 
     def describe(self):
         return f"half plane Re s < -{self.sigma:g}"
@@ -274,10 +348,33 @@ class Sector(Region):
     def real_points(self):
         return [0.0]
 
-    def boundary_curves(self, scale=1.0):
-        # s = r e^{j (pi - theta)}, r = scale t / (1 - t)
-        ray = np.exp(1j * (math.pi - self.theta))
-        return [(np.array([0, scale * ray]), np.array([1.0, -1.0]))]
+    @cached_property
+    def rational_direction(self) -> tuple[Fraction, Fraction]:
+        """``(cos theta', sin theta')``, a rational point of the unit circle with
+        ``theta - 1e-15 < theta' <= theta`` (exactly checked): the sector of ``theta'``
+        lies inside this one.  From a float ``m`` just below ``tan(theta/2)``:
+        ``((1 - m^2), 2 m) / (1 + m^2)`` (the rational parametrisation of the circle)."""
+        zeta = Fraction(self.zeta)
+        half = math.sqrt((1 - self.zeta) / (1 + self.zeta))  # tan(theta / 2), rounded
+        for _ in range(64):  # a few ulps below the rounded value at most
+            m = Fraction(half)
+            # cos theta' = (1 - m^2) / (1 + m^2) >= zeta = cos theta, i.e. theta' <= theta
+            if 1 - m * m >= zeta * (1 + m * m):
+                return (1 - m * m) / (1 + m * m), 2 * m / (1 + m * m)
+            half = math.nextafter(half, 0.0)
+        raise RegionError(f"--zeta {self.zeta}: no rational inner direction found")
+
+    def rational_boundary(self, scale=_ONE):
+        # s = r e^{j (pi - theta')}, r = scale t / (1 - t)
+        c, s = self.rational_direction
+        return [([(_ZERO, _ZERO), (-scale * c, scale * s)], [(_ONE, _ZERO), (-_ONE, _ZERO)])]
+
+    def exact_inside(self, coeffs):
+        return routh_exact(sector_map(coeffs, *self.rational_direction))
+
+    def margin_interval(self, x, y):
+        zeta = interval(Fraction(self.zeta))
+        return -x * iv.sqrt(1 - zeta * zeta) - abs(y) * zeta
 
     def describe(self):
         return f"damping sector zeta > {self.zeta:g}"
@@ -305,10 +402,16 @@ class Disc(Region):
     def real_points(self):
         return [self.radius, -self.radius]
 
-    def boundary_curves(self, scale=1.0):
+    def rational_boundary(self, scale=_ONE):
         # s = R (1 + j tau) / (1 - j tau), tau = t / (1 - t): the upper semicircle R -> -R
-        r = self.radius
-        return [(np.array([r, r * (-1 + 1j)]), np.array([1.0, -1 - 1j]))]
+        r = Fraction(self.radius)
+        return [([(r, _ZERO), (-r, r)], [(_ONE, _ZERO), (-_ONE, -_ONE)])]
+
+    def exact_inside(self, coeffs):
+        return routh_exact(disc_map(coeffs, Fraction(self.radius)))
+
+    def margin_interval(self, x, y):
+        return interval(Fraction(self.radius)) - iv.sqrt(x * x + y * y)
 
     def describe(self):
         return f"disc |s| < {self.radius:g}"
@@ -375,10 +478,45 @@ class Hyperbola(Region):
         """Angle of the asymptotes from the negative real axis, ``arccos(zeta)``."""
         return math.acos(self.zeta)
 
-    def boundary_curves(self, scale=1.0):
+    @cached_property
+    def rational_b(self) -> Fraction:
+        """A float ``b' <= b`` within ``1e-15`` relative (exactly checked): the hyperbola
+        with the half axes ``sigma, b'`` lies inside this one (``y^2 / b'^2 >= y^2 / b^2``).
+        ``b' != sigma`` so that the asymptote angle is never ``pi / 4``, where the Sturm
+        count's expected value would sit on a multiple of 1/2."""
+        sigma, zeta = Fraction(self.sigma), Fraction(self.zeta)
+        value = self.b
+        for _ in range(64):  # a few ulps below the rounded value at most
+            b = Fraction(value)
+            # b'^2 zeta^2 <= sigma^2 (1 - zeta^2), i.e. b' <= sigma sqrt(1 - zeta^2) / zeta
+            if b > 0 and b != sigma and b * b * zeta * zeta <= sigma * sigma * (1 - zeta * zeta):
+                return b
+            value = math.nextafter(value, 0.0)
+        raise RegionError(f"--hyperbola {self.sigma},{self.zeta}: no rational inner axis found")
+
+    def rational_boundary(self, scale=_ONE):
         # cosh = (1 + u^2) / (1 - u^2), sinh = 2 u / (1 - u^2): the upper branch, u in [0, 1]
-        sig, b = self.sigma, self.b
-        return [(np.array([-sig, 2j * b, -sig]), np.array([1.0, 0.0, -1.0]))]
+        sig, b = Fraction(self.sigma), self.rational_b
+        return [
+            (
+                [(-sig, _ZERO), (_ZERO, 2 * b), (-sig, _ZERO)],
+                [(_ONE, _ZERO), (_ZERO, _ZERO), (-_ONE, _ZERO)],
+            )
+        ]
+
+    def exact_inside(self, coeffs):
+        return bool(hyperbola_inside(coeffs, Fraction(self.sigma), self.rational_b))
+
+    def margin_interval(self, x, y):
+        sigma, zeta = interval(Fraction(self.sigma)), interval(Fraction(self.zeta))
+        b = sigma * iv.sqrt(1 - zeta * zeta) / zeta
+        return -x - sigma * iv.sqrt(1 + (y / b) ** 2)
+
+    def lipschitz_interval(self):
+        """``sqrt(1 + sigma^2 / b^2) = 1 / sqrt(1 - zeta^2)``: the slope of
+        ``sigma sqrt(1 + y^2 / b^2)`` in ``y`` is at most ``sigma / b``."""
+        zeta = interval(Fraction(self.zeta))
+        return 1 / iv.sqrt(1 - zeta * zeta)
 
     def describe(self):
         return f"hyperbola (vertex -{self.sigma:g}, zeta {self.zeta:g})"
@@ -416,6 +554,13 @@ class Intersection(Region):
         for p in self.parts:
             ok &= p.stable_columns(c)
         return ok
+
+    def exact_inside(self, coeffs):
+        return all(p.exact_inside(coeffs) for p in self.parts)
+
+    def disc_outside(self, re, im, rho):
+        # outside the intersection as soon as outside one part
+        return any(p.disc_outside(re, im, rho) for p in self.parts)
 
     def boundary_pieces(self, radius, n=400):
         out = []

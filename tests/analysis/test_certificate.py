@@ -9,9 +9,10 @@ import pytest
 
 from mbd.analysis.bernstein import bernstein_from_monomial, bernstein_from_values, split_half
 from mbd.analysis.box import ParameterBox
-from mbd.analysis.certificate import BernsteinFamily, exclude_zero, find_unstable_root
+from mbd.analysis.certificate import BernsteinFamily, exclude_zero
 from mbd.analysis.polynomial import from_expression
 from mbd.analysis.regions import Disc, HalfPlane, Hurwitz, Hyperbola, Sector, UnitDisc
+from mbd.analysis.witness import certified_witness
 
 
 def _bernstein_eval(b, t):
@@ -63,7 +64,7 @@ def test_zero_exclusion_on_the_seed_family(k, status):
     res = exclude_zero(BernsteinFamily(p), Hurwitz(), box.lo, box.hi, budget=20000)
     assert res.status == status
     if status == "witness":
-        q = res.witness[0]
+        q = res.witness.q[0]
         assert box.lo[0] <= q <= box.hi[0]
         # independent: the cubic Hurwitz condition fails there, and numpy.roots agrees
         a3, a2, a1, a0 = 39 + 2 * q, 54, 14.5 + q, 1
@@ -71,12 +72,20 @@ def test_zero_exclusion_on_the_seed_family(k, status):
         assert np.roots([a3, a2, a1, a0]).real.max() > 0
 
 
-def test_witnesses_are_checked_by_numpy_roots():
+def test_witnesses_are_certified_roots_outside():
+    # s^2 + q s + 1: roots -q/2 +- j sqrt(1 - q^2/4), right of the axis by -q/2
     p = from_expression("s^2 + q*s + 1", ["q"])
-    assert find_unstable_root(p, Hurwitz(), np.array([-0.1])) is not None
-    assert find_unstable_root(p, Hurwitz(), np.array([0.1])) is None
-    # on the boundary (roots +-j) is not a witness: numpy.roots cannot put it outside
-    assert find_unstable_root(p, Hurwitz(), np.array([0.0])) is None
+    w = certified_witness(p, Hurwitz(), np.array([-0.1]))
+    assert w is not None and w.kind == "root" and abs(w.root.real - 0.05) < 1e-15
+    assert certified_witness(p, Hurwitz(), np.array([0.1])) is None
+    # on the boundary (roots +-j exactly) is not a witness: no disc around j is outside
+    assert certified_witness(p, Hurwitz(), np.array([0.0])) is None
+    # 5e-14 outside: far below what numpy.roots could be trusted with, proved all the same
+    w = certified_witness(p, Hurwitz(), np.array([-1e-13]))
+    assert w is not None and w.radius < 1e-40 and w.root.real > w.radius
+    # q s^2 + s + 1 at q = 0: the degree drops, a root at infinity
+    p = from_expression("q*s^2 + s + 1", ["q"])
+    assert certified_witness(p, Hurwitz(), np.array([0.0])).kind == "degree drop"
 
 
 FACTORED = "(s + 1 + q1)*(s^2 + (1.4 + q2)*s + 1 + q3)"
@@ -105,8 +114,8 @@ def test_zero_exclusion_on_a_factored_multilinear_family(region, k_star):
     b = box.scaled(k_star * 1.01)
     res = exclude_zero(fam, region, b.lo, b.hi, budget=50000)
     assert res.status == "witness"
-    assert np.all(res.witness >= b.lo) and np.all(res.witness <= b.hi)
-    roots = np.roots(p.coefficients(res.witness[None])[0][::-1])
+    assert np.all(res.witness.q >= b.lo) and np.all(res.witness.q <= b.hi)
+    roots = np.roots(p.coefficients(res.witness.q[None])[0][::-1])
     assert region.margin(roots).min() < 0
 
 
@@ -145,5 +154,5 @@ def test_unit_disc_zero_exclusion_for_a_discrete_family():
     b = box.scaled(k_star * 1.01)
     res = exclude_zero(fam, UnitDisc(), b.lo, b.hi)
     assert res.status == "witness"
-    q1, q2 = res.witness
+    q1, q2 = res.witness.q
     assert np.abs(np.roots([1, -q1, q2])).max() > 1

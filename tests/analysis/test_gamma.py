@@ -10,7 +10,7 @@ from scipy.optimize import brentq
 
 from mbd.analysis.boundary import stability_intervals
 from mbd.analysis.box import BoxError, ParameterBox
-from mbd.analysis.gamma import DegreeDrop, analyse
+from mbd.analysis.gamma import analyse
 from mbd.analysis.polynomial import NotAPolynomial, UnknownSymbol, from_expression
 from mbd.analysis.regions import Disc, Hurwitz, RegionError, Sector, gamma_region
 
@@ -141,14 +141,28 @@ def test_bad_input_gives_errors_never_verdicts():
     with pytest.raises(BoxError, match="at least one"):
         ParameterBox.parse([])
     p = from_expression(WORKED_EXAMPLE, ["q1"])
-    with pytest.raises(DegreeDrop, match=r"q1 = -19\.5.*degree-drop"):
-        analyse(p, Hurwitz(), ParameterBox.parse(["q1=-20:1"]))
-    p2 = from_expression("q1*q2*s^2 + s + 1", ["q1", "q2"])
-    with pytest.raises(DegreeDrop, match="vanishes"):
-        analyse(p2, Hurwitz(), ParameterBox.parse(["q1=-1:1", "q2=1:2"]))
     with pytest.raises(RegionError, match="left half plane"):
         gamma_region(sigma=-0.5)
     with pytest.raises(RegionError, match="right half plane"):
         analyse(p, Disc(2.0), ParameterBox.parse(["q1=0:1"]))
     with pytest.raises(UnknownSymbol, match="q9"):
         analyse(p, Hurwitz(), ParameterBox.parse(["q1=0:1", "q9=0:1"]))
+
+
+def test_a_vanishing_leading_coefficient_is_a_verdict_with_its_witness():
+    # (39 + 2 q1) s^3 + 54 s^2 + (14.5 + q1) s + 1 on q1 in [-20, 1]: a3 vanishes at
+    # q1 = -19.5, but Routh's a2 a1 > a3 a0 already fails at q1 = -744/52, k = 0.458
+    p = from_expression(WORKED_EXAMPLE, ["q1"])
+    r = analyse(p, Hurwitz(), ParameterBox.parse(["q1=-20:1"]))
+    assert r.stable is False
+    k_routh = (-9.5 + 744 / 52) / 10.5
+    assert r.margin <= k_routh <= r.margin_upper <= k_routh * (1 + 1e-6)
+    assert any("vanishes near q1 = -19.5" in n for n in r.notes)
+    # q1 q2 s^2 + s + 1: the degree drops at the centre (q1 = 0), a root at infinity; for
+    # q1 < 0 the product of the roots 1 / (q1 q2) is negative, a root in the right half plane
+    p2 = from_expression("q1*q2*s^2 + s + 1", ["q1", "q2"])
+    r = analyse(p2, Hurwitz(), ParameterBox.parse(["q1=-1:1", "q2=1:2"]))
+    assert r.stable is False and r.margin == 0 and r.margin_upper == 0
+    assert r.witness_kind == "degree drop" and r.witness_root is None
+    assert r.witness["q1"] * r.witness["q2"] == 0
+    assert r.to_json()["witness_kind"] == "degree drop"

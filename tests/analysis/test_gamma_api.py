@@ -17,6 +17,10 @@ MODULES = [
     "mbd.analysis.bernstein",
     "mbd.analysis.certificate",
     "mbd.analysis.margin",
+    "mbd.analysis.exact",
+    "mbd.analysis.exact_cover",
+    "mbd.analysis.intervals",
+    "mbd.analysis.witness",
     "mbd.analysis.gamma",
     "mbd.analysis.gamma_plots",
     "mbd.analysis.gamma_examples",
@@ -40,7 +44,7 @@ def test_module_docstring_all_and_documented_public_names(name):
 
 def test_errors_are_model_errors():
     from mbd.analysis.box import BoxError
-    from mbd.analysis.gamma import CostError, DegreeDrop
+    from mbd.analysis.gamma import CostError
     from mbd.analysis.gamma_plots import PlotError
     from mbd.analysis.polynomial import NotAPolynomial, UnknownSymbol
     from mbd.analysis.regions import RegionError
@@ -49,7 +53,6 @@ def test_errors_are_model_errors():
     for err in (
         BoxError,
         CostError,
-        DegreeDrop,
         PlotError,
         NotAPolynomial,
         UnknownSymbol,

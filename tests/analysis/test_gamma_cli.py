@@ -48,6 +48,27 @@ def test_unstable_family_exits_3_and_plots(capsys, tmp_path):
         )
 
 
+def test_degree_drop_is_a_verdict_with_its_witness(capsys):
+    # q s^2 + s + 1 on q in [-1, 1]: at q = 0 the degree drops (a root at infinity), and
+    # for q < 0 the roots' product 1/q is negative: not Gamma-stable on the box
+    code, out, _ = run(capsys, "--poly", "q*s^2 + s + 1", "--param", "q=-1:1")
+    assert code == 3 and "NOT Gamma-stable" in out
+    assert "q = 0 (the leading coefficient vanishes there" in out
+    code, out, _ = run(capsys, "--poly", "q*s^2 + s + 1", "--param", "q=-1:1", "--json")
+    data = json.loads(out)
+    assert data["witness_kind"] == "degree drop" and data["witness_root"] is None
+    assert data["margin_upper"] == 0
+
+
+def test_printed_bracket_is_rounded_outwards():
+    # 10 significant digits, down for the proved bound and up for the witnessed one
+    from mbd.analysis.gamma_cli import _rounded
+
+    assert _rounded(2.17341234567891, "ROUND_FLOOR") == "2.173412345"
+    assert _rounded(2.17341234567891, "ROUND_CEILING") == "2.173412346"
+    assert _rounded(100.0, "ROUND_FLOOR") == "100"
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
@@ -55,7 +76,6 @@ def test_unstable_family_exits_3_and_plots(capsys, tmp_path):
         (["--poly", "s^2 + k*s + q", "--param", "q=0:1"], "unknown name 'k' at column 7"),
         (["--poly", "s^2 + q*s + 1", "--param", "q=1:0"], "inverted"),
         (["--poly", "s^2 + q*s + 1", "--param", "q=1:1"], "empty"),
-        (["--poly", "q*s^2 + s + 1", "--param", "q=-1:1"], "degree-drop"),
         (["--poly", "s^2 + q*s + 1", "--param", "q=1:2", "--sigma", "-1"], "left half plane"),
         (["--poly", "s^2 + q*s + 1", "--param", "q=1:2", "--radius", "3"], "right half plane"),
         (["--poly", "s^2 + q*s + 1", "--param", "q=1:2", "--hyperbola", "1"], "SIGMA,ZETA"),
@@ -110,7 +130,7 @@ def test_bracket_is_printed_and_unknown_has_its_own_exit_code(capsys):
     code, out, _ = run(capsys, "--poly", MULTILINEAR, *BOX)
     assert code == 0 and "(proved)" in out
     assert "<= k* <=" in out and "lower bound proved by: zero exclusion" in out
-    assert "upper bound witnessed by: q1 = " in out and "numpy.roots" in out
+    assert "upper bound witnessed by: q1 = " in out and "certified root" in out
     # one branch-and-bound cell proves nothing and the box holds no witness
     code, out, _ = run(capsys, "--poly", MULTILINEAR, *BOX, "--budget", "1", "--json")
     data = json.loads(out)

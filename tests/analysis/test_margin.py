@@ -24,6 +24,7 @@ computed in the test from the closed form or by numpy.roots, never by the code u
 
 import math
 
+import mpmath
 import numpy as np
 import pytest
 import sympy as sp
@@ -32,7 +33,7 @@ from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from mbd.analysis.box import ParameterBox
-from mbd.analysis.gamma import DegreeDrop, analyse
+from mbd.analysis.gamma import analyse
 from mbd.analysis.margin import margin_bracket
 from mbd.analysis.polynomial import CharPoly, from_expression
 from mbd.analysis.regions import HalfPlane, Hurwitz, Hyperbola, Sector
@@ -144,18 +145,21 @@ def test_hyperbola_margin_of_a_second_order_family_in_closed_form():
     # s^2 + q s + 1, q < 2: roots -q/2 +- j sqrt(1 - q^2/4) are inside the hyperbola
     # x^2/sigma^2 - y^2/b^2 > 1 (b = sigma tan(arccos zeta)) iff
     # q^2 (1/(4 sigma^2) + 1/(4 b^2)) > 1 + 1/b^2
-    sigma, zeta = 0.5, 0.5
-    b = sigma * math.tan(math.acos(zeta))
-    q_star = math.sqrt((1 + 1 / b**2) / (1 / (4 * sigma**2) + 1 / (4 * b**2)))
+    # (in 40 digits: the certified witness lies within a few ulps of the boundary)
+    mpmath.mp.dps = 40
+    sigma, zeta = mpmath.mpf("0.5"), mpmath.mpf("0.5")
+    b = sigma * mpmath.tan(mpmath.acos(zeta))
+    q_star = mpmath.sqrt((1 + 1 / b**2) / (1 / (4 * sigma**2) + 1 / (4 * b**2)))
     p = from_expression("s^2 + q*s + 1", ["q"])
     box = ParameterBox.parse(["q=1.4:1.8"])
-    k_star = (1.6 - q_star) / 0.2  # the real-root side (q = 2.5) is farther: k = 4.5
-    r = analyse(p, Hyperbola(sigma, zeta), box)
+    k_star = (mpmath.mpf("1.6") - q_star) / mpmath.mpf("0.2")  # the real-root side is farther
+    r = analyse(p, Hyperbola(0.5, 0.5), box)
     assert r.stable is True
     assert r.margin <= k_star <= r.margin_upper and r.margin_upper / r.margin - 1 <= 1e-6
     assert r.witness["q"] < q_star
-    r = analyse(p, Hyperbola(sigma, zeta), ParameterBox.parse(["q=1.2:1.8"]))
-    assert r.stable is False and r.margin <= (1.5 - q_star) / 0.3 <= r.margin_upper
+    r = analyse(p, Hyperbola(0.5, 0.5), ParameterBox.parse(["q=1.2:1.8"]))
+    k_star = (mpmath.mpf("1.5") - q_star) / mpmath.mpf("0.3")
+    assert r.stable is False and r.margin <= k_star <= r.margin_upper
 
 
 # Families published with the Polynomial Toolbox 2.5 for MATLAB (PolyX Ltd., M. Sebek and
@@ -181,7 +185,7 @@ def test_polyx_example_2_degree_six_interval_polynomial():
 def test_polyx_example_5_leading_coefficient_changes_sign_inside_the_box():
     # the demo reads robust stability off value-set plots for 0 <= w <= 1.5; the
     # leading coefficient 1 + 2 q1 - q2 + 2 q3 is negative at a vertex, where numpy.roots
-    # finds a root in the right half plane, so the box cannot be certified
+    # finds a root in the right half plane: not robustly stable, with a witness
     expr = (
         "3 + q1 - q2 + 2*q3 + (3 + 3*q1 + q2 + q3)*s + (3 + 3*q1 - 3*q2 + q3)*s^2"
         " + (1 + 2*q1 - q2 + 2*q3)*s^3"
@@ -190,8 +194,11 @@ def test_polyx_example_5_leading_coefficient_changes_sign_inside_the_box():
     box = ParameterBox.parse([f"q{i}=-0.245:0.245" for i in (1, 2, 3)])
     vertex = np.array([-0.245, 0.245, -0.245])
     assert max_real(p.coefficients(vertex[None])[0][::-1]) > 0
-    with pytest.raises(DegreeDrop, match="vanishes"):
-        analyse(p, Hurwitz(), box)
+    r = analyse(p, Hurwitz(), box)
+    assert r.stable is False and r.margin_upper <= 1
+    w = np.array([r.witness[k] for k in ("q1", "q2", "q3")])
+    a = p.coefficients(w[None])[0]
+    assert a[-1] == 0 or max_real(a[::-1]) > 0
     # the margin (where a3 > 0 holds): a3 = 1 - 5 (0.245 k) at that vertex, k < 1/1.225
     br = margin_bracket(p, Hurwitz(), box)
     assert br.k_lo <= 1 / 1.225 and br.k_hi < 1
