@@ -10,12 +10,13 @@ For degree 3, 6 and 8 this measures, in the same run,
 
 and prints rates and ratios against the ``numpy.roots`` loop (the hyperbola also against
 the eigenvalue margins it used before).  Then certified box verdicts per second (zero
-exclusion with Bernstein bounds, :mod:`mbd.analysis.certificate`) for 3-, 4- and
-6-parameter multilinear families beside the grid's box verdicts per second (the default
-grid of ``analyse`` for that dimension; a search, not a proof) and certified margin
-brackets per second, all in the same run.  Then a Dask sweep of ``--dask-points`` points
-(default 1e8) on a 2-worker LocalCluster, sampling the resident memory of the client and
-the workers to show it stays constant.
+exclusion with Bernstein bounds, :mod:`mbd.analysis.certificate`: the floating-point
+search and the exact pass that makes it a proof) for 3-, 4- and 6-parameter multilinear
+families beside the search alone (what the exact pass costs) and the grid's box verdicts
+per second (the default grid of ``analyse`` for that dimension; a search, not a proof),
+and the time of a certified margin bracket, all in the same run.  Then a Dask sweep of
+``--dask-points`` points (default 1e8) on a 2-worker LocalCluster, sampling the resident
+memory of the client and the workers to show it stays constant.
 
 Run: ``.venv/bin/python bench/bench_gamma.py [--dask-points 1e8] [--no-dask]
 [--only-certified]``
@@ -106,8 +107,10 @@ MULTILINEAR = {
 
 
 def bench_multilinear(m: int, expr: str, width: float) -> None:
-    """One family: certified box verdicts/s beside the grid's box verdicts/s, on the box
-    and on the box scaled to 95 % of its margin (where a proof needs the most cells)."""
+    """One family: certified box verdicts/s (the floating-point search and the exact pass
+    that makes it a proof), the search alone (no proof: what the exact pass costs) and
+    the grid's box verdicts/s, on the box and on the box scaled to 95 % of its margin
+    (where a proof needs the most cells)."""
     names = [f"q{i}" for i in range(1, m + 1)]
     poly = from_expression(expr, names)
     box = ParameterBox.parse([f"{x}={-width / 2}:{width / 2}" for x in names])
@@ -118,7 +121,8 @@ def bench_multilinear(m: int, expr: str, width: float) -> None:
     n = default_grid(m)
     print(
         f"  {m} parameters, margin bracket [{br.k_lo:.5g}, {br.k_hi:.5g}] "
-        f"(relative width {br.k_hi / br.k_lo - 1:.1e}) in {bracket_s:.2f} s ({br.cells} cells)"
+        f"(relative width {br.k_hi / br.k_lo - 1:.1e}) in {bracket_s:.2f} s "
+        f"({br.cells} search cells, {br.exact_cells} exact)"
     )
     for label, b in (("box", box), ("box x 0.95 k_lo", box.scaled(0.95 * br.k_lo))):
         cells = []
@@ -126,14 +130,20 @@ def bench_multilinear(m: int, expr: str, width: float) -> None:
         def certify(b=b, cells=cells):
             res = exclude_zero(fam, Hurwitz(), b.lo, b.hi)
             assert res.status == "proved", res.status
-            cells.append(res.cells)
+            cells.append((res.cells, res.exact_cells))
+
+        def search(b=b):
+            res = exclude_zero(fam, Hurwitz(), b.lo, b.hi, verify=False)
+            assert res.status == "covered", res.status
 
         cert = rate(certify, 1, 3)
+        float_only = rate(search, 1, 3)
         grid = rate(lambda b=b: sweep(poly, Hurwitz(), b, n, margins=False), 1, 3)
         print(
-            f"    {label:<16} certified {cert:8.2f} verdicts/s ({cells[-1]:5d} cells)   "
-            f"grid {n}^{m} = {n**m:6d} points {grid:7.2f} verdicts/s   "
-            f"certified/grid x{cert / grid:.2f}"
+            f"    {label:<16} certified {cert:8.2f} verdicts/s ({cells[-1][0]:5d} cells, "
+            f"{cells[-1][1]:5d} exact)   search alone {float_only:8.2f}/s "
+            f"(exact pass x{float_only / cert:.2f})   grid {n}^{m} = {n**m:6d} points "
+            f"{grid:7.2f} verdicts/s   certified/grid x{cert / grid:.2f}"
         )
 
 

@@ -9,8 +9,9 @@ Every verdict carries its proof:
 - ``margin`` is a certified lower bound ``k_lo`` of the box scaling margin ``k*`` (the box
   scaled by ``k_lo`` about its centre is *proved* Gamma-stable; ``certificate`` names the
   proof), ``margin_upper`` an upper bound ``k_hi`` with a ``witness``: a parameter point
-  of the box scaled by ``k_hi`` whose polynomial has a root outside Gamma by
-  ``numpy.roots`` (:mod:`mbd.analysis.margin`);
+  of the box scaled by ``k_hi`` whose polynomial provably has a root outside Gamma, or
+  where the leading coefficient vanishes (the degree drops: a root at infinity)
+  (:mod:`mbd.analysis.margin`, :mod:`mbd.analysis.witness`);
 - ``stable`` is ``True`` only when ``k_lo >= 1``, ``False`` only when the witness lies in
   the box (``k_hi <= 1``), and ``"unknown"`` otherwise.  Grids, boundary curves and
   vertex/edge results search for witnesses; they never prove.

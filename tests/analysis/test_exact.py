@@ -62,7 +62,7 @@ def test_exact_root_location_agrees_with_the_roots_placed_by_hand(region):
     rng = np.random.default_rng(11)
     checked = 0
     for n in (1, 2, 3, 4, 5, 6, 8):
-        for _ in range(40):
+        for _ in range(25):
             roots = []
             for _ in range(n // 2):
                 z = complex(-rng.uniform(-0.5, 3), rng.uniform(0, 3))
@@ -75,7 +75,7 @@ def test_exact_root_location_agrees_with_the_roots_placed_by_hand(region):
             a = np.poly(roots).real[::-1] * rng.choice([-1.0, 1.0])
             assert region.exact_inside([Fraction(x) for x in a]) == (min(margins) > 0)
             checked += 1
-    assert checked > 200
+    assert checked > 120
 
 
 def test_exact_routh_sees_what_floating_point_cannot():

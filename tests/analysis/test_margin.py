@@ -389,3 +389,50 @@ def test_stable_only_with_proof_false_only_with_witness(budget):
     assert r.stable is False and r.margin_upper <= 1
     q = np.array([r.witness[k] for k in ("q1", "q2", "q3")])
     assert max_real(p.coefficients(q[None])[0][::-1]) > 0
+
+
+def test_reported_margin_is_the_scaling_that_passed_the_exact_pass():
+    # the bracket's ends are re-derived here: the outward-rounded box of k_lo holds the
+    # exact scaled box and is proved again; the witness is certified again and lies in
+    # the box scaled by k_hi (exact arithmetic)
+    from fractions import Fraction
+
+    from mbd.analysis.certificate import BernsteinFamily, exclude_zero
+    from mbd.analysis.exact import outward_box
+    from mbd.analysis.witness import certified_witness
+
+    p = from_expression("(s + 1 + q1)*(s^2 + (1.4 + q2)*s + 1 + q3)", ["q1", "q2", "q3"])
+    box = ParameterBox.parse(["q1=-0.1:0.1", "q2=-0.1:0.1", "q3=-0.1:0.1"])
+    br = margin_bracket(p, Sector(0.4), box)
+    assert br.k_lo <= 4.4 <= br.k_hi and br.exact_cells > 0
+    lo, hi = outward_box(box.lo, box.hi, br.k_lo)
+    for a, b, x, y in zip(box.lo, box.hi, lo, hi):
+        c, h = (Fraction(a) + Fraction(b)) / 2, (Fraction(b) - Fraction(a)) / 2
+        assert Fraction(x) <= c - Fraction(br.k_lo) * h and c + Fraction(br.k_lo) * h <= y
+    again = exclude_zero(BernsteinFamily(p), Sector(0.4), np.array(lo), np.array(hi))
+    assert again.status == "proved"
+    assert certified_witness(p, Sector(0.4), br.witness) is not None
+    c, h = box.center, box.half_width
+    k_w = max(abs(Fraction(float(q)) - Fraction(float(m))) / Fraction(float(r))
+              for q, m, r in zip(br.witness, c, h))  # fmt: skip
+    assert k_w <= Fraction(br.k_hi)
+
+
+def test_square_root_coefficient_margin_in_closed_form():
+    # s^3 + sqrt(q) s^2 + (1 + q) s + 2: Hurwitz iff sqrt(q) (1 + q) > 2 (Routh, degree
+    # 3), increasing in q and equal at q = 1; on q in [1.2, 2] the margin is (1.6 - 1) / 0.4
+    p = from_expression("s^3 + sqrt(q)*s^2 + (1 + q)*s + 2", ["q"])
+    r = analyse(p, Hurwitz(), ParameterBox.parse(["q=1.2:2"]))
+    assert r.stable is True and "interval enclosures" in r.certificate
+    assert r.margin <= 1.5 <= r.margin_upper and r.margin_upper / r.margin - 1 <= 1e-6
+    assert math.sqrt(r.witness["q"]) * (1 + r.witness["q"]) < 2
+    r = analyse(p, Hurwitz(), ParameterBox.parse(["q=0.9:2"]))  # q = 1 inside: a witness
+    assert r.stable is False and r.margin <= 0.45 / 0.55 <= r.margin_upper
+
+
+def test_irrational_constant_is_certified_by_intervals():
+    # s^2 + pi q s + 1: Hurwitz iff q > 0; on q in [0.5, 1.5] the margin is 2
+    p = from_expression("s^2 + pi*q*s + 1", ["q"])
+    r = analyse(p, Hurwitz(), ParameterBox.parse(["q=0.5:1.5"]))
+    assert r.stable is True and "interval enclosures" in r.certificate
+    assert r.margin <= 2 <= r.margin_upper and r.margin_upper / r.margin - 1 <= 1e-6
