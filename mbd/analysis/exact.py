@@ -35,7 +35,6 @@ __all__ = [
     "Gaussian",
     "disc_map",
     "gauss_poly_mul",
-    "gauss_poly_pow",
     "hyperbola_inside",
     "outward_box",
     "routh_exact",
@@ -50,18 +49,35 @@ Gaussian = tuple[Fraction, Fraction]
 _ZERO = Fraction(0)
 
 
-def routh_exact(coeffs: Sequence[Fraction]) -> bool:
-    """Hurwitz test of a real polynomial in exact rational arithmetic (ascending powers):
-    the Routh array's first column is non-zero and of one sign (E. J. Routh, *A Treatise
-    on the Stability of a Given State of Motion*, 1877).  A zero in the first column means
-    a root on or right of the imaginary axis, so the answer is then ``False``.
+def _integers(coeffs: Sequence[Fraction | int]) -> list[int]:
+    """The coefficients times the positive lcm of their denominators: integers with the
+    same signs and the same roots."""
+    den = math.lcm(*(Fraction(x).denominator for x in coeffs))
+    return [int(Fraction(x) * den) for x in coeffs]
+
+
+def _primitive(p: list[int]) -> list[int]:
+    """``p`` divided by the (positive) gcd of its coefficients."""
+    g = math.gcd(*p)
+    return [x // g for x in p] if g > 1 else p
+
+
+def routh_exact(coeffs: Sequence[Fraction | int]) -> bool:
+    """Hurwitz test of a real polynomial in exact arithmetic (ascending powers): the Routh
+    array's first column is non-zero and of one sign (E. J. Routh, *A Treatise on the
+    Stability of a Given State of Motion*, 1877).  A zero in the first column means a root
+    on or right of the imaginary axis, so the answer is then ``False``.
+
+    Fraction-free: each new row is the cross product of the two above it, i.e. the true
+    row times the pivot, which is positive while the test runs, and it is divided by the
+    gcd of its entries -- integers whose size stays that of the Hurwitz minors.
 
     Examples
     --------
     >>> routh_exact([Fraction(1), Fraction(29, 2), Fraction(54), Fraction(39)])
     True
     """
-    c = list(reversed(coeffs))
+    c = _integers(list(reversed(coeffs)))
     if c[0] == 0:
         return False
     if c[0] < 0:
@@ -71,10 +87,10 @@ def routh_exact(coeffs: Sequence[Fraction]) -> bool:
         if cur[0] <= 0:
             return False
         nxt = [
-            prev[j + 1] - prev[0] / cur[0] * (cur[j + 1] if j + 1 < len(cur) else 0)
+            cur[0] * prev[j + 1] - prev[0] * (cur[j + 1] if j + 1 < len(cur) else 0)
             for j in range(len(prev) - 1)
         ]
-        prev, cur = cur, nxt
+        prev, cur = cur, _primitive(nxt) if any(nxt) else nxt
     return True
 
 
@@ -88,8 +104,8 @@ def shift(coeffs: Sequence[Fraction], sigma: Fraction) -> list[Fraction]:
     ]
 
 
-def _poly_mul(a: Sequence[Fraction], b: Sequence[Fraction]) -> list[Fraction]:
-    out = [_ZERO] * (len(a) + len(b) - 1)
+def _poly_mul(a: Sequence, b: Sequence) -> list:
+    out = [0] * (len(a) + len(b) - 1)
     for i, x in enumerate(a):
         if x:
             for j, y in enumerate(b):
@@ -97,22 +113,25 @@ def _poly_mul(a: Sequence[Fraction], b: Sequence[Fraction]) -> list[Fraction]:
     return out
 
 
-def disc_map(coeffs: Sequence[Fraction], radius: Fraction) -> list[Fraction]:
-    """Ascending coefficients of ``(1 - w)**n P(R (1 + w) / (1 - w))``: Hurwitz iff every
-    root has ``|s| < R`` (the Moebius map of the disc onto the left half plane)."""
+def disc_map(coeffs: Sequence[Fraction], radius: Fraction) -> list[int]:
+    """Ascending coefficients, up to a positive factor, of ``(1 - w)**n P(R (1 + w) /
+    (1 - w))``: Hurwitz iff every root has ``|s| < R`` (the Moebius map of the disc onto
+    the left half plane).  In integers: ``R = r / d`` and ``P`` scaled to integers."""
     n = len(coeffs) - 1
-    out = [_ZERO] * (n + 1)
-    plus, minus = [Fraction(1), Fraction(1)], [Fraction(1), Fraction(-1)]
-    for k, a in enumerate(coeffs):
-        if not a:
-            continue
-        term = [a * radius**k]
-        for _ in range(k):
-            term = _poly_mul(term, plus)
-        for _ in range(n - k):
-            term = _poly_mul(term, minus)
-        for j, x in enumerate(term):
-            out[j] += x
+    a = _integers(coeffs)
+    r, d = radius.numerator, radius.denominator
+    plus = [[1]]
+    for _ in range(n):
+        plus.append(_poly_mul(plus[-1], [1, 1]))
+    minus = [[1]]
+    for _ in range(n):
+        minus.append(_poly_mul(minus[-1], [1, -1]))
+    out = [0] * (n + 1)
+    for k, ak in enumerate(a):
+        if ak:
+            scale = ak * r**k * d ** (n - k)
+            for j, x in enumerate(_poly_mul(plus[k], minus[n - k])):
+                out[j] += scale * x
     return out
 
 
@@ -121,8 +140,8 @@ def _gmul(a: Gaussian, b: Gaussian) -> Gaussian:
 
 
 def gauss_poly_mul(a: Sequence[Gaussian], b: Sequence[Gaussian]) -> list[Gaussian]:
-    """Product of two polynomials with complex rational coefficients (ascending)."""
-    re = [_ZERO] * (len(a) + len(b) - 1)
+    """Product of two polynomials with complex rational (or integer) coefficients."""
+    re = [0] * (len(a) + len(b) - 1)
     im = list(re)
     for i, (ar, ai) in enumerate(a):
         if not (ar or ai):
@@ -133,52 +152,55 @@ def gauss_poly_mul(a: Sequence[Gaussian], b: Sequence[Gaussian]) -> list[Gaussia
     return list(zip(re, im))
 
 
-def gauss_poly_pow(a: Sequence[Gaussian], k: int) -> list[Gaussian]:
-    """``a**k`` for a polynomial with complex rational coefficients."""
-    out: list[Gaussian] = [(Fraction(1), _ZERO)]
-    for _ in range(k):
-        out = gauss_poly_mul(out, a)
+def sector_map(coeffs: Sequence[Fraction], cos: Fraction, sin: Fraction) -> list[int]:
+    """Real ascending coefficients, up to a positive factor, of ``Q(w) conj(Q)(w)``,
+    ``Q(w) = P(w (sin - j cos))``, for a rational point ``(cos, sin)`` of the unit circle at
+    the angle ``theta``: Hurwitz iff every root of ``P`` has ``|arg(-s)| < theta`` (the
+    roots of ``Q`` are those of ``P`` turned by ``pi/2 - theta``, those of its conjugate
+    by ``theta - pi/2``).  In Gaussian integers: ``sin - j cos = (g_r + j g_i) / d``."""
+    n = len(coeffs) - 1
+    a = _integers(coeffs)
+    d = math.lcm(cos.denominator, sin.denominator)
+    g = (int(sin * d), -int(cos * d))
+    q: list[tuple[int, int]] = []
+    power = (1, 0)
+    for k, ak in enumerate(a):
+        scale = ak * d ** (n - k)  # times d**n: Gaussian integers
+        q.append((scale * power[0], scale * power[1]))
+        power = _gmul(power, g)
+    out = [0] * (2 * n + 1)
+    for i, (xr, xi) in enumerate(q):
+        for j, (yr, yi) in enumerate(q):
+            out[i + j] += xr * yr + xi * yi  # Re(q_i conj(q_j))
     return out
 
 
-def sector_map(coeffs: Sequence[Fraction], cos: Fraction, sin: Fraction) -> list[Fraction]:
-    """Real ascending coefficients of ``Q(w) conj(Q)(w)``, ``Q(w) = P(w (sin - j cos))``,
-    for a rational point ``(cos, sin)`` of the unit circle at the angle ``theta``: Hurwitz
-    iff every root of ``P`` has ``|arg(-s)| < theta`` (the roots of ``Q`` are those of
-    ``P`` turned by ``pi/2 - theta``, those of its conjugate by ``theta - pi/2``)."""
-    g: Gaussian = (sin, -cos)
-    q: list[Gaussian] = []
-    power: Gaussian = (Fraction(1), _ZERO)
-    for a in coeffs:
-        q.append((a * power[0], a * power[1]))
-        power = _gmul(power, g)
-    conj = [(x, -y) for x, y in q]
-    return [re for re, _ in gauss_poly_mul(q, conj)]
-
-
-def _rem(a: list[Fraction], b: list[Fraction]) -> list[Fraction]:
-    """Remainder of ``a`` by ``b`` (descending coefficients, ``b[0] != 0``), trimmed."""
+def _prem(a: list[int], b: list[int]) -> list[int]:
+    """A positive multiple of the remainder of ``a`` by ``b`` (descending integer
+    coefficients, ``b[0] != 0``): pseudo-division by ``|b[0]|``, so signs are kept."""
     r = list(a)
+    lead, sign = abs(b[0]), (1 if b[0] > 0 else -1)
     while len(r) >= len(b):
-        f = r[0] / b[0]
-        r = [x - f * y for x, y in zip(r[1:], b[1:])] + r[len(b) :]
-    return _trim(r)
+        f = r[0] * sign
+        r = [lead * x - f * y for x, y in zip(r[1:], b[1:])] + [lead * x for x in r[len(b) :]]
+        r = _trim(r)
+    return r
 
 
-def _trim(p: list[Fraction]) -> list[Fraction]:
+def _trim(p: list) -> list:
     k = 0
     while k < len(p) and p[k] == 0:
         k += 1
     return p[k:]
 
 
-def _sign_left_of_one(p: list[Fraction]) -> int:
+def _sign_left_of_one(p: list[int]) -> int:
     """Sign of a non-zero polynomial (descending) just left of 1: of its first non-zero
     derivative at 1, times ``(-1)**order``."""
     d = list(p)
     order = 0
     while d:
-        value = sum(d, _ZERO)
+        value = sum(d)
         if value:
             return (1 if value > 0 else -1) * (-1) ** order
         m = len(d) - 1
@@ -187,9 +209,33 @@ def _sign_left_of_one(p: list[Fraction]) -> int:
     return 0
 
 
-def _sign_changes(values: Sequence[Fraction | int]) -> int:
+def _sign_changes(values: Sequence[int]) -> int:
     signs = [v > 0 for v in values if v != 0]
     return sum(1 for x, y in zip(signs, signs[1:]) if x != y)
+
+
+def _hyperbola_boundary(a: list[int], sigma: Fraction, b: Fraction) -> tuple[list, list]:
+    """``R`` and ``I`` (ascending in ``v = u**2``, integers up to a common positive
+    factor) of ``G(u) = (1 - u^2)^n P(s(u)) = R(u^2) + j u I(u^2)``."""
+    n = len(a) - 1
+    d = math.lcm(sigma.denominator, b.denominator)
+    sg, bb = int(sigma * d), int(b * d)
+    num = [(-sg, 0), (0, 2 * bb), (-sg, 0)]  # d N(u)
+    den = [(d, 0), (0, 0), (-d, 0)]  # d D(u)
+    num_pow = [[(1, 0)]]
+    den_pow = [[(1, 0)]]
+    for _ in range(n):
+        num_pow.append(gauss_poly_mul(num_pow[-1], num))
+        den_pow.append(gauss_poly_mul(den_pow[-1], den))
+    g = [[0, 0] for _ in range(2 * n + 1)]
+    for k, ak in enumerate(a):
+        if ak:
+            for j, (x, y) in enumerate(gauss_poly_mul(num_pow[k], den_pow[n - k])):
+                g[j][0] += ak * x
+                g[j][1] += ak * y
+    r = [g[2 * m][0] for m in range(n + 1)]
+    i = [g[2 * m + 1][1] for m in range(n)]
+    return r, i
 
 
 def hyperbola_inside(coeffs: Sequence[Fraction], sigma: Fraction, b: Fraction) -> bool | None:
@@ -203,48 +249,38 @@ def hyperbola_inside(coeffs: Sequence[Fraction], sigma: Fraction, b: Fraction) -
     (``tan theta = b / sigma``; the arc at infinity adds ``2 n theta``); the growth is
     read off the Cauchy index of ``R / I`` on ``(0, 1)``, which the remainder sequence of
     ``I, R`` counts (Sturm's theorem; F. R. Gantmacher, *The Theory of Matrices* II,
-    Ch. XV, Sec. 2).  ``None`` when the count is undecided (``R`` and ``I`` share a
-    factor, or ``n (pi - theta) / pi`` is too close to a multiple of 1/2 to be decided in
-    interval arithmetic): no proof either way.
+    Ch. XV, Sec. 2).  The sequence is a primitive pseudo-remainder sequence in integers
+    with positive factors only, so its signs are those of Sturm's.  ``None`` when the
+    count is undecided (``R`` and ``I`` share a factor, or ``n (pi - theta) / pi`` is too
+    close to a multiple of 1/2 to be decided in interval arithmetic): no proof either way.
     """
     n = len(coeffs) - 1
-    a = list(coeffs)
+    a = _integers(coeffs)
     if a[n] == 0:
         return False
     if a[n] < 0:
         a = [-x for x in a]
-    num: list[Gaussian] = [(-sigma, _ZERO), (_ZERO, 2 * b), (-sigma, _ZERO)]
-    den: list[Gaussian] = [(Fraction(1), _ZERO), (_ZERO, _ZERO), (Fraction(-1), _ZERO)]
-    g = [(_ZERO, _ZERO)] * (2 * n + 1)
-    for k, ak in enumerate(a):
-        if not ak:
-            continue
-        term = gauss_poly_mul(gauss_poly_pow(num, k), gauss_poly_pow(den, n - k))
-        g = [(x + ak * tr, y + ak * ti) for (x, y), (tr, ti) in zip(g, term)]
-    r = [g[2 * m][0] for m in range(n + 1)]  # ascending in v = u^2
-    i = [g[2 * m + 1][1] for m in range(n)]
+    r, i = _hyperbola_boundary(a, sigma, b)
     if not (r[0] > 0 and i and i[0] > 0):
         return False
-    seq = [_trim(i[::-1]), _trim(r[::-1])]
+    seq = [_primitive(_trim(i[::-1])), _primitive(_trim(r[::-1]))]
     while len(seq[-1]) > 1:
-        nxt = [-x for x in _rem(seq[-2], seq[-1])]
-        if not nxt:
+        rem = _prem(seq[-2], seq[-1])
+        if not rem:
             return None  # a common factor of R and I: no count without more work
-        seq.append(nxt)
+        seq.append(_primitive([-x for x in rem]))
     at0 = [f[-1] for f in seq]
     at1 = [_sign_left_of_one(f) for f in seq]
     with precision():
         angle = iv.atan2(interval(b), interval(sigma))
         x = bounds(n * (1 - angle / iv.pi))
     whole = math.floor(x[0])
-    if math.floor(x[1]) != whole or (x[0] - whole < Fraction(1, 2)) != (
-        x[1] - whole < Fraction(1, 2)
-    ):
+    half = Fraction(1, 2)
+    if math.floor(x[1]) != whole or (x[0] - whole < half) != (x[1] - whole < half):
         return None
-    if at1[0] == (-1) ** whole:
-        expected = whole
-    else:
-        expected = whole - 1 if x[1] - whole < Fraction(1, 2) else whole + 1
+    expected = whole
+    if at1[0] != (-1) ** whole:  # I arrives at u = 1 from the other side: one crossing more
+        expected += -1 if x[1] - whole < half else 1
     return _sign_changes(at0) - _sign_changes(at1) == expected
 
 

@@ -40,7 +40,7 @@ from math import comb
 import numpy as np
 
 from mbd.analysis.bernstein import separating_directions, split_axis
-from mbd.analysis.exact import ExactFamily, gauss_poly_mul, gauss_poly_pow
+from mbd.analysis.exact import ExactFamily, gauss_poly_mul
 from mbd.analysis.regions import RationalCurve
 
 __all__ = ["ExactRootTensor", "apply_restriction", "curve_basis", "dyadic", "restriction"]
@@ -57,16 +57,6 @@ def _bernstein(mono: Sequence[Fraction], d: int) -> list[Fraction]:
         sum((Fraction(comb(i, j), comb(d, j)) * m[j] for j in range(i + 1)), Fraction(0))
         for i in range(d + 1)
     ]
-
-
-def _as_integers(arrays: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """The arrays of Fractions times their common (positive) denominator: Python ints."""
-    den = 1
-    for a in arrays:
-        for x in a.flat:
-            den = math.lcm(den, x.denominator)
-    scale = np.frompyfunc(lambda x: x.numerator * (den // x.denominator), 1, 1)
-    return [scale(a).astype(object) for a in arrays]
 
 
 @lru_cache(maxsize=1 << 14)
@@ -110,16 +100,29 @@ def apply_restriction(m: tuple[tuple[int, ...], ...], x: np.ndarray, axis: int) 
 @lru_cache(maxsize=64)
 def curve_basis(num: tuple, den: tuple, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Bernstein coefficients on ``[0, 1]`` of ``N**k D**(n - k)``, ``k = 0 .. n``, real
-    and imaginary parts as integers over one common denominator: ``(n + 1, r n + 1)``."""
+    and imaginary parts as integers with one common positive factor: ``(n + 1, r n + 1)``.
+
+    In Gaussian integers throughout: ``N`` and ``D`` times their common denominator ``d``
+    scale every ``N**k D**(n - k)`` by the same ``d**n``, and the Bernstein conversion
+    ``b_i = sum_j C(i, j) / C(top, j) m_j`` times ``lcm_j C(top, j)`` has integer weights."""
     top = (max(len(num), len(den)) - 1) * n
+    d = math.lcm(*(Fraction(x).denominator for z in num + den for x in z))
+    gn = [(int(re * d), int(im * d)) for re, im in num]
+    gd = [(int(re * d), int(im * d)) for re, im in den]
+    num_pow, den_pow = [[(1, 0)]], [[(1, 0)]]
+    for _ in range(n):
+        num_pow.append(gauss_poly_mul(num_pow[-1], gn))
+        den_pow.append(gauss_poly_mul(den_pow[-1], gd))
+    scale = math.lcm(*(comb(top, j) for j in range(top + 1)))
+    weights = [[comb(i, j) * (scale // comb(top, j)) for j in range(i + 1)] for i in range(top + 1)]
     w_re = np.empty((n + 1, top + 1), dtype=object)
     w_im = np.empty((n + 1, top + 1), dtype=object)
     for k in range(n + 1):
-        p = gauss_poly_mul(gauss_poly_pow(num, k), gauss_poly_pow(den, n - k))
-        w_re[k] = _bernstein([x for x, _ in p], top)
-        w_im[k] = _bernstein([y for _, y in p], top)
-    # in integers: Python int products are an order of magnitude cheaper than Fractions'
-    w_re, w_im = _as_integers([w_re, w_im])
+        mono = gauss_poly_mul(num_pow[k], den_pow[n - k])
+        mono += [(0, 0)] * (top + 1 - len(mono))
+        for i, row in enumerate(weights):
+            w_re[k, i] = sum(c * mono[j][0] for j, c in enumerate(row))
+            w_im[k, i] = sum(c * mono[j][1] for j, c in enumerate(row))
     return w_re, w_im
 
 

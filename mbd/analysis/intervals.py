@@ -64,10 +64,17 @@ def interval(lo: Fraction | int | float, hi: Fraction | int | float | None = Non
     return iv.mpf([low.a, high.b])
 
 
+#: Binary exponents beyond this are treated as infinite: a rational with a
+#: 2**65536 numerator is no use to a certificate and would cost memory to build.
+MAX_EXPONENT = 1 << 16
+
+
 def _fraction(mpf_tuple) -> Fraction | None:
-    sign, man, exp, _ = mpf_tuple
+    sign, man, exp, bits = mpf_tuple
     if not man:
         return Fraction(0) if mpf_tuple == libmp.fzero else None  # inf, nan
+    if abs(exp) > MAX_EXPONENT or abs(exp + bits) > MAX_EXPONENT:
+        return None
     value = Fraction(man) * (Fraction(2) ** exp)
     return -value if sign else value
 

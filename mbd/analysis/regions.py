@@ -48,7 +48,8 @@ from mbd.analysis.exact import (
     sector_map,
     shift,
 )
-from mbd.analysis.intervals import interval, precision
+from mbd.analysis.intervals import bounds, interval, precision
+from mbd.analysis.root_inclusion import all_roots_discs
 from mbd.analysis.routh import hurwitz_stable_columns
 from mbd.system import ModelError
 
@@ -352,17 +353,18 @@ class Sector(Region):
     def rational_direction(self) -> tuple[Fraction, Fraction]:
         """``(cos theta', sin theta')``, a rational point of the unit circle with
         ``theta - 1e-15 < theta' <= theta`` (exactly checked): the sector of ``theta'``
-        lies inside this one.  From a float ``m`` just below ``tan(theta/2)``:
-        ``((1 - m^2), 2 m) / (1 + m^2)`` (the rational parametrisation of the circle)."""
+        lies inside this one.  From a float ``m`` just below ``tan(theta/2)``
+        (:func:`_rational_below`): ``((1 - m^2), 2 m) / (1 + m^2)`` (the rational
+        parametrisation of the circle)."""
         zeta = Fraction(self.zeta)
-        half = math.sqrt((1 - self.zeta) / (1 + self.zeta))  # tan(theta / 2), rounded
-        for _ in range(64):  # a few ulps below the rounded value at most
-            m = Fraction(half)
+        m = _rational_below(
+            math.sqrt((1 - self.zeta) / (1 + self.zeta)),  # tan(theta / 2), rounded
             # cos theta' = (1 - m^2) / (1 + m^2) >= zeta = cos theta, i.e. theta' <= theta
-            if 1 - m * m >= zeta * (1 + m * m):
-                return (1 - m * m) / (1 + m * m), 2 * m / (1 + m * m)
-            half = math.nextafter(half, 0.0)
-        raise RegionError(f"--zeta {self.zeta}: no rational inner direction found")
+            lambda m: m > 0 and 1 - m * m >= zeta * (1 + m * m),
+        )
+        if m is None:
+            raise RegionError(f"--zeta {self.zeta}: no rational inner direction found")
+        return (1 - m * m) / (1 + m * m), 2 * m / (1 + m * m)
 
     def rational_boundary(self, scale=_ONE):
         # s = r e^{j (pi - theta')}, r = scale t / (1 - t)
@@ -370,7 +372,16 @@ class Sector(Region):
         return [([(_ZERO, _ZERO), (-scale * c, scale * s)], [(_ONE, _ZERO), (-_ONE, _ZERO)])]
 
     def exact_inside(self, coeffs):
-        return routh_exact(sector_map(coeffs, *self.rational_direction))
+        # low degree: the exact Routh test of the product map; higher: Gerschgorin discs
+        # of all roots inside the inner sector first (its cost grows far slower)
+        c, s = self.rational_direction
+        if len(coeffs) - 1 <= CHEAP_DEGREE:
+            return routh_exact(sector_map(coeffs, c, s))
+        if _discs_inside(coeffs, lambda x, y: -x * interval(s) - abs(y) * interval(c)):
+            return True
+        if len(coeffs) - 1 <= ALGEBRAIC_DEGREE:
+            return routh_exact(sector_map(coeffs, c, s))
+        return False
 
     def margin_interval(self, x, y):
         zeta = interval(Fraction(self.zeta))
@@ -480,19 +491,20 @@ class Hyperbola(Region):
 
     @cached_property
     def rational_b(self) -> Fraction:
-        """A float ``b' <= b`` within ``1e-15`` relative (exactly checked): the hyperbola
+        """A float ``b' <= b`` within ``1e-15`` relative (exactly checked,
+        :func:`_rational_below`): the hyperbola
         with the half axes ``sigma, b'`` lies inside this one (``y^2 / b'^2 >= y^2 / b^2``).
         ``b' != sigma`` so that the asymptote angle is never ``pi / 4``, where the Sturm
         count's expected value would sit on a multiple of 1/2."""
         sigma, zeta = Fraction(self.sigma), Fraction(self.zeta)
-        value = self.b
-        for _ in range(64):  # a few ulps below the rounded value at most
-            b = Fraction(value)
+        b = _rational_below(
+            self.b,
             # b'^2 zeta^2 <= sigma^2 (1 - zeta^2), i.e. b' <= sigma sqrt(1 - zeta^2) / zeta
-            if b > 0 and b != sigma and b * b * zeta * zeta <= sigma * sigma * (1 - zeta * zeta):
-                return b
-            value = math.nextafter(value, 0.0)
-        raise RegionError(f"--hyperbola {self.sigma},{self.zeta}: no rational inner axis found")
+            lambda b: b > 0 and b != sigma and b * b * zeta * zeta <= sigma**2 * (1 - zeta**2),
+        )
+        if b is None:
+            raise RegionError(f"--hyperbola {self.sigma},{self.zeta}: no rational inner axis found")
+        return b
 
     def rational_boundary(self, scale=_ONE):
         # cosh = (1 + u^2) / (1 - u^2), sinh = 2 u / (1 - u^2): the upper branch, u in [0, 1]
@@ -505,7 +517,19 @@ class Hyperbola(Region):
         ]
 
     def exact_inside(self, coeffs):
-        return bool(hyperbola_inside(coeffs, Fraction(self.sigma), self.rational_b))
+        # as for the sector: Sturm's count in integers, or Gerschgorin discs first
+        sigma, b = Fraction(self.sigma), self.rational_b
+        if len(coeffs) - 1 <= CHEAP_DEGREE:
+            return bool(hyperbola_inside(coeffs, sigma, b))
+        if _discs_inside(
+            coeffs,
+            lambda x, y: -x - interval(sigma) * iv.sqrt(1 + (y / interval(b)) ** 2),
+            lambda: iv.sqrt(1 + interval(sigma * sigma / (b * b))),
+        ):
+            return True
+        if len(coeffs) - 1 <= ALGEBRAIC_DEGREE:
+            return bool(hyperbola_inside(coeffs, Fraction(self.sigma), self.rational_b))
+        return False
 
     def margin_interval(self, x, y):
         sigma, zeta = interval(Fraction(self.sigma)), interval(Fraction(self.zeta))
@@ -577,6 +601,46 @@ class Intersection(Region):
 
     def describe(self):
         return " and ".join(p.describe() for p in self.parts)
+
+
+def _rational_below(x: float, accept) -> Fraction | None:
+    """The largest float at most a few ulps below ``x`` that the exact condition
+    ``accept`` takes, as the rational it is (``None`` if none within 64 ulps)."""
+    for _ in range(64):
+        if accept(Fraction(x)):
+            return Fraction(x)
+        x = math.nextafter(x, -math.inf)
+    return None
+
+
+#: The exact algebraic tests of the sector and the hyperbola (integer Routh of the
+#: degree-2n product map, Sturm's sequence) decide alone up to ``CHEAP_DEGREE``
+#: (milliseconds), after Gerschgorin discs up to ``ALGEBRAIC_DEGREE`` (seconds), and not
+#: above it (minutes): there only the discs decide.
+CHEAP_DEGREE = 8
+ALGEBRAIC_DEGREE = 16
+
+
+def _discs_inside(coeffs: list[Fraction], margin, lipschitz=None) -> bool:
+    """Do the Gerschgorin discs of all roots (:func:`~mbd.analysis.root_inclusion.
+    all_roots_discs`) lie inside the region of the interval ``margin(x, y)`` with the
+    Lipschitz bound ``lipschitz()`` (1 by default)?  Intervals are built inside, at the
+    working precision of :func:`~mbd.analysis.intervals.precision`."""
+    for refine in (False, True):  # discs from doubles first; 200-bit ones if too wide
+        discs = all_roots_discs(coeffs, refine)
+        if discs is None:
+            continue
+        with precision():
+            slope = interval(1) if lipschitz is None else lipschitz()
+            if all(_inside(margin, slope, disc) for disc in discs):
+                return True
+    return False
+
+
+def _inside(margin, slope, disc) -> bool:
+    re, im, rho = disc
+    low = bounds(margin(interval(re), interval(im)) - slope * interval(rho))
+    return low is not None and low[0] > 0
 
 
 @lru_cache(maxsize=32)

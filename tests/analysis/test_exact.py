@@ -160,3 +160,40 @@ def test_no_enclosure_is_guessed():
             enclose(sp.gamma(q), {q: interval(1, 2)})
         with pytest.raises(NotEnclosable, match="no interval for"):
             enclose(q + sp.Symbol("r"), {q: interval(1, 2)})
+
+
+def test_root_discs_hold_every_root_placed_by_hand():
+    # the union of the Gerschgorin discs holds every root; the roots are known here
+    # because the polynomials are built from them (exact rational products)
+    from mbd.analysis.root_inclusion import all_roots_discs
+
+    rng = np.random.default_rng(9)
+    for n in (2, 5, 9, 16):
+        for refine in (False, True):
+            pool = sorted({Fraction(-i, j) for i in range(1, 30) for j in range(1, 9)})
+            roots = [pool[k] for k in rng.choice(len(pool), n, replace=False)]
+            coeffs = [Fraction(1)]
+            for r in roots:  # multiply by (s - r), ascending
+                coeffs = [-r * coeffs[0]] + [
+                    coeffs[i - 1] - r * coeffs[i] for i in range(1, len(coeffs))
+                ] + [coeffs[-1]]  # fmt: skip
+            discs = all_roots_discs(coeffs, refine)
+            for r in roots:
+                assert any((r - re) ** 2 + im**2 <= rho**2 for re, im, rho in discs)
+        # distinct roots: the 200-bit discs are tiny
+        assert max(rho for *_, rho in all_roots_discs(coeffs, True)) < Fraction(1, 10**20)
+
+
+@pytest.mark.parametrize("region", [Sector(0.4), Hyperbola(0.5, 0.5)], ids=lambda r: r.describe())
+def test_high_degree_centre_is_decided_by_discs(region):
+    # degree 24, above the degree of the algebraic tests: Gerschgorin discs decide
+    rng = np.random.default_rng(12)
+    roots = []
+    for _ in range(12):
+        z = complex(-rng.uniform(1.5, 3), rng.uniform(0, 0.5))
+        roots += [z, z.conjugate()]
+    assert min(inside(region, z) for z in roots) > 0.1
+    a = np.poly(roots).real[::-1]
+    assert region.exact_inside([Fraction(x) for x in a])
+    a = np.poly(roots[:-2] + [complex(0.1, 1), complex(0.1, -1)]).real[::-1]
+    assert not region.exact_inside([Fraction(x) for x in a])
