@@ -149,8 +149,11 @@ class Region:
 
     def exact_inside(self, coeffs: list[Fraction]) -> bool:
         """Every root of the polynomial with these exact rational coefficients (ascending)
-        inside the region ``Gamma'`` of :meth:`rational_boundary`?  Decided in exact
-        arithmetic; ``False`` also when it cannot be decided (no proof)."""
+        inside the region ``Gamma'`` of :meth:`rational_boundary`?  A proof: exact
+        integer arithmetic (Routh's test of a mapped polynomial, Sturm's theorem) or
+        Gerschgorin discs of all roots in interval arithmetic
+        (:func:`~mbd.analysis.root_inclusion.all_roots_discs`); ``False`` also when it
+        cannot be decided (no proof)."""
         raise NotImplementedError
 
     def margin_interval(self, x, y):
