@@ -29,6 +29,7 @@ import sympy as sp
 from mpmath import iv
 
 from mbd.analysis.intervals import bounds, interval, precision
+from mbd.expressions import as_sympy
 
 __all__ = [
     "ExactFamily",
@@ -287,7 +288,6 @@ def hyperbola_inside(coeffs: Sequence[Fraction], sigma: Fraction, b: Fraction) -
 def _rational(value: sp.Expr) -> Fraction | None:
     """A SymPy number as a Fraction, or ``None`` if it is not rational (``pi``, ``sqrt(2)``).
     A SymPy Float is the binary rational it holds."""
-    value = sp.sympify(value)
     if value.is_Rational:
         return Fraction(int(value.p), int(value.q))
     if value.is_Float:
@@ -314,7 +314,7 @@ class ExactFamily:
         polynomials)."""
         terms = []
         for c in coeffs:
-            c = sp.expand(c)
+            c = sp.expand(as_sympy(c))
             if symbols and c.free_symbols:
                 if not c.is_polynomial(*symbols):
                     return None

@@ -27,6 +27,8 @@ from typing import Any
 import sympy as sp
 from mpmath import iv, libmp
 
+from mbd.expressions import as_sympy
+
 __all__ = ["NotEnclosable", "bounds", "enclose", "interval", "precision", "to_fraction"]
 
 #: An ``mpmath.iv`` interval (``mpmath.ctx_iv.ivmpf``; its type is not public).
@@ -146,7 +148,7 @@ def enclose(expr: sp.Expr, env: Mapping[sp.Symbol, Interval]) -> Interval:
         An operation without an enclosure here, or an argument outside its domain.
     """
     try:
-        return _walk(sp.sympify(expr), env)
+        return _walk(as_sympy(expr), env)
     except (libmp.ComplexResult, ZeroDivisionError, ValueError) as exc:
         if isinstance(exc, NotEnclosable):
             raise

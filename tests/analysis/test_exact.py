@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from mbd.analysis.exact import outward_box, routh_exact, scale_up
+from mbd.analysis.exact import ExactFamily, outward_box, routh_exact, scale_up
 from mbd.analysis.intervals import NotEnclosable, bounds, enclose, interval, precision
 from mbd.analysis.regions import (
     Disc,
@@ -160,6 +160,20 @@ def test_no_enclosure_is_guessed():
             enclose(sp.gamma(q), {q: interval(1, 2)})
         with pytest.raises(NotEnclosable, match="no interval for"):
             enclose(q + sp.Symbol("r"), {q: interval(1, 2)})
+
+
+def test_plain_numbers_are_taken_exactly_and_text_is_never_read():
+    # coefficients built in code may be Python numbers; text must go through the parser
+    q = sp.Symbol("q")
+    family = ExactFamily.of([1, 0.1, Fraction(2, 3) * q], [q])
+    assert family.at([Fraction(3)]) == [1, Fraction(0.1), 2]  # 0.1: the binary rational
+    with precision():
+        assert bounds(enclose(0.1, {})) == (Fraction(0.1), Fraction(0.1))
+        assert bounds(enclose(7, {})) == (7, 7)
+        with pytest.raises(TypeError, match="mbd.expressions.parse"):
+            enclose("__import__('os')", {})
+    with pytest.raises(TypeError, match="mbd.expressions.parse"):
+        ExactFamily.of(["q + 1"], [q])
 
 
 def test_root_discs_hold_every_root_placed_by_hand():
