@@ -44,8 +44,8 @@ imaginary axis, and the result brackets ``k*`` with a proof below and a witness 
 >>> result = analyse(p, Hurwitz(), ParameterBox.parse(["q1=0:1"]))
 >>> result.stable, result.margin <= 385 / 13 <= result.margin_upper
 (True, True)
->>> result.certificate
-'zero exclusion on the boundary of Gamma with Bernstein bounds (branch and bound)'
+>>> result.certificate.split(" (")[0], "exact rational arithmetic" in result.certificate
+('zero exclusion on the boundary of Gamma with Bernstein bounds', True)
 """
 
 from mbd._lazy import lazy_exports

@@ -1,5 +1,7 @@
 """Exact rational arithmetic for the certificates: nothing here rounds.
 
+Theory and sources: docs/THEORY.md §13.9.
+
 A floating-point number is an exact binary rational (``Fraction(x)``), so every float that
 enters a certificate -- a bound of the box, a scaling ``k``, a coefficient, a point of a
 boundary curve -- is used as the rational it is, and every decision below is a sign of an

@@ -1,5 +1,7 @@
 """Exact verification of a zero-exclusion cover, cell by cell, in integer arithmetic.
 
+Theory and sources: docs/THEORY.md §13.9.
+
 The branch and bound of :mod:`mbd.analysis.certificate` searches in floating point.  It
 ends with a cover of ``[0, 1] x [0, 1]**m`` (the boundary parameter ``t`` and the box in
 unit coordinates) by dyadic cells, each with a direction ``u`` such that the float

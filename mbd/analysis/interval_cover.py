@@ -1,5 +1,7 @@
 """Zero exclusion for families without an exact form: interval enclosures of the coefficients.
 
+Theory and sources: docs/THEORY.md §13.9.
+
 When a coefficient is not a polynomial with rational coefficients (``sqrt(q)``, ``exp(q)``,
 ``pi q``) there are no exact Bernstein coefficients in ``q``.  On a cell ``C`` of the box
 every coefficient is enclosed instead, ``a_k(q)`` in ``[l_k, u_k]`` for all ``q`` in ``C``

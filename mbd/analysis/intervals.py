@@ -1,5 +1,7 @@
 """Rigorous interval enclosures with mpmath's interval arithmetic (``mpmath.iv``).
 
+Theory and sources: docs/THEORY.md §13.9.
+
 ``mpmath.iv`` rounds every endpoint outwards, so an interval computed from intervals
 contains every value of the exact expression over them (R. E. Moore, R. B. Kearfott and
 M. J. Cloud, *Introduction to Interval Analysis*, SIAM 2009, Ch. 2-5: the fundamental

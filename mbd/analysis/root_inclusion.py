@@ -1,5 +1,7 @@
 """Rigorous root inclusions: discs that provably hold roots of a polynomial.
 
+Theory and sources: docs/THEORY.md §13.9.
+
 Two classical results, evaluated in interval arithmetic (:mod:`mbd.analysis.intervals`)
 around approximations that floating point proposes (``numpy.roots``, then Newton's or
 Weierstrass' iteration in 200-bit arithmetic):
