@@ -59,6 +59,7 @@ from mbd.analysis.margin import MarginBracket, margin_bracket
 from mbd.analysis.polynomial import CharPoly, PolynomialError, UnknownSymbol
 from mbd.analysis.regions import Region, RegionError, roots_batch
 from mbd.analysis.sweep import SweepResult, grid_points, sweep
+from mbd.analysis.witness import exact_degree_drops
 
 __all__ = [
     "MAX_DEGREE",
@@ -166,24 +167,31 @@ class GammaResult:
         }
 
 
-def degree_drops(poly: CharPoly, box: ParameterBox, n: int = 65) -> list[np.ndarray]:
-    """Points of the box where the leading coefficient ``a_n`` vanishes, found on the
-    vertices and a grid (a zero there, or a sign change located on a segment by Brent's
-    method): the infinite-root boundary.  Candidates for witnesses: where ``a_n`` is
-    exactly 0 the degree drops (a root at infinity), and just past a sign change a root
-    comes in from infinity (:func:`~mbd.analysis.witness.certified_witness` decides)."""
+def degree_drops(
+    poly: CharPoly, box: ParameterBox, n: int = 65
+) -> tuple[list[np.ndarray], list[str]]:
+    """Points of the box where the leading coefficient ``a_n`` vanishes: the exact zeros
+    on the lines through the centre (:func:`~mbd.analysis.witness.exact_degree_drops`,
+    which also finds where ``a_n`` only touches 0), then the vertices and a grid (a zero
+    there, or a sign change located on a segment by Brent's method): the infinite-root
+    boundary.  Candidates for witnesses: where ``a_n`` is exactly 0 the degree drops (a
+    root at infinity), and just past a sign change a root comes in from infinity
+    (:func:`~mbd.analysis.witness.certified_witness` decides).  The second list names
+    exact zeros in the box that no float holds, as ``"q1 = 3/10"``."""
+    exact, elsewhere = exact_degree_drops(poly, box.lo, box.hi)
+    unnamed = [", ".join(f"{box.names[i]} = {v}" for i, v in point.items()) for point in elsewhere]
     pts = [box.vertices(), np.atleast_2d(box.center)]
     total = n**box.dim
     if total <= 1 << 18:
         pts.append(grid_points(box, n, 0, total))
     q = np.concatenate(pts)
     lead = poly.coefficients(q)[:, -1]
-    out = list(q[lead == 0][:4])
+    out = exact[:4] + list(q[lead == 0][:4])
     if np.any(lead > 0) and np.any(lead < 0):
         qa, qb = q[np.argmax(lead > 0)], q[np.argmax(lead < 0)]
         x = brentq(lambda t: poly.coefficients((qa + t * (qb - qa))[None])[0, -1], 0, 1)
         out.append(qa + x * (qb - qa))
-    return out
+    return out, unnamed
 
 
 def default_grid(dim: int, grid: int | None = None) -> int:
@@ -319,15 +327,21 @@ def analyse(
     region.check_left_half_plane()
     n = default_grid(box.dim, grid)
     _validate(poly, box, k_max, max_degree, n)
-    drops = degree_drops(poly, box)
+    drops, unnamed = degree_drops(poly, box)
     dep = poly.dependence()
     notes: list[str] = [f"coefficients depend on the parameters: {dep}"]
+    for where in unnamed:
+        notes.append(
+            f"the leading coefficient a{poly.degree} = {poly.coeffs[-1]} vanishes exactly at "
+            f"{where}, inside the box (the degree drops there), but no floating-point "
+            "parameter point is there to report as a witness"
+        )
     if drops:
         where = ", ".join(f"{k} = {v:.6g}" for k, v in box.point(drops[0]).items())
         notes.append(
-            f"the leading coefficient a{poly.degree} = {poly.coeffs[-1]} vanishes near {where} "
-            "(floating-point search): the infinite-root boundary crosses the box, where the "
-            "degree drops; witnesses are searched there"
+            f"the leading coefficient a{poly.degree} = {poly.coeffs[-1]} vanishes at or near "
+            f"{where}: the infinite-root boundary meets the box, where the degree drops; "
+            "witnesses are searched there"
         )
     family = BernsteinFamily(poly)
     if family.certifiable:

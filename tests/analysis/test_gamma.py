@@ -4,15 +4,18 @@ References are independent of the Routh/Hurwitz machinery: analytic Hurwitz cond
 and numpy.roots on dense grids.
 """
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
 from mbd.analysis.boundary import stability_intervals
 from mbd.analysis.box import BoxError, ParameterBox
-from mbd.analysis.gamma import analyse
+from mbd.analysis.gamma import UNKNOWN, analyse
 from mbd.analysis.polynomial import NotAPolynomial, UnknownSymbol, from_expression
 from mbd.analysis.regions import Disc, Hurwitz, RegionError, Sector, gamma_region
+from mbd.analysis.witness import certified_witness, exact_degree_drops
 
 # the worked example of docs/THEORY.md §13.8
 WORKED_EXAMPLE = "(39 + 2*q1)*s^3 + 54*s^2 + (14.5 + q1)*s + 1"
@@ -157,7 +160,7 @@ def test_a_vanishing_leading_coefficient_is_a_verdict_with_its_witness():
     assert r.stable is False
     k_routh = (-9.5 + 744 / 52) / 10.5
     assert r.margin <= k_routh <= r.margin_upper <= k_routh * (1 + 1e-6)
-    assert any("vanishes near q1 = -19.5" in n for n in r.notes)
+    assert any("vanishes at or near q1 = -19.5" in n for n in r.notes)
     # q1 q2 s^2 + s + 1: the degree drops at the centre (q1 = 0), a root at infinity; for
     # q1 < 0 the product of the roots 1 / (q1 q2) is negative, a root in the right half plane
     p2 = from_expression("q1*q2*s^2 + s + 1", ["q1", "q2"])
@@ -166,3 +169,38 @@ def test_a_vanishing_leading_coefficient_is_a_verdict_with_its_witness():
     assert r.witness_kind == "degree drop" and r.witness_root is None
     assert r.witness["q1"] * r.witness["q2"] == 0
     assert r.to_json()["witness_kind"] == "degree drop"
+
+
+def test_a_leading_coefficient_that_only_touches_zero_is_a_degree_drop():
+    # (q - 1/4)^2 s^2 + s + 1 on q in [0, 0.9]: for q != 1/4 all coefficients are positive,
+    # so the quadratic is Hurwitz (analytic) and no root is ever outside; a2 touches 0 at
+    # q = 1/4 only, off every grid point and with no sign change, and there the degree
+    # drops. k* is the scaling that first reaches it, |1/4 - 0.45| / 0.45 = 4/9.
+    p = from_expression("(q - 1/4)^2*s^2 + s + 1", ["q"])
+    r = analyse(p, Hurwitz(), ParameterBox.parse(["q=0:0.9"]))
+    assert r.stable is False
+    assert r.witness_kind == "degree drop" and r.witness == {"q": 0.25}
+    assert r.margin <= 4 / 9 <= r.margin_upper and r.margin_upper / r.margin - 1 <= 1e-6
+    near = np.linspace(0.25 - 1e-3, 0.25 + 1e-3, 201)
+    assert max(np.roots([(q - 0.25) ** 2, 1, 1]).real.max() for q in near if q != 0.25) < 0
+    # the same zero at q = 3/10, which no float holds: no witness can be named and no
+    # proof exists, so the verdict is unknown, never stable, and the note says where
+    p = from_expression("(q - 3/10)^2*s^2 + s + 1", ["q"])
+    r = analyse(p, Hurwitz(), ParameterBox.parse(["q=0:0.9"]), budget=20_000)
+    assert r.stable is UNKNOWN and r.margin < 1 / 3 and r.witness is None
+    assert any("vanishes exactly at q = 3/10" in n for n in r.notes)
+
+
+def test_exact_degree_drops_on_the_lines_through_the_centre():
+    # a3 = (q1 - 1/4)^2 (q2 + 1) (q2 - 5/8): zeros q1 = 1/4 (touching) and q2 = 5/8 on the
+    # lines through the centre (0.5, 0.5) of [0, 1]^2; q2 = -1 is outside the box
+    p = from_expression("(q1 - 1/4)^2*(q2 + 1)*(q2 - 5/8)*s^3 + s^2 + s + 1", ["q1", "q2"])
+    points, unnamed = exact_degree_drops(p, [0.0, 0.0], [1.0, 1.0])
+    assert sorted(map(tuple, points)) == [(0.25, 0.5), (0.5, 0.625)]
+    assert unnamed == []
+    for q in points:
+        assert certified_witness(p, Hurwitz(), q).kind == "degree drop"
+    points, unnamed = exact_degree_drops(
+        from_expression("(3*q1 - 1)*s^2 + s + 1", ["q1"]), [0.0], [1.0]
+    )
+    assert points == [] and unnamed == [{0: Fraction(1, 3)}]
