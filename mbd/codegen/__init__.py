@@ -9,12 +9,13 @@ Public API (each name is imported on first use):
 - the numeric kernels (:mod:`mbd.codegen.kernels`): :func:`generate_kernels`, the one
   driver of CasADi's code generator, returning :class:`KernelSource`;
 - building (:mod:`mbd.codegen.build`): :func:`build_shared` (``lib<model>.so``) and
-  :func:`compile_objects` with the flags :data:`STRICT_CFLAGS` (``$CC``, ``$CFLAGS``,
-  ``$LDFLAGS`` honoured);
+  :func:`compile_objects`, through :mod:`mbd.codegen.toolchain` with its flags
+  :data:`STRICT_CFLAGS` (``$CC``, ``$CFLAGS``, ``$LDFLAGS`` honoured);
 - running it from Python (:mod:`mbd.codegen.binding`): :class:`CompiledController`, one
   instance of the generated C API through ctypes;
 - errors (:mod:`mbd.codegen.errors`): :class:`CodegenError` and its children
-  :class:`BuildError`, :class:`NoSuchPartition`, :class:`NotACIdentifier`.
+  :class:`BuildError` (and its :class:`CompileError`), :class:`NoSuchPartition`,
+  :class:`NotACIdentifier`.
 
 FMU export is :mod:`mbd.codegen.fmu`.  See :mod:`mbd.codegen.controller` for the
 generated tree and its C API.
@@ -44,8 +45,15 @@ __all__, __getattr__, __dir__ = lazy_exports(
     {
         "mbd.codegen.controller": ["GeneratedCode", "generate", "input_hash"],
         "mbd.codegen.kernels": ["KernelSource", "generate_kernels"],
-        "mbd.codegen.build": ["STRICT_CFLAGS", "build_shared", "compile_objects"],
+        "mbd.codegen.build": ["build_shared", "compile_objects"],
+        "mbd.codegen.toolchain": ["STRICT_CFLAGS"],
         "mbd.codegen.binding": ["CompiledController"],
-        "mbd.codegen.errors": ["BuildError", "CodegenError", "NoSuchPartition", "NotACIdentifier"],
+        "mbd.codegen.errors": [
+            "BuildError",
+            "CodegenError",
+            "CompileError",
+            "NoSuchPartition",
+            "NotACIdentifier",
+        ],
     },
 )

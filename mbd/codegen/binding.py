@@ -32,23 +32,24 @@ from mbd.codegen.controller import GeneratedCode
 from mbd.codegen.errors import CodegenError
 from mbd.guard import GuardCounts
 
-__all__ = ["CompiledController"]
+__all__ = ["CompiledController", "load_library"]
 
 
-def _private_copy(library: Path) -> Path:
-    """The library under a name unique to its content.
+def load_library(library: str | Path) -> ctypes.CDLL:
+    """Load a shared library through a copy named by its content.
 
     The dynamic loader hands back an already loaded library of the same path even when
     the file was rebuilt since, so a process that regenerates and reloads a controller
     (a parameter sweep over constants) would keep stepping the old code.
     """
+    library = Path(library)
     data = library.read_bytes()
     private = library.parent / f".{library.stem}-{hashlib.sha256(data).hexdigest()[:16]}.so"
     if not private.is_file():
         tmp = private.with_name(f"{private.name}.{os.getpid()}.tmp")
         tmp.write_bytes(data)
         os.replace(tmp, private)
-    return private.resolve()
+    return ctypes.CDLL(str(private.resolve()))
 
 
 def _struct(name: str, items: list[dict[str, Any]]) -> type[ctypes.Structure]:
@@ -71,7 +72,7 @@ class CompiledController:
         ctx = gen.context
         self.name = name = gen.name
         self.context = ctx
-        self.lib = lib = ctypes.CDLL(str(_private_copy(Path(library))))
+        self.lib = lib = load_library(library)
         self.Inputs = _struct(f"{name}_inputs_t", ctx["inputs"])
         self.Outputs = _struct(f"{name}_outputs_t", ctx["outputs"])
         self.Params = _struct(f"{name}_params_t", ctx["params"])

@@ -16,32 +16,32 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import casadi as ca
-import jinja2
 
 from mbd import __version__
 from mbd.codegen import context as _context
 from mbd.codegen import kernels as _kernels
 from mbd.codegen import names as _names
+from mbd.codegen import toolchain
 from mbd.codegen.context import controller_context, controller_functions, controller_partition
 from mbd.codegen.errors import CodegenError
 from mbd.codegen.kernels import generate_kernels
+from mbd.codegen.toolchain import c_literals as _c_literals
+from mbd.codegen.toolchain import templates as _templates
 from mbd.system import System
 
 __all__ = ["GeneratedCode", "generate", "input_hash", "render"]
 
 _TEMPLATES = Path(__file__).parent / "templates"
 _RENDERED = {  # role -> (template, output file name pattern)
-    "header": ("model.in.h", "{name}.h"),
-    "source": ("model.in.c", "{name}.c"),
-    "makefile": ("Makefile.in.mk", "Makefile"),  # *.in.* ships as package data
-    "cmake": ("CMakeLists.in.txt", "CMakeLists.txt"),
+    "header": ("codegen/templates/model.in.h", "{name}.h"),
+    "source": ("codegen/templates/model.in.c", "{name}.c"),
+    "makefile": ("codegen/templates/Makefile.in", "Makefile"),
+    "cmake": ("codegen/templates/CMakeLists.in.txt", "CMakeLists.txt"),
 }
 REALS = ("double", "float")
 
@@ -89,7 +89,7 @@ def input_hash(system: System, *, part: str = "controller", real: str = "double"
     """Hash of what a generated tree depends on: model, options, generator sources."""
     code = hashlib.sha256()
     for path in sorted(_TEMPLATES.iterdir()) + [
-        Path(m.__file__) for m in (_context, _kernels, _names)
+        Path(m.__file__) for m in (_context, _kernels, _names, _c_literals, _templates)
     ]:
         code.update(path.name.encode() + b"\0" + path.read_bytes())
     code.update(Path(__file__).read_bytes())
@@ -104,54 +104,9 @@ def input_hash(system: System, *, part: str = "controller", real: str = "double"
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
 
 
-def _c_real(x: float) -> str:
-    x = float(x)
-    if not math.isfinite(x):
-        raise CodegenError(f"cannot write {x} as a C constant")
-    return repr(x)
-
-
-def _c_comment(text: str) -> str:
-    text = "".join(ch if ch >= " " else " " for ch in str(text))
-    return text.replace("*/", "* /").replace("/*", "/ *").replace("??", "? ?")
-
-
-def _c_string(text: str) -> str:
-    return str(text).replace("\\", "\\\\").replace('"', '\\"').replace("?", "\\?")
-
-
-def _member_comment(item: dict[str, Any], with_value: bool = False) -> str:
-    head = " ".join(
-        t for t in (f"[{item['unit']}]" if item.get("unit") else "", item.get("description")) if t
-    )
-    parts = [head] if head else []
-    if item.get("min") is not None or item.get("max") is not None:
-        lo = "-inf" if item.get("min") is None else f"{item['min']:g}"
-        hi = "inf" if item.get("max") is None else f"{item['max']:g}"
-        parts.append(f"range [{lo}, {hi}]")
-    if with_value:
-        parts.append(f"nominal {item['value']!r}")
-    return f" /* {_c_comment('; '.join(parts))} */" if parts else ""
-
-
-def _environment() -> jinja2.Environment:
-    env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(_TEMPLATES)),
-        undefined=jinja2.StrictUndefined,
-        trim_blocks=True,
-        lstrip_blocks=True,
-        keep_trailing_newline=True,
-        autoescape=False,
-    )
-    env.filters.update(c_real=_c_real, c_comment=_c_comment, c_string=_c_string)
-    env.filters["member_comment"] = _member_comment
-    return env
-
-
 def render(context: dict[str, Any]) -> dict[str, str]:
     """Render the templates from ``context``: role -> file text."""
-    env = _environment()
-    return {role: env.get_template(tpl).render(**context) for role, (tpl, _) in _RENDERED.items()}
+    return {role: toolchain.render_text(tpl, context) for role, (tpl, _) in _RENDERED.items()}
 
 
 def _digest(path: Path) -> str | None:
@@ -219,23 +174,12 @@ def generate(
         name, controller_functions(system, part), real=real, nonnull_inputs=True
     )
     ctx = controller_context(system, kernels_header=kernels.h, real=real, input_hash=key, part=part)
-    texts = {
-        **render(ctx),
-        "kernels_c": kernels.c,
-        "kernels_h": kernels.h,
-        "context": json.dumps(ctx, indent=1, sort_keys=True) + "\n",
-    }
+    # everything rendered before anything is written: a refused value leaves no half tree
+    texts = {**render(ctx), "kernels_c": kernels.c, "kernels_h": kernels.h}
     outdir.mkdir(parents=True, exist_ok=True)
     for role, text in texts.items():
-        _write_atomic(files[role], text)
+        toolchain.write_atomic(files[role], text)
+    toolchain.dump_context(ctx, files["context"])
     record = {"input_hash": key, "files": {p.name: _digest(p) for p in files.values()}}
-    _write_atomic(stamp, json.dumps(record, indent=1, sort_keys=True) + "\n")
+    toolchain.write_atomic(stamp, json.dumps(record, indent=1, sort_keys=True) + "\n")
     return GeneratedCode(name, outdir, files, ctx, key, skipped=False)
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    """Write through a temporary file and rename, so concurrent generators never see
-    half-written files (parallel SIL runs may generate the same tree)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(text.encode("utf-8"))
-    os.replace(tmp, path)

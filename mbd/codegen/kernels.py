@@ -25,6 +25,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from mbd.codegen import toolchain
+
 __all__ = ["KernelSource", "generate_kernels"]
 
 #: CasADi's read of input ``i``, element ``k``, that stands in zeros for a NULL input.
@@ -58,9 +60,7 @@ class KernelSource:
         outdir = Path(outdir)
         outdir.mkdir(parents=True, exist_ok=True)
         c_path, h_path = outdir / f"{self.basename}.c", outdir / f"{self.basename}.h"
-        c_path.write_text(self.c)
-        h_path.write_text(self.h)
-        return c_path, h_path
+        return toolchain.write_atomic(c_path, self.c), toolchain.write_atomic(h_path, self.h)
 
 
 def generate_kernels(

@@ -6,17 +6,12 @@ import platform
 import time
 from pathlib import Path
 
-import jinja2
-
 from mbd import __version__
+from mbd.codegen import toolchain
 from mbd.demo.steps import Pipeline
 
 __all__ = ["write_report"]
 
-_ENV = jinja2.Environment(
-    loader=jinja2.FileSystemLoader(Path(__file__).parent / "templates"),
-    autoescape=jinja2.select_autoescape(["html"]),
-)
 _IMAGES = (".png", ".svg")
 
 
@@ -35,16 +30,14 @@ def write_report(pipeline: Pipeline, title: str, quick: bool) -> Path:
             k, v = next(iter(r.summary.items()))
             headline = f"{k}: {v}"
         rows.append({**r.__dict__, "images": images, "links": links, "headline": headline})
-    html = _ENV.get_template("report.html.j2").render(
-        title=title,
-        records=rows,
-        complete=pipeline.complete,
-        total_seconds=pipeline.total_seconds,
-        quick=quick,
-        version=__version__,
-        host=platform.node(),
-        started=time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(pipeline.started)),
-    )
-    index = out / "index.html"
-    index.write_text(html)
-    return index
+    context = {
+        "title": title,
+        "records": rows,
+        "complete": pipeline.complete,
+        "total_seconds": pipeline.total_seconds,
+        "quick": quick,
+        "version": __version__,
+        "host": platform.node(),
+        "started": time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(pipeline.started)),
+    }
+    return toolchain.render("demo/templates/report.in.html", context, out / "index.html")

@@ -13,18 +13,13 @@ left.
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shlex
-import subprocess
 from collections.abc import Mapping
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
-from mbd.codegen import GeneratedCode
-from mbd.codegen.build import compiler
+from mbd.codegen import GeneratedCode, toolchain
+from mbd.codegen.binding import load_library
 from mbd.codegen.kernels import generate_kernels
 from mbd.simulation import (
     InputSpec,
@@ -41,12 +36,6 @@ from mbd.system import ModelError, System
 __all__ = ["CompiledLoop", "sample_inputs"]
 
 _KIND = {"ext": 0, "disc": 1, "cont": 2}
-_TEMPLATE = jinja2.Environment(
-    loader=jinja2.FileSystemLoader(Path(__file__).parent / "templates"),
-    trim_blocks=True,
-    lstrip_blocks=True,
-    keep_trailing_newline=True,
-).get_template("sil_loop.in.c")
 
 
 def sample_inputs(system: System, inputs: Mapping[str, InputSpec], t: np.ndarray) -> np.ndarray:
@@ -90,52 +79,33 @@ class CompiledLoop:
             "src_d_kind": [_KIND[k] for k, _ in src_d],
             "src_d_idx": [i for _, i in src_d],
         }
-        loop_c = build / f"{name}_sil_loop.c"
-        loop_c.write_text(
-            _TEMPLATE.render(
-                name=name,
-                nx=len(cont.states),
-                nuc=len(cont.inputs),
-                nyc=len(cont.outputs),
-                nud=len(disc.inputs),
-                nyd=len(disc.outputs),
-                nz=len(disc.states),
-                ne=len(system.inputs),
-                np=len(system.parameters),
-                tables=tables,
-                inputs=disc.input_names,
-                outputs=disc.output_names,
-                yd_start=[repr(float(s.start)) for s in disc.outputs],
-            )
+        loop_c = toolchain.render(
+            "sil/templates/sil_loop.in.c",
+            {
+                "name": name,
+                "nx": len(cont.states),
+                "nuc": len(cont.inputs),
+                "nyc": len(cont.outputs),
+                "nud": len(disc.inputs),
+                "nyd": len(disc.outputs),
+                "nz": len(disc.states),
+                "ne": len(system.inputs),
+                "np": len(system.parameters),
+                "tables": tables,
+                "inputs": disc.input_names,
+                "outputs": disc.output_names,
+                "yd_start": [float(s.start) for s in disc.outputs],
+            },
+            build / f"{name}_sil_loop.c",
         )
-        sources = [*gen.sources, build / f"{name}_plant_kernels.c", loop_c]
-        flags = [
-            *shlex.split(compiler()),
-            "-std=c99",
-            "-O2",
-            "-fPIC",
-            "-shared",
-            "-I",
-            str(gen.outdir),
-            "-I",
-            str(build),
-        ]
-        key = hashlib.sha256(shlex.join([*flags, *map(str, sources)]).encode())
-        for src in [*sources, gen.files["header"], gen.files["kernels_h"]]:
-            key.update(src.read_bytes())
-        # Named by its content: the dynamic loader hands back an already loaded library
-        # of the same path, so a process that checks a changed tree must load a new file.
-        self.library = build / f"lib{name}_sil_loop-{key.hexdigest()[:16]}.so"
-        if not self.library.is_file():
-            tmp = self.library.with_name(f".{self.library.name}.{os.getpid()}.tmp")
-            proc = subprocess.run(
-                [*flags, "-o", str(tmp), *map(str, sources), "-lm"], capture_output=True, text=True
-            )
-            if proc.returncode != 0:
-                tmp.unlink(missing_ok=True)
-                raise ModelError(f"building the compiled SIL loop failed:\n{proc.stderr.strip()}")
-            os.replace(tmp, self.library)
-        self._lib = ctypes.CDLL(str(self.library.resolve()))
+        self.library = toolchain.compile(
+            [*gen.sources, build / f"{name}_plant_kernels.c", loop_c],
+            build / f"lib{name}_sil_loop.so",
+            kind="shared",
+            include_dirs=[gen.outdir, build],
+            what=f"building the compiled SIL loop of '{name}'",
+        )
+        self._lib = load_library(self.library)
         dp, ip = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
         self._fn = self._lib.mbd_sil_loop
         self._fn.argtypes = [

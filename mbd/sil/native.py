@@ -3,8 +3,9 @@
 A tree is opened from its directory by the documented file names (``<model>.h``,
 ``<model>.c``, ``<model>_kernels.c/.h``, ``<model>_context.json``), so ``mbd sil --code
 DIR`` checks exactly the code in DIR.  It is compiled with :func:`mbd.codegen.build_shared`
-and driven through :class:`mbd.codegen.CompiledController`; SIL adds the ``float``
-kernel build and gcov line coverage (counters are flushed by unloading the library).
+(the toolchain's strict flags: a tree that warns does not pass) and driven through
+:class:`mbd.codegen.CompiledController`; SIL adds the ``float`` kernel build and gcov
+line coverage (counters are flushed by unloading the library).
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def build_controller(
     flags = ["-O0", "--coverage"] if coverage else ["-O2"]
     if real != "double":
         flags.append(f"-Dcasadi_real={real}")
-    lib = build_shared(gen, build_dir, cflags=tuple(flags), strict=False)
+    lib = build_shared(gen, build_dir, cflags=tuple(flags))
     return CompiledController(gen, lib)
 
 

@@ -7,19 +7,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 from xml.sax.saxutils import quoteattr
 
-import jinja2
 import numpy as np
+
+from mbd.codegen import toolchain
 
 if TYPE_CHECKING:
     from mbd.sil.runner import SilResult
 
 __all__ = ["write_report"]
-
-_ENV = jinja2.Environment(
-    loader=jinja2.FileSystemLoader(Path(__file__).parent / "templates"),
-    autoescape=jinja2.select_autoescape(["html"]),
-    keep_trailing_newline=True,
-)
 
 
 def _plot(result: SilResult, name: str, path: Path) -> None:
@@ -94,14 +89,12 @@ def write_report(result: SilResult, outdir: str | Path, *, plots: bool = True) -
             file = f"sil_{v.name}.png"
             _plot(result, v.name, out / file)
             figures.append({"file": file, "title": f"{v.name}: MIL against SIL and difference"})
-    html = _ENV.get_template("index.html.j2").render(
+    context = {
         **summary,
-        verdicts=result.verdicts,
-        parameter_checks=result.parameters,
-        plots=figures,
-        realtime_factor=result.duration / max(result.sil_seconds, 1e-9),
-        samples=int(np.size(result.sample_index)),
-    )
-    index = out / "index.html"
-    index.write_text(html)
-    return index
+        "verdicts": result.verdicts,
+        "parameter_checks": result.parameters,
+        "plots": figures,
+        "realtime_factor": result.duration / max(result.sil_seconds, 1e-9),
+        "samples": int(np.size(result.sample_index)),
+    }
+    return toolchain.render("sil/templates/index.in.html", context, out / "index.html")

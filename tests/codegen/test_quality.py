@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from codegen_systems import pid_controller
 
-from mbd.codegen import STRICT_CFLAGS, GeneratedCode, compile_objects, generate
+from mbd.codegen import STRICT_CFLAGS, GeneratedCode, compile_objects, generate, toolchain
 from mbd.simulation import ModelController
 
 COMPILERS = [cc for cc in ("gcc", "clang") if shutil.which(cc)]
@@ -171,10 +171,14 @@ def test_sanitized_driver_runs_clean_and_matches_the_model(controller_system, cc
     steps = 300
     driver = tmp_path / "driver.c"
     driver.write_text(_driver(gen, steps))
-    exe = tmp_path / "driver"
-    san = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g", "-O1"]
-    cmd = [cc, *STRICT_CFLAGS, *san, f"-I{gen.outdir}", str(driver), *map(str, gen.sources)]
-    subprocess.run([*cmd, "-o", str(exe), "-lm"], check=True, capture_output=True)
+    exe = toolchain.compile(
+        [driver, *gen.sources],
+        tmp_path / "driver",
+        kind="executable",
+        flags=[*toolchain.SANITIZE_CFLAGS, "-O1"],
+        include_dirs=[gen.outdir],
+        cc=cc,
+    )
     proc = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""

@@ -14,40 +14,27 @@ from can.interfaces.udp_multicast.utils import pack_message, unpack_message
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mbd.targets.posix.build import (
-    RUNTIME_DIR,
-    RUNTIME_SOURCES,
-    SANITIZE_CFLAGS,
-    STRICT_CFLAGS,
-)
+from mbd.codegen import toolchain
+from mbd.targets.posix.build import RUNTIME_DIR, RUNTIME_SOURCES, TARGET_CFLAGS
 
 UNITS = Path(__file__).parent / "c" / "test_rt_units.c"
 RUNTIME = [RUNTIME_DIR / s for s in RUNTIME_SOURCES]
 
 
 def compile_units(tmp_path: Path, flags: list[str]) -> Path:
-    exe = tmp_path / "test_rt_units"
-    subprocess.run(
-        [
-            "cc",
-            *STRICT_CFLAGS,
-            *flags,
-            f"-I{RUNTIME_DIR}",
-            str(UNITS),
-            *map(str, RUNTIME),
-            "-o",
-            str(exe),
-            "-lpthread",
-            "-lm",
-        ],
-        check=True,
-        capture_output=True,
-        text=True,
+    return toolchain.compile(
+        [UNITS, *RUNTIME],
+        tmp_path / "test_rt_units",
+        kind="executable",
+        flags=[*TARGET_CFLAGS, *flags],
+        include_dirs=[RUNTIME_DIR],
+        libs=("-lpthread",),
     )
-    return exe
 
 
-@pytest.mark.parametrize("flags", [["-O2"], list(SANITIZE_CFLAGS)], ids=["plain", "asan_ubsan"])
+@pytest.mark.parametrize(
+    "flags", [["-O2"], list(toolchain.SANITIZE_CFLAGS)], ids=["plain", "asan_ubsan"]
+)
 def test_c_unit_tests_pass_strict_and_sanitized(tmp_path, flags):
     exe = compile_units(tmp_path, flags)
     proc = subprocess.run(
@@ -111,18 +98,12 @@ def test_loop_objects_call_no_allocator_or_printf(pi_target, tmp_path):
     """The glue and the controller (everything the step reaches) link no malloc/printf."""
     forbidden = {"malloc", "calloc", "realloc", "free", "printf", "fprintf", "puts", "fputs"}
     for src in pi_target.sources:
-        obj = tmp_path / (src.stem + ".o")
-        subprocess.run(
-            [
-                "cc",
-                *STRICT_CFLAGS,
-                "-c",
-                *(f"-I{d}" for d in pi_target.include_dirs),
-                str(src),
-                "-o",
-                str(obj),
-            ],
-            check=True,
+        obj = toolchain.compile(
+            [src],
+            tmp_path / (src.stem + ".o"),
+            kind="object",
+            flags=TARGET_CFLAGS,
+            include_dirs=pi_target.include_dirs,
         )
         nm = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True, check=True)
         undefined = {line.split()[-1] for line in nm.stdout.splitlines() if line.strip()}
@@ -132,19 +113,11 @@ def test_loop_objects_call_no_allocator_or_printf(pi_target, tmp_path):
 # ---------------------------------------------------------------------- wire format
 @pytest.fixture(scope="module")
 def codec(tmp_path_factory):
-    lib = tmp_path_factory.mktemp("codec") / "librt_msgpack.so"
-    subprocess.run(
-        [
-            "cc",
-            *STRICT_CFLAGS,
-            "-O1",
-            "-shared",
-            "-fPIC",
-            str(RUNTIME_DIR / "rt_msgpack.c"),
-            "-o",
-            str(lib),
-        ],
-        check=True,
+    lib = toolchain.compile(
+        [RUNTIME_DIR / "rt_msgpack.c"],
+        tmp_path_factory.mktemp("codec") / "librt_msgpack.so",
+        kind="shared",
+        flags=[*TARGET_CFLAGS, "-O1"],
     )
     return ctypes.CDLL(str(lib))
 

@@ -24,7 +24,7 @@ Public API (each name is imported on first use):
   exported symbols, start values against the model's) and :func:`check_fmu` (raise if
   there is any), in :mod:`~mbd.codegen.fmu.validation`;
 - errors (:mod:`~mbd.codegen.fmu.errors`): :class:`FmuError` and its children
-  :class:`FmuBuildError`, :class:`FmuValidationError`, :class:`UnsupportedFeature`.
+  :class:`FmuValidationError`, :class:`UnsupportedFeature`.
 
 Example
 -------
@@ -44,7 +44,6 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "mbd.codegen.fmu.variables": ["VariableTable", "variable_table"],
         "mbd.codegen.fmu.validation": ["check_fmu", "validate"],
         "mbd.codegen.fmu.errors": [
-            "FmuBuildError",
             "FmuError",
             "FmuValidationError",
             "UnsupportedFeature",

@@ -1,35 +1,26 @@
 """Compile an FMU's sources into the platform binary and pack the archive.
 
-The binary is built against the FMI headers that fmpy ships, as C99 with
-``-fPIC -fvisibility=hidden`` (the headers mark the ``fmi*`` functions visible, so they
-are the only exported symbols), warnings as errors, and libm linked explicitly.
+The binary is built by :func:`mbd.codegen.toolchain.compile` against the FMI headers that
+fmpy ships: a strict C99 shared library with ``-fvisibility=hidden`` (the headers mark the
+``fmi*`` functions visible, so they are the only exported symbols) and libm linked
+explicitly.
 """
 
 from __future__ import annotations
 
-import os
-import shlex
-import subprocess
 import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import fmpy
 
-from mbd.codegen.fmu.errors import FmuBuildError
+from mbd.codegen import toolchain
 
 __all__ = ["CFLAGS", "binary_dir", "compile_binary", "fmi_headers", "pack"]
 
-CFLAGS = (
-    "-std=c99",
-    "-O2",
-    "-fPIC",
-    "-fvisibility=hidden",
-    "-Wall",
-    "-Wextra",
-    "-pedantic",
-    "-Werror",
-)
+# The FMU's flags after the toolchain's strict shared-library set: only the fmi* functions,
+# which the FMI headers mark visible, are exported.
+CFLAGS = ("-O2", "-fvisibility=hidden")
 
 
 def fmi_headers() -> Path:
@@ -44,33 +35,15 @@ def binary_dir(fmi: int) -> str:
 
 def compile_binary(sources: Sequence[Path], identifier: str, outdir: Path) -> Path:
     """Compile ``sources`` (their directory is on the include path) to ``<identifier>.so``."""
-    outdir.mkdir(parents=True, exist_ok=True)
-    out = outdir / f"{identifier}.so"
-    cc = shlex.split(os.environ.get("CC", "cc"))
-    src_dir = Path(sources[0]).parent
-    cmd = [
-        *cc,
-        *CFLAGS,
-        "-shared",
-        f"-I{fmi_headers()}",
-        f"-I{src_dir}",
-        *[str(s) for s in sources],
-        "-o",
-        str(out),
-        "-Wl,--no-as-needed",
-        "-lm",
-    ]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    except FileNotFoundError:
-        raise FmuBuildError(
-            f"C compiler '{cc[0]}' not found; install gcc or set CC to a C99 compiler"
-        ) from None
-    if proc.returncode != 0:
-        raise FmuBuildError(
-            f"compiling FMU '{identifier}' failed ({shlex.join(cmd)}):\n{proc.stderr.strip()}"
-        )
-    return out
+    return toolchain.compile(
+        sources,
+        outdir / f"{identifier}.so",
+        kind="shared",
+        flags=CFLAGS,
+        include_dirs=[fmi_headers(), Path(sources[0]).parent],
+        libs=("-Wl,--no-as-needed",),  # libm stays a needed library (the validation checks)
+        what=f"compiling FMU '{identifier}'",
+    )
 
 
 def pack(path: Path, members: dict[str, Path | str]) -> Path:

@@ -1,10 +1,14 @@
-"""Exceptions of the FMU exporter, all :class:`~mbd.system.ModelError` subclasses."""
+"""Exceptions of the FMU exporter, all :class:`~mbd.system.ModelError` subclasses.
+
+A compiler failure is the toolchain's :class:`~mbd.codegen.errors.CompileError`, as in
+every stage.
+"""
 
 from __future__ import annotations
 
 from mbd.system import ModelError
 
-__all__ = ["FmuBuildError", "FmuError", "FmuValidationError", "UnsupportedFeature"]
+__all__ = ["FmuError", "FmuValidationError", "UnsupportedFeature"]
 
 
 class FmuError(ModelError):
@@ -13,10 +17,6 @@ class FmuError(ModelError):
 
 class UnsupportedFeature(FmuError):
     """The model needs something the FMU runtime cannot do; the message names the feature."""
-
-
-class FmuBuildError(FmuError):
-    """Compiling or packing the FMU failed (the message carries the compiler output)."""
 
 
 class FmuValidationError(FmuError):

@@ -3,8 +3,10 @@
 The runtime (``runtime/``: ``model.h``, ``variables.c``, ``cosimulation.c``, the state
 machine ``instance.h``/``instance.c`` and one ``fmi2_runtime.c`` or ``fmi3_runtime.c``)
 is copied unchanged; the per-model part is
-``config.h`` and ``model.c`` rendered from the variable table (templates in
-``templates/``, one context dict that :func:`render_context` returns) and the CasADi
+``config.h`` and ``model.c`` rendered from the variable table (templates
+``templates/config.in.h`` and ``templates/model.in.c``, one context dict that
+:func:`render_context` returns, dumped beside them as ``<identifier>_context.json``
+but not packed into the FMU) and the CasADi
 kernels of the partition's two functions from :func:`mbd.codegen.kernels.generate_kernels`.
 """
 
@@ -14,16 +16,15 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-import jinja2
-
 from mbd import __version__
+from mbd.codegen import toolchain
 from mbd.codegen.fmu.variables import VariableTable
 from mbd.codegen.kernels import generate_kernels
 
 __all__ = ["RUNTIME_DIR", "render_context", "write_sources"]
 
 RUNTIME_DIR = Path(__file__).parent / "runtime"
-_TEMPLATES = Path(__file__).parent / "templates"
+_TEMPLATES = "codegen/fmu/templates"
 _SHARED = ("model.h", "instance.h", "instance.c", "variables.c", "cosimulation.c")
 
 _KIND_C = {
@@ -40,25 +41,16 @@ _KIND_C = {
 }
 
 
-def _c_string(text: str) -> str:
-    return text.replace("\\", "\\\\").replace('"', '\\"')
-
-
-def _c_comment(text: str) -> str:
-    return text.replace("*/", "* /")
-
-
 def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dict[str, Any]:
     """The plain dict the templates see (the contract between Python and the C part)."""
     sizes = table.sizes
     slots = [
         {
             "value_reference": v.value_reference,
-            "name": _c_comment(v.name),
-            "name_c": _c_string(v.name),
-            "unit": _c_comment(v.unit),
+            "name": v.name,
+            "unit": v.unit,
             "kind_c": _KIND_C[v.kind],
-            "start_c": repr(float(v.start)) if v.start is not None else "0.0",
+            "start": None if v.start is None else float(v.start),
         }
         for v in table.variables
     ]
@@ -71,7 +63,7 @@ def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dic
     }[table.part]
     return {
         "version": __version__,
-        "model": _c_comment(table.model_name),
+        "model": table.model_name,
         "identifier": table.model_identifier,
         "kernels": f"{table.model_identifier}_kernels",
         "part": table.part,
@@ -81,7 +73,7 @@ def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dic
         **sizes,
         "layout": {"yd": 0, **table.layout},
         "vr_step": table.layout["step"] if plant or loop else len(table.variables),
-        "period": repr(table.period) if table.period is not None else "0.0",
+        "period": float(table.period) if table.period is not None else 0.0,
         "nscratch": nscratch + 1,
         "nuc": sizes.get("nuc", 0),
         "nud": sizes.get("nud", 0),
@@ -93,7 +85,7 @@ def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dic
         "sampled": int(table.part == "controller"),
         "hybrid": int(loop),
         "has_dd": int(plant),
-        "me_refusal": _c_string(table.me_refusal or ""),
+        "me_refusal": table.me_refusal or "",
     }
 
 
@@ -105,15 +97,11 @@ def write_sources(table: VariableTable, fmi: int, outdir: str | Path) -> list[Pa
     written = list(kernels.write(outdir))
     for name in (*_SHARED, f"fmi{fmi}_runtime.c"):
         written.append(Path(shutil.copyfile(RUNTIME_DIR / name, outdir / name)))
-    env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(_TEMPLATES),
-        undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True,
-        autoescape=False,
-    )
     context = render_context(table, kernels.work)
-    for name in ("config.h", "model.c"):
+    dumped = outdir / f"{table.model_identifier}_context.json"  # beside, not in the FMU
+    for template, name in (("config.in.h", "config.h"), ("model.in.c", "model.c")):
         path = outdir / name
-        path.write_text(env.get_template(f"{name}.j2").render(context))
-        written.append(path)
+        written.append(
+            toolchain.render(f"{_TEMPLATES}/{template}", context, path, context_file=dumped)
+        )
     return written

@@ -1,4 +1,3 @@
-{% import "c_macros.j2" as c %}
 {% set M = model.name %}{% set U = model.upper %}
 /* {{ M }}.h: controller of model '{{ M }}'.
 {% if model.description %}
@@ -31,7 +30,7 @@
  *
  * Constant parameters, folded into the kernels:
 {% for c in constants %}
- *   {{ c.name | c_comment }} = {{ c.value | c_real }}{% if c.unit %} [{{ c.unit | c_comment }}]{% endif %}{% if c.description %}  {{ c.description | c_comment }}{% endif %}
+ *   {{ c.name | c_comment }} = {{ c.value | c_double }}{% if c.unit %} [{{ c.unit | c_comment }}]{% endif %}{% if c.description %}  {{ c.description | c_comment }}{% endif %}
 
 {% endfor %}
 {% endif %}
@@ -47,7 +46,7 @@
 extern "C" {
 #endif
 
-#define {{ U }}_TS {{ Ts | c_real }} /* sample period [s] */
+#define {{ U }}_TS {{ Ts | c_double }} /* sample period [s] */
 #define {{ U }}_N_INPUTS {{ n.inputs }}
 #define {{ U }}_N_OUTPUTS {{ n.outputs }}
 #define {{ U }}_N_STATES {{ n.states }}
@@ -123,23 +122,23 @@ typedef struct {
 } {{ M }}_t;
 
 /* Nominal parameters, states at their start values, guard counters at zero. */
-{{ c.proto("void " ~ M ~ "_init", [M ~ "_t *m"]) }}
+{{ c_prototype("void " ~ M ~ "_init", [M ~ "_t *m"]) }}
 /* One sample: y = G(z, u, p), then z = F(z, u, p), behind the guard (see above). */
-{{ c.proto("void " ~ M ~ "_step", [M ~ "_t *m", "const " ~ M ~ "_inputs_t *u", M ~ "_outputs_t *y"]) }}
+{{ c_prototype("void " ~ M ~ "_step", [M ~ "_t *m", "const " ~ M ~ "_inputs_t *u", M ~ "_outputs_t *y"]) }}
 /* End of use; the instance holds no resources outside itself. */
-{{ c.proto("void " ~ M ~ "_terminate", [M ~ "_t *m"]) }}
+{{ c_prototype("void " ~ M ~ "_terminate", [M ~ "_t *m"]) }}
 /* The outputs a watchdog applies (each output's declared safe value, 0 when unset). */
-{{ c.proto("void " ~ M ~ "_safe_outputs", [M ~ "_outputs_t *y"]) }}
+{{ c_prototype("void " ~ M ~ "_safe_outputs", [M ~ "_outputs_t *y"]) }}
 /* Set tunable parameter `index` (order of {{ M }}_param_names): 0 ok,
  * -1 bad index, -2 value not finite (the parameter keeps its value). */
-{{ c.proto("int " ~ M ~ "_set_param", [M ~ "_t *m", "int index", "double value"]) }}
+{{ c_prototype("int " ~ M ~ "_set_param", [M ~ "_t *m", "int index", "double value"]) }}
 /* Read tunable parameter `index` (order of {{ M }}_param_names) into *value: 0 ok,
  * -1 bad index (*value untouched).  After {{ M }}_init() these are the defaults the
  * controller runs with, which SIL and HIL compare with the model's values. */
-{{ c.proto("int " ~ M ~ "_get_param", ["const " ~ M ~ "_t *m", "int index", "double *value"]) }}
+{{ c_prototype("int " ~ M ~ "_get_param", ["const " ~ M ~ "_t *m", "int index", "double *value"]) }}
 /* sizeof({{ M }}_t), for callers that allocate instances without this header
  * (ctypes). */
-{{ c.proto("size_t " ~ M ~ "_instance_size", ["void"]) }}
+{{ c_prototype("size_t " ~ M ~ "_instance_size", ["void"]) }}
 
 /* Names, in struct order, each table ending with a null pointer. */
 extern const char *const {{ M }}_input_names[];

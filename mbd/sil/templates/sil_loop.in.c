@@ -83,7 +83,7 @@ int mbd_sil_loop(int n, int sub, const double *ext, const double *x0, const doub
     for (i = 0; i < NYC; ++i) yc[i] = 0.0;
     for (i = 0; i < NZ; ++i) zk[i] = mbd_loop_m.z[i];
 {% for s in yd_start %}
-    yd[{{ loop.index0 }}] = {{ s }};
+    yd[{{ loop.index0 }}] = {{ s | c_double }};
 {% endfor %}
     for (k = 0; k <= n; ++k) {
         const double *e0 = ext + (size_t)(2 * k) * NE;

@@ -54,6 +54,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--out", type=Path, required=True, help="output directory")
     p.add_argument("--dbc", type=Path, help="use this DBC instead of generating one")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter value")
-    p.add_argument("--cc", default="cc", help="C compiler (default cc)")
+    p.add_argument("--cc", help="C compiler (default $CC, else cc)")
     p.add_argument("--sanitize", action="store_true", help="build with AddressSanitizer and UBSan")
     p.set_defaults(func=_cmd_build)

@@ -17,6 +17,8 @@ import numpy as np
 import pytest
 from fmu_helpers import oscillator, servo_loop
 
+from mbd.codegen import toolchain
+
 HARNESS_2 = r"""
 #include <stdarg.h>
 #include <math.h>
@@ -305,27 +307,15 @@ def test_runtime_is_clean_under_sanitizers(exported, fmi, name, tmp_path):
                 zf.extract(name, tmp_path)
     src = tmp_path / "sources"
     (src / "harness.c").write_text(HARNESS_2 if fmi == 2 else HARNESS_3)
-    exe = tmp_path / "harness"
     headers = f"{fmpy.__path__[0]}/c-code"
     files = [f"fmi{fmi}_runtime.c", "instance.c", "variables.c", "cosimulation.c", "model.c"]
     files.append("harness.c")
-    subprocess.run(
-        [
-            "cc",
-            "-std=c99",
-            "-g",
-            "-O1",
-            "-fsanitize=address,undefined",
-            "-fno-sanitize-recover=all",
-            f"-I{headers}",
-            f"-I{src}",
-            *[str(src / f) for f in files],
-            "-o",
-            str(exe),
-            "-lm",
-        ],
-        check=True,
-        capture_output=True,
+    exe = toolchain.compile(
+        [src / f for f in files],
+        tmp_path / "harness",
+        kind="executable",
+        flags=[*toolchain.SANITIZE_CFLAGS, "-O1"],
+        include_dirs=[headers, src],
     )
     run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
