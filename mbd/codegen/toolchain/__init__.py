@@ -12,9 +12,10 @@
   literals every generator writes, as Jinja filters of the same names.
 
 >>> from mbd.codegen import toolchain
->>> toolchain.command(["pid.c"], "libpid.so", kind="shared", cc="cc")  # doctest: +SKIP
-['cc', '-std=c99', '-Wall', '-Wextra', '-Werror', '-pedantic', '-fPIC', '-O2', '-shared',
- 'pid.c', '-o', 'libpid.so', '-lm']
+>>> toolchain.command(["pid.c"], "libpid.so", kind="shared", cc="cc")[:8]  # then $CFLAGS
+['cc', '-std=c99', '-Wall', '-Wextra', '-Werror', '-pedantic', '-fPIC', '-O2']
+>>> print(toolchain.c_string("??="), toolchain.c_double(0.1))
+"?\\?=" 0.1
 """
 
 from mbd.codegen.errors import CLiteralError, CompileError

@@ -3,8 +3,8 @@
 :mod:`mbd.codegen.toolchain.compiler` computes the key (compiler identity, command line,
 preprocessed sources); this module only stores and fetches files by key.
 
-- **Where:** ``$MBD_CACHE_DIR/cc`` if that variable is set, else
-  ``$XDG_CACHE_HOME/mbd/cc``, else ``~/.cache/mbd/cc`` (created with mode 0700: the
+- **Where:** ``$MBD_CACHE_DIR/compile`` if that variable is set, else
+  ``$XDG_CACHE_HOME/mbd/compile``, else ``~/.cache/mbd/compile`` (created with mode 0700: the
   cache is one user's, since a shared one could be poisoned).
 - **How big:** at most ``$MBD_CC_CACHE_MB`` megabytes (default 512); after each store
   the least recently used entries (by modification time, which a hit refreshes) are
@@ -37,9 +37,9 @@ _STALE_TMP_SECONDS = 3600.0  # a temporary file this old belongs to a process th
 def cache_dir() -> Path:
     """The directory of the compile cache (see the module docstring)."""
     if os.environ.get("MBD_CACHE_DIR"):
-        return Path(os.environ["MBD_CACHE_DIR"]) / "cc"
+        return Path(os.environ["MBD_CACHE_DIR"]) / "compile"
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "mbd" / "cc"
+    return Path(base) / "mbd" / "compile"
 
 
 def _limit_bytes() -> int:

@@ -262,13 +262,13 @@ def build(
     outdir = Path(outdir)
     sources, includes, layout, dbc_path, memory = generate_target(system, outdir, dbc=dbc)
     exe = (outdir / f"{system.name}_rt{suffix}").resolve()
-    how = {
-        "kind": "executable",
-        "flags": [*TARGET_CFLAGS, *cflags, *(toolchain.SANITIZE_CFLAGS if sanitize else ())],
-        "include_dirs": [p.resolve() for p in includes],
-        "libs": ("-lpthread",),
-        "cc": cc,
-    }
+    how = dict(  # one set of arguments for the build and the Makefile's command
+        kind="executable",
+        flags=[*TARGET_CFLAGS, *cflags, *(toolchain.SANITIZE_CFLAGS if sanitize else ())],
+        include_dirs=[p.resolve() for p in includes],
+        libs=("-lpthread",),
+        cc=cc,
+    )
     compiled = [*runtime_sources(outdir.resolve() / "runtime"), *(p.resolve() for p in sources)]
     toolchain.compile(compiled, exe, **how)
     makefile = _makefile(toolchain.command(compiled, exe, **how), exe)
