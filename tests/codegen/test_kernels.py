@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import ctypes
 import shutil
-import subprocess
 
 import casadi as ca
 import numpy as np
 import pytest
 
+from mbd.codegen import toolchain
 from mbd.codegen.kernels import generate_kernels
-
-STRICT = ["-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", "-pedantic", "-shared", "-fPIC"]
 
 
 def _function() -> ca.Function:
@@ -24,8 +22,7 @@ def _function() -> ca.Function:
 def _compiled(tmp_path, nonnull: bool):
     ks = generate_kernels("kt", {"kt_f": _function()}, nonnull_inputs=nonnull)
     c_path, _ = ks.write(tmp_path / str(nonnull))
-    lib = c_path.with_suffix(".so")
-    subprocess.run(["cc", *STRICT, str(c_path), "-o", str(lib), "-lm"], check=True)
+    lib = toolchain.compile([c_path], c_path.with_suffix(".so"), kind="shared", flags=("-O1",))
     return ks, ctypes.CDLL(str(lib))
 
 

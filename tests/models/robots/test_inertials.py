@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import ctypes
 import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
+from mbd.codegen import toolchain
 from mbd.codegen.kernels import generate_kernels
 from mbd.models.robots import puma560, stanford
 from mbd.models.robots.inertials import INERTIAL_NAMES, standard_inertials
@@ -43,9 +43,7 @@ def test_parameters_are_named_per_joint_and_tunable_by_pattern(puma_rigid):
 def _compile(ks, tmp_path) -> ctypes.CDLL:
     c_path, _ = ks.write(tmp_path)
     lib = tmp_path / f"lib{ks.basename}.so"
-    flags = ["-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", "-pedantic", "-shared", "-fPIC"]
-    subprocess.run(["cc", *flags, str(c_path), "-o", str(lib), "-lm"], check=True)
-    return ctypes.CDLL(str(lib))
+    return ctypes.CDLL(str(toolchain.compile([c_path], lib, kind="shared", flags=("-O1",))))
 
 
 class _Kernels:
