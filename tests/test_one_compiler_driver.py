@@ -23,7 +23,6 @@ STARTS_PROCESSES = {
     "sil/native.py": "gcov on the coverage data of an instrumented run",
     "targets/posix/build.py": "the built target executable, for its --info",
     "hil/bus.py": "ip link (SocketCAN interfaces)",
-    "hil/cli.py": "the HIL session re-executed under unshare",
     "hil/lifecycle.py": "the HIL session re-executed under unshare",
     "hil/session.py": "the target executable and ip link",
     "demo/hil_step.py": "the `mbd hil` command of the demo's HIL step",
@@ -88,7 +87,7 @@ def test_only_listed_modules_start_processes():
         f"{unlisted} start processes; compile through mbd.codegen.toolchain, or list the "
         "module in STARTS_PROCESSES with what it runs if that is not a C compiler"
     )
-    assert COMPILER_MODULE in starting
+    assert starting == set(STARTS_PROCESSES), "a listed module no longer starts processes"
 
 
 def test_exactly_one_module_names_a_c_compiler():
