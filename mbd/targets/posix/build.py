@@ -57,7 +57,6 @@ __all__ = [
     "build_fuzzer",
     "generate_target",
     "glue_context",
-    "runtime_sources",
 ]
 
 RUNTIME_DIR = Path(__file__).parent
@@ -217,7 +216,7 @@ def generate_target(
     return sources, includes, layout, dbc_path, dict(gen.memory)
 
 
-def runtime_sources(runtime_dir: Path = RUNTIME_DIR, *, main: bool = True) -> list[Path]:
+def _runtime_sources(runtime_dir: Path = RUNTIME_DIR, *, main: bool = True) -> list[Path]:
     """The runtime's C files in ``runtime_dir`` (``rt_main.c`` too when ``main``)."""
     return [runtime_dir / s for s in (*RUNTIME_SOURCES, *(("rt_main.c",) if main else ()))]
 
@@ -269,7 +268,7 @@ def build(
         libs=("-lpthread",),
         cc=cc,
     )
-    compiled = [*runtime_sources(outdir.resolve() / "runtime"), *(p.resolve() for p in sources)]
+    compiled = [*_runtime_sources(outdir.resolve() / "runtime"), *(p.resolve() for p in sources)]
     toolchain.compile(compiled, exe, **how)
     makefile = _makefile(toolchain.command(compiled, exe, **how), exe)
     toolchain.write_atomic(outdir / f"Makefile{suffix}", makefile)
@@ -297,7 +296,7 @@ def build_fuzzer(result: BuildResult, *, cc: str | None = None) -> Path:
     :data:`mbd.codegen.toolchain.FUZZER_CC`, not ``$CC``."""
     runtime = result.outdir / "runtime"
     return toolchain.compile(
-        [*runtime_sources(runtime, main=False), runtime / "rt_fuzz.c", *result.sources],
+        [*_runtime_sources(runtime, main=False), runtime / "rt_fuzz.c", *result.sources],
         result.outdir / f"{result.name}_fuzz",
         kind="executable",
         flags=[*TARGET_CFLAGS, *toolchain.FUZZER_CFLAGS],
