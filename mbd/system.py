@@ -164,10 +164,19 @@ class _Partition:
 
 @dataclass(frozen=True)
 class Continuous(_Partition):
-    """The continuous partition: ``f(x, u, p) -> xdot`` and ``g(x, u, p) -> y``."""
+    """The continuous partition: ``f(x, u, p) -> xdot`` and ``g(x, u, p) -> y``.
+
+    With ``events`` (:class:`mbd.events.Events`: zero crossings, modes, re-initialisation,
+    time events) both take the mode vector too: ``f(x, u, p, m)``, ``g(x, u, p, m)``.
+    """
 
     f: ca.Function = field(repr=False, default=None)
     g: ca.Function = field(repr=False, default=None)
+    events: Any = field(repr=False, default=None)
+
+    @property
+    def has_events(self) -> bool:
+        return self.events is not None
 
     @classmethod
     def from_sx(
@@ -216,6 +225,12 @@ class Discrete(_Partition):
         F = ca.Function("F", [z, u, p], [z_next], ["z", "u", "p"], ["z_next"], {"cse": True})
         G = ca.Function("G", [z, u, p], [y], ["z", "u", "p"], ["y"], {"cse": True})
         return cls(_signals(states), _signals(inputs), _signals(outputs), Ts, F, G)
+
+
+def _events_from_dict(d: Mapping[str, Any]) -> Any:
+    from mbd.events import Events  # mbd.events builds on this module
+
+    return Events.from_dict(d)
 
 
 class System:
@@ -404,17 +419,27 @@ class System:
                 continue
             label = f"{where}, {type(part).__name__.lower()} partition"
             nx, nu, ny = len(part.states), len(part.inputs), len(part.outputs)
+            events = getattr(part, "events", None)
+            n_in = 3 if events is None else 4  # with events f and g also take the modes m
             for fname, nout in ((fa, nx), (fb, ny)):
                 fn = getattr(part, fname)
                 if fn is None:
                     raise InconsistentSystem(f"{label}: function {fname} is missing")
-                got = [fn.size1_in(i) for i in range(3)] + [fn.size1_out(0)]
+                got = [fn.size1_in(i) for i in range(min(fn.n_in(), 3))] + [fn.size1_out(0)]
                 want = [nx, nu, np_, nout]
-                if fn.n_in() != 3 or got != want:
+                if fn.n_in() != n_in or got != want:
                     raise InconsistentSystem(
-                        f"{label}: {fname} has sizes (x/z={got[0]}, u={got[1]}, p={got[2]}) -> "
-                        f"{got[3]}, expected ({want[0]}, {want[1]}, {want[2]}) -> {want[3]}"
+                        f"{label}: {fname} has {fn.n_in()} inputs of sizes {got[:-1]} -> "
+                        f"{got[-1]}, expected {n_in} inputs (x/z={want[0]}, u={want[1]}, "
+                        f"p={want[2]}" + (")" if events is None else ", m)") + f" -> {want[3]}"
                     )
+                if events is not None and fn.size1_in(3) != len(events.modes):
+                    raise InconsistentSystem(
+                        f"{label}: {fname} takes {fn.size1_in(3)} modes, the events declare "
+                        f"{len(events.modes)}"
+                    )
+            if events is not None:
+                events.check(part, [p.name for p in self.parameters], where)
         if self.discrete is not None and not self.discrete.Ts > 0:
             raise InconsistentSystem(f"{where}: discrete sample period Ts must be > 0")
 
@@ -436,6 +461,10 @@ class System:
         ``x0`` defaults to the states' start values, ``u0`` to the inputs' start values.
         """
         part = self.continuous or self.discrete
+        if getattr(part, "events", None) is not None:
+            from mbd.events import require_no_events
+
+            require_no_events(self, "linearisation")
         fa, fb = (part.f, part.g) if self.continuous else (part.F, part.G)
         x = np.asarray(part.x0 if x0 is None else x0, dtype=float)
         if isinstance(u0, Mapping):
@@ -502,6 +531,8 @@ class System:
                 d["Ts"] = part.Ts
             for fn in funcs:
                 d[fn] = getattr(part, fn).serialize()
+            if getattr(part, "events", None) is not None:  # absent without events: same hash
+                d["events"] = part.events.to_dict()
             return d
 
         return {
@@ -538,6 +569,7 @@ class System:
                 sigs(c["outputs"]),
                 ca.Function.deserialize(c["f"]),
                 ca.Function.deserialize(c["g"]),
+                _events_from_dict(c["events"]) if c.get("events") else None,
             )
         if d.get("discrete"):
             c = d["discrete"]
