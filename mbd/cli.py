@@ -128,6 +128,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     sys_ = load(args.model)
     params = parse_assignments(args.set)
     res = sys_.simulate(args.stop, dt=args.dt, params=params, method=args.method)
+    if args.events:
+        for event in res.events:
+            print(event.line())
+        if not res.events:
+            print(f"{sys_.name}: no events up to t = {res.t[-1]:g} s")
     if args.out:
         print(f"wrote {res.to_csv(args.out)}")
     if args.plot:
@@ -156,7 +161,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model")
     p.add_argument("--stop", type=float, required=True, help="stop time [s]")
     p.add_argument("--dt", type=float, default=None, help="step [s] (default 1 ms or Ts)")
-    p.add_argument("--method", choices=["rk4", "cvodes"], default="rk4")
+    p.add_argument(
+        "--method",
+        choices=["rk4", "cvodes", "dop853", "rk45", "radau", "bdf", "lsoda"],
+        default="rk4",
+        help="integrator (a model with events: a SciPy solver; rk4 means dop853 there)",
+    )
+    p.add_argument("--events", action="store_true", help="print the event log")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter value")
     p.add_argument("--out", type=Path, help="write the result as CSV")
     p.add_argument("--plot", type=Path, help="write a PNG plot")

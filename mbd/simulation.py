@@ -68,6 +68,8 @@ class SimulationResult:
     signals: dict[str, np.ndarray]
     units: dict[str, str] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+    #: The event log of a model with events (:class:`mbd.event_simulation.EventRecord`).
+    events: list[Any] = field(default_factory=list)
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
@@ -186,7 +188,17 @@ def simulate(
     With a discrete partition ``Ts`` must be an integer multiple of ``dt``.
     ``controller`` replaces the evaluation of the discrete partition (default: the
     model's own functions), which is how SIL runs generated code in the same loop.
+    A model with state or time events is simulated by
+    :func:`mbd.event_simulation.simulate_events` (error-controlled steps, event location);
+    ``method`` then names its solver, and the default ``"rk4"`` means ``"dop853"``.
     """
+    if system.continuous is not None and getattr(system.continuous, "events", None) is not None:
+        from mbd.event_simulation import simulate_events
+
+        return simulate_events(
+            system, stop, dt=dt, inputs=inputs, params=params, x0=x0, z0=z0, method=method,
+            rtol=rtol, atol=atol, controller=controller,
+        )  # fmt: skip
     if not (math.isfinite(stop) and stop > 0):
         raise SimulationError(f"model '{system.name}': stop time must be > 0, got {stop}")
     if method not in ("rk4", "cvodes"):

@@ -1,0 +1,74 @@
+"""MIL with events (mbd.event_simulation): location, time events, iteration bounds, CLI."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from mbd.event_simulation import SOLVERS
+from mbd.events import Indicator, TimeEvent, hybrid_continuous
+from mbd.simulation import SimulationError, simulate
+from mbd.system import Parameter, Signal, System
+
+
+def sawtooth(direction=+1, m_next=None, modes=()):
+    """x' = 1; when x rises through c: x := 0.  Resets at t = c, 2c, ... (analytic)."""
+    x, m = ca.SX.sym("x"), ca.SX.sym("m", len(modes))
+    c = ca.SX.sym("c")
+    cont = hybrid_continuous(
+        states=[Signal("x")], inputs=[], outputs=["y"], modes=list(modes),
+        indicators=[Indicator("top", direction)], x=x, u=None, p=c, m=m,
+        xdot=1.0, y=x, zc=x - c, m_next=None if m_next is None else m_next(m),
+        x_next=ca.if_else(x >= c, 0.0, x),
+    )  # fmt: skip
+    return System("sawtooth", parameters=[Parameter("c", 0.3)], continuous=cont)
+
+
+def periods(start=0.0):
+    """x' = mode, mode = floor(t / T) set at the time events t = k T (T = 0.25 s)."""
+    x, m, t, T = ca.SX.sym("x"), ca.SX.sym("mode"), ca.SX.sym("t"), ca.SX.sym("T")
+    cont = hybrid_continuous(
+        states=[Signal("x")], inputs=[], outputs=["y"], modes=[Signal("mode")],
+        indicators=[], x=x, u=None, p=T, m=m, t=t, xdot=m, y=x, zc=[],
+        m_next=ca.floor(t / T), time_events=[TimeEvent("tick", start, "T")],
+    )  # fmt: skip
+    return System("periods", parameters=[Parameter("T", 0.25, "s")], continuous=cont)
+
+
+def test_state_events_are_located_on_the_crossed_side_in_their_direction():
+    res = simulate(sawtooth(), 1.0, dt=0.01)
+    times = [e.t for e in res.events]
+    np.testing.assert_allclose(times, [0.3, 0.6, 0.9], rtol=1e-12)
+    assert all(e.causes == ("top",) and e.states_before["x"] >= 0.3 for e in res.events)
+    assert all(e.states_after["x"] == 0.0 for e in res.events)
+    # between events the grid follows x = t - 0.3 k exactly (the dense output of a line)
+    last = np.array([max([0.0] + [te for te in times if te <= t]) for t in res.t])
+    np.testing.assert_allclose(res["x"], res.t - last, atol=1e-12)
+    falling = simulate(sawtooth(direction=-1), 1.0, dt=0.01)
+    assert falling.events == [] and falling["x"][-1] == pytest.approx(1.0, abs=1e-12)
+
+
+def test_time_events_are_hit_exactly_and_every_solver_agrees():
+    res = simulate(periods(), 1.1, dt=0.05)
+    ticks = [e for e in res.events if e.kind == "time"]
+    assert [e.t for e in ticks] == [0.25, 0.5, 0.75, 1.0]
+    assert [e.modes_after["mode"] for e in ticks] == [1.0, 2.0, 3.0, 4.0]
+    # x' = k on [k T, (k+1) T): x(1.1) = T (0 + 1 + 2 + 3) + 4 (1.1 - 1.0)
+    exact = 0.25 * 6 + 4 * 0.1
+    assert res["x"][-1] == pytest.approx(exact, rel=1e-12)
+    for method in SOLVERS:
+        assert simulate(periods(), 1.1, dt=0.05, method=method)["x"][-1] == pytest.approx(
+            exact, rel=1e-9
+        )
+
+
+def test_event_iteration_and_mode_values_are_bounded_and_named():
+    toggling = sawtooth(m_next=lambda m: 1 - m, modes=["m"])
+    with pytest.raises(SimulationError, match="did not settle in 20 iterations.*still .*: m"):
+        simulate(toggling, 1.0)
+    half = sawtooth(m_next=lambda m: m + 0.5, modes=["m"])
+    with pytest.raises(SimulationError, match="mode 'm' is 0.5 .*whole numbers"):
+        simulate(half, 1.0)
+    with pytest.raises(SimulationError, match="cvodes integrator does not report"):
+        simulate(sawtooth(), 1.0, method="cvodes")
+    with pytest.raises(SimulationError, match="unknown method 'euler'"):
+        simulate(sawtooth(), 1.0, method="euler")
