@@ -37,6 +37,16 @@ CATALOG["dc_motor_speed_pi"] = Entry(
     "dc_motor under a sampled (1 ms) speed PI with anti-windup and voltage limits",
 )
 
+# models with state events (mbd/models/hybrid.py)
+CATALOG["bouncing_ball"] = Entry(
+    "mbd.models.hybrid:bouncing_ball",
+    "ball bouncing on a floor (restitution e): impacts as state events with re-initialisation",
+)
+CATALOG["stick_slip"] = Entry(
+    "mbd.models.hybrid:stick_slip",
+    "mass on a spring on a moving belt, Coulomb friction with stiction: stick-slip cycles",
+)
+
 # vehicles (mbd/models/vehicles)
 CATALOG["ackermann_bus"] = Entry(
     "mbd.models.vehicles.bus:ackermann_bus",

@@ -4,6 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from mbd.cli import main
 from mbd.event_simulation import SOLVERS
 from mbd.events import Indicator, TimeEvent, hybrid_continuous
 from mbd.simulation import SimulationError, simulate
@@ -72,3 +73,12 @@ def test_event_iteration_and_mode_values_are_bounded_and_named():
         simulate(sawtooth(), 1.0, method="cvodes")
     with pytest.raises(SimulationError, match="unknown method 'euler'"):
         simulate(sawtooth(), 1.0, method="euler")
+
+
+def test_mbd_simulate_prints_the_event_log(capsys):
+    assert main(["simulate", "bouncing_ball", "--stop", "1.5", "--events"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    events = [line for line in out if line.startswith("t = ")]
+    assert len(events) == 2 and "floor" in events[0] and "impacts 0 -> 1" in events[0]
+    assert float(events[0].split()[2]) == pytest.approx(np.sqrt(2 / 9.81), rel=1e-8)
+    assert main(["simulate", "stick_slip", "--stop", "10", "--method", "cvodes"]) == 1

@@ -43,7 +43,7 @@ def system(cont=None):
 
 
 def test_event_ir_round_trips_through_json_with_its_hash():
-    for model in (system(),):
+    for model in (system(), load("bouncing_ball"), load("stick_slip")):
         text = model.to_json()
         back = System.from_json(text)
         assert back.to_json() == text and back.hash == model.hash
@@ -75,7 +75,8 @@ def test_ir_without_events_is_unchanged():
 
 
 def test_a_changed_event_changes_the_hash():
-    assert system().with_parameters(T=0.4).hash != system().hash
+    base = load("bouncing_ball")
+    assert load("bouncing_ball", e=0.7).hash != base.hash
     assert system().hash != system(switched(indicators=[Indicator("x_one", -1)])).hash
 
 
@@ -104,8 +105,8 @@ def test_inconsistent_events_are_refused_with_the_name():
 
 
 def test_stages_without_event_support_refuse_with_one_line():
-    ball = system()
-    with pytest.raises(EventsNotSupported, match="'switched' has state/time events .*"
+    ball = load("bouncing_ball")
+    with pytest.raises(EventsNotSupported, match="'bouncing_ball' has state/time events .*"
                        "linearisation does not support events"):  # fmt: skip
         ball.linear_matrices()
     with pytest.raises(EventsNotSupported, match="FMU export"):
