@@ -8,7 +8,7 @@ from mbd.cli import main
 from mbd.event_simulation import SOLVERS
 from mbd.events import Indicator, TimeEvent, hybrid_continuous
 from mbd.simulation import SimulationError, simulate
-from mbd.system import Parameter, Signal, System
+from mbd.system import Discrete, Parameter, Signal, System
 
 
 def sawtooth(direction=+1, m_next=None, modes=()):
@@ -82,3 +82,40 @@ def test_mbd_simulate_prints_the_event_log(capsys):
     assert len(events) == 2 and "floor" in events[0] and "impacts 0 -> 1" in events[0]
     assert float(events[0].split()[2]) == pytest.approx(np.sqrt(2 / 9.81), rel=1e-8)
     assert main(["simulate", "stick_slip", "--stop", "10", "--method", "cvodes"]) == 1
+
+
+def controlled_sawtooth():
+    """Plant x' = u, reset to 0 when x rises through 1; controller u = 2 + z, z+ = z
+    (Ts = 0.1 s): x = 2 t between resets at t = 0.5, 1.0, ..."""
+    x, u, z, c = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("z"), ca.SX.sym("c")
+    plant = hybrid_continuous(
+        states=[Signal("x")], inputs=["u"], outputs=["x_meas"], modes=[],
+        indicators=[Indicator("top", +1)], x=x, u=u, p=c, m=None,
+        xdot=u, y=x, zc=x - c, x_next=ca.if_else(x >= c, 0.0, x),
+    )  # fmt: skip
+    ctrl = Discrete.from_sx(
+        Ts=0.1, states=[Signal("z")], inputs=["x_meas"], outputs=["u"],
+        z=z, u=ca.SX.sym("xm"), p=c, z_next=z, y=2.0 + z,
+    )  # fmt: skip
+    return System("loop", parameters=[Parameter("c", 1.0)], continuous=plant, discrete=ctrl)
+
+
+def test_a_plant_with_events_under_a_sampled_controller():
+    res = simulate(controlled_sawtooth(), 2.2, dt=0.01)
+    np.testing.assert_allclose([e.t for e in res.events], [0.5, 1.0, 1.5, 2.0], rtol=1e-12)
+    np.testing.assert_array_equal(res["u"], 2.0)
+    # x reaches 1 exactly at a sample instant: the sample's event iteration resets it, and
+    # a grid point at an event instant holds the value after the event
+    last = np.floor(res.t / 0.5 + 1e-9) * 0.5
+    np.testing.assert_allclose(res["x"], 2 * (res.t - last), atol=1e-12)
+
+
+def test_stages_without_events_refuse_an_event_plant():
+    from mbd.codegen.fmu.variables import variable_table
+    from mbd.events import EventsNotSupported
+    from mbd.hil.plant import PlantSimulator
+
+    with pytest.raises(EventsNotSupported, match="'loop' .*HIL plant simulator does not"):
+        PlantSimulator(controlled_sawtooth())
+    with pytest.raises(EventsNotSupported, match="'loop' .*FMU export does not"):
+        variable_table(controlled_sawtooth(), "loop")

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mbd.events import require_no_events
 from mbd.hil.timing import TimingHistogram
 from mbd.simulation import (
     InputSpec,
@@ -117,6 +118,7 @@ class PlantSimulator:
         actuator_limits: Mapping[str, tuple[float, float]] | None = None,
     ) -> None:
         cont, disc = system.continuous, system.discrete
+        require_no_events(system, "the HIL plant simulator")
         if cont is None or disc is None:
             raise PlantError(
                 f"model '{system.name}' is not a closed loop (it needs a continuous plant and a "

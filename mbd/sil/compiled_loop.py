@@ -21,6 +21,7 @@ import numpy as np
 from mbd.codegen import GeneratedCode, toolchain
 from mbd.codegen.binding import load_library
 from mbd.codegen.kernels import generate_kernels
+from mbd.events import require_no_events
 from mbd.simulation import (
     InputSpec,
     SimulationError,
@@ -61,6 +62,7 @@ class CompiledLoop:
             raise ModelError(
                 f"model '{system.name}': the compiled loop needs a plant and a controller"
             )
+        require_no_events(system, "the compiled SIL loop (--engine c)")
         self.system, self.gen = system, gen
         self.dt, self.sub = step_size(system, dt)
         self._default_ext: np.ndarray | None = None

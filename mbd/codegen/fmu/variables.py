@@ -35,6 +35,7 @@ import casadi as ca
 from mbd.codegen.fmu.errors import UnsupportedFeature
 from mbd.codegen.fmu.features import discontinuities
 from mbd.codegen.fmu.sensitivities import sensitivity_functions
+from mbd.events import require_no_events
 from mbd.system import System
 
 __all__ = ["FmuVariable", "Unknown", "VariableTable", "select_part", "variable_table"]
@@ -252,6 +253,8 @@ def variable_table(
         FMI 3 ``fixedInternalStepSize``); default 1 ms.
     """
     part = select_part(system, part)
+    if part in ("plant", "loop"):
+        require_no_events(system, "FMU export")
     if part == "loop":
         return _loop_table(system, step)
     plant = part == "plant"
