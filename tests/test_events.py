@@ -112,3 +112,12 @@ def test_stages_without_event_support_refuse_with_one_line():
     with pytest.raises(EventsNotSupported, match="FMU export"):
         require_no_events(ball, "FMU export")
     require_no_events(load("dc_motor"), "FMU export")  # no events: nothing to refuse
+
+
+def test_docstring_example():
+    import doctest
+
+    import mbd.events
+
+    result = doctest.testmod(mbd.events)
+    assert result.attempted > 0 and result.failed == 0
