@@ -372,7 +372,7 @@ class _Run:
         ttol = 100 * _EPS * (abs(tb) + abs(tb - ta))
         best = tb
         for i in np.flatnonzero(self._crossed(za, zb)):
-            a, b, fa, fb = ta, min(tb, best), za[i], None
+            a, b, fa = ta, min(tb, best), za[i]
             fb = self.indicators(b, sol(b))[i]
             if not self._crossed(za[i : i + 1], np.array([fb]))[0]:
                 continue  # an earlier indicator's bracket end precedes this crossing
