@@ -33,11 +33,13 @@ import hashlib
 import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import FrozenInstanceError, asdict, dataclass, field, replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
+
+from mbd.metadata import Metadata, MetadataError
 
 __all__ = [
     "Continuous",
@@ -128,7 +130,13 @@ def match_names(patterns: Iterable[str], names: Sequence[str], owner: str) -> se
 
 
 def _signals(items: Sequence[Signal | str]) -> tuple[Signal, ...]:
-    return tuple(s if isinstance(s, Signal) else Signal(str(s)) for s in items)
+    if isinstance(items, str):
+        raise InconsistentSystem(f"signals: expected a list of Signal or names, got {items!r}")
+    out = tuple(Signal(s) if isinstance(s, str) else s for s in items)
+    for s in out:
+        if not isinstance(s, Signal):
+            raise InconsistentSystem(f"signals: {s!r} is neither a Signal nor a name")
+    return out
 
 
 def _vec(e: ca.SX | Sequence[ca.SX] | None) -> ca.SX:
@@ -145,17 +153,23 @@ class _Partition:
     inputs: tuple[Signal, ...]
     outputs: tuple[Signal, ...]
 
-    @property
-    def state_names(self) -> list[str]:
-        return [s.name for s in self.states]
+    def __post_init__(self) -> None:
+        # the signal lists are stored as tuples whatever sequence is given: a partition
+        # cannot change after construction
+        for name in ("states", "inputs", "outputs"):
+            object.__setattr__(self, name, _signals(getattr(self, name)))
 
     @property
-    def input_names(self) -> list[str]:
-        return [s.name for s in self.inputs]
+    def state_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.states)
 
     @property
-    def output_names(self) -> list[str]:
-        return [s.name for s in self.outputs]
+    def input_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.inputs)
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.outputs)
 
     @property
     def x0(self) -> np.ndarray:
@@ -233,8 +247,17 @@ def _events_from_dict(d: Mapping[str, Any]) -> Any:
     return Events.from_dict(d)
 
 
+def _rebuild(fields: dict[str, Any]) -> System:
+    return System(**fields)
+
+
 class System:
     """A flat, causal, hybrid model: the IR every stage after modelling consumes.
+
+    A System is immutable: its attributes cannot be assigned, its sequences are tuples,
+    its :class:`~mbd.metadata.Metadata` is read-only.  A changed model is a new System
+    (:meth:`replace`, :meth:`with_metadata`, :meth:`with_parameters`), so a System's
+    :attr:`hash` stays what it was when a stage received it.
 
     Parameters
     ----------
@@ -249,9 +272,21 @@ class System:
     description:
         One line for listings.
     metadata:
-        Plain JSON data for later stages: ``equations`` (human-readable strings),
-        ``bus`` (DBC hints), ``safe`` outputs, anything a generator needs.
+        Plain JSON data for later stages, frozen into :class:`~mbd.metadata.Metadata`:
+        the keys stages read (``stimuli``, ``duration``, ``gamma_region``, ``equations``,
+        ``equation_counts``, ``paths``, ``tracking_error_bound``) are validated and read
+        through its typed properties; other keys are kept as they are.
     """
+
+    __slots__ = (
+        "name",
+        "parameters",
+        "continuous",
+        "discrete",
+        "output_names",
+        "description",
+        "metadata",
+    )
 
     def __init__(
         self,
@@ -264,20 +299,71 @@ class System:
         description: str = "",
         metadata: Mapping[str, Any] | None = None,
     ) -> None:
-        self.name = name
-        self.parameters = tuple(parameters)
-        self.continuous = continuous
-        self.discrete = discrete
-        self.description = description
-        self.metadata = dict(metadata or {})
+        init = object.__setattr__  # the only assignments a System ever gets
+        init(self, "name", name)
+        init(self, "parameters", tuple(parameters))
+        init(self, "continuous", continuous)
+        init(self, "discrete", discrete)
+        init(self, "description", description)
+        self._check_types()
+        if not isinstance(metadata, Metadata):
+            try:
+                metadata = Metadata(metadata)
+            except MetadataError as err:
+                raise InconsistentSystem(f"model '{name}': {err}") from None
+        init(self, "metadata", metadata)
         produced = self._produced()
-        self.output_names = list(outputs) if outputs is not None else list(produced)
+        init(self, "output_names", tuple(outputs) if outputs is not None else tuple(produced))
         self._check()
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        keyword = "outputs" if name == "output_names" else name
+        how = f"System.replace({keyword}=...)" if keyword in self._fields() else "System(...)"
+        raise FrozenInstanceError(
+            f"model '{self.name}' is immutable (setting '{name}'); build a new one with {how}"
+        )
+
+    def __delattr__(self, name: str) -> None:
+        raise FrozenInstanceError(f"model '{self.name}' is immutable (deleting '{name}')")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_rebuild, (self._fields(),))
+
+    def _fields(self) -> dict[str, Any]:
+        """The constructor keywords that rebuild this System (the one list of its fields)."""
+        return {
+            "name": self.name,
+            "parameters": self.parameters,
+            "continuous": self.continuous,
+            "discrete": self.discrete,
+            "outputs": self.output_names,
+            "description": self.description,
+            "metadata": self.metadata,
+        }
+
+    def replace(self, **changes: Any) -> System:
+        """A new System with ``changes`` (constructor keywords) and this one's other fields.
+
+        Like :func:`dataclasses.replace`: ``outputs`` are the output names (kept unless
+        given), ``metadata`` replaces the whole metadata (:meth:`with_metadata` adds keys).
+        The new System is checked as any other; this one does not change.
+        """
+        fields = self._fields()
+        unknown = sorted(set(changes) - set(fields))
+        if unknown:
+            raise TypeError(
+                f"System.replace: unknown field '{unknown[0]}'; the fields are {', '.join(fields)}"
+            )
+        return System(**{**fields, **changes})
+
+    def with_metadata(self, **entries: Any) -> System:
+        """A new System whose metadata has ``entries`` added or replaced (changes the hash)."""
+        return self.replace(metadata={**self.metadata, **entries})
 
     # ----------------------------------------------------------------- structure
     @property
-    def partitions(self) -> list[_Partition]:
-        return [p for p in (self.continuous, self.discrete) if p is not None]
+    def partitions(self) -> tuple[_Partition, ...]:
+        return tuple(p for p in (self.continuous, self.discrete) if p is not None)
 
     def _produced(self) -> dict[str, Signal]:
         out: dict[str, Signal] = {}
@@ -287,7 +373,7 @@ class System:
         return out
 
     @property
-    def inputs(self) -> list[Signal]:
+    def inputs(self) -> tuple[Signal, ...]:
         """External inputs: partition inputs that no partition produces, in first-use order."""
         produced = self._produced()
         seen: dict[str, Signal] = {}
@@ -295,16 +381,16 @@ class System:
             for s in part.inputs:
                 if s.name not in produced and s.name not in seen:
                     seen[s.name] = s
-        return list(seen.values())
+        return tuple(seen.values())
 
     @property
-    def outputs(self) -> list[Signal]:
+    def outputs(self) -> tuple[Signal, ...]:
         produced = self._produced()
-        return [produced[n] for n in self.output_names]
+        return tuple(produced[n] for n in self.output_names)
 
     @property
-    def states(self) -> list[Signal]:
-        return list(self.continuous.states) if self.continuous else []
+    def states(self) -> tuple[Signal, ...]:
+        return self.continuous.states if self.continuous else ()
 
     @property
     def f(self) -> ca.Function:
@@ -315,8 +401,8 @@ class System:
         return self._require_continuous("g").g
 
     @property
-    def parameter_names(self) -> list[str]:
-        return [p.name for p in self.parameters]
+    def parameter_names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
 
     @property
     def p0(self) -> np.ndarray:
@@ -345,15 +431,7 @@ class System:
             new.append(Parameter(**{**asdict(p), "value": float(values.pop(p.name, p.value))}))
         if values:
             self.parameter(next(iter(values)))  # raises with the list of names
-        return System(
-            self.name,
-            parameters=new,
-            continuous=self.continuous,
-            discrete=self.discrete,
-            outputs=self.output_names,
-            description=self.description,
-            metadata=self.metadata,
-        )
+        return self.replace(parameters=new)
 
     def with_tunable(self, tunable: Iterable[str] = (), constant: Iterable[str] = ()) -> System:
         """A copy with the parameters that ``tunable`` matches tunable, ``constant`` constant.
@@ -376,20 +454,29 @@ class System:
             replace(p, tunable=p.name in on or (p.tunable and p.name not in off))
             for p in self.parameters
         ]
-        return System(
-            self.name,
-            parameters=new,
-            continuous=self.continuous,
-            discrete=self.discrete,
-            outputs=self.output_names,
-            description=self.description,
-            metadata=self.metadata,
-        )
+        return self.replace(parameters=new)
 
     def _require_continuous(self, what: str) -> Continuous:
         if self.continuous is None:
             raise InconsistentSystem(f"model '{self.name}' has no continuous partition ({what})")
         return self.continuous
+
+    def _check_types(self) -> None:
+        """Each field has its type (an IR read from JSON is as hostile as any input)."""
+        if not isinstance(self.name, str):
+            raise InconsistentSystem(f"model name {self.name!r} is not a string")
+        where = f"model '{self.name}'"
+        if not isinstance(self.description, str):
+            raise InconsistentSystem(f"{where}: the description is not a string")
+        for p in self.parameters:
+            if not isinstance(p, Parameter):
+                raise InconsistentSystem(f"{where}: {p!r} is not a Parameter")
+        for part, kind in ((self.continuous, Continuous), (self.discrete, Discrete)):
+            if part is not None and not isinstance(part, kind):
+                raise InconsistentSystem(
+                    f"{where}: the {kind.__name__.lower()} partition is a "
+                    f"{type(part).__name__}, not a {kind.__name__}"
+                )
 
     def _check(self) -> None:
         where = f"model '{self.name}'"
@@ -442,6 +529,13 @@ class System:
                 events.check(part, [p.name for p in self.parameters], where)
         if self.discrete is not None and not self.discrete.Ts > 0:
             raise InconsistentSystem(f"{where}: discrete sample period Ts must be > 0")
+        external = [s.name for s in self.inputs]
+        for name in self.metadata.stimuli:
+            if name not in external:
+                raise InconsistentSystem(
+                    f"{where}: metadata['stimuli'] has a series for '{name}', which is not "
+                    f"an input of the model; its inputs are: {', '.join(external) or '(none)'}"
+                )
 
     # ----------------------------------------------------------------- analysis
     def simulate(self, stop: float, **kwargs: Any):
@@ -540,10 +634,10 @@ class System:
             "name": self.name,
             "description": self.description,
             "parameters": [asdict(p) for p in self.parameters],
-            "outputs": self.output_names,
+            "outputs": list(self.output_names),
             "continuous": part_dict(self.continuous, ("f", "g")),
             "discrete": part_dict(self.discrete, ("F", "G")),
-            "metadata": self.metadata,
+            "metadata": self.metadata.to_dict(),
         }
 
     def to_json(self, indent: int | None = 1) -> str:

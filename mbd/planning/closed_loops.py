@@ -40,13 +40,15 @@ def diff_drive_planned(
     path = shortcut(m.space, plan.path)
     dd = polyline_path(path, 0.0, DIFF_DRIVE_DATA["b"] / 2)
     ref = dd.reference(wheel_speed=wheel_speed, dt=Ts, hold=2.0)
-    sys_ = diff_drive_tracking("lyapunov", Ts=Ts, reference=ref, start=(*m.start, 0.0))
-    sys_.name = "diff_drive_planned"
-    sys_.description = (
-        f"differential drive tracking an RRT path (seed {seed}) across the '{map_name}' map, "
-        f"sampled Lyapunov controller ({Ts:g} s)"
+    tracking = diff_drive_tracking("lyapunov", Ts=Ts, reference=ref, start=(*m.start, 0.0))
+    return tracking.replace(
+        name="diff_drive_planned",
+        description=f"differential drive tracking an RRT path (seed {seed}) across the "
+        f"'{map_name}' map, sampled Lyapunov controller ({Ts:g} s)",
+        metadata={
+            **tracking.metadata,
+            "duration": float(ref.t[-1]),
+            "planned_path": path.tolist(),
+            "map": map_name,
+        },
     )
-    sys_.metadata["duration"] = float(ref.t[-1])
-    sys_.metadata["planned_path"] = path.tolist()
-    sys_.metadata["map"] = map_name
-    return sys_

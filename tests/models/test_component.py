@@ -180,10 +180,10 @@ def test_sampled_components_and_crossing_signals():
     assert m.plant.sample_period is None
     sys = flatten(m)
     assert sys.discrete.Ts == 0.05
-    assert sys.discrete.input_names == ["r", "plant_y"]  # sampled plant output
-    assert sys.discrete.output_names == ["pi_u"]  # held controller output
+    assert sys.discrete.input_names == ("r", "plant_y")  # sampled plant output
+    assert sys.discrete.output_names == ("pi_u",)  # held controller output
     assert "pi_u" in sys.continuous.input_names and "plant_y" in sys.continuous.output_names
-    assert [s.name for s in sys.inputs] == ["r"] and sys.output_names == ["y"]
+    assert [s.name for s in sys.inputs] == ["r"] and sys.output_names == ("y",)
     counts = sys.metadata["equation_counts"]
     assert counts["discrete states"] == 1 and counts["states"] == 1
     assert any(line.startswith("pi.x_i+ =") for line in sys.metadata["equations"]["discrete"])

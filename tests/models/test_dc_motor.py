@@ -15,7 +15,7 @@ NO_FRICTION = {"friction.F_C": 0.0, "friction.F_S": 0.0, "friction.F_v": 0.0}
 def test_listed_in_the_catalog_with_load_states():
     sys = load("dc_motor")
     assert [s.name for s in sys.states] == ["motor_inductor_i", "load_phi", "load_w"]
-    assert sys.output_names == ["phi", "w", "i"]
+    assert sys.output_names == ("phi", "w", "i")
     assert sys.parameter("load_J").uncertain and sys.parameter("motor_R").uncertain
 
 
@@ -67,7 +67,7 @@ def test_speed_loop_tracks_and_its_anti_windup_holds_the_saturated_equilibrium()
     from mbd.models.dc_motor import DCMotorSpeedLoop
 
     sys = load("dc_motor_speed_pi")
-    assert sys.discrete.Ts == 1e-3 and sys.discrete.input_names == ["w_ref", "plant_w"]
+    assert sys.discrete.Ts == 1e-3 and sys.discrete.input_names == ("w_ref", "plant_w")
     res = sys.simulate(1.0)
     assert res["w"][-1] == pytest.approx(20.0, abs=1e-4)  # integral action: no offset
     assert np.all(np.abs(res["pi_u"]) <= 24.0)

@@ -263,4 +263,4 @@ def test_an_input_with_a_default_may_stay_unconnected():
             self.connect(self.g.y, self.y)
 
     sys = flatten(Optional())
-    assert sys.inputs == [] and float(sys.g([], [], sys.p0)[0]) == 6.0
+    assert sys.inputs == () and float(sys.g([], [], sys.p0)[0]) == 6.0

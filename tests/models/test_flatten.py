@@ -138,7 +138,7 @@ class Bridge(Component):
 
 def test_linear_algebraic_loop_is_solved_symbolically_like_nodal_analysis():
     sys = flatten(Bridge())
-    assert sys.states == [] and sys.metadata["equations"]["algebraic loops"]
+    assert sys.states == () and sys.metadata["equations"]["algebraic loops"]
     R1, R2, R3, R4, R5 = Bridge.R
     G = np.array([[1 / R1 + 1 / R3 + 1 / R5, -1 / R5], [-1 / R5, 1 / R2 + 1 / R4 + 1 / R5]])
     for u in (1.0, -3.5, 12.0):

@@ -255,7 +255,7 @@ def puma560_computed_torque() -> System:
         corners, [1.5, 1.5, 1.5, 3, 3, 3], [6, 6, 6, 12, 12, 12], exact=[1], quantum=TS
     )
     tr = path.sample(TS)
-    sys_ = computed_torque_loop(
+    loop = computed_torque_loop(
         arm,
         omega=20.0,
         zeta=1.0,
@@ -269,5 +269,4 @@ def puma560_computed_torque() -> System:
         description="Puma 560 rigid-body plant under discrete computed torque (1 ms), "
         "tracking a coordinated joint-space motion",
     )
-    sys_.metadata["duration"] = float(tr.t[-1])
-    return sys_
+    return loop.with_metadata(duration=float(tr.t[-1]))

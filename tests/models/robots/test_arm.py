@@ -27,7 +27,7 @@ def test_plant_signals_units_and_parameters(scara_arm):
     assert [(s.name, s.unit) for s in sys_.inputs] == [
         ("tau1", "N m"), ("tau2", "N m"), ("tau3", "N"), ("tau4", "N m")
     ]  # fmt: skip
-    assert sys_.output_names == [s.name for s in sys_.states]
+    assert sys_.output_names == tuple(s.name for s in sys_.states)
     payload = sys_.parameter("payload")
     assert payload.uncertain and payload.min == 0 and payload.max == 5.5
     assert sys_.parameter("B_q1").value == scara_arm.links[0].B
