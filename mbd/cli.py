@@ -108,8 +108,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
             for p in sys_.parameters
         ],
     )
-    eqs = sys_.metadata.get("equations", {})
-    counts = sys_.metadata.get("equation_counts", {})
+    eqs = sys_.metadata.equations
+    counts = sys_.metadata.equation_counts
     if counts:
         print("\nequations: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     if args.equations:

@@ -18,8 +18,8 @@ replaced, out-of-range ones clamped, non-finite outputs and updates not used.
 
 Inputs are given by name as a number, a callable ``u(t)`` (scalar), or a time series
 ``(t_array, value_array)`` (linear interpolation, held beyond its ends).  An input not
-given takes the system's default stimulus, ``system.metadata["stimuli"][name] =
-{"t": [...], "value": [...]}`` (for example a planned reference trajectory), else its
+given takes the system's default stimulus, ``system.metadata.stimuli[name]`` (a
+:class:`~mbd.metadata.Stimulus`, for example a planned reference trajectory), else its
 ``start`` value.
 """
 
@@ -329,7 +329,7 @@ def input_specs(system: System, inputs: Mapping[str, InputSpec] | None) -> list[
             f"model '{system.name}' has no input(s) {sorted(unknown)}; "
             f"its inputs are: {', '.join(ext_names) or '(none)'}"
         )
-    stimuli = {k: (v["t"], v["value"]) for k, v in system.metadata.get("stimuli", {}).items()}
+    stimuli = {k: v.series() for k, v in system.metadata.stimuli.items()}
     return [inputs.get(s.name, stimuli.get(s.name, s.start)) for s in system.inputs]
 
 

@@ -9,7 +9,7 @@
     mbd gamma MODEL [--uncertain NAME[=LO:HI] ...] [region and method options]
 
 Region options combine (their intersection); without one, a library model uses its
-``metadata["gamma_region"]`` and an expression the Hurwitz region.  ``--uncertain NAME``
+``metadata.gamma_region`` and an expression the Hurwitz region.  ``--uncertain NAME``
 without a range takes the Parameter's min/max; without ``--uncertain`` every parameter
 that has both is uncertain.  The box scaling margin is printed as a bracket
 ``k_lo <= k* <= k_hi``: ``k_lo`` proved (the certificate is named), ``k_hi`` witnessed by a
@@ -24,6 +24,7 @@ import argparse
 import decimal
 import json
 import sys
+from collections.abc import Mapping
 from typing import Any
 
 from mbd.system import ModelError
@@ -116,7 +117,7 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run_gamma)
 
 
-def _region(args: argparse.Namespace, default: dict | None):
+def _region(args: argparse.Namespace, default: Mapping[str, Any] | None):
     from mbd.analysis.regions import gamma_region
 
     hyper = None
@@ -191,7 +192,7 @@ def _problem(args: argparse.Namespace):
     else:
         box = ParameterBox.from_system(system)
     poly = from_system(system, list(box.names))
-    return poly, box, system.metadata.get("gamma_region")
+    return poly, box, system.metadata.gamma_region
 
 
 def run_gamma(args: argparse.Namespace) -> int:

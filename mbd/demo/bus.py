@@ -36,7 +36,7 @@ class BusCase(DemoCase):
     gamma_parameters = ("m", "v")
 
     def choose_duration(self, system: System) -> tuple[float, dict]:
-        t_end = float(system.metadata["duration"])
+        t_end = system.metadata.duration
         uncertain = ", ".join(
             f"{p.name} in [{p.min:g}, {p.max:g}] {p.unit}"
             for p in system.parameters
@@ -59,7 +59,7 @@ class BusCase(DemoCase):
             self.out / "model" / "tracking.png",
             "Guided bus: lateral offset and steering angle (MIL)",
         )
-        bound = s.metadata["tracking_error_bound"]["y_s - y_ref"]
+        bound = s.metadata.tracking_error_bound["y_s - y_ref"]
         err = float(np.max(np.abs(res["y_s"] - res["y_ref"])))
         servo = float(np.max(np.abs(res["delta"] - res["delta_ref"])))
         rec.summary = {

@@ -166,7 +166,7 @@ class DemoCase(ABC):
             {n: (system.parameter(n).min, system.parameter(n).max) for n in self.gamma_parameters}
         )
         poly = from_system(system, list(box.names))
-        region = gamma_region(**system.metadata["gamma_region"])
+        region = gamma_region(**system.metadata.gamma_region)
         result = analyse(poly, region, box, grid=41 if self.quick else 101)
         (self.out / "gamma").mkdir(parents=True, exist_ok=True)
         png = plot_report(

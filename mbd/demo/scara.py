@@ -59,12 +59,8 @@ def scara_joint_servo(joint: int = 0, b_max: float = 2.0) -> System:
         replace(p, min=ranges[p.name][0], max=ranges[p.name][1]) if p.name in ranges else p
         for p in loop.parameters
     ]
-    return System(
-        loop.name,
+    return loop.replace(
         parameters=params,
-        continuous=loop.continuous,
-        discrete=loop.discrete,
-        outputs=loop.output_names,
         description=f"SCARA joint {name} under its cascade; uncertain payload inertia and "
         "viscous friction",
         metadata={**loop.metadata, "gamma_region": {"sigma": 2.0, "zeta": 0.4}},
@@ -83,7 +79,7 @@ class ScaraCase(DemoCase):
     gamma_parameters = ("J_load", "b_load")
 
     def choose_duration(self, system: System) -> tuple[float, dict]:
-        t_end = float(system.metadata["stimuli"]["q1_ref"]["t"][-1])
+        t_end = system.metadata.stimuli["q1_ref"].end
         return (min(t_end, 2.0) if self.quick else t_end), {"plan length [s]": t_end}
 
     def mil(self, rec: StepRecord) -> None:
