@@ -9,7 +9,8 @@ Public API (each name is imported on first use, so ``import mbd`` stays fast):
 - the IR (:mod:`mbd.system`): :class:`System`, its partitions :class:`Continuous` (the
   plant) and :class:`Discrete` (the sampled controller), :class:`Parameter`,
   :class:`Signal`; :class:`ModelError`, the base of every modelling error, and
-  :class:`InconsistentSystem`;
+  :class:`InconsistentSystem`; its read-only :class:`Metadata` (:mod:`mbd.metadata`) with
+  default input series as :class:`Stimulus`;
 - MIL simulation (:mod:`mbd.simulation`): :func:`simulate`, :class:`SimulationResult`,
   :class:`SimulationError`;
 - the model library (:mod:`mbd.catalog`): :func:`load` a model by name, :data:`CATALOG`,
@@ -47,6 +48,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
             "Signal",
             "System",
         ],
+        "mbd.metadata": ["Metadata", "Stimulus"],
         "mbd.simulation": ["SimulationError", "SimulationResult", "simulate"],
         "mbd.catalog": ["CATALOG", "UnknownModel", "load"],
     },
