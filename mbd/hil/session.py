@@ -1,10 +1,10 @@
 """One HIL session: the target executable and the plant simulator on one CAN bus.
 
-:func:`run_session` builds the controller's POSIX target (:mod:`mbd.targets.posix`),
-starts it as its own process, steps the plant simulator (:mod:`mbd.hil.plant`) against it
-through python-can, and stops both: at the end of the duration, on a fault, on Ctrl-C or
-SIGTERM.  Every wait has a timeout, so a silent or dead peer ends the session with its
-reason instead of hanging it.
+:func:`run_session` runs a :class:`Session`: it builds the controller's POSIX target
+(:mod:`mbd.targets.posix`), starts it as its own process, steps the plant simulator
+(:mod:`mbd.hil.plant`) against it through python-can, and stops both: at the end of the
+duration, on a fault, on Ctrl-C or SIGTERM.  Every wait has a timeout, so a silent or
+dead peer ends the session with its reason instead of hanging it.
 
 Lock-step: per sample the plant sends the sensor frames, waits for the command frames the
 target answers with (``--lockstep``), and integrates one period: the trace is the SIL
@@ -51,6 +51,7 @@ __all__ = [
     "FrameCodec",
     "HilConfig",
     "HilResult",
+    "Session",
     "SessionError",
     "TargetProcess",
     "prepare_target",
@@ -298,18 +299,148 @@ def _safe_values(system: System) -> np.ndarray:
     )
 
 
-class _Session:
-    """The state of one running session (built by :func:`run_session`)."""
+class _BusDown(Exception):
+    """A send failed: the bus is off or its interface is down."""
 
-    def __init__(self, system: System, cfg: HilConfig, plant: PlantSimulator, target_dir: Path):
+
+def _link(channel: str, state: str) -> None:
+    subprocess.run(["ip", "link", "set", channel, state], capture_output=True, timeout=10)
+
+
+def _metadata(system: System, cfg: HilConfig, period: float) -> dict[str, Any]:
+    c = dict(
+        bus=str(cfg.bus),
+        duration=cfg.duration,
+        mode="lockstep" if cfg.lockstep else "realtime",
+        period=period,
+        faults=[asdict(f) for f in cfg.faults],
+        sensors=asdict(cfg.sensors) if cfg.sensors else None,
+        actuator_limits={k: list(v) for k, v in cfg.actuator_limits.items()},
+        inputs={k: v for k, v in cfg.inputs.items() if isinstance(v, (int, float))},
+        watchdog=cfg.watchdog,
+        priority=cfg.priority,
+        pacing=cfg.pacing,
+        seed=cfg.seed,
+    )
+    return {
+        "model": system.name,
+        "description": system.description,
+        "model_hash": system.hash,
+        "parameters": {p.name: p.value for p in system.parameters},
+        "config": c,
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+def _check_config(cfg: HilConfig) -> None:
+    """Refuse a configuration that cannot run, before anything is built or opened."""
+    if not (math.isfinite(cfg.duration) and cfg.duration > 0):
+        raise SessionError(f"session duration must be > 0 s, got {cfg.duration}")
+    lossy = sorted({f.kind for f in cfg.faults if f.kind in ("drop", "corrupt", "duplicate")})
+    if cfg.lockstep and lossy:
+        raise SessionError(
+            f"fault(s) {', '.join(lossy)} would leave a lock-step sensor set incomplete or "
+            "step the controller twice; run them with --realtime (delay works in both)"
+        )
+    if cfg.plant not in ("casadi", "fmu"):
+        raise SessionError(f"plant {cfg.plant!r} is not 'casadi' or 'fmu'")
+
+
+def _read_target_stats(path: Path) -> dict[str, Any]:
+    """The target's statistics JSON; empty when it wrote none (killed, never started)."""
+    with contextlib.suppress(OSError, ValueError):
+        return json.loads(path.read_text())
+    return {}
+
+
+class Session:
+    """One HIL session, built completely by its constructor and run once by :meth:`run`.
+
+    The constructor creates the plant simulator, opens the bus, builds the target (or
+    reuses it), opens the recording, installs the signal handlers and starts the target,
+    registering the release of each on an :class:`contextlib.ExitStack` as soon as it is
+    acquired.  :meth:`close` (or the end of a ``with`` block) releases them in reverse
+    order on every path: the normal end, an exception, a signal; a constructor that fails
+    half-way releases what it had acquired before it re-raises.  The teardown, last
+    acquired first: stop the target (SIGTERM, then SIGKILL) and read its statistics, set
+    a SocketCAN link that a bus-off fault set down up again, take the frames the target
+    sent while it stopped (its safe outputs), restore the signal handlers, complete the
+    recording with the outcome, shut the bus down, close the plant FMU.
+
+    Raises
+    ------
+    SessionError, BusError, ModelError
+        When the target cannot be built or started or the bus cannot be opened.
+    """
+
+    def __init__(self, system: System, cfg: HilConfig) -> None:
+        _check_config(cfg)
+        self.system, self.cfg = system, cfg
+        self.workdir = Path(cfg.workdir or Path("out") / f"hil_{system.name}")
+        self.record_dir = Path(cfg.record_dir or self.workdir / "recording")
+        # the outcome, completed by run() and by the teardown
+        self.reason, self.error = "not started", None
+        self.stop_signal: str | None = None  # set by the SIGINT/SIGTERM/SIGHUP handler
+        self.parent_exited = False  # the signal came because the parent died
+        self.returncode: int | None = None
+        self.target_stats: dict[str, Any] = {}
+        self.parameters: list[ParameterVerdict] = []
+        self.pacer: Pacer | None = None  # real time only
+        self.plant_running = True
+        self.link_down = False  # a bus-off fault set the SocketCAN interface down
+        self._resources = contextlib.ExitStack()
+        try:
+            self._open_plant()
+            self._open_bus()
+            self._build_target()
+            self._open_recording()
+            self._catch_signals()
+            self._resources.callback(self._drain_bus)
+            self._resources.callback(self._restore_link)
+            self.t_wall = time.monotonic()
+            self._start_target()
+        except BaseException:
+            self._resources.close()
+            raise
+
+    # -- construction: each step registers the release of what it acquires -------------
+    def _open_plant(self) -> None:
+        cfg, system = self.cfg, self.system
+        options = dict(
+            period=cfg.period,
+            inputs=cfg.inputs,
+            sensors=cfg.sensors,
+            actuator_limits=cfg.actuator_limits,
+        )
+        if cfg.plant == "fmu":
+            fmu = cfg.fmu
+            if fmu is None:
+                fmu = self.workdir / f"plant_{system.hash[:16]}.fmu"
+                if not fmu.exists():
+                    plant_fmu(system, fmu)
+            plant = self.plant = FmuPlant(system, fmu, **options)
+            self._resources.callback(plant.close)
+        else:
+            self.plant = PlantSimulator(system, **options)
+        self.period = self.plant.period
+
+    def _open_bus(self) -> None:
+        self.bus = open_bus(self.cfg.bus)
+        self._resources.callback(self.bus.shutdown)
+
+    def _build_target(self) -> None:
+        """Build the target and set up the state the loops keep (nothing to release)."""
         from mbd.hil.tuning import Tuner
 
-        self.system, self.cfg, self.plant = system, cfg, plant
-        self.period = plant.period
-        self.target = prepare_target(system, target_dir)
+        system, cfg, plant = self.system, self.cfg, self.plant
+        self.target = prepare_target(system, self.workdir / "target")
         self.tuner = Tuner(system, self.target, cfg.tuning)
         self.codec = FrameCodec(self.target.layout, plant.input_names, plant.command_names)
         self.injector = FaultInjector(cfg.faults, cfg.seed)
+        self.watchdog = cfg.watchdog or (
+            10 if not cfg.lockstep else max(10, round(2.0 / self.period))
+        )
+        self.safe = _safe_values(system)
         self.events: list[dict[str, Any]] = []
         self.frames = {
             "sensor_sent": 0,
@@ -333,8 +464,106 @@ class _Session:
         self._seq = 0
         self.recorded_rows = 0
         self.tuning_log: list[dict[str, Any]] = []
-        self.stop_signal: str | None = None  # set by the SIGINT/SIGTERM/SIGHUP handler
-        self.parent_exited = False  # the signal came because the parent died
+
+    def _open_recording(self) -> None:
+        rec_dir = self.record_dir
+        self.rec = Recorder(
+            rec_dir, self.plant.signal_names, _metadata(self.system, self.cfg, self.period)
+        )
+        self._resources.callback(self._close_recording)
+        (rec_dir / "summary.json").unlink(missing_ok=True)  # an earlier session's
+        announce_record_dir(rec_dir)
+
+    def _catch_signals(self) -> None:
+        """SIGINT/SIGTERM/SIGHUP set a flag that the loops check between steps: an
+        exception raised inside a CasADi or socket call would not unwind cleanly."""
+        if threading.current_thread() is not threading.main_thread():
+            return  # only the main thread may install handlers (run() catches Ctrl-C)
+
+        def on_signal(signum, frame) -> None:
+            self.stop_signal = self.stop_signal or signal.Signals(signum).name
+            self.parent_exited = self.parent_exited or parent_exited()
+
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            self._resources.callback(signal.signal, sig, signal.signal(sig, on_signal))
+
+    def _target_command(self) -> list[Any]:
+        cfg = self.cfg
+        backstop = cfg.duration * (40 if cfg.lockstep else 1) + 60
+        priority = cfg.priority if cfg.priority is not None else 0 if cfg.lockstep else 80
+        return [
+            self.target.executable,
+            *cfg.bus.target_args(),
+            *(["--lockstep"] if cfg.lockstep else []),
+            "--period",
+            repr(self.period),
+            "--duration",
+            repr(backstop),
+            "--watchdog",
+            str(self.watchdog),
+            "--priority",
+            str(priority),
+            "--log",
+            self.rec.target_log,
+            "--stats",
+            self.rec.target_stats,
+            *(["--cpu", str(cfg.cpu)] if cfg.cpu is not None else []),
+        ]
+
+    def _start_target(self) -> None:
+        """Start the target, compare its parameter defaults with the model's, wait until
+        it is ready."""
+        system, cfg = self.system, self.cfg
+        if cfg.bus.kind == "virtual":
+            from mbd.hil.virtual_target import InProcessTarget
+
+            self.proc = InProcessTarget(
+                system,
+                self.target,
+                cfg.bus,
+                self.workdir / "virtual",
+                lockstep=cfg.lockstep,
+                period=self.period,
+                watchdog=self.watchdog,
+                stats_path=self.rec.target_stats,
+            )
+            held, source = self.proc.defaults, f"{system.name}_init() (in process)"
+        else:
+            held = target_defaults(self.target.executable)
+            source = f"{self.target.executable.name} --info"
+            niceness = 10 if cfg.lockstep else 0
+            self.proc = TargetProcess(
+                self._target_command(), self.rec.target_stderr, niceness=niceness
+            )
+        self._resources.callback(self._stop_target)
+        self.parameters = compare_parameters(system, held, source)
+        for p in self.parameters:
+            if not p.passed:
+                self.event("plant", f"parameter check failed: {p.message}")
+        self.proc.wait_ready(60.0)
+        self.t_start = self.last_command = time.monotonic()
+        self.event("target", "ready: " + self.proc.lines[-1].split(": ready", 1)[-1].strip())
+
+    # -- run -------------------------------------------------------------------------
+    def run(self) -> str:
+        """Run the session until it ends; why it ended (also ``self.reason``)."""
+        try:
+            self.reason = self.run_lockstep() if self.cfg.lockstep else self.run_realtime()
+        except _BusDown as exc:
+            self.reason = "bus off"
+            self.event("plant", f"send failed: {exc}; the plant stops")
+        except KeyboardInterrupt:  # run from another thread: no handler of ours
+            self.stop_signal = "SIGINT"
+        except (ModelError, OSError) as exc:  # the plant or the bus failed mid-session
+            self.reason, self.error = "error", str(exc)
+            self.event("plant", f"error: {exc}; the plant stops")
+        if self.stop_signal:
+            self.reason = "interrupted"
+            why = " (the command that started the session exited)" if self.parent_exited else ""
+            self.event("plant", f"{self.stop_signal}{why}: stopping")
+        if self.reason == "plant stopped" or self.reason.startswith("duration"):
+            self.event("plant", f"session ends: {self.reason}")
+        return self.reason
 
     def event(self, source: str, text: str) -> None:
         self.events.append(
@@ -519,38 +748,91 @@ class _Session:
         self.event("plant", f"target lost: {why} (process {state}); plant stops")
         return "target lost"
 
+    # -- teardown: the callbacks on the ExitStack, run in reverse order -------------------
+    def close(self) -> None:
+        """Release everything the constructor acquired (once; later calls do nothing)."""
+        self._resources.close()
 
-class _BusDown(Exception):
-    """A send failed: the bus is off or its interface is down."""
+    def __enter__(self) -> Session:
+        return self
 
+    def __exit__(self, *exc_info) -> None:
+        self.close()
 
-def _link(channel: str, state: str) -> None:
-    subprocess.run(["ip", "link", "set", channel, state], capture_output=True, timeout=10)
+    def _stop_target(self) -> None:
+        if self.reason.startswith("duration") and not self.cfg.lockstep:
+            time.sleep(min(0.05, 5 * self.period))  # the target reads the last sensor frames
+        self.returncode = self.proc.stop()
+        self.target_stats = _read_target_stats(self.rec.target_stats)
+        for e in self.target_stats.get("events", []):
+            self.events.append(
+                {
+                    "t": None,
+                    "target_t": e["t"],
+                    "cycle": e["cycle"],
+                    "source": "target",
+                    "text": e["text"],
+                }
+            )
 
+    def _restore_link(self) -> None:
+        if self.link_down:
+            _link(self.cfg.bus.channel, "up")
 
-def _metadata(system: System, cfg: HilConfig, period: float) -> dict[str, Any]:
-    c = dict(
-        bus=str(cfg.bus),
-        duration=cfg.duration,
-        mode="lockstep" if cfg.lockstep else "realtime",
-        period=period,
-        faults=[asdict(f) for f in cfg.faults],
-        sensors=asdict(cfg.sensors) if cfg.sensors else None,
-        actuator_limits={k: list(v) for k, v in cfg.actuator_limits.items()},
-        inputs={k: v for k, v in cfg.inputs.items() if isinstance(v, (int, float))},
-        watchdog=cfg.watchdog,
-        priority=cfg.priority,
-        pacing=cfg.pacing,
-        seed=cfg.seed,
-    )
-    return {
-        "model": system.name,
-        "description": system.description,
-        "model_hash": system.hash,
-        "parameters": {p.name: p.value for p in system.parameters},
-        "config": c,
-        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-    }
+    def _drain_bus(self) -> None:
+        """Take what the target sent while it shut down (its safe outputs)."""
+        with contextlib.suppress(Exception):
+            while self.receive(0.05) is not None:
+                pass
+
+    def _close_recording(self) -> None:
+        self.frames["delayed_unsent_at_end"] = len(self.pending)
+        self.record_rows()
+        self.rec.close(
+            {
+                "exit_reason": self.reason,
+                "stop_signal": self.stop_signal,
+                "parent_exited": self.parent_exited,
+                "error": self.error,
+                "target_returncode": self.returncode,
+                "events": self.events,
+            }
+        )
+
+    def result(self) -> HilResult:
+        """What the session produced (after :meth:`close`)."""
+        plant, pacer = self.plant, self.pacer
+        return HilResult(
+            system=self.system,
+            config=self.cfg,
+            period=self.period,
+            trace=plant.trace(),
+            exit_reason=self.reason,
+            events=self.events,
+            target_stats=self.target_stats,
+            target_returncode=self.returncode,
+            plant_wake=pacer.wake_latency if pacer else TimingHistogram(),
+            plant_exec=pacer.exec_time if pacer else TimingHistogram(),
+            plant_misses=pacer.misses if pacer else 0,
+            plant_skipped=pacer.skipped if pacer else 0,
+            e2e_latency=self.latency,
+            frames=dict(self.frames),
+            fault_counts=dict(self.injector.counts),
+            command_log=list(self.command_log),
+            record_dir=self.record_dir,
+            wall_seconds=time.monotonic() - self.t_wall,
+            frame_lengths={
+                "sensor": [f.length for f in self.target.layout.rx],
+                "command": [f.length for f in self.target.layout.tx],
+            },
+            actuator_saturations=plant.actuator_saturations,
+            tuning=self.tuning_log,
+            samples=plant.step_index // plant.sub,
+            parameters=self.parameters,
+            stop_signal=self.stop_signal,
+            parent_exited=self.parent_exited,
+            error=self.error,
+        )
 
 
 def run_session(system: System, cfg: HilConfig) -> HilResult:
@@ -566,198 +848,6 @@ def run_session(system: System, cfg: HilConfig) -> HilResult:
     SessionError, BusError, ModelError
         When the target cannot be built or started or the bus cannot be opened.
     """
-    if not (math.isfinite(cfg.duration) and cfg.duration > 0):
-        raise SessionError(f"session duration must be > 0 s, got {cfg.duration}")
-    lossy = sorted({f.kind for f in cfg.faults if f.kind in ("drop", "corrupt", "duplicate")})
-    if cfg.lockstep and lossy:
-        raise SessionError(
-            f"fault(s) {', '.join(lossy)} would leave a lock-step sensor set incomplete or "
-            "step the controller twice; run them with --realtime (delay works in both)"
-        )
-    workdir = Path(cfg.workdir or Path("out") / f"hil_{system.name}")
-    options = dict(
-        period=cfg.period,
-        inputs=cfg.inputs,
-        sensors=cfg.sensors,
-        actuator_limits=cfg.actuator_limits,
-    )
-    if cfg.plant == "fmu":
-        fmu = cfg.fmu
-        if fmu is None:
-            fmu = workdir / f"plant_{system.hash[:16]}.fmu"
-            if not fmu.exists():
-                plant_fmu(system, fmu)
-        plant: PlantSimulator = FmuPlant(system, fmu, **options)
-    elif cfg.plant == "casadi":
-        plant = PlantSimulator(system, **options)
-    else:
-        raise SessionError(f"plant {cfg.plant!r} is not 'casadi' or 'fmu'")
-    bus = open_bus(cfg.bus)
-    try:
-        s = _Session(system, cfg, plant, workdir / "target")
-    except BaseException:
-        bus.shutdown()
-        raise
-    s.bus = bus
-    period = plant.period
-    s.watchdog = cfg.watchdog or (10 if not cfg.lockstep else max(10, round(2.0 / period)))
-    s.safe = _safe_values(system)
-    s.plant_running = True
-    s.link_down = False
-    s.pacer = None
-    rec_dir = Path(cfg.record_dir or workdir / "recording")
-    s.rec = Recorder(rec_dir, plant.signal_names, _metadata(system, cfg, period))
-    (rec_dir / "summary.json").unlink(missing_ok=True)  # an earlier session's
-    announce_record_dir(rec_dir)
-    backstop = cfg.duration * (40 if cfg.lockstep else 1) + 60
-    virtual = cfg.bus.kind == "virtual"
-    cmd = (
-        []
-        if virtual
-        else [
-            s.target.executable,
-            *cfg.bus.target_args(),
-            *(["--lockstep"] if cfg.lockstep else []),
-            "--period",
-            repr(period),
-            "--duration",
-            repr(backstop),
-            "--watchdog",
-            str(s.watchdog),
-            "--priority",
-            str(cfg.priority if cfg.priority is not None else 0 if cfg.lockstep else 80),
-            "--log",
-            s.rec.target_log,
-            "--stats",
-            s.rec.target_stats,
-            *(["--cpu", str(cfg.cpu)] if cfg.cpu is not None else []),
-        ]
-    )
-    old_handlers = {}
-    if threading.current_thread() is threading.main_thread():
-        # SIGINT/SIGTERM/SIGHUP set a flag that the loops check between steps: an exception
-        # raised inside a CasADi or socket call would not unwind cleanly
-        def _on_signal(signum, frame):
-            s.stop_signal = s.stop_signal or signal.Signals(signum).name
-            s.parent_exited = s.parent_exited or parent_exited()
-
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-            old_handlers[sig] = signal.signal(sig, _on_signal)
-    t_wall = time.monotonic()
-    reason, error = "not started", None
-    parameters: list[ParameterVerdict] = []
-    try:
-        if virtual:
-            from mbd.hil.virtual_target import InProcessTarget
-
-            s.proc = InProcessTarget(
-                system,
-                s.target,
-                cfg.bus,
-                workdir / "virtual",
-                lockstep=cfg.lockstep,
-                period=period,
-                watchdog=s.watchdog,
-                stats_path=s.rec.target_stats,
-            )
-            held, source = s.proc.defaults, f"{system.name}_init() (in process)"
-        else:
-            held = target_defaults(s.target.executable)
-            source = f"{s.target.executable.name} --info"
-            niceness = 10 if cfg.lockstep else 0
-            s.proc = TargetProcess(cmd, s.rec.target_stderr, niceness=niceness)
-        parameters = compare_parameters(system, held, source)
-        for p in parameters:
-            if not p.passed:
-                s.event("plant", f"parameter check failed: {p.message}")
-        s.proc.wait_ready(60.0)
-        s.t_start = s.last_command = time.monotonic()
-        s.event("target", "ready: " + s.proc.lines[-1].split(": ready", 1)[-1].strip())
-        try:
-            reason = s.run_lockstep() if cfg.lockstep else s.run_realtime()
-        except _BusDown as exc:
-            reason = "bus off"
-            s.event("plant", f"send failed: {exc}; the plant stops")
-        except KeyboardInterrupt:  # run from another thread: no handler of ours
-            s.stop_signal = "SIGINT"
-        except (ModelError, OSError) as exc:  # the plant or the bus failed mid-session
-            reason, error = "error", str(exc)
-            s.event("plant", f"error: {exc}; the plant stops")
-        if s.stop_signal:
-            reason = "interrupted"
-            why = " (the command that started the session exited)" if s.parent_exited else ""
-            s.event("plant", f"{s.stop_signal}{why}: stopping")
-        if reason == "plant stopped" or reason.startswith("duration"):
-            s.event("plant", f"session ends: {reason}")
-    finally:
-        if reason.startswith("duration") and not cfg.lockstep:
-            time.sleep(min(0.05, 5 * period))  # the target reads the last sensor frames
-        code = s.proc.stop() if hasattr(s, "proc") else None
-        if s.link_down:
-            _link(cfg.bus.channel, "up")
-        # what the target sent while it shut down (its safe outputs)
-        with contextlib.suppress(Exception):
-            while s.receive(0.05) is not None:
-                pass
-        s.bus.shutdown()
-        for sig, handler in old_handlers.items():
-            signal.signal(sig, handler)
-        stats: dict[str, Any] = {}
-        with contextlib.suppress(OSError, ValueError):
-            stats = json.loads(s.rec.target_stats.read_text())
-        for e in stats.get("events", []):
-            s.events.append(
-                {
-                    "t": None,
-                    "target_t": e["t"],
-                    "cycle": e["cycle"],
-                    "source": "target",
-                    "text": e["text"],
-                }
-            )
-        if isinstance(plant, FmuPlant):
-            plant.close()
-        s.frames["delayed_unsent_at_end"] = len(s.pending)
-        s.record_rows()
-        s.rec.close(
-            {
-                "exit_reason": reason,
-                "stop_signal": s.stop_signal,
-                "parent_exited": s.parent_exited,
-                "error": error,
-                "target_returncode": code,
-                "events": s.events,
-            }
-        )
-    pacer = s.pacer
-    return HilResult(
-        system=system,
-        config=cfg,
-        period=period,
-        trace=plant.trace(),
-        exit_reason=reason,
-        events=s.events,
-        target_stats=stats,
-        target_returncode=code,
-        plant_wake=pacer.wake_latency if pacer else TimingHistogram(),
-        plant_exec=pacer.exec_time if pacer else TimingHistogram(),
-        plant_misses=pacer.misses if pacer else 0,
-        plant_skipped=pacer.skipped if pacer else 0,
-        e2e_latency=s.latency,
-        frames=dict(s.frames),
-        fault_counts=dict(s.injector.counts),
-        command_log=list(s.command_log),
-        record_dir=rec_dir,
-        wall_seconds=time.monotonic() - t_wall,
-        frame_lengths={
-            "sensor": [f.length for f in s.target.layout.rx],
-            "command": [f.length for f in s.target.layout.tx],
-        },
-        actuator_saturations=plant.actuator_saturations,
-        tuning=s.tuning_log,
-        samples=plant.step_index // plant.sub,
-        parameters=parameters,
-        stop_signal=s.stop_signal,
-        parent_exited=s.parent_exited,
-        error=error,
-    )
+    with Session(system, cfg) as session:
+        session.run()
+    return session.result()
