@@ -278,6 +278,159 @@ def _check_value_type(sig, swhere: str, valtype: int | None) -> None:
         )
 
 
+def _load(dbc_text: str, where: str) -> cantools.database.can.Database:
+    try:
+        with _quiet_overwrites():
+            return cantools.database.load_string(dbc_text, "dbc", strict=False)
+    except Exception as exc:  # cantools raises several unrelated types for bad text
+        raise DbcError(f"{where}: does not parse: {exc}") from None
+
+
+def _check_frame(msg, mwhere: str, owners: dict[tuple[int, bool], str]) -> None:
+    """Refuse a frame that shares its identifier with another (``owners``: the frames seen
+    so far by identifier) or has a length no CAN (FD) frame has."""
+    other = owners.setdefault((msg.frame_id, bool(msg.is_extended_frame)), msg.name)
+    if other != msg.name:
+        raise DbcError(
+            f"{mwhere}: shares its identifier with frame '{other}'; a receiver can tell "
+            "them apart only by identifier, so each frame needs its own"
+        )
+    max_len = 64 if msg.is_fd else 8
+    if msg.length > max_len or (msg.is_fd and msg.length > 8 and msg.length not in _FD_LENGTHS):
+        raise DbcError(f"{mwhere}: length {msg.length} bytes is not a valid frame length")
+
+
+def _check_placement(sig, swhere: str, length: int, used: dict[int, str]) -> None:
+    """Refuse a multiplexed signal, one that leaves its ``length``-byte frame or overlaps
+    a signal before it (``used``: bit -> signal, updated)."""
+    if sig.is_multiplexer or sig.multiplexer_ids:
+        raise DbcError(f"{swhere}: multiplexed signals are not supported by the target")
+    bits = _bits(sig)
+    if min(bits) < 0 or max(bits) >= 8 * length:
+        raise DbcError(f"{swhere}: bits {min(bits)}..{max(bits)} leave the {length}-byte frame")
+    for b in sorted(bits):
+        if b in used:
+            raise DbcError(f"{swhere}: overlaps signal '{used[b]}' at bit {b}")
+        used[b] = sig.name
+
+
+def _check_encoding(sig, swhere: str) -> None:
+    """Refuse a signal whose scale, offset, float length or range cannot be decoded."""
+    if not (math.isfinite(sig.scale) and math.isfinite(sig.offset)):
+        raise DbcError(f"{swhere}: scale {sig.scale} and offset {sig.offset} are not finite")
+    if sig.scale == 0:
+        raise DbcError(
+            f"{swhere}: scale factor 0: every raw value decodes to the offset "
+            f"{sig.offset:g}; give the signal its real, non-zero scale"
+        )
+    if sig.is_float and sig.length not in (32, 64):
+        raise DbcError(f"{swhere}: float signals must be 32 or 64 bits, not {sig.length}")
+    if sig.minimum is not None and sig.maximum is not None and sig.minimum > sig.maximum:
+        raise DbcError(f"{swhere}: range [{sig.minimum}, {sig.maximum}] is inverted")
+    if sig.is_float:
+        return
+    lo, hi = _raw_range(sig)
+    for label, v in (("minimum", sig.minimum), ("maximum", sig.maximum)):
+        if v is not None and not (lo - 1e-9 * abs(lo) <= v <= hi + 1e-9 * abs(hi)):
+            raise DbcError(
+                f"{swhere}: {label} {v:g} is out of the range [{lo:g}, {hi:g}] its "
+                f"{sig.length} raw bits (scale {sig.scale:g}, offset {sig.offset:g}) "
+                "can represent"
+            )
+
+
+def _direction(msg, mwhere: str, inputs: dict, outputs: dict) -> str | None:
+    """``"input"`` for a sensor frame, ``"output"`` for a command frame, None for other
+    traffic; refuses a frame that carries both."""
+    names = [s.name for s in msg.signals]
+    ins = [n for n in names if n in inputs]
+    outs = [n for n in names if n in outputs]
+    if ins and outs:
+        raise DbcError(
+            f"{mwhere}: carries controller inputs ({', '.join(ins)}) and outputs "
+            f"({', '.join(outs)}); a frame must go one way"
+        )
+    return "input" if ins else "output" if outs else None
+
+
+def _signal_layout(sig, swhere: str, what: str, index: int, model_sig: Signal, valtype):
+    """The layout of the DBC signal ``sig`` carrying the controller signal ``model_sig``
+    (``what``): its bounds are the tightest of the DBC's range, the model's and the raw
+    bits'; refuses one with too few values in them to carry a real value."""
+    _check_value_type(sig, swhere, valtype)
+    lo_raw, hi_raw = (None, None) if sig.is_float else _raw_range(sig)
+    lo = _intersect(sig.minimum, model_sig.min, max)
+    hi = _intersect(sig.maximum, model_sig.max, min)
+    lo = _intersect(lo, lo_raw, max)
+    hi = _intersect(hi, hi_raw, min)
+    if not sig.is_float and (n := _levels(sig, lo, hi)) < _MIN_LEVELS:
+        raise DbcError(
+            f"{swhere}: its {sig.length} bit{'' if sig.length == 1 else 's'} (scale "
+            f"{sig.scale:g}) carry {n} value{'' if n == 1 else 's'} in the range "
+            f"[{lo:g}, {hi:g}], too few for the "
+            f"real-valued {what}; give it more bits or a finer scale"
+        )
+    return SignalLayout(sig.name, camel_to_snake_case(sig.name), index, lo, hi)
+
+
+def _frame_layout(
+    msg,
+    mwhere: str,
+    direction: str,
+    table: dict[str, tuple[int, Signal]],
+    valtypes: dict[tuple[int, bool, str], int],
+    carried: dict[str, str],
+) -> FrameLayout:
+    """The layout of a frame carrying controller ``direction`` signals (``table``: the
+    controller's by name); ``carried`` (signal -> frame, updated) refuses a signal that an
+    earlier frame carries already."""
+    ext = bool(msg.is_extended_frame)
+    layouts = []
+    for sig in msg.signals:
+        if sig.name not in table:
+            continue
+        if sig.name in carried:
+            raise DbcError(
+                f"{mwhere}, signal '{sig.name}': also carried by frame '{carried[sig.name]}'"
+            )
+        carried[sig.name] = msg.name
+        index, model_sig = table[sig.name]
+        valtype = valtypes.get((msg.frame_id, ext, sig.name))
+        what = f"controller {direction} '{sig.name}'"
+        swhere = f"{mwhere}, signal '{sig.name}'"
+        layouts.append(_signal_layout(sig, swhere, what, index, model_sig, valtype))
+    return FrameLayout(
+        msg.name,
+        camel_to_snake_case(msg.name),
+        msg.frame_id,
+        msg.length,
+        ext,
+        bool(msg.is_fd),
+        tuple(layouts),
+    )
+
+
+def _check_coverage(where: str, ctrl: Discrete, carried: dict[str, str]) -> None:
+    """Refuse a DBC that leaves a controller input or output without a signal."""
+    kind = {**{s.name: "input" for s in ctrl.inputs}, **{s.name: "output" for s in ctrl.outputs}}
+    missing = [n for n in kind if n not in carried]
+    if missing:
+        raise DbcError(
+            f"{where}: does not carry controller "
+            + ", ".join(f"{kind[n]} '{n}'" for n in missing)
+            + "; add a signal of that name or leave --dbc out to generate the DBC"
+        )
+
+
+def _check_finite_bounds(where: str, frames: list[FrameLayout]) -> None:
+    """Refuse a laid-out signal whose bound is infinite or NaN (from the DBC or model)."""
+    for frame in frames:
+        for s in frame.signals:
+            for v in (s.minimum, s.maximum):
+                if v is not None and not math.isfinite(v):
+                    raise DbcError(f"{where}, signal '{s.name}': range bound {v} is not finite")
+
+
 def bus_layout(system: System, dbc_text: str, *, source: str = "generated DBC") -> BusLayout:
     """Check ``dbc_text`` against the controller of ``system`` and lay out its frames.
 
@@ -293,123 +446,29 @@ def bus_layout(system: System, dbc_text: str, *, source: str = "generated DBC") 
     """
     ctrl = controller_of(system)
     where = f"DBC {source} for model '{system.name}'"
-    try:
-        with _quiet_overwrites():
-            db = cantools.database.load_string(dbc_text, "dbc", strict=False)
-    except Exception as exc:  # cantools raises several unrelated types for bad text
-        raise DbcError(f"{where}: does not parse: {exc}") from None
-    inputs = {s.name: (i, s) for i, s in enumerate(ctrl.inputs)}
-    outputs = {s.name: (i, s) for i, s in enumerate(ctrl.outputs)}
+    db = _load(dbc_text, where)
+    tables = {
+        "input": {s.name: (i, s) for i, s in enumerate(ctrl.inputs)},
+        "output": {s.name: (i, s) for i, s in enumerate(ctrl.outputs)},
+    }
     valtypes = _value_types(dbc_text)
-    carried: dict[str, str] = {}
-    owners: dict[tuple[int, bool], str] = {}
-    rx, tx = [], []
+    carried: dict[str, str] = {}  # controller signal -> the frame that carries it
+    owners: dict[tuple[int, bool], str] = {}  # (identifier, extended) -> frame
+    frames: dict[str, list[FrameLayout]] = {"input": [], "output": []}
     for msg in db.messages:
         mwhere = f"{where}, frame '{msg.name}' (0x{msg.frame_id:x})"
-        ext = bool(msg.is_extended_frame)
-        other = owners.setdefault((msg.frame_id, ext), msg.name)
-        if other != msg.name:
-            raise DbcError(
-                f"{mwhere}: shares its identifier with frame '{other}'; a receiver can tell "
-                "them apart only by identifier, so each frame needs its own"
-            )
-        max_len = 64 if msg.is_fd else 8
-        if msg.length > max_len or (msg.is_fd and msg.length > 8 and msg.length not in _FD_LENGTHS):
-            raise DbcError(f"{mwhere}: length {msg.length} bytes is not a valid frame length")
+        _check_frame(msg, mwhere, owners)
         used: dict[int, str] = {}
         for sig in msg.signals:
             swhere = f"{mwhere}, signal '{sig.name}'"
-            if sig.is_multiplexer or sig.multiplexer_ids:
-                raise DbcError(f"{swhere}: multiplexed signals are not supported by the target")
-            bits = _bits(sig)
-            if min(bits) < 0 or max(bits) >= 8 * msg.length:
-                raise DbcError(
-                    f"{swhere}: bits {min(bits)}..{max(bits)} leave the {msg.length}-byte frame"
-                )
-            for b in sorted(bits):
-                if b in used:
-                    raise DbcError(f"{swhere}: overlaps signal '{used[b]}' at bit {b}")
-                used[b] = sig.name
-            if not (math.isfinite(sig.scale) and math.isfinite(sig.offset)):
-                raise DbcError(
-                    f"{swhere}: scale {sig.scale} and offset {sig.offset} are not finite"
-                )
-            if sig.scale == 0:
-                raise DbcError(
-                    f"{swhere}: scale factor 0: every raw value decodes to the offset "
-                    f"{sig.offset:g}; give the signal its real, non-zero scale"
-                )
-            if sig.is_float and sig.length not in (32, 64):
-                raise DbcError(f"{swhere}: float signals must be 32 or 64 bits, not {sig.length}")
-            if sig.minimum is not None and sig.maximum is not None and sig.minimum > sig.maximum:
-                raise DbcError(f"{swhere}: range [{sig.minimum}, {sig.maximum}] is inverted")
-            if not sig.is_float:
-                lo, hi = _raw_range(sig)
-                for label, v in (("minimum", sig.minimum), ("maximum", sig.maximum)):
-                    if v is not None and not (lo - 1e-9 * abs(lo) <= v <= hi + 1e-9 * abs(hi)):
-                        raise DbcError(
-                            f"{swhere}: {label} {v:g} is out of the range [{lo:g}, {hi:g}] its "
-                            f"{sig.length} raw bits (scale {sig.scale:g}, offset {sig.offset:g}) "
-                            "can represent"
-                        )
-        names = [s.name for s in msg.signals]
-        ins = [n for n in names if n in inputs]
-        outs = [n for n in names if n in outputs]
-        if ins and outs:
-            raise DbcError(
-                f"{mwhere}: carries controller inputs ({', '.join(ins)}) and outputs "
-                f"({', '.join(outs)}); a frame must go one way"
-            )
-        if not ins and not outs:
+            _check_placement(sig, swhere, msg.length, used)
+            _check_encoding(sig, swhere)
+        direction = _direction(msg, mwhere, tables["input"], tables["output"])
+        if direction is None:
             continue  # other traffic: received frames with this ID are ignored and counted
-        table = inputs if ins else outputs
-        layouts = []
-        for sig in msg.signals:
-            if sig.name not in table:
-                continue
-            if sig.name in carried:
-                raise DbcError(
-                    f"{mwhere}, signal '{sig.name}': also carried by frame '{carried[sig.name]}'"
-                )
-            carried[sig.name] = msg.name
-            index, model_sig = table[sig.name]
-            swhere = f"{mwhere}, signal '{sig.name}'"
-            what = f"controller {'input' if ins else 'output'} '{sig.name}'"
-            _check_value_type(sig, swhere, valtypes.get((msg.frame_id, ext, sig.name)))
-            lo_raw, hi_raw = (None, None) if sig.is_float else _raw_range(sig)
-            lo = _intersect(sig.minimum, model_sig.min, max)
-            hi = _intersect(sig.maximum, model_sig.max, min)
-            lo = _intersect(lo, lo_raw, max)
-            hi = _intersect(hi, hi_raw, min)
-            if not sig.is_float and (n := _levels(sig, lo, hi)) < _MIN_LEVELS:
-                raise DbcError(
-                    f"{swhere}: its {sig.length} bit{'' if sig.length == 1 else 's'} (scale "
-                    f"{sig.scale:g}) carry {n} value{'' if n == 1 else 's'} in the range "
-                    f"[{lo:g}, {hi:g}], too few for the "
-                    f"real-valued {what}; give it more bits or a finer scale"
-                )
-            layouts.append(SignalLayout(sig.name, camel_to_snake_case(sig.name), index, lo, hi))
-        frame = FrameLayout(
-            msg.name,
-            camel_to_snake_case(msg.name),
-            msg.frame_id,
-            msg.length,
-            bool(msg.is_extended_frame),
-            bool(msg.is_fd),
-            tuple(layouts),
-        )
-        (rx if ins else tx).append(frame)
-    missing = [n for n in (*inputs, *outputs) if n not in carried]
-    if missing:
-        kind = {**{n: "input" for n in inputs}, **{n: "output" for n in outputs}}
-        raise DbcError(
-            f"{where}: does not carry controller "
-            + ", ".join(f"{kind[n]} '{n}'" for n in missing)
-            + "; add a signal of that name or leave --dbc out to generate the DBC"
-        )
-    for frame in rx + tx:
-        for s in frame.signals:
-            for v in (s.minimum, s.maximum):
-                if v is not None and not math.isfinite(v):
-                    raise DbcError(f"{where}, signal '{s.name}': range bound {v} is not finite")
-    return BusLayout(dbc_text, tuple(rx), tuple(tx), db)
+        table = tables[direction]
+        frames[direction].append(_frame_layout(msg, mwhere, direction, table, valtypes, carried))
+    _check_coverage(where, ctrl, carried)
+    rx, tx = tuple(frames["input"]), tuple(frames["output"])
+    _check_finite_bounds(where, [*rx, *tx])
+    return BusLayout(dbc_text, rx, tx, db)
