@@ -483,6 +483,193 @@ def _pose(values: tuple[float, ...]) -> tuple[np.ndarray, tuple[float, float, fl
     return T, euler  # type: ignore[return-value]
 
 
+def _stopped_exactly(plan: MotionPlan) -> None:
+    """The robot stops exactly at the last motion so far (gripper action, program end)."""
+    if plan.motions:
+        plan.motions[-1] = replace(plan.motions[-1], exact=True)
+
+
+class _Interpreter:
+    """The state of one run: the robot's joints, locations, working frame, variables,
+    the call stack and the program counter; one method per instruction (:data:`_EXECUTE`)."""
+
+    def __init__(self, program: Program, robot: Any, q_start: Any, max_steps: int) -> None:
+        self.program, self.robot, self.max_steps = program, robot, max_steps
+        self.src = program.source
+        self.q = np.asarray(robot.q_home if q_start is None else q_start, dtype=float)
+        self.plan = MotionPlan(robot, self.q.copy())
+        self.locs = {name: _pose(values) for name, values in program.locations.items()}
+        self.taught = dict(self.locs)
+        self.frame = np.eye(4)
+        self.variables: dict[str, float] = {}
+        self.stack: list[tuple[str, int]] = []
+        self.prog, self.pc = program.main, 0
+        self.halted = False
+
+    def error(self, st: Statement, msg: str) -> ArpsRuntimeError:
+        return ArpsRuntimeError(f"{self.src}:{st.line}: {msg} (in {st.text!r})")
+
+    def run(self) -> MotionPlan:
+        while not self.halted:
+            body = self.program.programs[self.prog]
+            if self.pc >= len(body):
+                if not self.stack:
+                    break
+                self.prog, self.pc = self.stack.pop()
+                continue
+            st = body[self.pc]
+            self.pc += 1
+            self.plan.steps += 1
+            if self.plan.steps > self.max_steps:
+                raise ArpsRuntimeError(
+                    f"{self.src}:{st.line}: more than {self.max_steps} statements run: "
+                    "endless loop?"
+                )
+            execute = _EXECUTE.get(st.op)
+            if execute is None:  # a Program built by hand, not by parse()
+                raise self.error(st, f"unknown instruction {st.op!r}")
+            execute(self, st)
+        _stopped_exactly(self.plan)
+        return self.plan
+
+    # -- helpers -----------------------------------------------------------------------
+    def location(self, name: str, st: Statement) -> tuple[np.ndarray, tuple]:
+        if name not in self.locs:
+            raise ArpsRuntimeError(
+                f"{self.src}:{st.line}: location {name} has no value (teach it in .LOCATIONS, "
+                f"or LOCATE/HERE it first) (in {st.text!r})"
+            )
+        return self.locs[name]
+
+    def value(self, expr: Expression, st: Statement) -> float:
+        return _value(expr, self.variables, lambda msg: self.error(st, msg))
+
+    def move(self, st: Statement, kind: str, name: str, approach: float) -> None:
+        T, euler = self.location(name, st)
+        if approach:
+            back = np.eye(4)
+            back[2, 3] = -approach * MM
+            T = T @ back
+        T_base = self.frame @ T
+        try:
+            q = self.robot.inverse_kinematics(T_base, self.q)
+        except OutOfWorkspace as exc:
+            raise ArpsRuntimeError(
+                f"{self.src}:{st.line}: {st.op} {name}: {exc} (in {st.text!r})"
+            ) from exc
+        self.q = np.asarray(q, dtype=float).ravel()
+        base_euler = (
+            euler
+            if np.allclose(self.frame[:3, :3], np.eye(3))
+            else inverse_euler_zyz(T_base[:3, :3], euler[0])
+        )
+        self.plan.motions.append(
+            Motion(st.line, st.text, kind, name, T_base, tuple(base_euler), self.q)
+        )
+
+    def jump(self, label: int) -> None:
+        body = self.program.programs[self.prog]
+        self.pc = next(i for i, s in enumerate(body) if s.label == label)
+
+    # -- instructions ----------------------------------------------------------------
+    def locate(self, st: Statement) -> None:
+        name, source = st.args
+        self.locs[name] = self.location(source, st) if isinstance(source, str) else _pose(source)
+
+    def shift(self, st: Statement) -> None:
+        name, offset = st.args
+        T, euler = self.location(name, st)
+        T = T.copy()
+        T[:3, 3] += np.asarray(offset) * MM
+        self.locs[name] = (T, euler)
+
+    def set_variable(self, st: Statement) -> None:
+        name, expr = st.args
+        self.variables[name] = self.value(expr, st)
+
+    def go(self, st: Statement) -> None:
+        self.move(st, "joint", st.args[0], 0.0)
+
+    def gos(self, st: Statement) -> None:
+        self.move(st, "straight", st.args[0], 0.0)
+
+    def gonear(self, st: Statement) -> None:
+        self.move(st, "joint", *st.args)
+
+    def gosnear(self, st: Statement) -> None:
+        self.move(st, "straight", *st.args)
+
+    def gripper(self, st: Statement) -> None:
+        _stopped_exactly(self.plan)
+        self.plan.gripper.append((len(self.plan.motions) - 1, st.op.lower(), st.line))
+
+    def call(self, st: Statement) -> None:
+        self.stack.append((self.prog, self.pc))
+        self.prog, self.pc = st.args[0], 0
+
+    def return_from_call(self, st: Statement) -> None:
+        if not self.stack:
+            raise self.error(st, "RETURN without CALL")
+        self.prog, self.pc = self.stack.pop()
+
+    def jump_to_label(self, st: Statement) -> None:
+        self.jump(st.args[0])
+
+    def if_then(self, st: Statement) -> None:
+        a, rel, b, label = st.args
+        if _RELATIONS[rel](self.value(a, st), self.value(b, st)):
+            self.jump(label)
+
+    def halt(self, st: Statement) -> None:
+        self.halted = True
+
+    def here(self, st: Statement) -> None:
+        T = np.linalg.solve(self.frame, self.robot.forward_kinematics(self.q))
+        self.locs[st.args[0]] = (T, inverse_euler_zyz(T[:3, :3]))
+
+    def lteach(self, st: Statement) -> None:
+        if st.args[0] not in self.taught:
+            raise self.error(st, f"LTEACH {st.args[0]}: no taught value; give it in .LOCATIONS")
+
+    def set_frame(self, st: Statement) -> None:
+        """The working frame of three points (origin, on the x axis, in the x-y plane)."""
+        o, x, y = ((self.frame @ self.location(n, st)[0][:, 3])[:3] for n in st.args)
+        ex = x - o
+        if np.linalg.norm(ex) < 1e-9:
+            raise self.error(st, "FRAME: origin and x point coincide")
+        ex /= np.linalg.norm(ex)
+        ez = np.cross(ex, y - o)
+        if np.linalg.norm(ez) < 1e-9:
+            raise self.error(st, "FRAME: the three points lie on one line")
+        ez /= np.linalg.norm(ez)
+        F = np.eye(4)
+        F[:3, :3] = np.column_stack([ex, np.cross(ez, ex), ez])
+        F[:3, 3] = o
+        self.frame = F
+
+
+#: What each instruction does (every opcode :func:`parse` accepts has one entry).
+_EXECUTE = {
+    "LOCATE": _Interpreter.locate,
+    "SHIFT": _Interpreter.shift,
+    "SET": _Interpreter.set_variable,
+    "GO": _Interpreter.go,
+    "GOS": _Interpreter.gos,
+    "GONEAR": _Interpreter.gonear,
+    "GOSNEAR": _Interpreter.gosnear,
+    "OPEN": _Interpreter.gripper,
+    "CLOSE": _Interpreter.gripper,
+    "CALL": _Interpreter.call,
+    "RETURN": _Interpreter.return_from_call,
+    "JUMP": _Interpreter.jump_to_label,
+    "IF": _Interpreter.if_then,
+    "HALT": _Interpreter.halt,
+    "HERE": _Interpreter.here,
+    "LTEACH": _Interpreter.lteach,
+    "FRAME": _Interpreter.set_frame,
+}
+
+
 def run(
     program: Program,
     robot: Any,
@@ -494,134 +681,8 @@ def run(
     Parameters
     ----------
     q_start:
-        Joint configuration at RUN (default: the arm's ``qn`` nominal pose for the Puma,
-        zeros otherwise).
+        Joint configuration at RUN (default: the robot's ``q_home``).
     max_steps:
         Statements executed before the run is declared an endless loop.
     """
-    if q_start is None:
-        from mbd.models.robots.library import PUMA560_CONFIGURATIONS
-
-        q_start = PUMA560_CONFIGURATIONS["qn"] if robot.name == "puma560" else np.zeros(robot.n)
-    q = np.asarray(q_start, dtype=float)
-    plan = MotionPlan(robot, q.copy())
-    src = program.source
-    locs: dict[str, tuple[np.ndarray, tuple]] = {}
-    for name, values in program.locations.items():
-        locs[name] = _pose(values)
-    taught = dict(locs)
-    frame = np.eye(4)
-    variables: dict[str, float] = {}
-    stack: list[tuple[str, int]] = []
-    prog, pc = program.main, 0
-
-    def location(name: str, st: Statement) -> tuple[np.ndarray, tuple]:
-        if name not in locs:
-            raise ArpsRuntimeError(
-                f"{src}:{st.line}: location {name} has no value (teach it in .LOCATIONS, "
-                f"or LOCATE/HERE it first) (in {st.text!r})"
-            )
-        return locs[name]
-
-    def move(st: Statement, kind: str, name: str, approach: float) -> None:
-        nonlocal q
-        T, euler = location(name, st)
-        if approach:
-            back = np.eye(4)
-            back[2, 3] = -approach * MM
-            T = T @ back
-        T_base = frame @ T
-        try:
-            q = np.asarray(robot.inverse_kinematics(T_base, q), dtype=float).ravel()
-        except OutOfWorkspace as exc:
-            raise ArpsRuntimeError(
-                f"{src}:{st.line}: {st.op} {name}: {exc} (in {st.text!r})"
-            ) from exc
-        R_base = T_base[:3, :3]
-        base_euler = (
-            euler if np.allclose(frame[:3, :3], np.eye(3)) else inverse_euler_zyz(R_base, euler[0])
-        )
-        plan.motions.append(Motion(st.line, st.text, kind, name, T_base, tuple(base_euler), q))
-
-    while True:
-        body = program.programs[prog]
-        if pc >= len(body):
-            if stack:
-                prog, pc = stack.pop()
-                continue
-            break
-        st = body[pc]
-        pc += 1
-        plan.steps += 1
-        if plan.steps > max_steps:
-            raise ArpsRuntimeError(
-                f"{src}:{st.line}: more than {max_steps} statements run: endless loop?"
-            )
-
-        def rerr(msg: str, st=st) -> ArpsRuntimeError:
-            return ArpsRuntimeError(f"{src}:{st.line}: {msg} (in {st.text!r})")
-
-        op, a = st.op, st.args
-        if op == "LOCATE":
-            locs[a[0]] = location(a[1], st) if isinstance(a[1], str) else _pose(a[1])
-        elif op == "SHIFT":
-            T, euler = location(a[0], st)
-            T = T.copy()
-            T[:3, 3] += np.asarray(a[1]) * MM
-            locs[a[0]] = (T, euler)
-        elif op == "SET":
-            variables[a[0]] = _value(a[1], variables, rerr)
-        elif op in ("GO", "GOS"):
-            move(st, "joint" if op == "GO" else "straight", a[0], 0.0)
-        elif op in ("GONEAR", "GOSNEAR"):
-            move(st, "joint" if op == "GONEAR" else "straight", a[0], a[1])
-        elif op in ("OPEN", "CLOSE"):
-            if plan.motions:
-                m = plan.motions[-1]
-                plan.motions[-1] = Motion(
-                    m.line, m.statement, m.kind, m.location, m.pose, m.euler, m.q, True
-                )
-            plan.gripper.append((len(plan.motions) - 1, op.lower(), st.line))
-        elif op == "CALL":
-            stack.append((prog, pc))
-            prog, pc = a[0], 0
-        elif op == "RETURN":
-            if not stack:
-                raise rerr("RETURN without CALL")
-            prog, pc = stack.pop()
-        elif op in ("JUMP", "IF"):
-            if op == "IF":
-                rel = _RELATIONS[a[1]]
-                if not rel(_value(a[0], variables, rerr), _value(a[2], variables, rerr)):
-                    continue
-            target = a[-1]
-            pc = next(i for i, s in enumerate(body) if s.label == target)
-        elif op == "HALT":
-            break
-        elif op == "HERE":
-            T = np.linalg.solve(frame, robot.forward_kinematics(q))
-            locs[a[0]] = (T, inverse_euler_zyz(T[:3, :3]))
-        elif op == "LTEACH":
-            if a[0] not in taught:
-                raise rerr(f"LTEACH {a[0]}: no taught value; give it in .LOCATIONS")
-        elif op == "FRAME":
-            p = [frame @ location(n, st)[0][:, 3] for n in a]
-            o, x, y = (v[:3] for v in p)
-            ex = x - o
-            if np.linalg.norm(ex) < 1e-9:
-                raise rerr("FRAME: origin and x point coincide")
-            ex /= np.linalg.norm(ex)
-            ez = np.cross(ex, y - o)
-            if np.linalg.norm(ez) < 1e-9:
-                raise rerr("FRAME: the three points lie on one line")
-            ez /= np.linalg.norm(ez)
-            F = np.eye(4)
-            F[:3, :3] = np.column_stack([ex, np.cross(ez, ex), ez])
-            F[:3, 3] = o
-            frame = F
-    if plan.motions:
-        m = plan.motions[-1]
-        plan.motions[-1] = Motion(
-            m.line, m.statement, m.kind, m.location, m.pose, m.euler, m.q, True
-        )
-    return plan
+    return _Interpreter(program, robot, q_start, max_steps).run()

@@ -207,3 +207,21 @@ def test_whole_palletizing_program_through_the_trajectory_planner(plan):
         if m.exact:  # stops: the sampled trajectory passes exactly through the target
             assert np.min(np.max(np.abs(traj.q - m.q), axis=1)) < 1e-6, f"motion {k}"
     assert np.allclose(traj.qd[-1], 0) and np.allclose(traj.q[-1], plan.motions[-1].q)
+
+
+def test_a_run_starts_at_the_robots_home_configuration(arm):
+    """The start comes from the robot, not from its name: the Puma's home is Robotics
+    Toolbox's nominal pose ``qn`` = (0, 45, -180, 0, 45, 0) degrees, another arm's the
+    configuration it was built with."""
+    from mbd.models.robots import RobotArm
+    from mbd.models.robots.dh import InvalidLink
+
+    halt = parse("HALT\n", "x.arps")
+    assert np.allclose(run(halt, arm).q_start, np.array([0, 45, -180, 0, 45, 0]) * DEG)
+    q = [0.1, -0.2, 0.3, 0.0, 0.5, -0.6]
+    relabelled = RobotArm(arm.links, "another", inverse_geometry=arm.inverse_geometry, q_home=q)
+    assert np.array_equal(run(halt, relabelled).q_start, q)
+    assert np.array_equal(run(halt, relabelled, q_start=np.zeros(6)).q_start, np.zeros(6))
+    assert np.array_equal(RobotArm(arm.links, "zeros").q_home, np.zeros(6))
+    with pytest.raises(InvalidLink, match="robot 'short': q_home must be 6 finite joint values"):
+        RobotArm(arm.links, "short", q_home=[0.0, 1.0])

@@ -113,6 +113,9 @@ class RobotArm:
         :meth:`inverse_kinematics` uses damped least squares.
     payload_max:
         Upper end of the payload mass range [kg] of the plant's ``payload`` parameter.
+    q_home:
+        The joint configuration a robot program starts from when none is given (ARPS
+        ``RUN``, :func:`mbd.planning.arps.run`); default all zeros.
     description:
         One line for listings (say where the data come from).
     """
@@ -129,10 +132,16 @@ class RobotArm:
         friction: bool = True,
         inverse_geometry: InverseGeometry | None = None,
         payload_max: float = 1.0,
+        q_home: Sequence[float] | None = None,
         description: str = "",
     ) -> None:
         if not links:
             raise InvalidLink(f"robot '{name}': needs at least one link; give a list of DHLink")
+        home = np.zeros(len(links)) if q_home is None else np.asarray(q_home, dtype=float)
+        if home.shape != (len(links),) or not np.all(np.isfinite(home)):
+            raise InvalidLink(
+                f"robot '{name}': q_home must be {len(links)} finite joint values, got {q_home!r}"
+            )
         self.links = tuple(links)
         self.name = name
         self.gravity_vector = np.asarray(gravity, dtype=float).reshape(3)
@@ -142,6 +151,7 @@ class RobotArm:
         self.friction = friction
         self.inverse_geometry = inverse_geometry
         self.payload_max = float(payload_max)
+        self.q_home = home
         self.description = description
         self.functions = self._build_functions()
         self._callers: dict[str, _BufferCall] = {}

@@ -71,6 +71,7 @@ def puma560(armature: bool = True, friction: bool = True) -> RobotArm:
         friction=friction,
         inverse_geometry=puma560_inverse_geometry,
         payload_max=2.5,
+        q_home=PUMA560_CONFIGURATIONS["qn"],  # programs start at the nominal pose
         description="Unimation Puma 560, 6R (Robotics Toolbox for Python data)",
     )
 
