@@ -45,6 +45,7 @@ from cantools.database.can.c_source import generate as cantools_generate
 from mbd import __version__
 from mbd.codegen import toolchain
 from mbd.system import ModelError, System
+from mbd.targets.posix.backends import BUS_BACKENDS
 from mbd.targets.posix.dbc import BusLayout, bus_layout, controller_of, generate_dbc, load_dbc
 
 __all__ = [
@@ -65,10 +66,9 @@ RUNTIME_SOURCES = (
     "rt_log.c",
     "rt_stats.c",
     "rt_bus.c",
-    "rt_udp.c",
     "rt_msgpack.c",
-    "rt_socketcan.c",
     "rt_affinity.c",
+    *(backend.source for backend in BUS_BACKENDS),
 )
 # The runtime's clocks, signals and sockets are POSIX.1-2008, beside the strict C99 set.
 TARGET_CFLAGS = ("-D_POSIX_C_SOURCE=200809L",)
@@ -169,6 +169,7 @@ def glue_context(system: System, layout: BusLayout, dbc_name: str) -> dict[str, 
         "outputs": [sig(s, i, bounds_out) for i, s in enumerate(ctrl.outputs)],
         "rx": [frame(f) for f in layout.rx],
         "tx": [frame(f) for f in layout.tx],
+        "bus_backends": [backend.symbol for backend in BUS_BACKENDS],
     }
 
 

@@ -1,9 +1,10 @@
-/* The CAN interface: backend dispatch and what both backends share. */
+/* The CAN interface: dispatch to the backend of a bus and what all backends share. */
 #include "rt_bus.h"
 
 #include <errno.h>
 #include <poll.h>
 #include <stdio.h>
+#include <string.h>
 #include <unistd.h>
 
 int rt_frame_len_valid(unsigned len, int fd)
@@ -14,19 +15,25 @@ int rt_frame_len_valid(unsigned len, int fd)
            len == 48u || len == 64u;
 }
 
-int rt_bus_open(rt_bus_t *bus, rt_bus_kind_t kind, const char *channel, int port, int can_fd,
-                char *err, size_t errlen)
+const rt_bus_backend_t *rt_bus_find(const rt_bus_backend_t *const *backends, const char *name)
 {
-    bus->kind = kind;
+    for (; *backends != NULL; backends++)
+        if (strcmp((*backends)->name, name) == 0)
+            return *backends;
+    return NULL;
+}
+
+int rt_bus_open(rt_bus_t *bus, const rt_bus_backend_t *backend, const char *channel, int port,
+                int can_fd, char *err, size_t errlen)
+{
+    bus->backend = backend;
     bus->fd = -1;
     bus->can_fd = can_fd;
     bus->port = port;
     bus->group = 0;
     bus->counters.rx_frames = bus->counters.tx_frames = bus->counters.tx_errors = 0;
     bus->counters.malformed = bus->counters.rx_errors = 0;
-    if (kind == RT_BUS_UDP_MULTICAST)
-        return rt_udp_open(bus, channel, port, err, errlen);
-    return rt_socketcan_open(bus, channel, can_fd, err, errlen);
+    return backend->open(bus, channel, err, errlen);
 }
 
 int rt_bus_wait(rt_bus_t *bus, long timeout_ns)
@@ -43,16 +50,11 @@ int rt_bus_wait(rt_bus_t *bus, long timeout_ns)
     return rc > 0 ? 1 : 0;
 }
 
-int rt_bus_recv(rt_bus_t *bus, rt_frame_t *frame)
-{
-    return bus->kind == RT_BUS_UDP_MULTICAST ? rt_udp_recv(bus, frame)
-                                             : rt_socketcan_recv(bus, frame);
-}
+int rt_bus_recv(rt_bus_t *bus, rt_frame_t *frame) { return bus->backend->recv(bus, frame); }
 
 int rt_bus_send(rt_bus_t *bus, const rt_frame_t *frame)
 {
-    int rc = bus->kind == RT_BUS_UDP_MULTICAST ? rt_udp_send(bus, frame)
-                                               : rt_socketcan_send(bus, frame);
+    int rc = bus->backend->send(bus, frame);
     if (rc == 0)
         bus->counters.tx_frames++;
     else
@@ -63,6 +65,12 @@ int rt_bus_send(rt_bus_t *bus, const rt_frame_t *frame)
 void rt_bus_close(rt_bus_t *bus)
 {
     if (bus->fd >= 0)
-        close(bus->fd);
+        bus->backend->close(bus);
+    bus->fd = -1;
+}
+
+void rt_bus_close_fd(rt_bus_t *bus)
+{
+    close(bus->fd);
     bus->fd = -1;
 }

@@ -156,3 +156,8 @@ const rt_model_t rt_model = {
     .n_states = {{ model | upper }}_N_STATES,
     .states = states,
 };
+
+/* The CAN backends of this executable (mbd.targets.posix.backends.BUS_BACKENDS). */
+{% for b in bus_backends %}extern const rt_bus_backend_t {{ b }};
+{% endfor %}
+const rt_bus_backend_t *const rt_bus_backends[] = { {% for b in bus_backends %}&{{ b }}, {% endfor %}NULL };

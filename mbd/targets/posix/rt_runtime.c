@@ -48,18 +48,26 @@ int rt_saturate(double *v, double lo, double hi)
 
 /* ------------------------------------------------------------------ options */
 
-static void usage(const rt_model_t *m, FILE *out)
+static void usage(const rt_model_t *m, const rt_bus_backend_t *const *backends, FILE *out)
 {
+    const rt_bus_backend_t *const *b;
     fprintf(out,
             "usage: %s_rt [options]\n"
             "Real-time controller '%s' (sample period %g s, %d inputs, %d outputs) on CAN.\n"
             "\n"
             "  --period S          cycle period in seconds (default: the model's %g), at least "
             "the clock's\n"
-            "                      resolution and 1e-6 s, at most 3600 s\n"
-            "  --bus B             udp_multicast (default) or socketcan\n"
-            "  --channel C         multicast group (default 239.74.163.2) or CAN interface "
-            "(default vcan0)\n"
+            "                      resolution and 1e-6 s, at most 3600 s\n",
+            m->name, m->name, m->ts, m->n_inputs, m->n_outputs, m->ts);
+    fprintf(out, "  --bus B             ");
+    for (b = backends; *b != NULL; b++)
+        fprintf(out, "%s%s%s", (*b)->name, b == backends ? " (default)" : "",
+                b[1] == NULL ? "\n" : b[2] == NULL ? " or " : ", ");
+    fprintf(out, "  --channel C         ");
+    for (b = backends; *b != NULL; b++)
+        fprintf(out, "%s (default %s)%s", (*b)->channel_help, (*b)->default_channel,
+                b[1] == NULL ? "\n" : b[2] == NULL ? " or " : ", ");
+    fprintf(out,
             "  --port P            udp_multicast port 1..65535 (default 43113)\n"
             "  --no-fd             socketcan: classic CAN only (the DBC must fit 8 bytes)\n"
             "  --duration S        stop after S seconds, at most 1e9 (default 0: until "
@@ -78,7 +86,7 @@ static void usage(const rt_model_t *m, FILE *out)
             "  --info              print the model's facts (I/O, parameters after init(), "
             "memory) as JSON and exit\n"
             "  --help              this text\n",
-            m->name, m->name, m->ts, m->n_inputs, m->n_outputs, m->ts, m->name);
+            m->name);
 }
 
 static int parse_double(const char *s, double *out)
@@ -175,12 +183,13 @@ static void print_info(const rt_model_t *m)
            m->n_rx, m->n_tx, (unsigned long)m->model_bytes, runtime_bytes());
 }
 
-int rt_parse_options(const rt_model_t *m, int argc, char **argv, rt_options_t *o)
+int rt_parse_options(const rt_model_t *m, const rt_bus_backend_t *const *backends, int argc,
+                     char **argv, rt_options_t *o)
 {
     char why_buf[160];
     int i;
     memset(o, 0, sizeof *o);
-    o->bus = RT_BUS_UDP_MULTICAST;
+    o->bus = backends[0];
     o->port = 43113;
     o->can_fd = 1;
     o->priority = 80;
@@ -192,7 +201,7 @@ int rt_parse_options(const rt_model_t *m, int argc, char **argv, rt_options_t *o
         const char *why = NULL;
         int bad = 0, used = 1;
         if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
-            usage(m, stdout);
+            usage(m, backends, stdout);
             return 1;
         } else if (strcmp(a, "--info") == 0) {
             print_info(m);
@@ -212,10 +221,9 @@ int rt_parse_options(const rt_model_t *m, int argc, char **argv, rt_options_t *o
             if (!bad)
                 why = check_period(o->period, why_buf, sizeof why_buf);
         } else if (strcmp(a, "--bus") == 0) {
-            if (strcmp(v, "udp_multicast") == 0)
-                o->bus = RT_BUS_UDP_MULTICAST;
-            else if (strcmp(v, "socketcan") == 0)
-                o->bus = RT_BUS_SOCKETCAN;
+            const rt_bus_backend_t *backend = rt_bus_find(backends, v);
+            if (backend != NULL)
+                o->bus = backend;
             else
                 bad = 1;
         } else if (strcmp(a, "--channel") == 0) {
@@ -265,7 +273,7 @@ int rt_parse_options(const rt_model_t *m, int argc, char **argv, rt_options_t *o
         }
     }
     if (o->channel == NULL)
-        o->channel = o->bus == RT_BUS_SOCKETCAN ? "vcan0" : "239.74.163.2";
+        o->channel = o->bus->default_channel;
     return 0;
 }
 
@@ -548,7 +556,7 @@ static int write_stats(const char *path, double elapsed)
             S.o->lockstep ? "lockstep" : "realtime");
     fprintf(f, "  \"bus\": {\"backend\": \"%s\", \"channel\": \"%s\", \"port\": %d, "
             "\"can_fd\": %s},\n",
-            S.o->bus == RT_BUS_SOCKETCAN ? "socketcan" : "udp_multicast", S.o->channel,
+            S.o->bus->name, S.o->channel,
             S.o->port, S.bus.can_fd ? "true" : "false");
     fprintf(f, "  \"period_s\": %.9g,\n  \"elapsed_s\": %.6f,\n  \"exit\": {\"reason\": "
             "\"%s\", \"signal\": \"%s\"},\n",
@@ -677,7 +685,7 @@ int rt_run(const rt_model_t *m, const rt_options_t *o)
     m->init();
     setup_realtime(o, m->name);
     fprintf(stderr, "%s_rt: ready (%s on %s, period %g s%s)\n", m->name,
-            o->bus == RT_BUS_SOCKETCAN ? "socketcan" : "udp_multicast", o->channel, o->period,
+            o->bus->name, o->channel, o->period,
             o->lockstep ? ", lock-step" : "");
     fflush(stderr);
 
@@ -711,10 +719,11 @@ int rt_run(const rt_model_t *m, const rt_options_t *o)
     return status;
 }
 
-int rt_main(const rt_model_t *m, int argc, char **argv)
+int rt_main(const rt_model_t *m, const rt_bus_backend_t *const *backends, int argc,
+            char **argv)
 {
     rt_options_t o;
-    int rc = rt_parse_options(m, argc, argv, &o);
+    int rc = rt_parse_options(m, backends, argc, argv, &o);
     if (rc != 0)
         return rc > 0 ? 0 : 2;
     return rt_run(m, &o);

@@ -10,8 +10,8 @@ typedef enum { RT_OVERRUN_SKIP, RT_OVERRUN_CATCH_UP } rt_overrun_t;
 
 typedef struct {
     double period;          /* [s]; 0: the model's sample period */
-    rt_bus_kind_t bus;
-    const char *channel;    /* NULL: backend default */
+    const rt_bus_backend_t *bus; /* --bus: one of the backends given to rt_parse_options */
+    const char *channel;    /* the backend's default when none is given */
     int port;               /* udp_multicast port */
     int can_fd;             /* socketcan: enable CAN FD */
     double duration;        /* [s]; 0: until SIGINT/SIGTERM */
@@ -25,13 +25,16 @@ typedef struct {
     int info;               /* print model facts as JSON and exit */
 } rt_options_t;
 
-/* Parse argv into opt (defaults first).  Returns 0 to run, 1 after printing help/info
- * (exit 0), -1 on a bad option (message printed, exit 2). */
-int rt_parse_options(const rt_model_t *model, int argc, char **argv, rt_options_t *opt);
+/* Parse argv into opt (defaults first; --bus picks one of backends, NULL-terminated, the
+ * first by default).  Returns 0 to run, 1 after printing help/info (exit 0), -1 on a bad
+ * option (message printed, exit 2). */
+int rt_parse_options(const rt_model_t *model, const rt_bus_backend_t *const *backends, int argc,
+                     char **argv, rt_options_t *opt);
 /* Run until the duration ends or SIGINT/SIGTERM arrives; returns the exit status. */
 int rt_run(const rt_model_t *model, const rt_options_t *opt);
 /* parse + run: the whole main() */
-int rt_main(const rt_model_t *model, int argc, char **argv);
+int rt_main(const rt_model_t *model, const rt_bus_backend_t *const *backends, int argc,
+            char **argv);
 
 /* Pin the calling thread to one CPU (rt_affinity.c): 0 ok, -1 with err filled. */
 int rt_set_affinity(int cpu, char *err, size_t errlen);

@@ -18,11 +18,11 @@
 #include <time.h>
 #include <unistd.h>
 
-int rt_socketcan_open(rt_bus_t *bus, const char *ifname, int can_fd, char *err, size_t errlen)
+static int socketcan_open(rt_bus_t *bus, const char *ifname, char *err, size_t errlen)
 {
     struct sockaddr_can addr;
     struct ifreq ifr;
-    int fd, on = 1;
+    int fd, on = 1, can_fd = bus->can_fd;
 
     if (strlen(ifname) >= sizeof ifr.ifr_name) {
         snprintf(err, errlen, "socketcan interface name '%s' is too long", ifname);
@@ -61,7 +61,7 @@ int rt_socketcan_open(rt_bus_t *bus, const char *ifname, int can_fd, char *err, 
     return 0;
 }
 
-int rt_socketcan_recv(rt_bus_t *bus, rt_frame_t *frame)
+static int socketcan_recv(rt_bus_t *bus, rt_frame_t *frame)
 {
     struct canfd_frame cf;
     struct timespec ts;
@@ -101,7 +101,7 @@ int rt_socketcan_recv(rt_bus_t *bus, rt_frame_t *frame)
     return 1;
 }
 
-int rt_socketcan_send(rt_bus_t *bus, const rt_frame_t *frame)
+static int socketcan_send(rt_bus_t *bus, const rt_frame_t *frame)
 {
     struct canfd_frame cf;
     int fd_frame = (frame->flags & RT_FRAME_FD) != 0;
@@ -127,27 +127,36 @@ int rt_socketcan_send(rt_bus_t *bus, const rt_frame_t *frame)
 
 #else /* not Linux: no SocketCAN */
 
-int rt_socketcan_open(rt_bus_t *bus, const char *ifname, int can_fd, char *err, size_t errlen)
+static int socketcan_open(rt_bus_t *bus, const char *ifname, char *err, size_t errlen)
 {
     (void)bus;
-    (void)can_fd;
     snprintf(err, errlen, "socketcan interface '%s': SocketCAN exists only on Linux; "
              "use --bus udp_multicast", ifname);
     return -1;
 }
 
-int rt_socketcan_recv(rt_bus_t *bus, rt_frame_t *frame)
+static int socketcan_recv(rt_bus_t *bus, rt_frame_t *frame)
 {
     (void)bus;
     (void)frame;
     return -1;
 }
 
-int rt_socketcan_send(rt_bus_t *bus, const rt_frame_t *frame)
+static int socketcan_send(rt_bus_t *bus, const rt_frame_t *frame)
 {
     (void)bus;
     (void)frame;
     return -1;
 }
 
-#endif
+#endif /* __linux__ */
+
+const rt_bus_backend_t rt_socketcan_backend = {
+    .name = "socketcan",
+    .channel_help = "CAN interface",
+    .default_channel = "vcan0",
+    .open = socketcan_open,
+    .recv = socketcan_recv,
+    .send = socketcan_send,
+    .close = rt_bus_close_fd,
+};

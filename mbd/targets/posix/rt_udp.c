@@ -23,8 +23,9 @@ static double now_realtime(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-int rt_udp_open(rt_bus_t *bus, const char *group, int port, char *err, size_t errlen)
+static int udp_open(rt_bus_t *bus, const char *group, char *err, size_t errlen)
 {
+    int port = bus->port;
     struct in_addr grp, lo;
     struct sockaddr_in addr;
     struct ip_mreq mreq;
@@ -74,7 +75,7 @@ int rt_udp_open(rt_bus_t *bus, const char *group, int port, char *err, size_t er
     return 0;
 }
 
-int rt_udp_recv(rt_bus_t *bus, rt_frame_t *frame)
+static int udp_recv(rt_bus_t *bus, rt_frame_t *frame)
 {
     unsigned char buf[4096];
     ssize_t n = recv(bus->fd, buf, sizeof buf, 0);
@@ -92,7 +93,7 @@ int rt_udp_recv(rt_bus_t *bus, rt_frame_t *frame)
     return 1;
 }
 
-int rt_udp_send(rt_bus_t *bus, const rt_frame_t *frame)
+static int udp_send(rt_bus_t *bus, const rt_frame_t *frame)
 {
     unsigned char buf[RT_MSGPACK_MAX];
     struct sockaddr_in dst;
@@ -109,3 +110,13 @@ int rt_udp_send(rt_bus_t *bus, const rt_frame_t *frame)
     return sendto(bus->fd, buf, n, 0, (struct sockaddr *)&dst, sizeof dst) == (ssize_t)n ? 0
                                                                                           : -1;
 }
+
+const rt_bus_backend_t rt_udp_backend = {
+    .name = "udp_multicast",
+    .channel_help = "multicast group",
+    .default_channel = "239.74.163.2",
+    .open = udp_open,
+    .recv = udp_recv,
+    .send = udp_send,
+    .close = rt_bus_close_fd,
+};
