@@ -62,7 +62,27 @@ __all__ = [
     "StribeckFriction",
     "ViscousFriction",
     "stribeck",
+    "stribeck_level",
 ]
+
+
+def _symbolic(*args: Any) -> bool:
+    return any(isinstance(a, (ca.SX, ca.MX)) for a in args)
+
+
+def _level(exp: Any, fabs: Any, v: Any, F_C: Any, F_S: Any, v_S: Any, delta: Any) -> Any:
+    return F_C + (F_S - F_C) * exp(-(fabs(v / v_S) ** delta))
+
+
+def stribeck_level(v: Any, F_C: Any, F_S: Any, v_S: Any, delta: Any) -> Any:
+    """The sliding level ``g(v) = F_C + (F_S - F_C) exp(-|v/v_S|^delta)`` of the curve.
+
+    :func:`stribeck` without its sign and viscous term; also the steady bristle force of
+    the LuGre model.  Numbers, NumPy arrays and CasADi expressions, as :func:`stribeck`.
+    """
+    if _symbolic(v, F_C, F_S, v_S, delta):
+        return _level(ca.exp, ca.fabs, v, F_C, F_S, v_S, delta)
+    return _level(np.exp, np.abs, np.asarray(v, dtype=float), F_C, F_S, v_S, delta)
 
 
 def stribeck(
@@ -78,15 +98,16 @@ def stribeck(
     """The Stribeck curve ``sgn(v) (F_C + (F_S - F_C) exp(-|v/v_S|^delta)) + F_v v``.
 
     Works on numbers, NumPy arrays and CasADi expressions; ``sign`` overrides
-    ``sgn(v)`` (for example by a smooth ``tanh(v / v_reg)``).
+    ``sgn(v)`` (for example by a smooth ``tanh(v / v_reg)``).  The one implementation
+    of the curve: the components below and the servo drives of
+    :mod:`mbd.models.robots.servo` use it.
     """
-    args = (v, F_C, F_S, v_S, delta, F_v, sign)
-    if any(isinstance(a, (ca.SX, ca.MX)) for a in args):
+    if _symbolic(v, F_C, F_S, v_S, delta, F_v, sign):
         s = ca.sign(v) if sign is None else sign
-        return s * (F_C + (F_S - F_C) * ca.exp(-(ca.fabs(v / v_S) ** delta))) + F_v * v
+        return s * _level(ca.exp, ca.fabs, v, F_C, F_S, v_S, delta) + F_v * v
     v = np.asarray(v, dtype=float)
     s = np.sign(v) if sign is None else sign
-    return s * (F_C + (F_S - F_C) * np.exp(-(np.abs(v / v_S) ** delta))) + F_v * v
+    return s * _level(np.exp, np.abs, v, F_C, F_S, v_S, delta) + F_v * v
 
 
 class _Friction(Component):
@@ -184,7 +205,7 @@ class StribeckFriction(_Friction):
             chosen = [ca.if_else(self.v >= 0, p, n) for p, n in zip(pos, neg)]
         if self.mode == "stick-slip":
             F_C, F_S, v_S, delta, F_v = chosen
-            self._bristles(F_C + (F_S - F_C) * ca.exp(-(ca.fabs(self.v / v_S) ** delta)), F_v)
+            self._bristles(stribeck_level(self.v, F_C, F_S, v_S, delta), F_v)
         else:
             self.equation(self.f == stribeck(self.v, *chosen, sign=self._sign()))
 
@@ -225,7 +246,7 @@ class LuGreFriction(_Friction):
         v_S = self.parameter("v_S", 1e-3, vu, "Stribeck velocity")
         delta = self.parameter("delta", 2.0, "1", "Stribeck exponent")
         F_v = self.parameter("F_v", 0.4, f"{fu}.s/{xu}", "viscous friction")
-        self._bristles(F_C + (F_S - F_C) * ca.exp(-(ca.fabs(self.v / v_S) ** delta)), F_v)
+        self._bristles(stribeck_level(self.v, F_C, F_S, v_S, delta), F_v)
 
 
 class RotationalViscousFriction(ViscousFriction):

@@ -35,6 +35,7 @@ from typing import Any
 
 import casadi as ca
 
+from mbd.models.library.friction import stribeck
 from mbd.system import Continuous, Discrete, InconsistentSystem, Parameter, Signal, System
 
 __all__ = [
@@ -184,11 +185,13 @@ class CascadeGains:
 
 
 def friction_torque(qd: Any, d: Mapping[str, Any]) -> Any:
-    """Smoothed Stribeck friction ``tau_f(q')`` from drive data ``d`` (numbers or SX)."""
-    sgn = ca.tanh(qd / d["v_smooth"])
-    return sgn * (d["F_c"] + (d["F_s"] - d["F_c"]) * ca.exp(-((qd / d["v_s"]) ** 2))) + (
-        d["F_v"] * qd
-    )
+    """Smoothed Stribeck friction ``tau_f(q')`` from drive data ``d`` (numbers or SX).
+
+    :func:`~mbd.models.library.friction.stribeck` with exponent 2 and the sign smoothed
+    as ``tanh(q'/v_smooth)``.
+    """
+    sign = ca.tanh(qd / d["v_smooth"])
+    return stribeck(qd, d["F_c"], d["F_s"], d["v_s"], 2.0, d["F_v"], sign=sign)
 
 
 def drive_dynamics(qd: Any, i: Any, u: Any, d: Mapping[str, Any]) -> tuple[Any, Any, Any]:

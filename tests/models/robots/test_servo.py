@@ -2,10 +2,12 @@
 
 from dataclasses import replace
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.integrate import cumulative_trapezoid
 
+from mbd.models.library.friction import stribeck
 from mbd.models.robots.servo import (
     CascadeGains,
     DCDrive,
@@ -27,6 +29,18 @@ def test_friction_is_stribeck_away_from_zero_and_odd():
     np.testing.assert_allclose(got, want, rtol=1e-6)
     assert [float(friction_torque(-x, d)) for x in v] == pytest.approx(-got)
     assert float(friction_torque(0.0, d)) == 0.0
+
+
+def test_friction_expression_is_the_library_stribeck_curve_with_a_tanh_sign():
+    """The servo has no Stribeck formula of its own: its SX expression, evaluated, is
+    the library curve (exponent 2, sign tanh(q'/v_smooth)) to rounding."""
+    d = {k: getattr(DRIVE, k) for k in ("F_c", "F_s", "v_s", "F_v", "v_smooth")}
+    qd = ca.SX.sym("qd")
+    f = ca.Function("tau_f", [qd], [friction_torque(qd, d)])
+    v = np.concatenate([-np.logspace(-4, 1, 30), [0.0], np.logspace(-4, 1, 30)])
+    want = stribeck(v, d["F_c"], d["F_s"], d["v_s"], 2.0, d["F_v"], sign=np.tanh(v / d["v_smooth"]))
+    got = np.array([float(f(x)) for x in v])
+    np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)
 
 
 def test_parameters_carry_units_and_friction_ranges():
