@@ -29,6 +29,7 @@ import json
 import math
 import uuid
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import casadi as ca
 
@@ -36,7 +37,7 @@ from mbd.codegen.fmu.errors import UnsupportedFeature
 from mbd.codegen.fmu.features import discontinuities
 from mbd.codegen.fmu.sensitivities import sensitivity_functions
 from mbd.events import require_no_events
-from mbd.system import System
+from mbd.system import Signal, System
 
 __all__ = ["FmuVariable", "Unknown", "VariableTable", "select_part", "variable_table"]
 
@@ -234,6 +235,124 @@ def _state_outputs(partition, g: ca.Function) -> dict[int, int]:
     return merged
 
 
+class _Slots:
+    """The variables of a table in value-reference order, each added by one helper.
+
+    ``layout`` records the first value reference of each block (``mark``).
+    """
+
+    def __init__(self, system: System) -> None:
+        self.system = system
+        self.variables = [FmuVariable("time", 0, "time", description="Simulation time", unit="s")]
+        self.layout: dict[str, int] = {}
+
+    def mark(self, *blocks: str) -> None:
+        """The next variable is the first of ``blocks``."""
+        for block in blocks:
+            self.layout[block] = len(self.variables)
+
+    def add(self, **attributes: Any) -> None:
+        self.variables.append(FmuVariable(value_reference=len(self.variables), **attributes))
+
+    def signal(
+        self, s: Signal, kind: str, *, discrete: bool, output: bool = False, start: bool = True
+    ) -> None:
+        """A state, input or output of the model: name, unit, description, bounds, start
+        (``start=False``: calculated, no start value)."""
+        value = float(s.start) if start else None
+        self.add(
+            name=s.name,
+            kind=kind,
+            start=value,
+            unit=s.unit,
+            description=s.description,
+            discrete=discrete,
+            output=output,
+            **_range(s.min, s.max, value),
+        )
+
+    def parameters(self, used: set[int], *, discrete: bool) -> None:
+        """Every parameter of the System; those not in ``used`` stay undeclared slots."""
+        for j, prm in enumerate(self.system.parameters):
+            self.add(
+                name=prm.name,
+                kind=("tunable" if prm.tunable else "fixed") if j in used else "none",
+                start=float(prm.value),
+                unit=prm.unit,
+                description=prm.description,
+                discrete=discrete,
+                **_range(prm.min, prm.max, prm.value),
+            )
+
+    def sub_step(self, step: float) -> None:
+        self.add(
+            name=STEP_NAME,
+            kind="fixed",
+            start=step,
+            unit="s",
+            description="Co-Simulation: largest fixed RK4 sub-step",
+        )
+
+    def checked(self) -> tuple[FmuVariable, ...]:
+        """The variables, once their declared names are known to be unique."""
+        names = [v.name for v in self.variables if v.declared]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise UnsupportedFeature(
+                f"model '{self.system.name}': FMU variable names must be unique, but {dup} "
+                "name more than one of states, inputs, outputs and parameters; rename them in "
+                "the model"
+            )
+        return tuple(self.variables)
+
+
+def _used_parameters(*functions: ca.Function) -> set[int]:
+    """The parameters (input 2, ``p``) that any of ``functions`` depends on."""
+    used: set[int] = set()
+    for fn in functions:
+        for cols in _depends(fn, 0, 2):
+            used |= cols
+    return used
+
+
+def _sub_step(step: float | None) -> float:
+    step = DEFAULT_STEP if step is None else float(step)
+    if not (math.isfinite(step) and step > 0):
+        raise UnsupportedFeature(f"the Co-Simulation sub-step must be > 0 s, got {step}")
+    return step
+
+
+def _unknowns(
+    fn: ca.Function,
+    first: int,
+    layout: dict[str, int],
+    *,
+    merged: dict[int, int],
+    plant: bool,
+    with_states: bool,
+    initial: bool,
+) -> list[Unknown]:
+    """ModelStructure entries of the rows of ``fn``'s output (value references from
+    ``first``): what each depends on among inputs, states (``with_states`` or
+    ``initial``) and parameters (``initial``).  Rows in ``merged`` are states (output i
+    -> state j): at initialization they are exact, so they are no initial unknowns."""
+    dx, du, dp = (_depends(fn, 0, k) for k in range(3))
+    out = []
+    for i in range(fn.size1_out(0)):
+        if i in merged:
+            if not initial:
+                state = layout["x"] + merged[i]
+                out.append(Unknown(state, (state,) if plant else ()))
+            continue
+        deps = [layout["u"] + j for j in du[i]]
+        if with_states or initial:
+            deps += [layout["x"] + j for j in dx[i]]
+        if initial:
+            deps += [layout["p"] + j for j in dp[i]]
+        out.append(Unknown(first + i, tuple(sorted(deps))))
+    return out
+
+
 def variable_table(
     system: System, part: str | None = None, *, step: float | None = None
 ) -> VariableTable:
@@ -261,9 +380,7 @@ def variable_table(
     partition = system.continuous if plant else system.discrete
     fa, fb = (partition.f, partition.g) if plant else (partition.F, partition.G)
     if plant:
-        step = DEFAULT_STEP if step is None else float(step)
-        if not (math.isfinite(step) and step > 0):
-            raise UnsupportedFeature(f"the Co-Simulation sub-step must be > 0 s, got {step}")
+        step = _sub_step(step)
     elif step is not None:
         raise UnsupportedFeature(
             f"model '{system.name}': a controller FMU steps at its sample period "
@@ -271,141 +388,75 @@ def variable_table(
         )
     both = system.continuous is not None and system.discrete is not None
     identifier = f"{system.name}_{part}" if both else system.name
-    nx, nu, ny, np_ = (
-        len(partition.states),
-        len(partition.inputs),
-        len(partition.outputs),
-        len(system.parameters),
-    )
-
-    used = set()
-    for fn in (fa, fb):
-        for cols in _depends(fn, 0, 2):
-            used |= cols
-
-    variables: list[FmuVariable] = [
-        FmuVariable("time", 0, "time", description="Simulation time", unit="s")
-    ]
-    layout: dict[str, int] = {}
-
-    def add(**kw) -> FmuVariable:
-        v = FmuVariable(value_reference=len(variables), discrete=not plant, **kw)
-        variables.append(v)
-        return v
 
     merged = _state_outputs(partition, fb)
-    layout["x"] = layout["z"] = len(variables)
+    slots = _Slots(system)
+    slots.mark("x", "z")
     for j, s in enumerate(partition.states):
-        add(
-            name=s.name,
-            kind="state" if plant else "discrete_state",
-            start=float(s.start),
-            unit=s.unit,
-            description=s.description,
-            output=j in merged.values(),
-            **_range(s.min, s.max, s.start),
-        )
-    layout["dx"] = len(variables)
+        kind = "state" if plant else "discrete_state"
+        slots.signal(s, kind, discrete=not plant, output=j in merged.values())
+    slots.mark("dx")
     if plant:
         for i, s in enumerate(partition.states):
-            add(
+            slots.add(
                 name=f"der({s.name})",
                 kind="derivative",
                 unit=_derivative_unit(s.unit),
                 description=f"Derivative of {s.name}",
-                derivative=layout["x"] + i,
+                derivative=slots.layout["x"] + i,
             )
-    layout["u"] = len(variables)
+    slots.mark("u")
     for s in partition.inputs:
-        add(
-            name=s.name,
-            kind="input",
-            start=float(s.start),
-            unit=s.unit,
-            description=s.description,
-            **_range(s.min, s.max, s.start),
-        )
-    layout["y"] = len(variables)
+        slots.signal(s, "input", discrete=not plant)
+    slots.mark("y")
     for i, s in enumerate(partition.outputs):
-        add(
-            name=s.name,
-            kind="none" if i in merged else "output",
-            unit=s.unit,
-            description=s.description,
-            **_range(s.min, s.max, None),
-        )
-    layout["p"] = len(variables)
-    for j, prm in enumerate(system.parameters):
-        kind = ("tunable" if prm.tunable else "fixed") if j in used else "none"
-        add(
-            name=prm.name,
-            kind=kind,
-            start=float(prm.value),
-            unit=prm.unit,
-            description=prm.description,
-            **_range(prm.min, prm.max, prm.value),
-        )
-    layout["step"] = len(variables)
+        slots.signal(s, "none" if i in merged else "output", discrete=not plant, start=False)
+    slots.mark("p")
+    slots.parameters(_used_parameters(fa, fb), discrete=not plant)
+    slots.mark("step")
     if plant:
-        add(
-            name=STEP_NAME,
-            kind="fixed",
-            start=step,
-            unit="s",
-            description="Co-Simulation: largest fixed RK4 sub-step",
+        slots.sub_step(step)
+    variables = slots.checked()
+    layout = slots.layout
+
+    def unknowns(fn: ca.Function, first: int, *, initial: bool) -> list[Unknown]:
+        return _unknowns(
+            fn,
+            first,
+            layout,
+            merged=merged if fn is fb else {},
+            plant=plant,
+            with_states=plant,
+            initial=initial,
         )
 
-    names = [v.name for v in variables if v.declared]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise UnsupportedFeature(
-            f"model '{system.name}': FMU variable names must be unique, but {dup} name more "
-            "than one of states, inputs, outputs and parameters; rename them in the model"
-        )
-
-    xs = [layout["x"] + i for i in range(nx)]
-    us = [layout["u"] + i for i in range(nu)]
-    ps = [layout["p"] + j for j in range(np_)]
-
-    def unknowns(fn: ca.Function, first: int, *, with_states: bool, initial: bool) -> list[Unknown]:
-        dx, du, dp = (_depends(fn, 0, k) for k in range(3))
-        out = []
-        for i in range(fn.size1_out(0)):
-            if fn is fb and i in merged:
-                if not initial:  # the state itself: exact at initialization
-                    deps = (xs[merged[i]],) if plant else ()
-                    out.append(Unknown(layout["x"] + merged[i], deps))
-                continue
-            deps = [us[j] for j in du[i]]
-            if with_states or initial:
-                deps += [xs[j] for j in dx[i]]
-            if initial:
-                deps += [ps[j] for j in dp[i]]
-            out.append(Unknown(first + i, tuple(sorted(deps))))
-        return out
-
-    outputs = sorted(
-        unknowns(fb, layout["y"], with_states=plant, initial=False), key=lambda u: u.value_reference
-    )
-    derivatives = unknowns(fa, layout["dx"], with_states=True, initial=False) if plant else []
-    initial = unknowns(fb, layout["y"], with_states=plant, initial=True)
+    outputs = sorted(unknowns(fb, layout["y"], initial=False), key=lambda u: u.value_reference)
+    derivatives = unknowns(fa, layout["dx"], initial=False) if plant else []
+    initial = unknowns(fb, layout["y"], initial=True)
     if plant:
-        initial += unknowns(fa, layout["dx"], with_states=True, initial=True)
+        initial += unknowns(fa, layout["dx"], initial=True)
     initial.sort(key=lambda u: u.value_reference)
     funcs = dict(
         zip((f"{identifier}_{n}" for n in (("f", "g") if plant else ("F", "G"))), (fa, fb))
     )
     if plant:
         funcs.update({f"{identifier}_{n}": fn for n, fn in sensitivity_functions(fa, fb).items()})
+    nx = len(partition.states)
     return VariableTable(
         model_name=system.name,
         model_identifier=identifier,
         part=part,
         description=system.description,
         system_hash=system.hash,
-        variables=tuple(variables),
+        variables=variables,
         layout=layout,
-        sizes={"nx": nx if plant else 0, "nz": 0 if plant else nx, "nu": nu, "ny": ny, "np": np_},
+        sizes={
+            "nx": nx if plant else 0,
+            "nz": 0 if plant else nx,
+            "nu": len(partition.inputs),
+            "ny": len(partition.outputs),
+            "np": len(system.parameters),
+        },
         outputs=tuple(outputs),
         derivatives=tuple(derivatives),
         initial_unknowns=tuple(initial),
@@ -431,100 +482,38 @@ def _loop_table(system: System, step: float | None) -> VariableTable:
     loop they depend on everything).
     """
     cont, disc = system.continuous, system.discrete
-    step = DEFAULT_STEP if step is None else float(step)
-    if not (math.isfinite(step) and step > 0):
-        raise UnsupportedFeature(f"the Co-Simulation sub-step must be > 0 s, got {step}")
-    used = set()
-    for fn in (cont.f, cont.g, disc.F, disc.G):
-        for cols in _depends(fn, 0, 2):
-            used |= cols
+    step = _sub_step(step)
     merged = _state_outputs(cont, cont.g)
     system_outputs = set(system.output_names)
-    variables: list[FmuVariable] = [
-        FmuVariable("time", 0, "time", description="Simulation time", unit="s")
-    ]
-    layout: dict[str, int] = {}
 
-    def add(discrete: bool = False, **kw) -> None:
-        variables.append(FmuVariable(value_reference=len(variables), discrete=discrete, **kw))
-
-    layout["x"] = layout["dx"] = len(variables)
+    slots = _Slots(system)
+    slots.mark("x", "dx")
     for j, s in enumerate(cont.states):
         out = any(k == j and cont.outputs[i].name in system_outputs for i, k in merged.items())
-        add(
-            name=s.name,
-            kind="state",
-            start=float(s.start),
-            unit=s.unit,
-            description=s.description,
-            output=out,
-            **_range(s.min, s.max, s.start),
-        )
-    layout["z"] = len(variables)
+        slots.signal(s, "state", discrete=False, output=out)
+    slots.mark("z")
     for s in disc.states:
-        add(
-            name=s.name,
-            kind="discrete_state",
-            start=float(s.start),
-            unit=s.unit,
-            description=s.description,
-            discrete=True,
-            **_range(s.min, s.max, s.start),
-        )
-    layout["u"] = len(variables)
+        slots.signal(s, "discrete_state", discrete=True)
+    slots.mark("u")
     for s in system.inputs:
-        add(
-            name=s.name,
-            kind="input",
-            start=float(s.start),
-            unit=s.unit,
-            description=s.description,
-            **_range(s.min, s.max, s.start),
-        )
+        slots.signal(s, "input", discrete=False)
     for key, part, discrete in (("y", cont, False), ("yd", disc, True)):
-        layout[key] = len(variables)
+        slots.mark(key)
         for i, s in enumerate(part.outputs):
             if part is cont and i in merged:
                 kind = "none"
             else:
                 kind = "output" if s.name in system_outputs else "local"
-            add(
-                name=s.name,
-                kind=kind,
-                unit=s.unit,
-                description=s.description,
-                discrete=discrete,
-                **_range(s.min, s.max, None),
-            )
-    layout["p"] = len(variables)
-    for j, prm in enumerate(system.parameters):
-        kind = ("tunable" if prm.tunable else "fixed") if j in used else "none"
-        add(
-            name=prm.name,
-            kind=kind,
-            start=float(prm.value),
-            unit=prm.unit,
-            description=prm.description,
-            **_range(prm.min, prm.max, prm.value),
-        )
-    layout["step"] = len(variables)
-    add(
-        name=STEP_NAME,
-        kind="fixed",
-        start=step,
-        unit="s",
-        description="Co-Simulation: largest fixed RK4 sub-step",
-    )
-    names = [v.name for v in variables if v.declared]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise UnsupportedFeature(
-            f"model '{system.name}': FMU variable names must be unique, but {dup} name more "
-            "than one of states, inputs, outputs and parameters; rename them in the model"
-        )
+            slots.signal(s, kind, discrete=discrete, start=False)
+    slots.mark("p")
+    slots.parameters(_used_parameters(cont.f, cont.g, disc.F, disc.G), discrete=False)
+    slots.mark("step")
+    slots.sub_step(step)
+    variables = slots.checked()
+    layout = slots.layout
     ext = [s.name for s in system.inputs]
 
-    def slots(part, other, other_key: str) -> tuple[int, ...]:
+    def wiring(part, other, other_key: str) -> tuple[int, ...]:
         out = []
         for s in part.inputs:
             if s.name in other.output_names:
@@ -552,7 +541,7 @@ def _loop_table(system: System, step: float | None) -> VariableTable:
         part="loop",
         description=system.description,
         system_hash=system.hash,
-        variables=tuple(variables),
+        variables=variables,
         layout=layout,
         sizes={
             "nx": len(cont.states),
@@ -575,5 +564,5 @@ def _loop_table(system: System, step: float | None) -> VariableTable:
             "Co-Simulation only"
         ),
         functions=funcs,
-        wiring={"plant": slots(cont, disc, "yd"), "controller": slots(disc, cont, "y")},
+        wiring={"plant": wiring(cont, disc, "yd"), "controller": wiring(disc, cont, "y")},
     )
