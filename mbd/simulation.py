@@ -36,12 +36,13 @@ import casadi as ca
 import numpy as np
 
 from mbd.guard import StepGuard
-from mbd.system import Continuous, Discrete, InconsistentSystem, ModelError, System
+from mbd.system import Continuous, Discrete, InconsistentSystem, ModelError, Signal, System
 
 __all__ = [
     "ControllerImplementation",
     "InputSpec",
     "ModelController",
+    "initial_state",
     "input_function",
     "input_sources",
     "input_specs",
@@ -212,40 +213,10 @@ def simulate(
     ]
     p = system.parameter_vector(params)
 
-    def initial(part, given, label):
-        v = part.x0.copy()
-        if given is None:
-            return v
-        if isinstance(given, Mapping):
-            for k, val in given.items():
-                if k not in part.state_names:
-                    raise SimulationError(f"model '{system.name}' has no {label} '{k}'")
-                v[part.state_names.index(k)] = float(val)
-            return v
-        g = np.asarray(given, dtype=float)
-        if g.shape != v.shape:
-            raise SimulationError(f"model '{system.name}': {label} needs {v.size} values")
-        return g
-
-    x = initial(cont, x0, "state") if cont else np.zeros(0)
-    z = initial(disc, z0, "discrete state") if disc else np.zeros(0)
-
-    def gather(src, ext, yd, yc):
-        pools = {"ext": ext, "disc": yd, "cont": yc}
-        return np.array([pools[k][i] for k, i in src], dtype=float)
-
+    x = initial_state(system, cont, x0, "state") if cont else np.zeros(0)
+    z = initial_state(system, disc, z0, "discrete state") if disc else np.zeros(0)
     ext_at = lambda tt: np.array([fn(tt) for fn in ext_fns], dtype=float)  # noqa: E731
-
-    rec: dict[str, list] = {}
-    units: dict[str, str] = {}
-
-    def record(name, unit, value):
-        col = rec.setdefault(name, [])
-        if len(col) > k:  # a state that is also an output of the same name: one column
-            col[k] = float(value)
-        else:
-            col.append(float(value))
-        units.setdefault(name, unit)
+    recorder = _Recorder()
 
     yd = np.array([s.start for s in disc.outputs], dtype=float) if disc else np.zeros(0)
     if cont:
@@ -263,36 +234,86 @@ def simulate(
         tk = t[k]
         e0 = ext_at(tk)
         if cont:
-            uc = gather(src_c, e0, yd, yc)
+            uc = _gather(src_c, e0, yd, yc)
             yc = np.asarray(cont.g(x, uc, p), dtype=float).ravel()
         if disc and k % sub == 0:
-            z_k, yd = controller.step(gather(src_d, e0, yd, yc))
+            z_k, yd = controller.step(_gather(src_d, e0, yd, yc))
         if cont:
-            uc = gather(src_c, e0, yd, yc)
+            uc = _gather(src_c, e0, yd, yc)
             yc = np.asarray(cont.g(x, uc, p), dtype=float).ravel()
-            for s, v in zip(cont.states, x):
-                record(s.name, s.unit, v)
-            for s, v in zip(cont.outputs, yc):
-                record(s.name, s.unit, v)
+            recorder.add(k, cont.states, x)
+            recorder.add(k, cont.outputs, yc)
         if disc:
-            for s, v in zip(disc.states, z_k):
-                record(s.name, s.unit, v)
-            for s, v in zip(disc.outputs, yd):
-                record(s.name, s.unit, v)
-        for s, v in zip(system.inputs, e0):
-            record(s.name, s.unit, v)
+            recorder.add(k, disc.states, z_k)
+            recorder.add(k, disc.outputs, yd)
+        recorder.add(k, system.inputs, e0)
         if cont and k < n:
-            um = gather(src_c, ext_at(tk + dt / 2), yd, yc)
-            u1 = gather(src_c, ext_at(tk + dt), yd, yc)
+            um = _gather(src_c, ext_at(tk + dt / 2), yd, yc)
+            u1 = _gather(src_c, ext_at(tk + dt), yd, yc)
             x = np.asarray(stepper(x, uc, um, u1, p), dtype=float).ravel()
             if not np.all(np.isfinite(x)):
                 raise SimulationError(
                     f"model '{system.name}': the state became non-finite at t = {tk + dt:.6g} s"
                 )
-    signals = {k: np.asarray(v) for k, v in rec.items()}
     return SimulationResult(
-        system.name, t, signals, units, {"method": method, "dt": dt, "hash": system.hash}
+        system.name,
+        t,
+        recorder.signals(),
+        recorder.units,
+        {"method": method, "dt": dt, "hash": system.hash},
     )
+
+
+def initial_state(
+    system: System,
+    part: Continuous | Discrete,
+    given: Sequence[float] | Mapping[str, float] | None,
+    label: str,
+) -> np.ndarray:
+    """The initial state of ``part``: its ``x0``, with the values ``given`` by name or as a
+    whole vector (``label`` names the state in errors: "state", "discrete state")."""
+    v = part.x0.copy()
+    if given is None:
+        return v
+    if isinstance(given, Mapping):
+        for k, val in given.items():
+            if k not in part.state_names:
+                raise SimulationError(f"model '{system.name}' has no {label} '{k}'")
+            v[part.state_names.index(k)] = float(val)
+        return v
+    g = np.asarray(given, dtype=float)
+    if g.shape != v.shape:
+        raise SimulationError(f"model '{system.name}': {label} needs {v.size} values")
+    return g
+
+
+def _gather(
+    src: list[tuple[str, int]], ext: np.ndarray, yd: np.ndarray, yc: np.ndarray
+) -> np.ndarray:
+    """The input vector of a partition from its sources (:func:`input_sources`)."""
+    pools = {"ext": ext, "disc": yd, "cont": yc}
+    return np.array([pools[k][i] for k, i in src], dtype=float)
+
+
+class _Recorder:
+    """The recorded columns of a run, one value per grid point and signal name."""
+
+    def __init__(self) -> None:
+        self.columns: dict[str, list[float]] = {}
+        self.units: dict[str, str] = {}
+
+    def add(self, k: int, signals: Sequence[Signal], values: Sequence[float]) -> None:
+        """Record the ``values`` of ``signals`` at grid point ``k``."""
+        for s, value in zip(signals, values):
+            col = self.columns.setdefault(s.name, [])
+            if len(col) > k:  # a state that is also an output of the same name: one column
+                col[k] = float(value)
+            else:
+                col.append(float(value))
+            self.units.setdefault(s.name, s.unit)
+
+    def signals(self) -> dict[str, np.ndarray]:
+        return {name: np.asarray(col) for name, col in self.columns.items()}
 
 
 def step_size(system: System, dt: float | None = None) -> tuple[float, int]:
