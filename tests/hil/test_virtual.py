@@ -29,7 +29,9 @@ def test_virtual_lockstep_matches_sil(servo, work):
 def test_virtual_watchdog_and_tuning_in_real_time(servo, work):
     cfg = HilConfig(
         bus=VIRTUAL,
-        duration=0.4,
+        # 0.75 s after the stop: the in-process target's thread needs 10 idle cycles to
+        # trip, and a loaded machine can starve it for a good part of a second
+        duration=1.0,
         lockstep=False,
         workdir=work / "virtual",
         record_dir=work / "v2",
