@@ -183,6 +183,7 @@ def flatten(
     name: str | None = None,
     *,
     outputs: Sequence[str] = (),
+    observe: Sequence[str] = (),
     description: str = "",
     prune_states: bool = True,
 ) -> System:
@@ -198,6 +199,9 @@ def flatten(
     outputs:
         Further outputs: dotted paths of any variables (``"load.w"``) or of their
         derivatives (``"der(load.w)"``).
+    observe:
+        Dotted paths of variables that become outputs of their partition only, not of the
+        System: a simulation records them, the System's interface stays as it is.
     description:
         One line for listings.
     prune_states:
@@ -213,7 +217,7 @@ def flatten(
     if model.parent is not None:
         raise DeclarationError(f"flatten() needs a top-level component, got '{model.path}'")
     name = name or _default_name(model)
-    return _Flattener(model, name, prune_states).run(list(outputs), description)
+    return _Flattener(model, name, prune_states).run(list(outputs), description, list(observe))
 
 
 class _Flattener:
@@ -254,7 +258,7 @@ class _Flattener:
         return "discrete" if comp.sample_period is not None else "continuous"
 
     # -- main
-    def run(self, extra_outputs: list[str], description: str) -> System:
+    def run(self, extra_outputs: list[str], description: str, observe: list[str]) -> System:
         periods = {c.sample_period for c in self.comps if c.sample_period is not None}
         if len(periods) > 1:
             raise MultirateError(
@@ -288,7 +292,7 @@ class _Flattener:
         for top in self.model._subs.values():
             if isinstance(top, RealOutput):
                 parts[self.partition_of(top)].outputs[ir_name(top.path)] = top.var
-        for p in extra_outputs:
+        for p in extra_outputs + observe:
             v = self._resolve(p)
             parts[self.partition_of(v.owner)].outputs[ir_name(p)] = v
         cont = parts["continuous"]

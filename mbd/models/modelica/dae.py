@@ -1,0 +1,174 @@
+"""rumoca's DAE JSON (schema version 43, rumoca 0.10.2): a checked, indexed view.
+
+rumoca writes a flattened Modelica class as one document: ``storage.variables`` (every
+scalar or array variable with its role and attributes), ``storage.expressions`` (one
+expression DAG: ``nodes``; the operands of n-ary nodes, consumed in node order, in
+``operands``; the subscripts of ``index`` nodes likewise in ``subscripts``), residual
+equations ``e = 0`` (``continuous_equation_operations``), functions, the event parts
+(relations, roots, ``when`` transactions, time events) and ``source_map.files`` (id, path
+and text of every file read), to which every ``span`` refers by byte offsets.
+
+:class:`DaeDocument` checks the schema version, indexes the operand lists once and turns
+spans into ``file:line``.  Nothing here interprets text: the expressions are JSON trees.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from mbd.models.modelica.errors import DaeFormatError
+
+__all__ = ["SCHEMA_VERSION", "DaeDocument", "Location"]
+
+#: The DAE schema this reader understands (rumoca 0.10.2 writes it).
+SCHEMA_VERSION = 43
+
+#: Largest DAE document read (bytes of JSON): the MSL's biggest examples stay far below.
+MAX_DOCUMENT_BYTES = 512 * 1024 * 1024
+
+
+@dataclass(frozen=True)
+class Location:
+    """A place in Modelica source: the file and the 1-based line."""
+
+    file: str
+    line: int
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}"
+
+
+class DaeDocument:
+    """One rumoca DAE document, checked and indexed.
+
+    Parameters
+    ----------
+    text:
+        The JSON of ``rumoca.Model.to_json("dae")``.
+    class_name:
+        The Modelica class it flattens (for messages).
+    """
+
+    def __init__(self, text: str, class_name: str) -> None:
+        self.class_name = class_name
+        if len(text) > MAX_DOCUMENT_BYTES:
+            raise DaeFormatError(
+                f"class '{class_name}': rumoca's DAE document has {len(text)} bytes, more "
+                f"than the {MAX_DOCUMENT_BYTES} this reader takes"
+            )
+        try:
+            doc = json.loads(text)
+        except ValueError as exc:
+            raise DaeFormatError(f"class '{class_name}': rumoca's DAE is not JSON: {exc}") from None
+        version = doc.get("schema_version") if isinstance(doc, Mapping) else None
+        if version != SCHEMA_VERSION:
+            raise DaeFormatError(
+                f"class '{class_name}': rumoca wrote DAE schema version {version!r}, and mbd "
+                f"reads version {SCHEMA_VERSION} only (rumoca 0.10.2); install the pinned "
+                f"rumoca (pip install 'rumoca==0.10.2')"
+            )
+        try:
+            storage = doc["storage"]
+            self.variables: list[dict[str, Any]] = storage["variables"]
+            self.value_types: list[dict[str, Any]] = storage["value_types"]
+            self.functions: list[dict[str, Any]] = storage["functions"]
+            self.domains: list[dict[str, Any]] = storage["domains"]
+            expressions = storage["expressions"]
+            self.nodes: list[dict[str, Any]] = expressions["nodes"]
+            self._operands: list[int] = expressions["operands"]
+            self._subscripts: list[dict[str, Any]] = expressions["subscripts"]
+            self.node_provenance: list[dict[str, Any]] = expressions["provenance"]
+            self.storage: dict[str, Any] = storage
+            files = doc["source_map"]["files"]
+        except (KeyError, TypeError) as exc:
+            raise DaeFormatError(
+                f"class '{class_name}': rumoca's DAE lacks the field {exc}; this is not the "
+                f"schema version {SCHEMA_VERSION} layout mbd reads"
+            ) from None
+        self._files = {int(f[0]): (str(f[1]), f[2]) for f in files}
+        self._line_starts: dict[int, list[int]] = {}
+        self._operand_start, self._subscript_start = self._index_operands()
+
+    # ------------------------------------------------------------------ expressions
+    def _index_operands(self) -> tuple[list[int], list[int]]:
+        """Where each node's operands and subscripts start (both lists are consumed in
+        node order by the nodes that have ``operand_count`` / ``subscript_count``)."""
+        op_start, sub_start = [0] * len(self.nodes), [0] * len(self.nodes)
+        k = s = 0
+        for i, node in enumerate(self.nodes):
+            if not (isinstance(node, Mapping) and len(node) == 1):
+                raise DaeFormatError(f"class '{self.class_name}': expression node {i} is malformed")
+            (body,) = node.values()
+            op_start[i], sub_start[i] = k, s
+            if isinstance(body, Mapping):
+                k += int(body.get("operand_count", 0))
+                s += int(body.get("subscript_count", 0))
+        if k != len(self._operands) or s != len(self._subscripts):
+            raise DaeFormatError(
+                f"class '{self.class_name}': the expression operand lists do not add up "
+                f"({k} operands for {len(self._operands)}, {s} subscripts for "
+                f"{len(self._subscripts)}); not the layout of schema version {SCHEMA_VERSION}"
+            )
+        return op_start, sub_start
+
+    def node(self, i: int) -> tuple[str, Any]:
+        """``(kind, body)`` of expression node ``i``."""
+        if not (isinstance(i, int) and 0 <= i < len(self.nodes)):
+            raise DaeFormatError(f"class '{self.class_name}': no expression node {i!r}")
+        ((kind, body),) = self.nodes[i].items()
+        return kind, body
+
+    def operands(self, i: int) -> list[int]:
+        _, body = self.node(i)
+        start = self._operand_start[i]
+        return self._operands[start : start + int(body["operand_count"])]
+
+    def subscripts(self, i: int) -> list[dict[str, Any]]:
+        _, body = self.node(i)
+        start = self._subscript_start[i]
+        return self._subscripts[start : start + int(body["subscript_count"])]
+
+    def dimensions(self, variable: Mapping[str, Any]) -> list[int]:
+        """The array dimensions of a variable (``[]`` for a scalar)."""
+        return [int(d) for d in self.value_types[variable["value_type"]]["dimensions"]]
+
+    def scalar_type(self, variable: Mapping[str, Any]) -> str:
+        return str(self.value_types[variable["value_type"]]["scalar"])
+
+    # ------------------------------------------------------------------ source map
+    def location(self, provenance: Any) -> Location | None:
+        """The file and line of a ``provenance`` (or a bare ``span``), if it has one."""
+        if not isinstance(provenance, Mapping):
+            return None
+        span = provenance.get("span", provenance)
+        if not isinstance(span, Mapping) or "source" not in span:
+            return None
+        entry = self._files.get(int(span["source"]))
+        if entry is None:
+            return None
+        path, text = entry
+        starts = self._line_starts.get(int(span["source"]))
+        if starts is None:
+            data = (text or "").encode()
+            starts = [0] + [k + 1 for k, b in enumerate(data) if b == 0x0A]
+            self._line_starts[int(span["source"])] = starts
+        offset = int(span.get("start", 0))
+        lo, hi = 0, len(starts)
+        while hi - lo > 1:  # the last line start at or before the offset
+            mid = (lo + hi) // 2
+            if starts[mid] <= offset:
+                lo = mid
+            else:
+                hi = mid
+        return Location(path, lo + 1)
+
+    def where(self, provenance: Any) -> str:
+        """``file:line`` of a provenance, or the class name when it has none."""
+        loc = self.location(provenance)
+        return str(loc) if loc else f"class {self.class_name}"
+
+    def node_where(self, i: int) -> str:
+        return self.where(self.node_provenance[i] if 0 <= i < len(self.node_provenance) else None)

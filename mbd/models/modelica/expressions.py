@@ -1,0 +1,534 @@
+"""rumoca's expression trees turned into CasADi, node by node (no text is parsed).
+
+:class:`ExpressionBuilder` walks the DAG of :class:`~mbd.models.modelica.dae.DaeDocument`
+and returns every value as a NumPy object array of CasADi ``SX`` scalars (``ndim == 0``
+for a scalar), so array expressions are scalarised as they are built.  Calls of Modelica
+functions are inlined by executing their algorithm (assignments, the ``if`` statements
+rumoca lowers to conditional assignments, ``for`` loops it turns into bounded
+comprehensions) on symbolic arguments.
+
+What an expression means for events is decided by the caller's :class:`RelationPolicy`:
+relations and conditions are handed to it, so that a relation which needs an event is
+refused with its file and line instead of being integrated blindly.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import casadi as ca
+import numpy as np
+
+from mbd.models.modelica.dae import DaeDocument
+from mbd.models.modelica.errors import UnsupportedConstruct
+
+__all__ = ["ExpressionBuilder", "RelationPolicy", "Scope", "scalar", "value_of"]
+
+#: Deepest nesting of function calls inlined (a recursive function is refused).
+MAX_CALL_DEPTH = 32
+#: Most elements of one array value, and most iterations of one comprehension.
+MAX_ELEMENTS = 100_000
+
+_UNARY: dict[str, Callable[[Any], Any]] = {
+    "negate": lambda a: -a,
+    "plus": lambda a: a,
+}
+_ARITHMETIC = ("add", "subtract", "multiply", "divide", "power")
+_ELEMENTWISE = {
+    "elem_add": "add",
+    "elem_subtract": "subtract",
+    "elem_multiply": "multiply",
+    "elem_divide": "divide",
+    "elem_power": "power",
+}
+_RELATIONS: dict[str, Callable[[Any, Any], Any]] = {
+    "less": lambda a, b: a < b,
+    "less_equal": lambda a, b: a <= b,
+    "greater": lambda a, b: a > b,
+    "greater_equal": lambda a, b: a >= b,
+    "equal": lambda a, b: a == b,
+    "not_equal": lambda a, b: a != b,
+}
+#: Continuous built-in functions of one argument (Modelica spec 3.7.1 and 3.7.3).
+_MATH1: dict[str, Callable[[Any], Any]] = {
+    "sin": ca.sin,
+    "cos": ca.cos,
+    "tan": ca.tan,
+    "asin": ca.asin,
+    "acos": ca.acos,
+    "atan": ca.atan,
+    "sinh": ca.sinh,
+    "cosh": ca.cosh,
+    "tanh": ca.tanh,
+    "exp": ca.exp,
+    "log": ca.log,
+    "log10": lambda a: ca.log(a) / np.log(10.0),
+    "sqrt": ca.sqrt,
+    "abs": ca.fabs,
+}
+#: Built-ins whose value jumps: allowed on parameter expressions only (folded).
+_DISCONTINUOUS1: dict[str, Callable[[float], float]] = {
+    "sign": lambda a: float(np.sign(a)),
+    "floor": lambda a: float(np.floor(a)),
+    "ceil": lambda a: float(np.ceil(a)),
+    "integer": lambda a: float(np.floor(a)),
+}
+#: Built-ins of the event and clock machinery (issue 17 brings them).
+_EVENT_BUILTINS = {
+    "pre", "edge", "change", "initial", "terminal", "sample", "reinit", "delay",
+    "spatial_distribution", "hold", "previous", "sub_sample", "super_sample", "shift_sample",
+    "back_sample", "no_clock", "interval", "clock",
+}  # fmt: skip
+#: Modelica.Math functions that may be declared ``external "builtin"``.
+_BUILTIN_MATH = {f"Modelica.Math.{n}": n for n in ("sin", "cos", "tan", "asin", "acos", "atan",
+                                                    "sinh", "cosh", "tanh", "exp", "log",
+                                                    "log10")}  # fmt: skip
+
+
+def value_of(x: Any) -> np.ndarray:
+    """``x`` as an object array of SX scalars (``ndim == 0`` for a scalar)."""
+    if isinstance(x, np.ndarray) and x.dtype == object:
+        return x
+    arr = np.empty((), dtype=object)
+    arr[()] = ca.SX(x)
+    return arr
+
+
+def scalar(x: np.ndarray, what: str) -> ca.SX:
+    """The one SX of a scalar value; an array raises naming ``what``."""
+    if x.ndim != 0 and x.size != 1:
+        raise UnsupportedConstruct(f"{what}: expected a scalar, got an array of shape {x.shape}")
+    return ca.SX(x.reshape(()).item())
+
+
+class RelationPolicy(Protocol):
+    """Decides what a relation or a condition becomes (see the translator)."""
+
+    def relation(self, op: str, lhs: ca.SX, rhs: ca.SX, node: int, literal: bool) -> ca.SX:
+        """The value of ``lhs op rhs`` at node ``node``; ``literal`` inside noEvent/smooth."""
+
+    def condition(self, cond: ca.SX, node: int, literal: bool) -> float | None:
+        """The folded value (1.0/0.0) of a condition, or None to keep an if_else."""
+
+    def fold(self, expr: ca.SX, node: int, what: str) -> float:
+        """The number a parameter expression stands for (its parameters become constants)."""
+
+
+@dataclass
+class Scope:
+    """What names mean where an expression is built: variable symbols, the binders of
+    for-loops and comprehensions, and the values of a function being inlined."""
+
+    variables: Mapping[int, np.ndarray]
+    derivatives: Callable[[int], np.ndarray]
+    time: ca.SX
+    binders: dict[tuple[int, int], int] = field(default_factory=dict)
+    arguments: dict[tuple[int, int], np.ndarray] = field(default_factory=dict)
+    function_values: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
+    literal: bool = False  # inside noEvent()/smooth(): relations are evaluated as written
+    depth: int = 0
+
+    def child(self, **changes: Any) -> Scope:
+        fields = dict(self.__dict__)
+        fields.update(changes)
+        return Scope(**fields)
+
+
+class ExpressionBuilder:
+    """Builds CasADi values from rumoca expression nodes (see the module docs)."""
+
+    def __init__(self, dae: DaeDocument, policy: RelationPolicy) -> None:
+        self.dae = dae
+        self.policy = policy
+        self._memo: dict[tuple[int, int], np.ndarray] = {}
+
+    # ------------------------------------------------------------------ entry
+    def build(self, node: int, scope: Scope) -> np.ndarray:
+        """The value of ``node`` in ``scope``; memoised where the scope is the model's."""
+        plain = not (scope.binders or scope.arguments or scope.function_values)
+        key = (node, int(scope.literal))
+        if plain and key in self._memo:
+            return self._memo[key]
+        kind, body = self.dae.node(node)
+        method = getattr(self, f"_node_{kind}", None)
+        if method is None:
+            self.unsupported(node, f"the expression kind '{kind}'")
+        out = method(node, body, scope)
+        if out.size > MAX_ELEMENTS:
+            self.unsupported(node, f"an array of {out.size} elements")
+        if plain:
+            self._memo[key] = out
+        return out
+
+    def unsupported(self, node: int, what: str) -> None:
+        raise UnsupportedConstruct(
+            f"{self.dae.node_where(node)}: {what} (class {self.dae.class_name}) is not "
+            f"supported by mbd's Modelica import yet"
+        )
+
+    def integer(self, node: int, scope: Scope, what: str) -> int:
+        """A node that must be an integer known before simulation (a subscript, a size)."""
+        value = self.policy.fold(scalar(self.build(node, scope), what), node, what)
+        if value != int(value):
+            raise UnsupportedConstruct(f"{self.dae.node_where(node)}: {what} is {value}, not an integer")
+        return int(value)
+
+    # ------------------------------------------------------------------ leaves
+    def _node_literal(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        ((kind, value),) = body.items()
+        if kind in ("real", "integer"):
+            return value_of(float(value))
+        if kind == "boolean":
+            return value_of(1.0 if value else 0.0)
+        self.unsupported(node, f"a {kind} literal")
+        raise AssertionError  # unreachable
+
+    def _node_coordinate(self, node: int, body: Any, scope: Scope) -> np.ndarray:
+        if body == "time":
+            return value_of(scope.time)
+        if not isinstance(body, Mapping) or len(body) != 1:
+            self.unsupported(node, f"the reference {body!r}")
+        ((kind, ref),) = body.items()
+        if kind in ("parameter", "constant", "state", "algebraic", "output", "input"):
+            try:
+                return scope.variables[int(ref)]
+            except KeyError:
+                name = self.dae.variables[int(ref)]["name"]
+                self.unsupported(node, f"a reference to '{name}' ({kind})")
+        if kind == "derivative":
+            return scope.derivatives(int(ref))
+        if kind == "binder":
+            try:
+                return value_of(float(scope.binders[(int(ref["domain"]), int(ref["ordinal"]))]))
+            except KeyError:
+                self.unsupported(node, "a loop index outside its loop")
+        if kind == "function_parameter":
+            return scope.arguments[(int(ref["function"]), int(ref["ordinal"]))]
+        if kind in ("discrete_value", "discrete_real", "pre_discrete_value", "condition"):
+            name = self.dae.variables[int(ref)]["name"] if kind != "condition" else "a condition"
+            self.unsupported(node, f"the discrete-time variable '{name}' (needs events, issue 17)")
+        self.unsupported(node, f"a reference of kind '{kind}'")
+        raise AssertionError  # unreachable
+
+    def _node_function_value(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        key = (int(body["function"]), int(body["value"]), int(body["definition_ordinal"]))
+        try:
+            return scope.function_values[key]
+        except KeyError:
+            self.unsupported(node, "a function variable read before it is assigned")
+        raise AssertionError  # unreachable
+
+    # ------------------------------------------------------------------ operators
+    def _node_unary(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        op = body["operator"]
+        a = self.build(int(body["operand"]), scope)
+        if op in _UNARY:
+            return _map(_UNARY[op], a)
+        if op == "not":
+            return _map(lambda x: 1 - x, a)
+        self.unsupported(node, f"the operator '{op}'")
+        raise AssertionError  # unreachable
+
+    def _node_binary(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        op = body["operator"]
+        a = self.build(int(body["lhs"]), scope)
+        b = self.build(int(body["rhs"]), scope)
+        if op in _RELATIONS:
+            return value_of(
+                self.policy.relation(op, scalar(a, op), scalar(b, op), node, scope.literal)
+            )
+        if op in ("and", "or"):
+            x, y = scalar(a, op), scalar(b, op)
+            if x.is_constant() and y.is_constant():
+                fx, fy = float(ca.evalf(x)) != 0, float(ca.evalf(y)) != 0
+                return value_of(float((fx and fy) if op == "and" else (fx or fy)))
+            return value_of(ca.logic_and(x, y) if op == "and" else ca.logic_or(x, y))
+        if op in _ELEMENTWISE:
+            return _elementwise(_ELEMENTWISE[op], a, b, lambda: self.unsupported(node, op))
+        if op in _ARITHMETIC:
+            return self._arithmetic(op, a, b, node)
+        self.unsupported(node, f"the operator '{op}'")
+        raise AssertionError  # unreachable
+
+    def _arithmetic(self, op: str, a: np.ndarray, b: np.ndarray, node: int) -> np.ndarray:
+        if op == "multiply" and a.ndim >= 1 and b.ndim >= 1:
+            if a.ndim > 2 or b.ndim > 2 or a.shape[-1] != b.shape[0]:
+                self.unsupported(node, f"a product of arrays of shapes {a.shape} and {b.shape}")
+            out = np.dot(a, b)  # Modelica's matrix and scalar products (spec 10.6.4)
+            return out if isinstance(out, np.ndarray) else value_of(out)
+        if op in ("divide", "power") and b.ndim != 0:
+            self.unsupported(node, f"'{op}' by an array")
+        if op in ("add", "subtract") and a.shape != b.shape:
+            self.unsupported(node, f"'{op}' of arrays of shapes {a.shape} and {b.shape}")
+        return _elementwise(op, a, b, lambda: self.unsupported(node, op))
+
+    def _node_conditional(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        ops = self.operands(node)
+        if len(ops) % 2 != 1:
+            self.unsupported(node, "an if-expression without an else branch")
+        # if c1 then e1 elseif c2 then e2 ... else e: operands c1, e1, c2, e2, ..., e
+        pairs = [(ops[k], ops[k + 1]) for k in range(0, len(ops) - 1, 2)]
+        kept: list[tuple[ca.SX, int]] = []
+        for cond_node, branch in pairs:
+            cond = scalar(self.build(cond_node, scope), "if-condition")
+            folded = self.policy.condition(cond, cond_node, scope.literal)
+            if folded is None:
+                kept.append((cond, branch))
+            elif folded:
+                if not kept:
+                    return self.build(branch, scope)
+                kept.append((ca.SX(1), branch))
+                break
+        else:
+            if not kept:
+                return self.build(ops[-1], scope)
+            kept.append((ca.SX(1), ops[-1]))
+        out = self.build(kept[-1][1], scope)
+        for cond, branch in reversed(kept[:-1]):
+            value = self.build(branch, scope)
+            if value.shape != out.shape:
+                self.unsupported(node, "if-branches of different shapes")
+            out = _zip(lambda x, y, c=cond: ca.if_else(c, x, y), value, out)
+        return out
+
+    # ------------------------------------------------------------------ arrays
+    def _node_array(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        parts = [self.build(k, scope) for k in self.operands(node)]
+        if parts and any(p.shape != parts[0].shape for p in parts):
+            self.unsupported(node, "an array literal of elements of different shapes")
+        out = np.empty((len(parts), *(parts[0].shape if parts else ())), dtype=object)
+        for k, p in enumerate(parts):
+            out[k] = p
+        return out
+
+    def _node_index(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        base = self.build(int(body["base"]), scope)
+        index: list[int] = []
+        for sub in self.dae.subscripts(node):
+            kind = sub.get("kind") if isinstance(sub, Mapping) else None
+            if not (isinstance(kind, Mapping) and "index" in kind):
+                self.unsupported(node, f"the subscript {kind!r} (slices are not supported)")
+            k = self.integer(int(kind["index"]), scope, "an array subscript")
+            index.append(k)
+        if len(index) > base.ndim or any(
+            not 1 <= k <= n for k, n in zip(index, base.shape)
+        ):
+            raise UnsupportedConstruct(
+                f"{self.dae.node_where(node)}: subscript {index} is outside an array of "
+                f"shape {base.shape}"
+            )
+        out = base[tuple(k - 1 for k in index)]
+        return out if isinstance(out, np.ndarray) else value_of(out)
+
+    def _node_comprehension(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        domain = int(body["domain"])
+        values = [self.build(int(body["body"]), scope.child(binders={**scope.binders, **b}))
+                  for b in self.binder_values(domain, node)]  # fmt: skip
+        out = np.empty((len(values), *(values[0].shape if values else ())), dtype=object)
+        for k, v in enumerate(values):
+            out[k] = v
+        return out
+
+    def binder_values(self, domain: int, node: int) -> list[dict[tuple[int, int], int]]:
+        """Every assignment of the loop indices of ``domain`` (its own and its parents')."""
+        chain, d = [], domain
+        for _ in range(len(self.dae.domains) + 1):
+            if d is None:
+                break
+            chain.append(d)
+            d = self.dae.domains[d].get("parent")
+        ranges = []
+        for d in reversed(chain):
+            for b in self.dae.domains[d]["domain"]["binders"]:
+                lo, hi, step = int(b["lower"]), int(b["upper"]), int(b.get("step", 1))
+                if step == 0:
+                    self.unsupported(node, "a loop with step 0")
+                ranges.append([((d, int(b["id"])), k) for k in range(lo, hi + np.sign(step), step)])
+        total = int(np.prod([len(r) for r in ranges])) if ranges else 1
+        if total > MAX_ELEMENTS:
+            self.unsupported(node, f"a loop of {total} iterations")
+        return [dict(combo) for combo in itertools.product(*ranges)]
+
+    # ------------------------------------------------------------------ built-ins
+    def operands(self, node: int) -> list[int]:
+        return self.dae.operands(node)
+
+    def _node_builtin(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        name = body["builtin"]
+        ops = self.operands(node)
+        if name == "no_event":
+            return self.build(ops[0], scope.child(literal=True))
+        if name == "smooth":  # smooth(p, e): e is p times continuously differentiable
+            return self.build(ops[-1], scope.child(literal=True))
+        if name == "homotopy":  # the actual expression; MIL needs no continuation
+            return self.build(ops[0], scope)
+        if name in _EVENT_BUILTINS:
+            self.unsupported(node, f"the event operator {name}() (needs events, issue 17)")
+        args = [self.build(k, scope) for k in ops]
+        if name in _MATH1 and len(args) == 1:
+            return _map(_MATH1[name], args[0])
+        if name in _DISCONTINUOUS1 and len(args) == 1:
+            fn = _DISCONTINUOUS1[name]
+            return _map(lambda a: fn(self.policy.fold(a, node, f"{name}()")), args[0])
+        if name == "atan2" and len(args) == 2:
+            return value_of(ca.atan2(scalar(args[0], name), scalar(args[1], name)))
+        if name in ("min", "max"):
+            items = [e for a in args for e in a.ravel()] if len(args) == 1 else [
+                scalar(a, name) for a in args
+            ]
+            fn = ca.fmin if name == "min" else ca.fmax
+            out = ca.SX(items[0])
+            for e in items[1:]:
+                out = fn(out, e)
+            return value_of(out)
+        if name in ("sum", "product") and len(args) == 1:
+            acc = ca.SX(0.0 if name == "sum" else 1.0)
+            for e in args[0].ravel():
+                acc = acc + e if name == "sum" else acc * e
+            return value_of(acc)
+        if name in ("ones", "zeros", "fill"):
+            fill = args[0] if name == "fill" else value_of(1.0 if name == "ones" else 0.0)
+            dims = [self.integer(k, scope, f"a dimension of {name}()")
+                    for k in (ops[1:] if name == "fill" else ops)]  # fmt: skip
+            out = np.empty(dims, dtype=object)
+            out[...] = scalar(fill, name)
+            return out
+        if name == "size" and len(args) == 2:
+            k = self.integer(ops[1], scope, "the dimension of size()")
+            return value_of(float(args[0].shape[k - 1]))
+        if name == "size" and len(args) == 1:
+            return _from_list([value_of(float(n)) for n in args[0].shape])
+        if name in ("promoted_cat1", "cat") and all(a.ndim >= 1 for a in args):
+            return np.concatenate(args, axis=0)
+        if name == "promoted_cat2" and all(a.ndim == 2 for a in args):
+            return np.concatenate(args, axis=1)
+        if name in ("scalar", "vector") and len(args) == 1:
+            return value_of(args[0].ravel()[0]) if name == "scalar" else args[0].reshape(-1)
+        if name == "transpose" and len(args) == 1 and args[0].ndim == 2:
+            return args[0].T.copy()
+        self.unsupported(node, f"the built-in function {name}() with {len(args)} argument(s)")
+        raise AssertionError  # unreachable
+
+    # ------------------------------------------------------------------ functions
+    def _node_call(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        index = int(body["function"])
+        function = self.dae.functions[index]
+        name = function["name"]
+        args = [self.build(k, scope) for k in self.operands(node)]
+        if body.get("derivative") is not None:
+            self.unsupported(node, f"the derivative of function {name}")
+        if function.get("external") is not None:
+            builtin = _BUILTIN_MATH.get(name)
+            if builtin is None:
+                raise UnsupportedConstruct(
+                    f"{self.dae.where(function.get('declaration'))}: function {name} is an "
+                    f"external C function, which mbd cannot call from generated code or MIL "
+                    f"(class {self.dae.class_name}); give it a Modelica algorithm"
+                )
+            return _map(_MATH1[builtin], args[0])
+        if scope.depth >= MAX_CALL_DEPTH:
+            self.unsupported(node, f"a call of {name} nested more than {MAX_CALL_DEPTH} deep")
+        outputs = self.inline(index, args, node, scope)
+        k = int(body.get("output", 0))
+        if not 0 <= k < len(outputs):
+            self.unsupported(node, f"output {k} of function {name}")
+        return outputs[k]
+
+    def inline(self, index: int, args: list[np.ndarray], node: int, scope: Scope) -> list[np.ndarray]:
+        """Execute function ``index`` on symbolic ``args``; return its output values."""
+        function = self.dae.functions[index]
+        params, outs = function["parameters"], function["outputs"]
+        if len(args) > len(params):
+            self.unsupported(node, f"a call of {function['name']} with {len(args)} arguments")
+        if len(args) < len(params):
+            self.unsupported(node, f"a call of {function['name']} that relies on default arguments")
+        inner = Scope(
+            variables=scope.variables,
+            derivatives=scope.derivatives,
+            time=scope.time,
+            arguments={(index, k): a for k, a in enumerate(args)},
+            literal=scope.literal,
+            depth=scope.depth + 1,
+        )
+        defs: dict[int, int] = {}  # slot -> how many times assigned
+        last: dict[int, np.ndarray] = {}
+        for stmt in self._statements(function, node):
+            target, rhs, prov = stmt
+            value = self.build(rhs, inner)
+            ordinal = defs.get(target, 0)
+            inner.function_values[(index, target, ordinal)] = value
+            defs[target] = ordinal + 1
+            last[target] = value
+        results = []
+        for k, out in enumerate(outs):
+            if k not in last:
+                raise UnsupportedConstruct(
+                    f"{self.dae.where(function.get('declaration'))}: function "
+                    f"{function['name']} leaves its output '{out['name']}' unassigned"
+                )
+            results.append(last[k])
+        return results
+
+    def _statements(self, function: Mapping[str, Any], node: int):
+        """``(slot, rhs node, provenance)`` of each assignment, in execution order."""
+        for stmt in function["statements"]:
+            ((kind, body),) = stmt.items()
+            if kind == "assignment":
+                yield int(body["target"]), int(body["rhs"]), body.get("provenance")
+            elif kind == "assignment_group":  # a lowered if-statement: rhs are if-expressions
+                for a in body["assignments"]:
+                    yield int(a["target"]), int(a["rhs"]), a.get("provenance")
+            else:
+                where = self.dae.where(body.get("provenance") if isinstance(body, Mapping) else None)
+                raise UnsupportedConstruct(
+                    f"{where}: the statement '{kind}' in function {function['name']} (class "
+                    f"{self.dae.class_name}) is not supported by mbd's Modelica import yet"
+                )
+
+
+# ---------------------------------------------------------------------- array helpers
+def _map(fn: Callable[[Any], Any], a: np.ndarray) -> np.ndarray:
+    out = np.empty(a.shape, dtype=object)
+    for idx in np.ndindex(a.shape):
+        out[idx] = ca.SX(fn(a[idx]))
+    return out
+
+
+def _zip(fn: Callable[[Any, Any], Any], a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.empty(a.shape, dtype=object)
+    for idx in np.ndindex(a.shape):
+        out[idx] = ca.SX(fn(a[idx], b[idx]))
+    return out
+
+
+def _from_list(items: list[np.ndarray]) -> np.ndarray:
+    out = np.empty((len(items),), dtype=object)
+    for k, v in enumerate(items):
+        out[k] = v.reshape(()).item()
+    return out
+
+
+_BINARY: dict[str, Callable[[Any, Any], Any]] = {
+    "add": lambda a, b: a + b,
+    "subtract": lambda a, b: a - b,
+    "multiply": lambda a, b: a * b,
+    "divide": lambda a, b: a / b,
+    "power": lambda a, b: a**b,
+}
+
+
+def _elementwise(op: str, a: np.ndarray, b: np.ndarray, refuse: Callable[[], None]) -> np.ndarray:
+    """``a op b`` element by element, a scalar broadcast over an array."""
+    fn = _BINARY[op]
+    if a.ndim == 0 and b.ndim == 0:
+        return value_of(fn(a.item(), b.item()))
+    if a.ndim == 0:
+        return _map(lambda y: fn(a.item(), y), b)
+    if b.ndim == 0:
+        return _map(lambda x: fn(x, b.item()), a)
+    if a.shape != b.shape:
+        refuse()
+    return _zip(fn, a, b)

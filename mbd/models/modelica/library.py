@@ -1,0 +1,231 @@
+"""Finding Modelica classes and loading them through rumoca, once per process.
+
+A class is named either by its full name on the Modelica path
+(``Modelica.Mechanics.Rotational.Examples.First``) or as ``path/to/File.mo:Name``.
+The Modelica path is, in this order, the entries given (``--modelica-path``) and those
+of the ``MODELICAPATH`` environment variable (separated by ``os.pathsep``), as the
+Modelica specification (section 13.3.3) describes.  A top-level package ``P`` is found
+as ``P/package.mo`` or ``P.mo`` in an entry, also as ``P 4.1.0/...`` (a versioned
+folder).
+
+rumoca parses a library once and keeps it in its session (the MSL costs seconds to
+parse); :func:`session` keeps one session per Modelica path for the process.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from mbd.models.modelica.errors import ClassNotFound, ModelicaSourceError
+
+__all__ = [
+    "ClassSpec",
+    "RUMOCA_VERSION",
+    "experiment",
+    "load_dae_json",
+    "modelica_path",
+    "parse_class_spec",
+    "session",
+]
+
+#: The rumoca release this front end is written against (pinned in pyproject.toml).
+RUMOCA_VERSION = "0.10.2"
+
+_SESSIONS: dict[tuple[str, ...], object] = {}
+_LOCK = threading.Lock()
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
+
+
+@dataclass(frozen=True)
+class ClassSpec:
+    """A class to load: its full name, the file that defines it and the path roots."""
+
+    name: str
+    file: Path
+    roots: tuple[str, ...]
+
+
+def modelica_path(extra: Sequence[str | os.PathLike] = ()) -> list[Path]:
+    """The Modelica path: ``extra`` entries first, then ``MODELICAPATH``'s."""
+    entries = [Path(p) for p in extra]
+    env = os.environ.get("MODELICAPATH", "")
+    entries += [Path(p) for p in env.split(os.pathsep) if p]
+    return list(dict.fromkeys(p.resolve() for p in entries))
+
+
+def _top_package(entry: Path, name: str) -> Path | None:
+    for candidate in (entry / name / "package.mo", entry / f"{name}.mo"):
+        if candidate.is_file():
+            return candidate
+    if entry.is_dir():
+        for versioned in sorted(entry.glob(f"{name} *")):
+            if (versioned / "package.mo").is_file():
+                return versioned / "package.mo"
+    return None
+
+
+def _defining_file(top: Path, parts: list[str]) -> Path:
+    """The file that holds class ``parts`` below the package file ``top`` (the deepest
+    directory or ``.mo`` file of the package structure that exists)."""
+    here = top
+    folder = top.parent if top.name == "package.mo" else None
+    for part in parts:
+        if folder is None:
+            break
+        if (folder / part / "package.mo").is_file():
+            here, folder = folder / part / "package.mo", folder / part
+        elif (folder / f"{part}.mo").is_file():
+            here, folder = folder / f"{part}.mo", None
+        else:
+            break
+    return here
+
+
+def parse_class_spec(spec: str, extra_path: Sequence[str | os.PathLike] = ()) -> ClassSpec:
+    """Resolve ``A.B.C`` on the Modelica path, or ``path/File.mo:Name`` (see module docs).
+
+    Raises
+    ------
+    ClassNotFound
+        With the path searched and what to set.
+    """
+    roots = modelica_path(extra_path)
+    file_part, sep, cls = spec.rpartition(":")
+    if sep and file_part.endswith(".mo"):
+        path = Path(file_part)
+        if not path.is_file():
+            raise ClassNotFound(f"Modelica file '{file_part}' does not exist")
+        if not _NAME.match(cls):
+            raise ClassNotFound(f"'{cls}' in '{spec}' is not a Modelica class name (A.B.C)")
+        return ClassSpec(cls, path.resolve(), tuple(str(r) for r in roots))
+    if spec.endswith(".mo"):
+        path = Path(spec)
+        if not path.is_file():
+            raise ClassNotFound(f"Modelica file '{spec}' does not exist")
+        return ClassSpec(path.stem, path.resolve(), tuple(str(r) for r in roots))
+    if not _NAME.match(spec):
+        raise ClassNotFound(f"'{spec}' is not a Modelica class name (A.B.C) or FILE.mo:CLASS")
+    top, *rest = spec.split(".")
+    for entry in roots:
+        package = _top_package(entry, top)
+        if package is not None:
+            return ClassSpec(spec, _defining_file(package, rest), tuple(str(r) for r in roots))
+    searched = ", ".join(str(r) for r in roots) or "(empty)"
+    raise ClassNotFound(
+        f"no package '{top}' for class '{spec}' on the Modelica path ({searched}); set "
+        f"MODELICAPATH or give --modelica-path the folder that holds '{top}'"
+    )
+
+
+def session(roots: tuple[str, ...]):
+    """The process's rumoca session for the Modelica path ``roots`` (created once)."""
+    import rumoca
+
+    with _LOCK:
+        if roots not in _SESSIONS:
+            _SESSIONS[roots] = rumoca.Session(roots=list(roots))
+        return _SESSIONS[roots]
+
+
+_LOCATED = re.compile(r"\[([^\]\[]+?\.mo):(\d+):(\d+)\]")
+
+
+def _rumoca_message(exc: Exception, spec: ClassSpec) -> str:
+    """rumoca's message with the file and line of its first located diagnostic."""
+    import rumoca
+
+    text = str(exc).strip()
+    head = text.splitlines()[0] if text else type(exc).__name__
+    files = list(dict.fromkeys(re.findall(r"^- (\S+\.mo) \[", text, re.MULTILINE)))
+    for path in files or [str(spec.file)]:
+        try:
+            found = rumoca.validate(path)
+        except (rumoca.RumocaError, OSError):
+            continue
+        for diag in found:
+            hit = _LOCATED.search(diag.message or "")
+            if diag.level == "error" and hit:
+                detail = re.sub(r"\s+", " ", diag.message.split("×", 1)[-1]).strip()
+                detail = detail.split(" ╭", 1)[0].strip()
+                return f"{hit.group(1)}:{hit.group(2)}: {detail} (rumoca: {head})"
+    where = _class_line(spec)
+    return f"{where}: {head}" if where else head
+
+
+def _class_line(spec: ClassSpec) -> str:
+    """``file:line`` of the declaration of the class's last name part in its file."""
+    short = spec.name.rsplit(".", 1)[-1]
+    try:
+        text = spec.file.read_text(errors="replace")
+    except OSError:
+        return ""
+    pattern = re.compile(
+        rf"^\s*(?:(?:partial|encapsulated|final|replaceable)\s+)*(?:model|block|class|"
+        rf"connector|record|package|function|type)\s+{re.escape(short)}\b",
+        re.MULTILINE,
+    )
+    hit = pattern.search(text)
+    return f"{spec.file}:{text.count(chr(10), 0, hit.start()) + 1}" if hit else str(spec.file)
+
+
+def load_dae_json(spec: ClassSpec) -> str:
+    """rumoca's DAE JSON of the class (rumoca's own errors become one located line).
+
+    Raises
+    ------
+    ModelicaSourceError
+        Syntax errors, unknown classes, unbalanced models: rumoca's message with the file
+        and the line.
+    """
+    import rumoca
+
+    if rumoca.version() != RUMOCA_VERSION:
+        raise ModelicaSourceError(
+            f"rumoca {rumoca.version()} is installed, and mbd reads the DAE of rumoca "
+            f"{RUMOCA_VERSION}; install it with pip install 'rumoca=={RUMOCA_VERSION}'"
+        )
+    try:
+        model = session(spec.roots).load(str(spec.file), model=spec.name)
+        return model.to_json("dae")
+    except rumoca.RumocaError as exc:
+        raise ModelicaSourceError(
+            f"class '{spec.name}': {_rumoca_message(exc, spec)}"
+        ) from None
+
+
+_EXPERIMENT = re.compile(r"\bexperiment\s*\(([^()]*)\)", re.DOTALL)
+_SETTING = re.compile(
+    r"\b(StartTime|StopTime|Interval|Tolerance)\s*=\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
+)
+
+
+def experiment(spec: ClassSpec) -> dict[str, float]:
+    """The class's ``experiment`` annotation (``StartTime``, ``StopTime``, ``Interval``,
+    ``Tolerance``) as numbers, ``{}`` when it has none.
+
+    The annotation is read from the class's own text (rumoca's DAE does not carry it):
+    the section from the class's declaration to its ``end Name;``, numeric literals only.
+    """
+    short = spec.name.rsplit(".", 1)[-1]
+    try:
+        text = spec.file.read_text(errors="replace")
+    except OSError:
+        return {}
+    start = re.search(
+        rf"^\s*(?:(?:partial|encapsulated|final)\s+)*(?:model|block|class)\s+{re.escape(short)}\b",
+        text,
+        re.MULTILINE,
+    )
+    if not start:
+        return {}
+    end = re.search(rf"\bend\s+{re.escape(short)}\s*;", text[start.end() :])
+    body = text[start.end() : start.end() + end.start()] if end else text[start.end() :]
+    found = _EXPERIMENT.findall(body)
+    if not found:
+        return {}
+    return {key: float(value) for key, value in _SETTING.findall(found[-1])}

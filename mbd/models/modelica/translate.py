@@ -1,0 +1,519 @@
+"""A rumoca DAE translated into one mbd :class:`~mbd.models.Component`.
+
+Every scalar of the DAE becomes a declaration of the component (arrays are scalarised:
+``v[2]`` is the variable ``v_2``), every residual an equation, every initial equation an
+initial equation, so that :func:`mbd.models.flatten` does the rest: alias elimination,
+Pantelides index reduction with dummy derivatives, BLT and state selection.  Top-level
+``input`` and ``output`` variables become :class:`~mbd.models.RealInput` and
+:class:`~mbd.models.RealOutput` connectors (the System's inputs and outputs); Modelica's
+``time`` becomes the state ``modelica_time`` with ``der(modelica_time) = 1`` (the IR's
+functions have no time argument), present only when an equation uses it.
+
+Events are not in the IR yet (issue 17), so relations are decided here
+(:class:`_EventPolicy`):
+
+- a relation of parameters is evaluated before simulation, and the parameters it reads
+  become constants of the model (Modelica's ``Evaluate = true``): changing them later
+  could not change the decision, so they are no IR parameters;
+- a relation ``time < p`` (or ``>=``, ``>``, ``<=``) whose outcome is the same for every
+  ``t >= 0`` is decided the same way (a source whose ``startTime`` is 0);
+- a relation inside ``noEvent()`` or ``smooth()`` is kept as written (Modelica evaluates it
+  literally there);
+- any other relation, ``when`` clauses, discrete variables and time events are refused
+  with the construct, the file and the line: they need events.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from mbd.models.component import Component, der
+from mbd.models.connectors import RealInput, RealOutput
+from mbd.models.modelica.dae import DaeDocument
+from mbd.models.modelica.errors import UnsupportedConstruct
+from mbd.models.modelica.expressions import ExpressionBuilder, Scope, scalar, value_of
+
+__all__ = ["TIME_STATE", "Translation", "modelica_ir_name", "translate"]
+
+#: The IR state that carries Modelica's ``time`` (``der = 1``, starting at 0).
+TIME_STATE = "modelica_time"
+
+_STATE_SELECT = {"Never": "avoid", "Avoid": "avoid", "Default": "default",
+                 "Prefer": "prefer", "Always": "prefer"}  # fmt: skip
+_VARIABLE_ROLES = ("state", "algebraic", "output", "input")
+_PARAMETER_ROLES = ("parameter", "constant")
+#: Parts of the DAE that exist only for models with events or clocks.
+_EVENT_PARTS = {
+    "discrete_real_equations": "a discrete-time (when) equation",
+    "model_event_transactions": "a when clause",
+    "discrete_value_owners": "a discrete-valued variable (Boolean, Integer or when-assigned)",
+    "initial_discrete_values": "a discrete start value",
+    "clocks": "a clock",
+    "clock_ownerships": "a clocked partition",
+    "previous_values": "pre()/previous()",
+    "delays": "delay()",
+    "time_events": "a time event",
+    "structured_roots": "a zero-crossing",
+}
+
+
+def modelica_ir_name(name: str) -> str:
+    """The C identifier of a Modelica name: ``inertia3.w`` -> ``inertia3_w``,
+    ``v[1,2]`` -> ``v_1_2``, ``'a b'.c`` -> ``a_b_c``."""
+    out = re.sub(r"[^0-9A-Za-z_]+", "_", name.replace("]", "")).strip("_")
+    if not out or out[0].isdigit():
+        out = "m_" + out
+    return out
+
+
+def _element_names(name: str, dims: list[int]) -> list[str]:
+    if not dims:
+        return [name]
+    return [f"{name}[{','.join(str(k + 1) for k in idx)}]" for idx in np.ndindex(*dims)]
+
+
+class ModelicaClass(Component):
+    """The component a Modelica class is translated into (filled by :func:`translate`)."""
+
+
+@dataclass
+class Translation:
+    """The translated component and what the System's metadata needs about it."""
+
+    component: ModelicaClass
+    names: dict[str, str] = field(default_factory=dict)  # IR name -> Modelica name
+    observed: list[str] = field(default_factory=list)  # IR names of every variable
+    constants: dict[str, float] = field(default_factory=dict)  # evaluated parameters
+    decided: list[str] = field(default_factory=list)  # relations decided before simulation
+    unchecked_asserts: list[str] = field(default_factory=list)
+    uses_time: bool = False
+
+
+class _EventPolicy:
+    """What relations become without events (see the module docs)."""
+
+    def __init__(self, tr: _Translator) -> None:
+        self.tr = tr
+
+    def fold(self, expr: ca.SX, node: int, what: str) -> float:
+        value = self.tr.numeric(expr, node, what)
+        self.tr.make_structural(expr)
+        return value
+
+    def relation(self, op: str, lhs: ca.SX, rhs: ca.SX, node: int, literal: bool) -> ca.SX:
+        from mbd.models.modelica.expressions import _RELATIONS
+
+        text = self.tr.describe(node)
+        if self.tr.parameter_only(lhs) and self.tr.parameter_only(rhs):
+            value = _RELATIONS[op](self.fold(lhs, node, text), self.fold(rhs, node, text))
+            self.tr.decided.append(f"{text} = {str(bool(value)).lower()} (parameters)")
+            return ca.SX(float(bool(value)))
+        decided = self._time_relation(op, lhs, rhs, node, text)
+        if decided is not None:
+            return ca.SX(decided)
+        if literal:
+            return ca.SX(_RELATIONS[op](lhs, rhs))
+        raise UnsupportedConstruct(
+            f"{self.tr.dae.node_where(node)}: the relation {text} in class "
+            f"{self.tr.dae.class_name} changes during simulation and needs events, which mbd "
+            f"does not have yet (issue 17); mbd refuses it rather than integrate it blindly"
+        )
+
+    def _time_relation(self, op: str, lhs: ca.SX, rhs: ca.SX, node: int, text: str):
+        """``time op p`` (or ``p op time``) with the same outcome for all t >= 0, else None."""
+        t = self.tr.time
+        if ca.is_equal(lhs, t) and self.tr.parameter_only(rhs):
+            threshold, op_t = rhs, op
+        elif ca.is_equal(rhs, t) and self.tr.parameter_only(lhs):
+            flip = {"less": "greater", "greater": "less", "less_equal": "greater_equal",
+                    "greater_equal": "less_equal"}  # fmt: skip
+            if op not in flip:
+                return None
+            threshold, op_t = lhs, flip[op]
+        else:
+            return None
+        p = self.tr.numeric(threshold, node, text)
+        # time runs over [0, stop]: 'time < p' is false throughout when p <= 0, and so on
+        outcome = {
+            "less": False if p <= 0 else None,
+            "greater_equal": True if p <= 0 else None,
+            "greater": True if p < 0 else None,
+            "less_equal": False if p < 0 else None,
+        }.get(op_t)
+        if outcome is None:
+            return None
+        self.tr.make_structural(threshold)
+        self.tr.decided.append(f"{text} = {str(outcome).lower()} for every t >= 0")
+        return float(outcome)
+
+    def condition(self, cond: ca.SX, node: int, literal: bool) -> float | None:
+        if cond.is_constant():
+            return float(float(ca.evalf(cond)) != 0.0)
+        if self.tr.parameter_only(cond):
+            return float(self.fold(cond, node, self.tr.describe(node)) != 0.0)
+        if literal:
+            return None
+        raise UnsupportedConstruct(
+            f"{self.tr.dae.node_where(node)}: the condition {self.tr.describe(node)} in class "
+            f"{self.tr.dae.class_name} changes during simulation and needs events (issue 17)"
+        )
+
+
+class _Translator:
+    def __init__(self, dae: DaeDocument) -> None:
+        self.dae = dae
+        self.comp = ModelicaClass()
+        self.out = Translation(self.comp)
+        self.decided = self.out.decided
+        self.time = ca.SX.sym("time")
+        self.builder = ExpressionBuilder(dae, _EventPolicy(self))
+        self.symbols: dict[int, np.ndarray] = {}
+        self.param_syms: dict[int, int] = {}  # SX hash -> variable index (parameters)
+        self.param_elem: dict[int, tuple[int, tuple[int, ...]]] = {}
+        self.values: dict[int, float] = {}  # SX hash -> numeric value of a parameter
+        self.bindings: dict[int, ca.SX] = {}  # SX hash -> binding of a parameter
+        self.structural: set[int] = set()
+        self.decls: dict[int, Any] = {}  # SX hash -> ParameterDecl
+        self._evaluating: set[int] = set()
+        self.scope = Scope(self.symbols, self.derivatives, self.time)
+
+    # ------------------------------------------------------------ helpers
+    def describe(self, node: int) -> str:
+        """A short, readable form of an expression node (for messages)."""
+        return f"`{_Printer(self.dae).text(node)}`"
+
+    def derivatives(self, index: int) -> np.ndarray:
+        base = self.symbols.get(index)
+        if base is None:
+            raise UnsupportedConstruct(
+                f"class {self.dae.class_name}: der() of '{self.dae.variables[index]['name']}', "
+                f"which is not a continuous variable"
+            )
+        out = np.empty(base.shape, dtype=object)
+        for idx in np.ndindex(base.shape):
+            out[idx] = der(base[idx])
+        return out
+
+    def parameter_only(self, expr: ca.SX) -> bool:
+        return all(s.element_hash() in self.param_syms for s in ca.symvar(expr))
+
+    def numeric(self, expr: ca.SX, node: int, what: str) -> float:
+        """The value of a parameter expression at the parameters' values."""
+        syms = ca.symvar(expr)
+        vals = [self.value(s, node) for s in syms]
+        out = ca.substitute(ca.SX(expr), ca.vertcat(*syms), ca.DM(vals)) if syms else expr
+        value = float(ca.evalf(out))
+        if not math.isfinite(value):
+            raise UnsupportedConstruct(
+                f"{self.dae.node_where(node)}: {what} evaluates to {value} (class "
+                f"{self.dae.class_name})"
+            )
+        return value
+
+    def value(self, sym: ca.SX, node: int) -> float:
+        h = sym.element_hash()
+        if h in self.values:
+            return self.values[h]
+        if h in self._evaluating:
+            raise UnsupportedConstruct(
+                f"class {self.dae.class_name}: the binding of parameter '{sym}' depends on itself"
+            )
+        self._evaluating.add(h)
+        value = self.numeric(self.bindings[h], node, f"parameter '{sym}'")
+        self._evaluating.discard(h)
+        self.values[h] = value
+        return value
+
+    def make_structural(self, expr: ca.SX) -> None:
+        """The parameters ``expr`` reads (through their bindings) become constants."""
+        todo = list(ca.symvar(expr))
+        while todo:
+            s = todo.pop()
+            h = s.element_hash()
+            if h in self.structural or h not in self.param_syms:
+                continue
+            self.structural.add(h)
+            todo.extend(ca.symvar(self.bindings.get(h, ca.SX(0))))
+
+    # ------------------------------------------------------------ declarations
+    def declare(self) -> None:
+        for index, var in enumerate(self.dae.variables):
+            role = var["role"]
+            if role not in _VARIABLE_ROLES + _PARAMETER_ROLES:
+                continue
+            scalar_type = self.dae.scalar_type(var)
+            if scalar_type not in ("real", "integer", "boolean", "enumeration"):
+                continue  # strings and records never reach the equations as numbers
+            dims = self.dae.dimensions(var)
+            names = _element_names(var["name"], dims)
+            syms = np.empty(len(names), dtype=object)
+            for k, name in enumerate(names):
+                syms[k] = self._declare_one(index, var, name, role)
+            self.symbols[index] = syms.reshape(dims) if dims else syms.reshape(())
+            if role in _PARAMETER_ROLES:
+                for k, idx in enumerate(np.ndindex(*dims) if dims else [()]):
+                    h = syms[k].element_hash()
+                    self.param_syms[h] = index
+                    self.param_elem[h] = (index, idx)
+
+    def _ir_name(self, name: str) -> str:
+        ir = modelica_ir_name(name)
+        if hasattr(Component, ir) or ir == TIME_STATE:
+            ir += "_"
+        if ir in self.out.names:
+            raise UnsupportedConstruct(
+                f"class {self.dae.class_name}: '{name}' and '{self.out.names[ir]}' both become "
+                f"the C identifier '{ir}'; rename one of them"
+            )
+        self.out.names[ir] = name
+        return ir
+
+    def _declare_one(self, index: int, var: Mapping[str, Any], name: str, role: str) -> ca.SX:
+        attrs = var["attributes"]
+        ir = self._ir_name(name)
+        unit = attrs.get("unit") or ""
+        desc = attrs.get("description") or ""
+        if role in _PARAMETER_ROLES:
+            decl_sym = self.comp.parameter(ir, 0.0, unit, desc, tunable=bool(attrs.get("is_tunable")))
+            self.decls[decl_sym.element_hash()] = self.comp._params[ir]
+            if role == "constant" or attrs.get("evaluable"):
+                self.structural.add(decl_sym.element_hash())
+            return decl_sym
+        self.out.observed.append(ir)
+        causality = attrs.get("causality")
+        if role == "input" or causality == "input":
+            port = self.comp.add(ir, RealInput(unit, desc))
+            return port.s
+        if causality == "output":
+            port = self.comp.add(ir, RealOutput(unit, desc))
+            return port.s
+        state_select = _STATE_SELECT.get(str(attrs.get("state_select")), "default")
+        return self.comp.variable(ir, unit, desc, state_select=state_select)
+
+    def element(self, index: int, node: Any, k: int, what: str) -> ca.SX | None:
+        """Element ``k`` of the value of an attribute expression of variable ``index``."""
+        if node is None:
+            return None
+        value = self.builder.build(int(node), self.scope)
+        shape = self.symbols[index].shape
+        if value.ndim == 0:
+            return scalar(value, what)
+        if value.shape != shape:
+            raise UnsupportedConstruct(
+                f"{self.dae.node_where(int(node))}: {what} has shape {value.shape}, the "
+                f"variable {shape}"
+            )
+        return ca.SX(value.reshape(-1)[k])
+
+    def parameters(self) -> None:
+        """Bindings (as SX of other parameters) and values of every parameter."""
+        for index, syms in self.symbols.items():
+            var = self.dae.variables[index]
+            if var["role"] not in _PARAMETER_ROLES:
+                continue
+            attrs = var["attributes"]
+            node = attrs.get("binding") if attrs.get("binding") is not None else attrs.get("start")
+            for k, sym in enumerate(syms.reshape(-1)):
+                e = self.element(index, node, k, f"the binding of '{var['name']}'")
+                self.bindings[sym.element_hash()] = ca.SX(0.0) if e is None else e
+        for index, syms in self.symbols.items():
+            var = self.dae.variables[index]
+            if var["role"] not in _PARAMETER_ROLES:
+                continue
+            prov = var.get("declaration")
+            for sym in syms.reshape(-1):
+                h = sym.element_hash()
+                decl = self.decls[h]
+                where = self.dae.where(prov)
+                try:
+                    decl.value = self.value(sym, -1)
+                except UnsupportedConstruct as exc:
+                    raise UnsupportedConstruct(f"{where}: {exc}") from None
+                attrs = var["attributes"]
+                for bound in ("min", "max"):
+                    e = self.element(index, attrs.get(bound), 0, bound) if syms.size == 1 else None
+                    if e is not None and self.parameter_only(e):
+                        setattr(decl, bound, self.numeric(e, int(attrs[bound]), bound))
+
+    def variables(self) -> None:
+        """Start values, fixed and ranges of the unknowns (numbers at the nominal parameters)."""
+        for index, syms in self.symbols.items():
+            var = self.dae.variables[index]
+            if var["role"] not in _VARIABLE_ROLES:
+                continue
+            attrs = var["attributes"]
+            fixed = attrs.get("fixed")
+            for k, sym in enumerate(syms.reshape(-1)):
+                from mbd.models.component import lookup
+
+                v = lookup(sym)
+                start = self.element(index, attrs.get("start"), k, f"the start of '{var['name']}'")
+                if start is not None:
+                    v.start = self.numeric(start, int(attrs["start"]), f"start of '{var['name']}'")
+                if isinstance(fixed, list) and fixed:
+                    v.fixed = bool(fixed[k] if len(fixed) == syms.size else fixed[0])
+                for bound in ("min", "max"):
+                    e = self.element(index, attrs.get(bound), k, bound)
+                    if e is not None and self.parameter_only(e):
+                        setattr(v, bound, self.numeric(e, int(attrs[bound]), bound))
+
+    # ------------------------------------------------------------ equations
+    def refuse_events(self) -> None:
+        storage = self.dae.storage
+        for key, what in _EVENT_PARTS.items():
+            items = storage.get(key) or []
+            if items:
+                first = items[0]
+                prov = first.get("provenance") if isinstance(first, Mapping) else None
+                detail = ""
+                if key == "time_events" and isinstance(first.get("instant"), Mapping):
+                    inst = first["instant"]
+                    detail = f" at t = {inst['num'] / inst['den']:g} s"
+                raise UnsupportedConstruct(
+                    f"{self.dae.where(prov)}: class {self.dae.class_name} has {what}{detail}, "
+                    f"which needs events; mbd does not have them yet (issue 17)"
+                )
+
+    def equations(self) -> tuple[list[tuple[ca.SX, str]], list[tuple[ca.SX, str]]]:
+        eqs = [self._residuals(op) for op in self.dae.storage["continuous_equation_operations"]]
+        init = [
+            self._residuals(op) for op in self.dae.storage.get("initialization_equation_operations", [])
+        ]
+        return [r for group in eqs for r in group], [r for group in init for r in group]
+
+    def _residuals(self, op: Mapping[str, Any]) -> list[tuple[ca.SX, str]]:
+        ((kind, body),) = op.items()
+        where = self.dae.where(body.get("provenance"))
+        if kind == "residual":
+            value = self.builder.build(int(body["residual"]), self.scope)
+            return [(ca.SX(e), where) for e in value.reshape(-1)]
+        if kind == "structured":
+            out = []
+            view = body.get("scalar_view")
+            for node in body["bodies"]:
+                if view == "RowMajorProjection":  # an array equation, element by element
+                    value = self.builder.build(int(node), self.scope)
+                    out += [(ca.SX(e), where) for e in value.reshape(-1)]
+                elif view == "BinderSubstitution":  # a for-equation, one per index value
+                    for binders in self.builder.binder_values(int(body["domain"]), int(node)):
+                        value = self.builder.build(int(node), self.scope.child(binders=binders))
+                        out += [(ca.SX(e), where) for e in value.reshape(-1)]
+                else:
+                    raise UnsupportedConstruct(
+                        f"{where}: the structured equation view {view!r} (class "
+                        f"{self.dae.class_name}) is not supported by mbd's Modelica import yet"
+                    )
+            return out
+        raise UnsupportedConstruct(
+            f"{where}: the equation kind '{kind}' (class {self.dae.class_name}) is not "
+            f"supported by mbd's Modelica import yet"
+        )
+
+    def asserts(self) -> None:
+        for action in self.dae.storage.get("event_actions", []):
+            kind = action.get("kind")
+            if isinstance(kind, Mapping) and "assert" in kind:
+                self.out.unchecked_asserts.append(self.dae.where(action.get("provenance")))
+            else:
+                self.refuse_action(action)
+
+    def refuse_action(self, action: Mapping[str, Any]) -> None:
+        kind = action.get("kind")
+        name = next(iter(kind)) if isinstance(kind, Mapping) else kind
+        raise UnsupportedConstruct(
+            f"{self.dae.where(action.get('provenance'))}: class {self.dae.class_name} has the "
+            f"event action '{name}', which needs events (issue 17)"
+        )
+
+    # ------------------------------------------------------------ main
+    def run(self) -> Translation:
+        self.refuse_events()
+        self.declare()
+        self.parameters()
+        self.variables()
+        eqs, init = self.equations()
+        self.asserts()
+        for h in self.structural:  # evaluated parameters: constants of the model
+            decl = self.decls[h]
+            decl.binding = ca.SX(decl.value)
+            self.out.constants[self.out.names.get(decl.name, decl.name)] = decl.value
+        res = [e for e, _ in eqs] + [e for e, _ in init]
+        t_var = None
+        if res and ca.depends_on(ca.vertcat(*res), self.time):
+            t_var = self.comp.variable(TIME_STATE, "s", "Modelica's time", start=0.0, fixed=True)
+            self.comp.equation(der(t_var) == 1)
+            self.out.uses_time = True
+        for group, add in ((eqs, self.comp.equation), (init, self.comp.initial_equation)):
+            for e, _where in group:
+                if t_var is not None:
+                    e = ca.substitute(e, self.time, t_var)
+                if e.is_constant():
+                    if float(ca.evalf(e)) != 0.0:
+                        raise UnsupportedConstruct(
+                            f"{_where}: an equation of class {self.dae.class_name} reduces to "
+                            f"{float(ca.evalf(e)):g} = 0 with its parameters' values"
+                        )
+                    continue  # 0 = 0: an equation decided entirely by parameters
+                add(e)
+        return self.out
+
+
+class _Printer:
+    """Readable text of an expression node (messages only; never parsed back)."""
+
+    _OPS = {"add": "+", "subtract": "-", "multiply": "*", "divide": "/", "power": "^",
+            "less": "<", "less_equal": "<=", "greater": ">", "greater_equal": ">=",
+            "equal": "==", "not_equal": "<>", "and": "and", "or": "or"}  # fmt: skip
+
+    def __init__(self, dae: DaeDocument) -> None:
+        self.dae = dae
+
+    def text(self, node: int, depth: int = 0) -> str:
+        if depth > 6:
+            return "..."
+        kind, body = self.dae.node(node)
+        if kind == "literal":
+            return f"{next(iter(body.values()))}"
+        if kind == "coordinate":
+            if body == "time":
+                return "time"
+            ((ref_kind, ref),) = body.items()
+            if isinstance(ref, int) and ref_kind not in ("condition",):
+                return str(self.dae.variables[ref]["name"]) if ref_kind != "derivative" else (
+                    f"der({self.dae.variables[ref]['name']})"
+                )
+            return ref_kind
+        if kind == "binary":
+            op = self._OPS.get(body["operator"], body["operator"])
+            return (f"{self.text(body['lhs'], depth + 1)} {op} "
+                    f"{self.text(body['rhs'], depth + 1)}")  # fmt: skip
+        if kind == "unary":
+            return f"-{self.text(body['operand'], depth + 1)}"
+        if kind in ("builtin", "call"):
+            name = body.get("builtin") or self.dae.functions[body["function"]]["name"]
+            args = ", ".join(self.text(k, depth + 1) for k in self.dae.operands(node))
+            return f"{name}({args})"
+        return kind
+
+
+def translate(dae: DaeDocument) -> Translation:
+    """Translate a DAE document into a :class:`Translation` (see the module docs).
+
+    Raises
+    ------
+    UnsupportedConstruct
+        For every construct that needs events, external C code or something else mbd does
+        not translate yet, with the file and line of the construct.
+    """
+    return _Translator(dae).run()
+
+
+# value_of is used by callers that build constant arrays
+_ = value_of
