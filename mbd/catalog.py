@@ -122,7 +122,17 @@ CATALOG["diff_drive_planned"] = Entry(
 
 
 def load(name: str, **kwargs) -> System:
-    """Build the library model ``name`` as a System."""
+    """Build the library model ``name`` as a System.
+
+    A Modelica class (``Package.Class`` on the Modelica path, or ``File.mo:Class``) is
+    imported through :func:`mbd.models.modelica.import_class` (``modelica_path=`` adds
+    path entries).
+    """
+    from mbd.models.modelica.importer import import_class, is_modelica_spec
+
+    if name not in CATALOG and is_modelica_spec(name):
+        return import_class(name, **kwargs)
+    kwargs.pop("modelica_path", None)
     try:
         entry = CATALOG[name]
     except KeyError:

@@ -26,6 +26,7 @@ COMMAND_MODULES: list[str] = [
     "mbd.analysis.gamma_cli",
     "mbd.hil.cli",
     "mbd.planning.cli",
+    "mbd.models.modelica.cli",
 ]
 
 
@@ -68,10 +69,16 @@ def _fmt_range(lo, hi) -> str:
     return f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
 
 
-def _cmd_info(args: argparse.Namespace) -> int:
+def _load(args: argparse.Namespace):
     from mbd.catalog import load
 
-    sys_ = load(args.model)
+    if getattr(args, "modelica_path", None):
+        return load(args.model, modelica_path=args.modelica_path)
+    return load(args.model)
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    sys_ = _load(args)
     print(f"{sys_.name}: {sys_.description}")
     print(f"hash {sys_.hash[:16]}")
 
@@ -123,22 +130,37 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from mbd.catalog import load
-
-    sys_ = load(args.model)
+    sys_ = _load(args)
     params = parse_assignments(args.set)
-    res = sys_.simulate(args.stop, dt=args.dt, params=params, method=args.method)
+    stop, options = args.stop, {"dt": args.dt, "method": args.method or "rk4"}
+    if "modelica" in sys_.metadata:  # the class's experiment annotation gives the defaults
+        from mbd.models.modelica.importer import experiment_settings
+
+        stop, options = experiment_settings(sys_, args.stop, args.dt, args.method)
+    if stop is None:
+        raise UsageError(f"model '{args.model}' has no default stop time; give --stop")
+    res = sys_.simulate(stop, params=params, **options)
     if args.events:
         for event in res.events:
             print(event.line())
         if not res.events:
             print(f"{sys_.name}: no events up to t = {res.t[-1]:g} s")
+    outputs = list(sys_.output_names)
+    if "modelica" in sys_.metadata:  # every variable under its Modelica name
+        from mbd.models.modelica.importer import modelica_result
+
+        res = modelica_result(sys_, res, args.variables)
+        paths = sys_.metadata.get("paths", {})
+        outputs = [paths.get(n, n) for n in outputs if paths.get(n, n) in res.signals]
+        outputs = outputs or list(res.signals)[:8]
+    elif args.variables:
+        raise UsageError("--variables chooses the variables of a Modelica class only")
     if args.out:
         print(f"wrote {res.to_csv(args.out)}")
     if args.plot:
         print(f"wrote {res.plot(args.plot)}")
     if not (args.out or args.plot):
-        for name in sys_.output_names:
+        for name in outputs:
             print(f"{name} = {res[name][-1]:.6g} at t = {res.t[-1]:g} s")
     return 0
 
@@ -153,21 +175,36 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     p = sub.add_parser("models", help="list the library models")
     p.set_defaults(func=_cmd_models)
+    from mbd.models.modelica.cli import add_modelica_path
+
     p = sub.add_parser("info", help="show a model's variables, parameters and equations")
-    p.add_argument("model")
+    p.add_argument("model", help="library model, or Modelica class (Package.Class, File.mo:Class)")
     p.add_argument("--equations", action="store_true", help="print the equations")
+    add_modelica_path(p)
     p.set_defaults(func=_cmd_info)
-    p = sub.add_parser("simulate", help="simulate a library model (MIL)")
-    p.add_argument("model")
-    p.add_argument("--stop", type=float, required=True, help="stop time [s]")
-    p.add_argument("--dt", type=float, default=None, help="step [s] (default 1 ms or Ts)")
+    p = sub.add_parser("simulate", help="simulate a library model or a Modelica class (MIL)")
+    p.add_argument("model", help="library model, or Modelica class (Package.Class, File.mo:Class)")
+    p.add_argument(
+        "--stop", type=float, help="stop time [s] (a Modelica class: its experiment StopTime)"
+    )
+    p.add_argument(
+        "--dt", type=float, default=None, help="step [s] (default 1 ms, Ts, or the Interval)"
+    )
     p.add_argument(
         "--method",
         choices=["rk4", "cvodes", "dop853", "rk45", "radau", "bdf", "lsoda"],
-        default="rk4",
-        help="integrator (a model with events: a SciPy solver; rk4 means dop853 there)",
+        default=None,
+        help="integrator (default rk4; a model with events: a SciPy solver, rk4 means dop853 "
+        "there; a Modelica class: cvodes at its Tolerance)",
     )
     p.add_argument("--events", action="store_true", help="print the event log")
+    p.add_argument(
+        "--variables",
+        action="append",
+        metavar="PATTERN",
+        help="Modelica class: write only the variables matching PATTERN (repeatable)",
+    )
+    add_modelica_path(p)
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter value")
     p.add_argument("--out", type=Path, help="write the result as CSV")
     p.add_argument("--plot", type=Path, help="write a PNG plot")

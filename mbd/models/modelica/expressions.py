@@ -5,7 +5,8 @@ and returns every value as a NumPy object array of CasADi ``SX`` scalars (``ndim
 for a scalar), so array expressions are scalarised as they are built.  Calls of Modelica
 functions are inlined by executing their algorithm (assignments, the ``if`` statements
 rumoca lowers to conditional assignments, ``for`` loops it turns into bounded
-comprehensions) on symbolic arguments.
+comprehensions) on symbolic arguments; their relations are taken literally, as a
+function generates no events unless annotated ``GenerateEvents = true``.
 
 What an expression means for events is decided by the caller's :class:`RelationPolicy`:
 relations and conditions are handed to it, so that a relation which needs an event is
@@ -207,8 +208,10 @@ class ExpressionBuilder:
                 self.unsupported(node, "a loop index outside its loop")
         if kind == "function_parameter":
             return scope.arguments[(int(ref["function"]), int(ref["ordinal"]))]
-        if kind in ("discrete_value", "discrete_real", "pre_discrete_value", "condition"):
-            name = self.dae.variables[int(ref)]["name"] if kind != "condition" else "a condition"
+        if kind == "condition":
+            self.unsupported(node, "an event condition (a relation that needs events, issue 17)")
+        if kind in ("discrete_value", "discrete_real", "pre_discrete_value"):
+            name = self.dae.variables[int(ref)]["name"]
             self.unsupported(node, f"the discrete-time variable '{name}' (needs events, issue 17)")
         self.unsupported(node, f"a reference of kind '{kind}'")
         raise AssertionError  # unreachable
@@ -450,7 +453,9 @@ class ExpressionBuilder:
             derivatives=scope.derivatives,
             time=scope.time,
             arguments={(index, k): a for k, a in enumerate(args)},
-            literal=scope.literal,
+            # a function's relations generate no events unless it is annotated
+            # GenerateEvents = true (Modelica spec 3.6, section 12.7.3): taken literally
+            literal=True,
             depth=scope.depth + 1,
         )
         defs: dict[int, int] = {}  # slot -> how many times assigned

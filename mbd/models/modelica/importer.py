@@ -83,11 +83,11 @@ def import_class(
                 )
             chosen += hits
         observed = list(dict.fromkeys(chosen))
-    top_outputs = {n for n, c in tr.component.subcomponents.items() if type(c).__name__ == "RealOutput"}
+    ports = set(tr.component.subcomponents)  # top-level inputs and outputs: the interface
     system = flatten(
         tr.component,
         name or modelica_ir_name(cls.name.rsplit(".", 1)[-1]),
-        observe=[ir for ir in observed if ir not in top_outputs],
+        observe=[ir for ir in observed if ir not in ports],
         description=f"Modelica class {cls.name}",
         prune_states=False,
     )
@@ -121,3 +121,47 @@ def import_class(
         description=system.description,
         metadata=meta,
     )
+
+
+def modelica_result(system: System, result, variables: Sequence[str] | None = None):
+    """``result`` (a :class:`~mbd.simulation.SimulationResult` of an imported class) with
+    every signal under its Modelica name (``inertia3.w``), Modelica's time state left out
+    (it is the time column); ``variables`` (Modelica names or patterns) chooses columns."""
+    from mbd.simulation import SimulationResult
+
+    paths = system.metadata.get("paths", {})
+    signals, units = {}, {}
+    for ir, values in result.signals.items():
+        if ir == TIME_STATE:
+            continue
+        name = paths.get(ir, ir)
+        if variables is not None and not any(fnmatch.fnmatchcase(name, p) for p in variables):
+            continue
+        signals[name] = values
+        units[name] = result.units.get(ir, "")
+    if variables is not None:
+        unmatched = [p for p in variables if not any(fnmatch.fnmatchcase(n, p) for n in signals)]
+        if unmatched:
+            raise ModelicaError(
+                f"model '{system.name}' has no variable matching {unmatched[0]!r}; it has: "
+                + ", ".join(list(signals)[:12] or [paths.get(n, n) for n in result.signals][:12])
+            )
+    return SimulationResult(result.model, result.t, signals, units, dict(result.meta))
+
+
+def experiment_settings(
+    system: System, stop: float | None, dt: float | None, method: str | None
+) -> tuple[float | None, dict]:
+    """``(stop, simulate options)`` of an imported class: what is given, else its
+    ``experiment`` annotation (StopTime, Interval, Tolerance), else the Modelica defaults
+    (StopTime 1 s, 500 intervals, Tolerance 1e-6), integrated by CVODES at that tolerance."""
+    exp = system.metadata.get("modelica", {}).get("experiment", {})
+    stop = stop if stop is not None else float(exp.get("StopTime", 1.0))
+    if dt is None:
+        dt = float(exp.get("Interval", stop / 500))
+    method = method or "cvodes"
+    options: dict = {"dt": dt, "method": method}
+    if method == "cvodes":
+        tol = float(exp.get("Tolerance", 1e-6))
+        options.update(rtol=tol, atol=tol * 1e-3)
+    return stop, options

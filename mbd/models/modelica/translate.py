@@ -38,7 +38,7 @@ from mbd.models.component import Component, der
 from mbd.models.connectors import RealInput, RealOutput
 from mbd.models.modelica.dae import DaeDocument
 from mbd.models.modelica.errors import UnsupportedConstruct
-from mbd.models.modelica.expressions import ExpressionBuilder, Scope, scalar, value_of
+from mbd.models.modelica.expressions import ExpressionBuilder, Scope, scalar
 
 __all__ = ["TIME_STATE", "Translation", "modelica_ir_name", "translate"]
 
@@ -514,6 +514,3 @@ def translate(dae: DaeDocument) -> Translation:
     """
     return _Translator(dae).run()
 
-
-# value_of is used by callers that build constant arrays
-_ = value_of

@@ -1,0 +1,39 @@
+"""Modelica classes as Systems: ``.mo`` files and libraries on the Modelica path.
+
+rumoca (pinned, :data:`~mbd.models.modelica.library.RUMOCA_VERSION`) parses and
+flattens the class (connections, modifiers, ``extends``, conditional components); mbd
+reads its DAE JSON node by node (:mod:`~mbd.models.modelica.dae`,
+:mod:`~mbd.models.modelica.expressions`; no text is evaluated), translates it into one
+component (:mod:`~mbd.models.modelica.translate`) and flattens it with its own alias
+elimination, index reduction, BLT and state selection (:func:`mbd.models.flatten`).
+Constructs that need events (issue 17), external C functions and nonlinear algebraic
+loops are refused with the file and the line.
+
+>>> from mbd.models.modelica import import_class
+>>> sys = import_class("Modelica.Mechanics.Rotational.Examples.First")  # doctest: +SKIP
+>>> sys.metadata["modelica"]["experiment"]["StopTime"]  # doctest: +SKIP
+1.0
+
+:mod:`~mbd.models.modelica.compare` implements the Modelica Association's tube
+comparison of results (``mbd compare``).
+"""
+
+from mbd.models.modelica.errors import (
+    ClassNotFound,
+    DaeFormatError,
+    ModelicaError,
+    ModelicaSourceError,
+    UnsupportedConstruct,
+)
+from mbd.models.modelica.importer import import_class, is_modelica_spec, modelica_result
+
+__all__ = [
+    "ClassNotFound",
+    "DaeFormatError",
+    "ModelicaError",
+    "ModelicaSourceError",
+    "UnsupportedConstruct",
+    "import_class",
+    "is_modelica_spec",
+    "modelica_result",
+]
