@@ -28,6 +28,12 @@ from mbd.system import System
 __all__ = ["import_class", "is_modelica_spec"]
 
 
+def name_matches(name: str, pattern: str) -> bool:
+    """Whether a Modelica name matches a pattern: ``*`` and ``?`` are wildcards, brackets
+    are the array subscripts they are in Modelica (``x[2]``, ``inertia*.w``)."""
+    return fnmatch.fnmatchcase(name, pattern.replace("[", "[[]"))
+
+
 def is_modelica_spec(spec: str) -> bool:
     """Whether a MODEL argument names a Modelica class (``A.B.C`` or ``File.mo:Name``)."""
     if ".mo:" in spec or spec.endswith(".mo"):
@@ -73,8 +79,7 @@ def import_class(
     if variables is not None:
         chosen = []
         for pattern in variables:
-            hits = [ir for ir in observed if fnmatch.fnmatchcase(tr.names[ir], pattern)
-                    or fnmatch.fnmatchcase(ir, pattern)]  # fmt: skip
+            hits = [ir for ir in observed if name_matches(tr.names[ir], pattern)]
             if not hits:
                 raise ModelicaError(
                     f"class '{cls.name}' has no variable matching '{pattern}'; it has: "
@@ -135,12 +140,12 @@ def modelica_result(system: System, result, variables: Sequence[str] | None = No
         if ir == TIME_STATE:
             continue
         name = paths.get(ir, ir)
-        if variables is not None and not any(fnmatch.fnmatchcase(name, p) for p in variables):
+        if variables is not None and not any(name_matches(name, p) for p in variables):
             continue
         signals[name] = values
         units[name] = result.units.get(ir, "")
     if variables is not None:
-        unmatched = [p for p in variables if not any(fnmatch.fnmatchcase(n, p) for n in signals)]
+        unmatched = [p for p in variables if not any(name_matches(n, p) for n in signals)]
         if unmatched:
             raise ModelicaError(
                 f"model '{system.name}' has no variable matching {unmatched[0]!r}; it has: "

@@ -9,7 +9,10 @@ as ``P/package.mo`` or ``P.mo`` in an entry, also as ``P 4.1.0/...`` (a versione
 folder).
 
 rumoca parses a library once and keeps it in its session (the MSL costs seconds to
-parse); :func:`session` keeps one session per Modelica path for the process.
+parse, less with rumoca's parse cache on disk); :func:`session` keeps one session per
+Modelica path for the process, and one per file for a ``.mo`` file outside the path
+(rumoca refuses two files that define the same class in one session), the
+:data:`MAX_SESSIONS` used last.
 """
 
 from __future__ import annotations
@@ -35,6 +38,9 @@ __all__ = [
 
 #: The rumoca release this front end is written against (pinned in pyproject.toml).
 RUMOCA_VERSION = "0.10.2"
+
+#: Sessions kept at once (one holding the MSL takes about 2 GB).
+MAX_SESSIONS = 3
 
 _SESSIONS: dict[tuple[str, ...], object] = {}
 _LOCK = threading.Lock()
@@ -122,14 +128,21 @@ def parse_class_spec(spec: str, extra_path: Sequence[str | os.PathLike] = ()) ->
     )
 
 
-def session(roots: tuple[str, ...]):
-    """The process's rumoca session for the Modelica path ``roots`` (created once)."""
+def session(spec: ClassSpec):
+    """The process's rumoca session for ``spec``: one per Modelica path, and one per file
+    outside it (see the module docs)."""
     import rumoca
 
+    inside = any(spec.file.is_relative_to(root) for root in spec.roots)
+    key = spec.roots if inside else (*spec.roots, f"file:{spec.file}")
     with _LOCK:
-        if roots not in _SESSIONS:
-            _SESSIONS[roots] = rumoca.Session(roots=list(roots))
-        return _SESSIONS[roots]
+        found = _SESSIONS.pop(key, None)
+        if found is None:
+            while len(_SESSIONS) >= MAX_SESSIONS:
+                _SESSIONS.pop(next(iter(_SESSIONS)))  # the one used longest ago
+            found = rumoca.Session(roots=list(spec.roots))
+        _SESSIONS[key] = found
+        return found
 
 
 _LOCATED = re.compile(r"\[([^\]\[]+?\.mo):(\d+):(\d+)\]")
@@ -190,7 +203,7 @@ def load_dae_json(spec: ClassSpec) -> str:
             f"{RUMOCA_VERSION}; install it with pip install 'rumoca=={RUMOCA_VERSION}'"
         )
     try:
-        model = session(spec.roots).load(str(spec.file), model=spec.name)
+        model = session(spec).load(str(spec.file), model=spec.name)
         return model.to_json("dae")
     except rumoca.RumocaError as exc:
         raise ModelicaSourceError(

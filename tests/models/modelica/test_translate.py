@@ -1,0 +1,273 @@
+"""Small Modelica classes through rumoca and mbd: the translation against the equations
+as written (hand-derived right-hand sides, analytic solutions), and every refusal with
+the construct, the file and the line.  These need rumoca only (no library)."""
+
+from __future__ import annotations
+
+import json
+import math
+import textwrap
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from mbd.cli import main
+from mbd.models.errors import NonlinearLoop
+from mbd.models.modelica import (
+    ClassNotFound,
+    DaeFormatError,
+    ModelicaSourceError,
+    UnsupportedConstruct,
+    import_class,
+)
+from mbd.models.modelica.dae import DaeDocument
+
+FEATURES = """\
+model Features
+  function poly "x + x^2 + x^3, negated unless x > 1"
+    input Real x;
+    output Real y;
+  protected
+    Real acc;
+  algorithm
+    acc := 0;
+    for k in 1:3 loop
+      acc := acc + x^k;
+    end for;
+    if x > 1 then
+      y := acc;
+    else
+      y := -acc;
+    end if;
+  end poly;
+  parameter Real a = 2 "evaluated" annotation(Evaluate = true);
+  parameter Real b(unit = "1/s") = a * 3 "bound to a";
+  parameter Real c(unit = "1/s") = 0.5 "tunable";
+  Real x(start = 1, fixed = true);
+  Real v[2];
+  input Real u(unit = "N");
+  output Real w;
+equation
+  der(x) = -a * x - c * x + poly(x) + u;
+  v = {x, b * x};
+  w = v[1] + v[2] + noEvent(if x > 0 then x else -x);
+  annotation(experiment(StopTime = 2, Interval = 0.01, Tolerance = 1e-7));
+end Features;
+"""
+
+DECAY = """\
+model Decay
+  parameter Integer n = 3;
+  parameter Real k[n] = {1, 2, 3};
+  Real x[n](each start = 1, each fixed = true);
+equation
+  for i in 1:n loop
+    der(x[i]) = -k[i] * x[i];
+  end for;
+  annotation(experiment(StopTime = 1, Interval = 0.01));
+end Decay;
+"""
+
+
+def _mo(tmp_path, text: str, name: str):
+    path = tmp_path / f"{name}.mo"
+    path.write_text(textwrap.dedent(text))
+    return f"{path}:{name}", path
+
+
+def test_features_equal_the_equations_as_written(tmp_path):
+    spec, _ = _mo(tmp_path, FEATURES, "Features")
+    sys_ = import_class(spec)
+    assert [s.name for s in sys_.states] == ["x"]
+    assert [s.name for s in sys_.inputs] == ["u"] and sys_.inputs[0].unit == "N"
+    assert sys_.output_names == ("w",) or list(sys_.output_names) == ["w"]
+    # a is evaluated (a constant) and so is b, bound to it: neither is an IR parameter
+    assert [p.name for p in sys_.parameters] == ["c"]
+    assert sys_.parameter("c").unit == "1/s" and sys_.parameter("c").value == 0.5
+    assert sys_.metadata["modelica"]["constants"] == {"a": 2.0, "b": 6.0}
+    assert sys_.metadata["modelica"]["experiment"] == {
+        "StopTime": 2.0, "Interval": 0.01, "Tolerance": 1e-7
+    }
+    assert sys_.metadata["paths"]["v_2"] == "v[2]"
+    cont = sys_.continuous
+    rng = np.random.default_rng(3)
+    for x in np.concatenate([rng.uniform(-3, 3, 20), [1.0, 0.0, -0.5]]):
+        u, c = rng.uniform(-1, 1), 0.5
+        acc = x + x**2 + x**3
+        xdot = -2 * x - c * x + (acc if x > 1 else -acc) + u
+        assert float(cont.f(x, u, c)) == pytest.approx(xdot, rel=1e-14, abs=1e-14)
+        y = np.asarray(cont.g(x, u, c)).ravel()
+        recorded = dict(zip(cont.output_names, y))
+        assert recorded["w"] == pytest.approx(x + 6 * x + abs(x), rel=1e-14, abs=1e-14)
+        assert recorded["v_2"] == pytest.approx(6 * x, rel=1e-14)
+
+
+def test_for_equations_and_arrays_match_the_analytic_solution(tmp_path):
+    spec, _ = _mo(tmp_path, DECAY, "Decay")
+    sys_ = import_class(spec)
+    assert sorted(s.name for s in sys_.states) == ["x_1", "x_2", "x_3"]
+    res = sys_.simulate(1.0, dt=0.01, method="cvodes", rtol=1e-10, atol=1e-12)
+    for i, k in enumerate(sys_.parameter_vector(), start=1):
+        assert k == float(i)
+        np.testing.assert_allclose(res[f"x_{i}"], np.exp(-k * res.t), rtol=1e-7, atol=1e-9)
+
+
+def test_simulate_writes_modelica_names_and_honours_the_experiment(tmp_path, capsys):
+    spec, _ = _mo(tmp_path, DECAY, "Decay")
+    out = tmp_path / "decay.csv"
+    assert main(["simulate", spec, "--out", str(out)]) == 0
+    header, units, first, *rows = out.read_text().splitlines()
+    assert header.split(",") == ["time", "x[1]", "x[2]", "x[3]"]
+    assert len(rows) == 100 and rows[-1].startswith("1.0")  # StopTime 1, Interval 0.01
+    assert main(["simulate", spec, "--stop", "0.5", "--variables", "x[2]", "--out", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    assert lines[0] == "time,x[2]" and len(lines) == 2 + 51
+    assert float(lines[-1].split(",")[1]) == pytest.approx(math.exp(-1.0), rel=1e-4)  # CVODES, 1e-6
+    ir = tmp_path / "decay.json"
+    assert main(["import", spec, "-o", str(ir)]) == 0
+    assert json.loads(ir.read_text())["metadata"]["paths"]["x_3"] == "x[3]"
+    assert "3 states" in capsys.readouterr().out
+
+
+REFUSED = {
+    "when": (
+        """\
+        model M
+          Real x(start = 1, fixed = true);
+          discrete Real c(start = 0, fixed = true);
+        equation
+          der(x) = -x;
+          when x < 0.5 then
+            c = pre(c) + 1;
+          end when;
+        end M;
+        """,
+        r"M\.mo:\d+: .*(when|discrete).*needs events",
+    ),
+    "state relation": (
+        """\
+        model M
+          Real x(start = 1, fixed = true);
+        equation
+          der(x) = if x > 0.5 then -1 else -2;
+        end M;
+        """,
+        r"M\.mo:4: the relation `x > 0\.5` .*needs events",
+    ),
+    "time event": (
+        """\
+        model M
+          parameter Real t0 = 0.5;
+          Real x(start = 1, fixed = true);
+        equation
+          der(x) = if time < t0 then 1 else 0;
+        end M;
+        """,
+        r"M\.mo:\d+: .*(time event at t = 0\.5|`time < t0`).*needs events",
+    ),
+    "external C": (
+        """\
+        model M
+          function f
+            input Real u;
+            output Real y;
+          external "C" y = my_c_function(u);
+          end f;
+          Real x(start = 1, fixed = true);
+        equation
+          der(x) = f(x);
+        end M;
+        """,
+        r"M\.mo:2: function f is an external C function",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(REFUSED))
+def test_unsupported_constructs_name_the_file_and_line(tmp_path, case, capsys):
+    text, pattern = REFUSED[case]
+    spec, _ = _mo(tmp_path, text, "M")
+    with pytest.raises(UnsupportedConstruct, match=pattern):
+        import_class(spec)
+    assert main(["info", spec]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_no_event_and_start_time_zero_are_taken_as_written(tmp_path):
+    spec, _ = _mo(
+        tmp_path,
+        """\
+        model M
+          parameter Real t0 = 0;
+          Real x(start = 1, fixed = true);
+        equation
+          der(x) = noEvent(if x > 0.5 then -1 else -2) + (if time < t0 then 100 else 0);
+        end M;
+        """,
+        "M",
+    )
+    sys_ = import_class(spec)
+    assert sys_.parameter_names == [] or list(sys_.parameter_names) == []  # t0 was decided
+    assert sys_.metadata["modelica"]["decided"] == ["`time < t0` = false for every t >= 0"]
+    res = sys_.simulate(0.4, dt=1e-3, method="cvodes", rtol=1e-10, atol=1e-12)
+    t_cross = 0.5  # x = 1 - t until x = 0.5, then x = 0.5 - 2 (t - 0.5)
+    expected = np.where(res.t < t_cross, 1 - res.t, 0.5 - 2 * (res.t - t_cross))
+    np.testing.assert_allclose(res["x"], expected, atol=1e-8)
+
+
+@pytest.mark.parametrize(
+    "text, name, pattern",
+    [
+        ("model Bad\n  Real x(start=1);\nequation\n  der(x) = -x\nend Bad;\n", "Bad",
+         r"Bad\.mo:5: .*unexpected `end`"),
+        ("model U\n  Real x;\n  Real y;\nequation\n  der(x) = -x;\nend U;\n", "U",
+         r"U\.mo:1: .*unbalanced model: 1 equations, 2 unknowns"),
+    ],
+)  # fmt: skip
+def test_bad_modelica_gives_rumocas_message_with_file_and_line(tmp_path, text, name, pattern):
+    (tmp_path / f"{name}.mo").write_text(text)
+    with pytest.raises(ModelicaSourceError, match=pattern):
+        import_class(f"{tmp_path / name}.mo:{name}")
+
+
+def test_unknown_classes_and_files(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("MODELICAPATH", str(tmp_path))
+    (tmp_path / "Lib").mkdir()
+    (tmp_path / "Lib" / "package.mo").write_text("package Lib\n  model A\n    Real x = 1;\n  end A;\nend Lib;\n")
+    assert import_class("Lib.A").states == []
+    with pytest.raises(ModelicaSourceError, match="Lib.Nope"):
+        import_class("Lib.Nope")
+    with pytest.raises(ClassNotFound, match="no package 'Nolib'.*MODELICAPATH"):
+        import_class("Nolib.A")
+    with pytest.raises(ClassNotFound, match="does not exist"):
+        import_class(f"{tmp_path}/missing.mo:M")
+    assert main(["simulate", "Nolib.A"]) == 1
+    assert "no package 'Nolib'" in capsys.readouterr().err
+
+
+def test_nonlinear_algebraic_loops_are_refused(tmp_path):
+    spec, _ = _mo(
+        tmp_path,
+        "model M\n  Real x(start = 1, fixed = true);\n  Real z;\nequation\n"
+        "  der(x) = -z;\n  z^3 + z = x;\nend M;\n",
+        "M",
+    )
+    with pytest.raises(NonlinearLoop, match="nonlinear"):
+        import_class(spec)
+
+
+def test_another_dae_schema_is_refused():
+    with pytest.raises(DaeFormatError, match="schema version 42.*reads version 43"):
+        DaeDocument(json.dumps({"schema_version": 42}), "M")
+    with pytest.raises(DaeFormatError, match="lacks the field"):
+        DaeDocument(json.dumps({"schema_version": 43}), "M")
+
+
+def test_expressions_are_built_from_the_tree_without_text():
+    # the whole front end builds CasADi node by node; nothing is parsed from text
+    import mbd.models.modelica.expressions as expressions
+
+    assert "sympify" not in open(expressions.__file__).read()
+    assert isinstance(expressions.value_of(1.0).item(), ca.SX)
