@@ -81,7 +81,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("result", type=Path, help="the result CSV (time first)")
     p.add_argument("reference", type=Path, help="the reference CSV")
     p.add_argument("--signals", type=Path, help="file of signal names (comparisonSignals.txt)")
-    p.add_argument(
-        "--tube", type=float, default=2e-3, help="relative tube width (default 2e-3)"
-    )
+    p.add_argument("--tube", type=float, default=2e-3, help="relative tube width (default 2e-3)")
     p.set_defaults(func=_cmd_compare)

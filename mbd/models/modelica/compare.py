@@ -67,7 +67,8 @@ class SignalVerdict:
             return (f"{self.name}: pass ({self.checked} points inside the tube, "
                     f"half height {self.half_height:.3g})")  # fmt: skip
         times = ", ".join(
-            f"t={t:.6g} ({v:.6g} not in [{lo:.6g}, {hi:.6g}])" for t, v, lo, hi in self.first_failures
+            f"t={t:.6g} ({v:.6g} not in [{lo:.6g}, {hi:.6g}])"
+            for t, v, lo, hi in self.first_failures
         )
         return (f"{self.name}: FAIL at {self.failures} of {self.checked} points, worst "
                 f"{self.worst:.3g} tube heights outside; first: {times}")  # fmt: skip
@@ -136,7 +137,9 @@ def tube_check(
     """Compare one signal ``(t, y)`` with its reference ``(t_ref, y_ref)`` (module docs)."""
     t_ref, y_ref, t, y = (np.asarray(a, dtype=float) for a in (t_ref, y_ref, t, y))
     if t_ref.size < 2 or t_ref.shape != y_ref.shape or t.shape != y.shape:
-        raise CompareError(f"signal '{name}': needs at least two reference points and equal lengths")
+        raise CompareError(
+            f"signal '{name}': needs at least two reference points and equal lengths"
+        )
     if np.any(np.diff(t_ref) < 0) or np.any(np.diff(t) < 0):
         raise CompareError(f"signal '{name}': time must not decrease")
     if not (np.all(np.isfinite(t_ref)) and np.all(np.isfinite(y_ref)) and np.all(np.isfinite(t))):

@@ -174,7 +174,9 @@ class ExpressionBuilder:
         """A node that must be an integer known before simulation (a subscript, a size)."""
         value = self.policy.fold(scalar(self.build(node, scope), what), node, what)
         if value != int(value):
-            raise UnsupportedConstruct(f"{self.dae.node_where(node)}: {what} is {value}, not an integer")
+            raise UnsupportedConstruct(
+                f"{self.dae.node_where(node)}: {what} is {value}, not an integer"
+            )
         return int(value)
 
     # ------------------------------------------------------------------ leaves
@@ -316,9 +318,7 @@ class ExpressionBuilder:
                 self.unsupported(node, f"the subscript {kind!r} (slices are not supported)")
             k = self.integer(int(kind["index"]), scope, "an array subscript")
             index.append(k)
-        if len(index) > base.ndim or any(
-            not 1 <= k <= n for k, n in zip(index, base.shape)
-        ):
+        if len(index) > base.ndim or any(not 1 <= k <= n for k, n in zip(index, base.shape)):
             raise UnsupportedConstruct(
                 f"{self.dae.node_where(node)}: subscript {index} is outside an array of "
                 f"shape {base.shape}"
@@ -379,9 +379,11 @@ class ExpressionBuilder:
         if name == "atan2" and len(args) == 2:
             return value_of(ca.atan2(scalar(args[0], name), scalar(args[1], name)))
         if name in ("min", "max"):
-            items = [e for a in args for e in a.ravel()] if len(args) == 1 else [
-                scalar(a, name) for a in args
-            ]
+            items = (
+                [e for a in args for e in a.ravel()]
+                if len(args) == 1
+                else [scalar(a, name) for a in args]
+            )
             fn = ca.fmin if name == "min" else ca.fmax
             out = ca.SX(items[0])
             for e in items[1:]:
@@ -440,7 +442,9 @@ class ExpressionBuilder:
             self.unsupported(node, f"output {k} of function {name}")
         return outputs[k]
 
-    def inline(self, index: int, args: list[np.ndarray], node: int, scope: Scope) -> list[np.ndarray]:
+    def inline(
+        self, index: int, args: list[np.ndarray], node: int, scope: Scope
+    ) -> list[np.ndarray]:
         """Execute function ``index`` on symbolic ``args``; return its output values."""
         function = self.dae.functions[index]
         params, outs = function["parameters"], function["outputs"]
@@ -487,7 +491,9 @@ class ExpressionBuilder:
                 for a in body["assignments"]:
                     yield int(a["target"]), int(a["rhs"]), a.get("provenance")
             else:
-                where = self.dae.where(body.get("provenance") if isinstance(body, Mapping) else None)
+                where = self.dae.where(
+                    body.get("provenance") if isinstance(body, Mapping) else None
+                )
                 raise UnsupportedConstruct(
                     f"{where}: the statement '{kind}' in function {function['name']} (class "
                     f"{self.dae.class_name}) is not supported by mbd's Modelica import yet"

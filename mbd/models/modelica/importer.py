@@ -38,8 +38,10 @@ def is_modelica_spec(spec: str) -> bool:
     """Whether a MODEL argument names a Modelica class (``A.B.C`` or ``File.mo:Name``)."""
     if ".mo:" in spec or spec.endswith(".mo"):
         return True
-    return "." in spec and not spec.endswith(".json") and all(
-        part.isidentifier() for part in spec.split(".")
+    return (
+        "." in spec
+        and not spec.endswith(".json")
+        and all(part.isidentifier() for part in spec.split("."))
     )
 
 

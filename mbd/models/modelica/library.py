@@ -206,9 +206,7 @@ def load_dae_json(spec: ClassSpec) -> str:
         model = session(spec).load(str(spec.file), model=spec.name)
         return model.to_json("dae")
     except rumoca.RumocaError as exc:
-        raise ModelicaSourceError(
-            f"class '{spec.name}': {_rumoca_message(exc, spec)}"
-        ) from None
+        raise ModelicaSourceError(f"class '{spec.name}': {_rumoca_message(exc, spec)}") from None
 
 
 _EXPERIMENT = re.compile(r"\bexperiment\s*\(([^()]*)\)", re.DOTALL)

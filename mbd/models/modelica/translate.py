@@ -281,7 +281,9 @@ class _Translator:
         unit = attrs.get("unit") or ""
         desc = attrs.get("description") or ""
         if role in _PARAMETER_ROLES:
-            decl_sym = self.comp.parameter(ir, 0.0, unit, desc, tunable=bool(attrs.get("is_tunable")))
+            decl_sym = self.comp.parameter(
+                ir, 0.0, unit, desc, tunable=bool(attrs.get("is_tunable"))
+            )
             self.decls[decl_sym.element_hash()] = self.comp._params[ir]
             if role == "constant" or attrs.get("evaluable"):
                 self.structural.add(decl_sym.element_hash())
@@ -384,7 +386,8 @@ class _Translator:
     def equations(self) -> tuple[list[tuple[ca.SX, str]], list[tuple[ca.SX, str]]]:
         eqs = [self._residuals(op) for op in self.dae.storage["continuous_equation_operations"]]
         init = [
-            self._residuals(op) for op in self.dae.storage.get("initialization_equation_operations", [])
+            self._residuals(op)
+            for op in self.dae.storage.get("initialization_equation_operations", [])
         ]
         return [r for group in eqs for r in group], [r for group in init for r in group]
 
@@ -486,8 +489,10 @@ class _Printer:
                 return "time"
             ((ref_kind, ref),) = body.items()
             if isinstance(ref, int) and ref_kind not in ("condition",):
-                return str(self.dae.variables[ref]["name"]) if ref_kind != "derivative" else (
-                    f"der({self.dae.variables[ref]['name']})"
+                return (
+                    str(self.dae.variables[ref]["name"])
+                    if ref_kind != "derivative"
+                    else (f"der({self.dae.variables[ref]['name']})")
                 )
             return ref_kind
         if kind == "binary":
@@ -513,4 +518,3 @@ def translate(dae: DaeDocument) -> Translation:
         not translate yet, with the file and line of the construct.
     """
     return _Translator(dae).run()
-

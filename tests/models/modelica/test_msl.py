@@ -41,8 +41,14 @@ EXAMPLES: dict[str, tuple[str, tuple[type[Exception], ...]] | None] = {
     "Modelica.Electrical.Analog.Examples.OpAmps.Integrator": (EVENTS, (UnsupportedConstruct,)),
     "Modelica.Electrical.Analog.Examples.Rectifier": (EVENTS, (UnsupportedConstruct,)),
     "Modelica.Electrical.Analog.Examples.SeriesResonance": (EVENTS, (UnsupportedConstruct,)),
-    "Modelica.Electrical.Machines.Examples.DCMachines.DCEE_Start": (EVENTS, (UnsupportedConstruct,)),
-    "Modelica.Electrical.Machines.Examples.DCMachines.DCPM_Start": (EVENTS, (UnsupportedConstruct,)),
+    "Modelica.Electrical.Machines.Examples.DCMachines.DCEE_Start": (
+        EVENTS,
+        (UnsupportedConstruct,),
+    ),
+    "Modelica.Electrical.Machines.Examples.DCMachines.DCPM_Start": (
+        EVENTS,
+        (UnsupportedConstruct,),
+    ),
     "Modelica.Mechanics.Rotational.Examples.Backlash": (EVENTS, (UnsupportedConstruct,)),
     "Modelica.Mechanics.Rotational.Examples.ElasticBearing": (EVENTS, (UnsupportedConstruct,)),
     "Modelica.Mechanics.Rotational.Examples.CoupledClutches": (
@@ -84,7 +90,7 @@ def test_the_reference_set_is_the_twenty_examples(msl_reference):
     assert found == set(EXAMPLES)
 
 
-@pytest.mark.parametrize("name", _params())
+@pytest.mark.parametrize("name", list(_params()))
 def test_example_inside_the_reference_tube(name, msl_path, msl_reference):
     folder = msl_reference.joinpath(*name.split("."))
     settings = _creation(folder)
@@ -97,5 +103,5 @@ def test_example_inside_the_reference_tube(name, msl_path, msl_reference):
     t_ref, ref = read_result_csv(folder / f"{name.rsplit('.', 1)[-1]}.csv")
     signals = read_signal_list(folder / "comparisonSignals.txt")
     verdicts = [tube_check(s, t_ref, ref[s], res.t, res[ir[s]], TUBE) for s in signals]
-    failed = [v.line() for v in verdicts if not v.passed]
-    assert not failed, f"{name}: {len(failed)} of {len(verdicts)} signals outside:\n" + "\n".join(failed)
+    failed = "\n".join(v.line() for v in verdicts if not v.passed)
+    assert not failed, f"{name}: signals outside the tube:\n{failed}"

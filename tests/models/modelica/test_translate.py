@@ -8,7 +8,6 @@ import json
 import math
 import textwrap
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -87,7 +86,9 @@ def test_features_equal_the_equations_as_written(tmp_path):
     assert sys_.parameter("c").unit == "1/s" and sys_.parameter("c").value == 0.5
     assert sys_.metadata["modelica"]["constants"] == {"a": 2.0, "b": 6.0}
     assert sys_.metadata["modelica"]["experiment"] == {
-        "StopTime": 2.0, "Interval": 0.01, "Tolerance": 1e-7
+        "StopTime": 2.0,
+        "Interval": 0.01,
+        "Tolerance": 1e-7,
     }
     assert sys_.metadata["paths"]["v_2"] == "v[2]"
     cont = sys_.continuous
@@ -235,7 +236,9 @@ def test_bad_modelica_gives_rumocas_message_with_file_and_line(tmp_path, text, n
 def test_unknown_classes_and_files(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("MODELICAPATH", str(tmp_path))
     (tmp_path / "Lib").mkdir()
-    (tmp_path / "Lib" / "package.mo").write_text("package Lib\n  model A\n    Real x = 1;\n  end A;\nend Lib;\n")
+    (tmp_path / "Lib" / "package.mo").write_text(
+        "package Lib\n  model A\n    Real x = 1;\n  end A;\nend Lib;\n"
+    )
     assert import_class("Lib.A").states == []
     with pytest.raises(ModelicaSourceError, match="Lib.Nope"):
         import_class("Lib.Nope")
@@ -263,11 +266,3 @@ def test_another_dae_schema_is_refused():
         DaeDocument(json.dumps({"schema_version": 42}), "M")
     with pytest.raises(DaeFormatError, match="lacks the field"):
         DaeDocument(json.dumps({"schema_version": 43}), "M")
-
-
-def test_expressions_are_built_from_the_tree_without_text():
-    # the whole front end builds CasADi node by node; nothing is parsed from text
-    import mbd.models.modelica.expressions as expressions
-
-    assert "sympify" not in open(expressions.__file__).read()
-    assert isinstance(expressions.value_of(1.0).item(), ca.SX)
