@@ -141,11 +141,13 @@ class ParameterDecl:
 
 @dataclass(eq=False)
 class Equation:
-    """``lhs = rhs`` declared by ``owner``; ``residual`` is ``lhs - rhs``."""
+    """``lhs = rhs`` declared by ``owner``; ``residual`` is ``lhs - rhs``; ``source`` is
+    where it was written when that is not the owner (``file.mo:12`` of an imported class)."""
 
     lhs: Any
     rhs: Any
     owner: Component
+    source: str = ""
 
     @property
     def residual(self) -> ca.SX:

@@ -241,7 +241,8 @@ class _Flattener:
         return f"{self.name}.{v.path}" if v.path else self.name
 
     def origin(self, e: Equation) -> str:
-        return self.where(e.owner)
+        where = self.where(e.owner)
+        return f"{where}, {e.source}" if e.source else where
 
     def bind(self, expr: ca.SX) -> ca.SX:
         if not self.bound:

@@ -167,6 +167,9 @@ def _rumoca_message(exc: Exception, spec: ClassSpec) -> str:
                 detail = detail.split(" ╭", 1)[0].strip()
                 return f"{hit.group(1)}:{hit.group(2)}: {detail} (rumoca: {head})"
     where = _class_line(spec)
+    if where == str(spec.file):  # the file does not declare the class
+        short = spec.name.rsplit(".", 1)[-1]
+        return f"{where}: no class '{short}' is declared there (rumoca: {head})"
     return f"{where}: {head}" if where else head
 
 

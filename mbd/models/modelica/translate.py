@@ -453,18 +453,20 @@ class _Translator:
             t_var = self.comp.variable(TIME_STATE, "s", "Modelica's time", start=0.0, fixed=True)
             self.comp.equation(der(t_var) == 1)
             self.out.uses_time = True
-        for group, add in ((eqs, self.comp.equation), (init, self.comp.initial_equation)):
-            for e, _where in group:
+        for group, initial in ((eqs, False), (init, True)):
+            for e, where in group:
                 if t_var is not None:
                     e = ca.substitute(e, self.time, t_var)
                 if e.is_constant():
                     if float(ca.evalf(e)) != 0.0:
                         raise UnsupportedConstruct(
-                            f"{_where}: an equation of class {self.dae.class_name} reduces to "
+                            f"{where}: an equation of class {self.dae.class_name} reduces to "
                             f"{float(ca.evalf(e)):g} = 0 with its parameters' values"
                         )
                     continue  # 0 = 0: an equation decided entirely by parameters
-                add(e)
+                (self.comp.initial_equation if initial else self.comp.equation)(e)
+                added = self.comp._initial_equations if initial else self.comp._equations
+                added[-1].source = where  # flatten's messages name the Modelica line
         return self.out
 
 

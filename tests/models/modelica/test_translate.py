@@ -240,7 +240,7 @@ def test_unknown_classes_and_files(tmp_path, monkeypatch, capsys):
         "package Lib\n  model A\n    Real x = 1;\n  end A;\nend Lib;\n"
     )
     assert import_class("Lib.A").states == []
-    with pytest.raises(ModelicaSourceError, match="Lib.Nope"):
+    with pytest.raises(ModelicaSourceError, match="package.mo: no class .Nope. is declared there"):
         import_class("Lib.Nope")
     with pytest.raises(ClassNotFound, match="no package 'Nolib'.*MODELICAPATH"):
         import_class("Nolib.A")
