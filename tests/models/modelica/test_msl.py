@@ -3,9 +3,10 @@ Dassl, tolerance 1e-6), compared with the Association's own criterion: every com
 signal inside CSV Compare's tube of relative width 2e-3.
 
 Each example is one test (its id is the class).  The examples that mbd cannot import
-yet are expected failures with the reason, strict: one that starts passing fails the
-suite until it is moved to the passing set.  rumoca parses the library once per process
-(its session is cached), so the examples share that cost.
+yet are expected failures with their reason, checked: the import must fail with the
+exception and the construct named in :data:`EXPECTED`, so one that starts passing (or
+fails for another reason) fails the suite until the table is updated.  rumoca parses the
+library once per process (its session is cached), so the examples share that cost.
 """
 
 from __future__ import annotations
@@ -19,61 +20,99 @@ from mbd.models.errors import NonlinearLoop
 from mbd.models.modelica import ModelicaSourceError, UnsupportedConstruct, import_class
 from mbd.models.modelica.compare import read_result_csv, read_signal_list, tube_check
 
-EVENTS = "needs events, issue 17"
-RUMOCA = "rumoca 0.10.2 does not translate it"
-EXAMPLES: dict[str, tuple[str, tuple[type[Exception], ...]] | None] = {
-    "Modelica.Mechanics.Rotational.Examples.First": None,
-    "Modelica.Mechanics.Rotational.Examples.FirstGrounded": None,
-    "Modelica.Mechanics.Translational.Examples.Accelerate": None,
-    "Modelica.Mechanics.Translational.Examples.Damper": None,
-    "Modelica.Mechanics.Translational.Examples.Oscillator": None,
-    "Modelica.Mechanics.Translational.Examples.SignConvention": None,
-    "Modelica.Blocks.Examples.Filter": (
-        f"{RUMOCA} (a while loop in Filter.Utilities.normalizationFactor)",
-        (ModelicaSourceError,),
+#: The examples mbd cannot reproduce yet: (reason, exception type, a pattern of its message
+#: naming the construct).  Each is checked: the import must fail with that exception and
+#: that construct, so a changed reason fails the suite as a passing example does.
+Expected = tuple[str, type[Exception], str]
+TIME_EVENT = "needs time events (issue 17): the {} at {}"
+EXPECTED: dict[str, Expected] = {
+    "Modelica.Electrical.Analog.Examples.CauerLowPassAnalog": (
+        TIME_EVENT.format("Step source's `time < startTime`", "t = 1 s"),
+        UnsupportedConstruct,
+        r"Blocks/Sources.mo:210: .* a time event at t = 1 s",
     ),
-    "Modelica.Electrical.Analog.Examples.Resistor": (
-        "a nonlinear algebraic loop (the heated resistor), and mbd has no tearing yet",
-        (NonlinearLoop,),
+    "Modelica.Electrical.Analog.Examples.SeriesResonance": (
+        TIME_EVENT.format("Ramp source's `time < startTime`", "t = 1 s"),
+        UnsupportedConstruct,
+        r"Blocks/Sources.mo:252: .* a time event at t = 1 s",
     ),
-    "Modelica.Blocks.Examples.PID_Controller": (EVENTS, (UnsupportedConstruct,)),
-    "Modelica.Electrical.Analog.Examples.CauerLowPassAnalog": (EVENTS, (UnsupportedConstruct,)),
-    "Modelica.Electrical.Analog.Examples.OpAmps.Integrator": (EVENTS, (UnsupportedConstruct,)),
-    "Modelica.Electrical.Analog.Examples.Rectifier": (EVENTS, (UnsupportedConstruct,)),
-    "Modelica.Electrical.Analog.Examples.SeriesResonance": (EVENTS, (UnsupportedConstruct,)),
+    "Modelica.Mechanics.Rotational.Examples.ElasticBearing": (
+        TIME_EVENT.format("Ramp source's `time < startTime`", "t = 5 s"),
+        UnsupportedConstruct,
+        r"Blocks/Sources.mo:252: .* a time event at t = 5 s",
+    ),
     "Modelica.Electrical.Machines.Examples.DCMachines.DCEE_Start": (
-        EVENTS,
-        (UnsupportedConstruct,),
+        TIME_EVENT.format("Ramp voltage and the TorqueStep load", "t = 0.2 s and later"),
+        UnsupportedConstruct,
+        r"Blocks/Sources.mo:252: .* a time event at t = 0.2 s",
     ),
     "Modelica.Electrical.Machines.Examples.DCMachines.DCPM_Start": (
-        EVENTS,
-        (UnsupportedConstruct,),
+        TIME_EVENT.format("Ramp voltage and the TorqueStep load", "t = 0.2 s and later"),
+        UnsupportedConstruct,
+        r"Blocks/Sources.mo:252: .* a time event at t = 0.2 s",
     ),
-    "Modelica.Mechanics.Rotational.Examples.Backlash": (EVENTS, (UnsupportedConstruct,)),
-    "Modelica.Mechanics.Rotational.Examples.ElasticBearing": (EVENTS, (UnsupportedConstruct,)),
+    "Modelica.Blocks.Examples.PID_Controller": (
+        "needs events (issue 17): the Integrator's Boolean local_reset (Continuous.mo:58) "
+        "and the KinematicPTP source's time events",
+        UnsupportedConstruct,
+        r"Blocks/Continuous.mo:58: .* a discrete-valued variable",
+    ),
+    "Modelica.Electrical.Analog.Examples.OpAmps.Integrator": (
+        "needs events (issue 17): the Trapezoid source counts its periods in a when-equation",
+        UnsupportedConstruct,
+        r"Blocks/Sources.mo:923: .* a discrete-time \(when\) equation",
+    ),
+    "Modelica.Electrical.Analog.Examples.Rectifier": (
+        "needs state events (issue 17): the ideal diodes' Boolean `off = s < 0`",
+        UnsupportedConstruct,
+        r"Ideal/IdealDiode.mo:5: .* a discrete-valued variable",
+    ),
+    "Modelica.Mechanics.Rotational.Examples.Backlash": (
+        "needs state events (issue 17): ElastoBacklash's `if initial()` and its contact relations",
+        UnsupportedConstruct,
+        r"ElastoBacklash.mo:30: an event condition",
+    ),
+    "Modelica.Electrical.Analog.Examples.Resistor": (
+        "a nonlinear algebraic loop (the heated resistor's R_actual(T) i with T from its "
+        "losses) and mbd has no tearing with a Newton solver yet",
+        NonlinearLoop,
+        r"loop in resistor_T_heatPort, resistor_R_actual",
+    ),
+    "Modelica.Blocks.Examples.Filter": (
+        "rumoca 0.10.2 does not lower the while loop of "
+        "Filter.Utilities.normalizationFactor.findInterval into the DAE",
+        ModelicaSourceError,
+        r"normalizationFactor.findInterval. contains a statement without a checked DAE owner",
+    ),
     "Modelica.Mechanics.Rotational.Examples.CoupledClutches": (
-        f"{EVENTS} ({RUMOCA} either: unbalanced after its when-equations)",
-        (ModelicaSourceError, UnsupportedConstruct),
+        "rumoca 0.10.2 finds it unbalanced after its when-equations (115 equations, 112 "
+        "unknowns); it needs events (issue 17) as well",
+        ModelicaSourceError,
+        r"unbalanced model: 115 equations, 112 unknowns",
     ),
     "Modelica.Mechanics.Rotational.Examples.Friction": (
-        f"{EVENTS} ({RUMOCA} either: unbalanced after its when-equations)",
-        (ModelicaSourceError, UnsupportedConstruct),
+        "rumoca 0.10.2 finds it unbalanced after its when-equations (104 equations, 102 "
+        "unknowns); it needs events (issue 17) as well",
+        ModelicaSourceError,
+        r"unbalanced model: 104 equations, 102 unknowns",
     ),
     "Modelica.Mechanics.Translational.Examples.Friction": (
-        f"{EVENTS} ({RUMOCA} either: it refuses a reference from a nested class)",
-        (ModelicaSourceError, UnsupportedConstruct),
+        "rumoca 0.10.2 refuses a reference to a non-constant variable from a nested class "
+        "(its reading of MLS 5.3.1); it needs events (issue 17) as well",
+        ModelicaSourceError,
+        r"reference to non-constant variable 's' from a lexically nested class",
     ),
 }
+PASSING = (
+    "Modelica.Mechanics.Rotational.Examples.First",
+    "Modelica.Mechanics.Rotational.Examples.FirstGrounded",
+    "Modelica.Mechanics.Translational.Examples.Accelerate",
+    "Modelica.Mechanics.Translational.Examples.Damper",
+    "Modelica.Mechanics.Translational.Examples.Oscillator",
+    "Modelica.Mechanics.Translational.Examples.SignConvention",
+)
+EXAMPLES = (*PASSING, *EXPECTED)
 TUBE = 2e-3
-
-
-def _params():
-    for name, expected in EXAMPLES.items():
-        marks = [pytest.mark.slow]
-        if expected is not None:
-            reason, raises = expected
-            marks.append(pytest.mark.xfail(reason=reason, raises=raises, strict=True))
-        yield pytest.param(name, marks=marks, id=name)
 
 
 def _creation(folder: Path) -> dict[str, float]:
@@ -90,10 +129,16 @@ def test_the_reference_set_is_the_twenty_examples(msl_reference):
     assert found == set(EXAMPLES)
 
 
-@pytest.mark.parametrize("name", list(_params()))
+@pytest.mark.slow
+@pytest.mark.parametrize("name", EXAMPLES)
 def test_example_inside_the_reference_tube(name, msl_path, msl_reference):
     folder = msl_reference.joinpath(*name.split("."))
     settings = _creation(folder)
+    if name in EXPECTED:
+        reason, raises, pattern = EXPECTED[name]
+        with pytest.raises(raises, match=pattern):
+            import_class(name, modelica_path=[msl_path])
+        pytest.xfail(reason)
     system = import_class(name, modelica_path=[msl_path])
     assert system.metadata["modelica"]["experiment"].get("StopTime") == settings["StopTime"]
     res = system.simulate(
