@@ -36,6 +36,14 @@ CATALOG["dc_motor_speed_pi"] = Entry(
     "mbd.models.dc_motor:dc_motor_speed_pi",
     "dc_motor under a sampled (1 ms) speed PI with anti-windup and voltage limits",
 )
+CATALOG["msl_dc_motor_speed_pi"] = Entry(
+    "mbd.models.modelica.msl_drive:msl_dc_motor_speed_pi",
+    "the DC motor drive built from MSL 4.1.0 components under the sampled speed PI (MSL needed)",
+)
+CATALOG["msl_dc_motor_speed_pi_ct"] = Entry(
+    "mbd.models.modelica.msl_drive:msl_dc_motor_speed_pi_ct",
+    "the same MSL drive under the continuous speed PI, for Gamma sweeps (MSL needed)",
+)
 
 # models with state events (mbd/models/hybrid.py)
 CATALOG["bouncing_ball"] = Entry(

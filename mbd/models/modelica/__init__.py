@@ -25,7 +25,12 @@ from mbd.models.modelica.errors import (
     ModelicaSourceError,
     UnsupportedConstruct,
 )
-from mbd.models.modelica.importer import import_class, is_modelica_spec, modelica_result
+from mbd.models.modelica.importer import (
+    import_class,
+    import_component,
+    is_modelica_spec,
+    modelica_result,
+)
 
 __all__ = [
     "ClassNotFound",
@@ -34,6 +39,7 @@ __all__ = [
     "ModelicaSourceError",
     "UnsupportedConstruct",
     "import_class",
+    "import_component",
     "is_modelica_spec",
     "modelica_result",
 ]

@@ -18,6 +18,7 @@ import fnmatch
 import os
 from collections.abc import Sequence
 
+from mbd.models.component import Component
 from mbd.models.flatten import flatten
 from mbd.models.modelica.dae import DaeDocument
 from mbd.models.modelica.errors import ModelicaError
@@ -25,7 +26,7 @@ from mbd.models.modelica.library import experiment, load_dae_json, parse_class_s
 from mbd.models.modelica.translate import TIME_STATE, modelica_ir_name, translate
 from mbd.system import System
 
-__all__ = ["import_class", "is_modelica_spec"]
+__all__ = ["import_class", "import_component", "is_modelica_spec"]
 
 
 def name_matches(name: str, pattern: str) -> bool:
@@ -43,6 +44,19 @@ def is_modelica_spec(spec: str) -> bool:
         and not spec.endswith(".json")
         and all(part.isidentifier() for part in spec.split("."))
     )
+
+
+def import_component(spec: str, *, modelica_path: Sequence[str | os.PathLike] = ()) -> Component:
+    """A Modelica class as one mbd :class:`~mbd.models.Component`, not yet flattened, to
+    be used inside mbd components (a Modelica plant under a controller written in mbd).
+
+    Its top-level ``input`` and ``output`` variables are its connectors
+    (:class:`~mbd.models.RealInput`, :class:`~mbd.models.RealOutput`) under their IR
+    names (``u``, ``w``); parameters keep their IR names (``load_J``).  ``spec`` and
+    ``modelica_path`` are as for :func:`import_class`, which raises the same errors.
+    """
+    cls = parse_class_spec(spec, modelica_path)
+    return translate(DaeDocument(load_dae_json(cls), cls.name)).component
 
 
 def import_class(

@@ -1,6 +1,6 @@
 """mbd's DC motor (mbd/models/dc_motor.py) written with MSL 4.1.0 components
-(data/DCMotorDrive.mo) and imported: the same System up to names and state coordinates,
-and the same simulation to 1e-10.
+(mbd/models/modelica/DCMotorDrive.mo) and imported: the same System up to names and state
+coordinates, and the same simulation to 1e-10.
 
 State selection may pick other coordinates (MSL's Damper prefers its relative angle and
 speed as states, a linear image of the load's), so the Systems are compared where that
@@ -16,10 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import mbd.models.modelica
 from mbd.models.dc_motor import dc_motor
 from mbd.models.modelica import import_class
 
-MO = Path(__file__).with_name("data") / "DCMotorDrive.mo"
+MO = Path(mbd.models.modelica.__file__).with_name("DCMotorDrive.mo")
 
 
 @pytest.fixture(scope="module")
@@ -69,3 +70,20 @@ def test_same_simulation_to_1e_10(systems):
         scale = max(1.0, np.abs(a[name]).max())
         np.testing.assert_allclose(b[name], a[name], rtol=0, atol=1e-10 * scale)
     assert np.abs(a["w"]).max() > 1.0  # the motor really turned
+
+
+@pytest.mark.slow
+def test_msl_drive_under_mbds_speed_pi_equals_dc_motor_speed_pi(msl_path, monkeypatch):
+    from mbd.models.dc_motor import dc_motor_speed_pi
+    from mbd.models.modelica.msl_drive import msl_dc_motor_speed_pi
+
+    monkeypatch.setenv("MODELICAPATH", str(msl_path))
+    mbd_loop, msl_loop = dc_motor_speed_pi(), msl_dc_motor_speed_pi()
+    assert msl_loop.discrete.Ts == mbd_loop.discrete.Ts == 1e-3
+    ref = {"w_ref": lambda t: 20.0 if t < 0.25 else -30.0}  # a step into the voltage limit
+    a = mbd_loop.simulate(0.5, inputs=ref)
+    b = msl_loop.simulate(0.5, inputs=ref)
+    for name in ("w", "i"):
+        scale = max(1.0, np.abs(a[name]).max())
+        np.testing.assert_allclose(b[name], a[name], rtol=0, atol=1e-10 * scale)
+    assert np.abs(a["pi_u"]).max() == 24.0  # the limit was reached: anti-windup exercised
