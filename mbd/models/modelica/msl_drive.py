@@ -20,7 +20,9 @@ from mbd.models.component import Component
 from mbd.models.connectors import RealInput, RealOutput
 from mbd.models.flatten import flatten
 from mbd.models.library.blocks import PI, DiscretePI
+from mbd.models.modelica.errors import ClassNotFound
 from mbd.models.modelica.importer import import_component
+from mbd.models.modelica.library import parse_class_spec
 from mbd.system import System
 
 __all__ = ["DRIVE_CLASS", "MslSpeedLoop", "msl_dc_motor_speed_pi", "msl_dc_motor_speed_pi_ct"]
@@ -43,6 +45,10 @@ class MslSpeedLoop(Component):
         self.w_ref = RealInput("rad/s", "load speed reference", start=20.0, min=-100.0, max=100.0)
         self.w = RealOutput("rad/s", "load speed", min=-100.0, max=100.0)
         self.i = RealOutput("A", "armature current")
+        try:  # the drive's own file is here; its components come from the MSL
+            parse_class_spec("Modelica.Units.SI")
+        except ClassNotFound as exc:
+            raise ClassNotFound(f"the MSL drive of this model needs the MSL 4.1.0: {exc}") from None
         self.plant = import_component(DRIVE_CLASS)
         units = {"unit_in": "rad/s", "unit_out": "V"}
         self.pi = (

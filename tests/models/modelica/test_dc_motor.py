@@ -87,3 +87,12 @@ def test_msl_drive_under_mbds_speed_pi_equals_dc_motor_speed_pi(msl_path, monkey
         scale = max(1.0, np.abs(a[name]).max())
         np.testing.assert_allclose(b[name], a[name], rtol=0, atol=1e-10 * scale)
     assert np.abs(a["pi_u"]).max() == 24.0  # the limit was reached: anti-windup exercised
+
+
+def test_msl_drive_without_the_msl_says_so(tmp_path, monkeypatch):
+    from mbd.models.modelica import ClassNotFound
+    from mbd.models.modelica.msl_drive import msl_dc_motor_speed_pi
+
+    monkeypatch.setenv("MODELICAPATH", str(tmp_path))
+    with pytest.raises(ClassNotFound, match="needs the MSL 4.1.0: no package 'Modelica'"):
+        msl_dc_motor_speed_pi()
