@@ -35,13 +35,19 @@ def repository_text_files() -> list[Path]:
     return files
 
 
+def _ci_msl_archives(path: Path, line: str) -> bool:
+    """The one line of .ci/run that names where CI finds the MSL archives: no package
+    registry serves the MSL, so CI unpacks the copy beside the clone (issue 18)."""
+    return path == ROOT / ".ci" / "run" and line.startswith("msl_archives=${MBD_MSL_ARCHIVES:-")
+
+
 def test_nothing_points_outside_the_repository():
     needles = ["SEED" + "-NOTES", "shared" + "/"]  # split, so this file does not match
     found = [
         f"{path.relative_to(ROOT)}:{number}: {line.strip()}"
         for path in repository_text_files()
         for number, line in enumerate(path.read_text(errors="replace").splitlines(), 1)
-        if any(n in line for n in needles)
+        if any(n in line for n in needles) and not _ci_msl_archives(path, line)
     ]
     assert not found, "references to material outside the repository:\n" + "\n".join(found)
 
