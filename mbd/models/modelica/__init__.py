@@ -6,7 +6,8 @@ reads its DAE JSON node by node (:mod:`~mbd.models.modelica.dae`,
 :mod:`~mbd.models.modelica.expressions`; no text is evaluated), translates it into one
 component (:mod:`~mbd.models.modelica.translate`) and flattens it with its own alias
 elimination, index reduction, BLT and state selection (:func:`mbd.models.flatten`).
-Constructs that need events (issue 17), external C functions and nonlinear algebraic
+Constructs that need events (mbd's event IR, :mod:`mbd.events`, is not targeted by
+the import yet), external C functions and nonlinear algebraic
 loops are refused with the file and the line.
 
 >>> from mbd.models.modelica import import_class

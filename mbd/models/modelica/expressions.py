@@ -77,7 +77,7 @@ _DISCONTINUOUS1: dict[str, Callable[[float], float]] = {
     "ceil": lambda a: float(np.ceil(a)),
     "integer": lambda a: float(np.floor(a)),
 }
-#: Built-ins of the event and clock machinery (issue 17 brings them).
+#: Built-ins of the event and clock machinery (not translated into mbd.events yet).
 _EVENT_BUILTINS = {
     "pre", "edge", "change", "initial", "terminal", "sample", "reinit", "delay",
     "spatial_distribution", "hold", "previous", "sub_sample", "super_sample", "shift_sample",
@@ -211,10 +211,10 @@ class ExpressionBuilder:
         if kind == "function_parameter":
             return scope.arguments[(int(ref["function"]), int(ref["ordinal"]))]
         if kind == "condition":
-            self.unsupported(node, "an event condition (a relation that needs events, issue 17)")
+            self.unsupported(node, "an event condition (a relation that needs events)")
         if kind in ("discrete_value", "discrete_real", "pre_discrete_value"):
             name = self.dae.variables[int(ref)]["name"]
-            self.unsupported(node, f"the discrete-time variable '{name}' (needs events, issue 17)")
+            self.unsupported(node, f"the discrete-time variable '{name}' (needs events)")
         self.unsupported(node, f"a reference of kind '{kind}'")
         raise AssertionError  # unreachable
 
@@ -369,7 +369,7 @@ class ExpressionBuilder:
         if name == "homotopy":  # the actual expression; MIL needs no continuation
             return self.build(ops[0], scope)
         if name in _EVENT_BUILTINS:
-            self.unsupported(node, f"the event operator {name}() (needs events, issue 17)")
+            self.unsupported(node, f"the event operator {name}() (needs events)")
         args = [self.build(k, scope) for k in ops]
         if name in _MATH1 and len(args) == 1:
             return _map(_MATH1[name], args[0])

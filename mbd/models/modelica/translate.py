@@ -9,8 +9,8 @@ Pantelides index reduction with dummy derivatives, BLT and state selection.  Top
 ``time`` becomes the state ``modelica_time`` with ``der(modelica_time) = 1`` (the IR's
 functions have no time argument), present only when an equation uses it.
 
-Events are not in the IR yet (issue 17), so relations are decided here
-(:class:`_EventPolicy`):
+The import does not translate events into mbd's event IR (:mod:`mbd.events`) yet, so
+relations are decided here (:class:`_EventPolicy`):
 
 - a relation of parameters is evaluated before simulation, and the parameters it reads
   become constants of the model (Modelica's ``Evaluate = true``): changing them later
@@ -123,7 +123,7 @@ class _EventPolicy:
         raise UnsupportedConstruct(
             f"{self.tr.dae.node_where(node)}: the relation {text} in class "
             f"{self.tr.dae.class_name} changes during simulation and needs events, which mbd "
-            f"does not have yet (issue 17); mbd refuses it rather than integrate it blindly"
+            f"does not translate into its event IR yet; refused rather than integrated blindly"
         )
 
     def _time_relation(self, op: str, lhs: ca.SX, rhs: ca.SX, node: int, text: str):
@@ -162,7 +162,8 @@ class _EventPolicy:
             return None
         raise UnsupportedConstruct(
             f"{self.tr.dae.node_where(node)}: the condition {self.tr.describe(node)} in class "
-            f"{self.tr.dae.class_name} changes during simulation and needs events (issue 17)"
+            f"{self.tr.dae.class_name} changes during simulation and needs events (not "
+            f"imported yet)"
         )
 
 
@@ -380,7 +381,7 @@ class _Translator:
                     detail = f" at t = {inst['num'] / inst['den']:g} s"
                 raise UnsupportedConstruct(
                     f"{self.dae.where(prov)}: class {self.dae.class_name} has {what}{detail}, "
-                    f"which needs events; mbd does not have them yet (issue 17)"
+                    f"which needs events; mbd's Modelica import does not translate them yet"
                 )
 
     def equations(self) -> tuple[list[tuple[ca.SX, str]], list[tuple[ca.SX, str]]]:
@@ -432,7 +433,7 @@ class _Translator:
         name = next(iter(kind)) if isinstance(kind, Mapping) else kind
         raise UnsupportedConstruct(
             f"{self.dae.where(action.get('provenance'))}: class {self.dae.class_name} has the "
-            f"event action '{name}', which needs events (issue 17)"
+            f"event action '{name}', which needs events (not imported yet)"
         )
 
     # ------------------------------------------------------------ main

@@ -5,8 +5,10 @@ signal inside CSV Compare's tube of relative width 2e-3.
 Each example is one test (its id is the class).  The examples that mbd cannot import
 yet are expected failures with their reason, checked: the import must fail with the
 exception and the construct named in :data:`EXPECTED`, so one that starts passing (or
-fails for another reason) fails the suite until the table is updated.  rumoca parses the
-library once per process (its session is cached), so the examples share that cost.
+fails for another reason) fails the suite until the table is updated.  "Not imported yet":
+mbd has an event IR (:mod:`mbd.events`), but the Modelica import does not target it yet.
+rumoca parses the library once per process (its session is cached), so the examples
+share that cost.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from mbd.models.modelica.compare import read_result_csv, read_signal_list, tube_
 #: naming the construct).  Each is checked: the import must fail with that exception and
 #: that construct, so a changed reason fails the suite as a passing example does.
 Expected = tuple[str, type[Exception], str]
-TIME_EVENT = "needs time events (issue 17): the {} at {}"
+TIME_EVENT = "needs time events (not imported yet): the {} at {}"
 EXPECTED: dict[str, Expected] = {
     "Modelica.Electrical.Analog.Examples.CauerLowPassAnalog": (
         TIME_EVENT.format("Step source's `time < startTime`", "t = 1 s"),
@@ -52,23 +54,25 @@ EXPECTED: dict[str, Expected] = {
         r"Blocks/Sources.mo:252: .* a time event at t = 0.2 s",
     ),
     "Modelica.Blocks.Examples.PID_Controller": (
-        "needs events (issue 17): the Integrator's Boolean local_reset (Continuous.mo:58) "
+        "needs events (not imported yet): the Integrator's Boolean local_reset (Continuous.mo:58) "
         "and the KinematicPTP source's time events",
         UnsupportedConstruct,
         r"Blocks/Continuous.mo:58: .* a discrete-valued variable",
     ),
     "Modelica.Electrical.Analog.Examples.OpAmps.Integrator": (
-        "needs events (issue 17): the Trapezoid source counts its periods in a when-equation",
+        "needs events (not imported yet): the Trapezoid source counts its periods in a "
+        "when-equation",
         UnsupportedConstruct,
         r"Blocks/Sources.mo:923: .* a discrete-time \(when\) equation",
     ),
     "Modelica.Electrical.Analog.Examples.Rectifier": (
-        "needs state events (issue 17): the ideal diodes' Boolean `off = s < 0`",
+        "needs state events (not imported yet): the ideal diodes' Boolean `off = s < 0`",
         UnsupportedConstruct,
         r"Ideal/IdealDiode.mo:5: .* a discrete-valued variable",
     ),
     "Modelica.Mechanics.Rotational.Examples.Backlash": (
-        "needs state events (issue 17): ElastoBacklash's `if initial()` and its contact relations",
+        "needs state events (not imported yet): ElastoBacklash's `if initial()` and its "
+        "contact relations",
         UnsupportedConstruct,
         r"ElastoBacklash.mo:30: an event condition",
     ),
@@ -86,19 +90,19 @@ EXPECTED: dict[str, Expected] = {
     ),
     "Modelica.Mechanics.Rotational.Examples.CoupledClutches": (
         "rumoca 0.10.2 finds it unbalanced after its when-equations (115 equations, 112 "
-        "unknowns); it needs events (issue 17) as well",
+        "unknowns); it needs events (not imported yet) as well",
         ModelicaSourceError,
         r"unbalanced model: 115 equations, 112 unknowns",
     ),
     "Modelica.Mechanics.Rotational.Examples.Friction": (
         "rumoca 0.10.2 finds it unbalanced after its when-equations (104 equations, 102 "
-        "unknowns); it needs events (issue 17) as well",
+        "unknowns); it needs events (not imported yet) as well",
         ModelicaSourceError,
         r"unbalanced model: 104 equations, 102 unknowns",
     ),
     "Modelica.Mechanics.Translational.Examples.Friction": (
         "rumoca 0.10.2 refuses a reference to a non-constant variable from a nested class "
-        "(its reading of MLS 5.3.1); it needs events (issue 17) as well",
+        "(its reading of MLS 5.3.1); it needs events (not imported yet) as well",
         ModelicaSourceError,
         r"reference to non-constant variable 's' from a lexically nested class",
     ),
