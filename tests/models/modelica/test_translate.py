@@ -210,8 +210,8 @@ def test_no_event_and_start_time_zero_are_taken_as_written(tmp_path):
         "M",
     )
     sys_ = import_class(spec)
-    assert sys_.parameter_names == [] or list(sys_.parameter_names) == []  # t0 was decided
-    assert sys_.metadata["modelica"]["decided"] == ["`time < t0` = false for every t >= 0"]
+    assert list(sys_.parameter_names) == []  # t0 was decided
+    assert list(sys_.metadata["modelica"]["decided"]) == ["`time < t0` = false for every t >= 0"]
     res = sys_.simulate(0.4, dt=1e-3, method="cvodes", rtol=1e-10, atol=1e-12)
     t_cross = 0.5  # x = 1 - t until x = 0.5, then x = 0.5 - 2 (t - 0.5)
     expected = np.where(res.t < t_cross, 1 - res.t, 0.5 - 2 * (res.t - t_cross))
@@ -239,7 +239,7 @@ def test_unknown_classes_and_files(tmp_path, monkeypatch, capsys):
     (tmp_path / "Lib" / "package.mo").write_text(
         "package Lib\n  model A\n    Real x = 1;\n  end A;\nend Lib;\n"
     )
-    assert import_class("Lib.A").states == []
+    assert list(import_class("Lib.A").states) == []
     with pytest.raises(ModelicaSourceError, match="package.mo: no class .Nope. is declared there"):
         import_class("Lib.Nope")
     with pytest.raises(ClassNotFound, match="no package 'Nolib'.*MODELICAPATH"):
