@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import time
 
-from mbd.analysis.servo_tuning import tune_cascade
 from mbd.models.robots import puma560, scara
 from mbd.models.robots.pick_place import (
     SCARA_DRIVES,
@@ -26,6 +25,7 @@ from mbd.models.robots.pick_place import (
     scara_pick_place,
     scara_pick_place_plan,
 )
+from mbd.models.robots.servo_tuning import tune_cascade
 
 
 def best(fn, repeat: int) -> tuple[float, object]:

@@ -108,17 +108,17 @@ CATALOG["puma560_computed_torque"] = Entry(
     "Puma 560 rigid-body plant under 1 ms discrete computed torque, joint-space motion",
 )
 
-# robust Gamma-stability examples (mbd/analysis/gamma_examples.py), closed loops
+# robust Gamma-stability examples (mbd/models/gamma_examples.py), closed loops
 CATALOG["gamma_seed"] = Entry(
-    "mbd.analysis.gamma_examples:gamma_seed",
+    "mbd.models.gamma_examples:gamma_seed",
     "worked example W(s) = 1/((39 + 2 q1) s^3 + 54 s^2 + (14.5 + q1) s + 1), q1 in [0, 1]",
 )
 CATALOG["ackermann_bus_guidance"] = Entry(
-    "mbd.analysis.gamma_examples:ackermann_bus_guidance",
+    "mbd.models.gamma_examples:ackermann_bus_guidance",
     "O 305 bus under lateral guidance (closed loop), uncertain mass and speed",
 )
 CATALOG["joint_servo_pid"] = Entry(
-    "mbd.analysis.gamma_examples:joint_servo_pid",
+    "mbd.models.gamma_examples:joint_servo_pid",
     "robot joint DC-motor servo, PID position loop, uncertain payload inertia and friction",
 )
 

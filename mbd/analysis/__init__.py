@@ -1,7 +1,9 @@
-"""Analysis on the IR: servo tuning and robust Gamma-stability of uncertain loops.
+"""Analysis on the IR: robust Gamma-stability of uncertain loops.
 
-The theory and its sources are in docs/THEORY.md §7.3 (servo tuning) and §13 (robust
-stability); ``mbd gamma`` is :mod:`mbd.analysis.gamma_cli`.
+The theory and its sources are in docs/THEORY.md §13 (robust stability); ``mbd gamma`` is
+:mod:`mbd.analysis.gamma_cli`.  The servo cascade's design is part of the robot models
+(:mod:`mbd.models.robots.servo_tuning`), since a library model is built with it; the
+Gamma examples are library models too (:mod:`mbd.models.gamma_examples`).
 
 Public API (each name is imported on first use):
 
@@ -29,9 +31,7 @@ Public API (each name is imported on first use):
   (zero exclusion, :mod:`~mbd.analysis.zero_exclusion`); the gridded sweep's
   :class:`SweepResult` (the function itself is :func:`mbd.analysis.sweep.sweep`, not
   re-exported because its module has the same name);
-- figures (:mod:`~mbd.analysis.gamma_plots`): :func:`plot_report`;
-- servo tuning (:mod:`~mbd.analysis.servo_tuning`): :func:`tune_cascade` for a
-  :class:`ServoSpec`, giving a :class:`ServoDesign`; :class:`TuningError`.
+- figures (:mod:`~mbd.analysis.gamma_plots`): :func:`plot_report`.
 
 Example
 -------
@@ -88,6 +88,5 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "mbd.analysis.zero_exclusion": ["value_sets"],
         "mbd.analysis.sweep": ["SweepResult"],
         "mbd.analysis.gamma_plots": ["plot_report"],
-        "mbd.analysis.servo_tuning": ["ServoDesign", "ServoSpec", "TuningError", "tune_cascade"],
     },
 )

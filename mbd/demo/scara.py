@@ -30,7 +30,6 @@ def scara_joint_servo(joint: int = 0, b_max: float = 2.0) -> System:
     The sampled controller (1 ms) is analysed in continuous time: its bandwidth
     (15 rad/s) is far below the sampling rate.
     """
-    from mbd.analysis.servo_tuning import tune_cascade
     from mbd.models.robots import scara
     from mbd.models.robots.computed_torque import rigid_body_terms
     from mbd.models.robots.pick_place import (
@@ -41,6 +40,7 @@ def scara_joint_servo(joint: int = 0, b_max: float = 2.0) -> System:
         scara_pick_place_plan,
     )
     from mbd.models.robots.servo import servo_loop
+    from mbd.models.robots.servo_tuning import tune_cascade
 
     arm = scara(armature=False, friction=False)
     tr = scara_pick_place_plan().joints

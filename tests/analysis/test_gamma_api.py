@@ -23,7 +23,7 @@ MODULES = [
     "mbd.analysis.witness",
     "mbd.analysis.gamma",
     "mbd.analysis.gamma_plots",
-    "mbd.analysis.gamma_examples",
+    "mbd.models.gamma_examples",
     "mbd.analysis.gamma_cli",
 ]
 

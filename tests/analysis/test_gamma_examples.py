@@ -7,9 +7,9 @@ import sympy as sp
 
 from mbd.analysis.box import ParameterBox
 from mbd.analysis.gamma import analyse
-from mbd.analysis.gamma_examples import ackermann_bus_guidance, gamma_seed, joint_servo_pid
 from mbd.analysis.polynomial import from_expression, from_system
 from mbd.analysis.regions import gamma_region
+from mbd.models.gamma_examples import ackermann_bus_guidance, gamma_seed, joint_servo_pid
 
 
 def _ratio_constant(a, b):

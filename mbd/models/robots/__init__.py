@@ -22,7 +22,10 @@ Public API:
   :class:`Trajectory`; :class:`TrajectoryError`;
 - control: :func:`computed_torque_loop` (:mod:`~mbd.models.robots.computed_torque`); the
   DC drive :class:`DCDrive`, its :class:`CascadeGains` and the cascade
-  :func:`servo_loop` (:mod:`~mbd.models.robots.servo`).
+  :func:`servo_loop` (:mod:`~mbd.models.robots.servo`);
+- the cascade's design (:mod:`~mbd.models.robots.servo_tuning`, imported on first use
+  because it loads python-control): :func:`tune_cascade` for a :class:`ServoSpec`,
+  giving a :class:`ServoDesign`; :class:`TuningError`.
 
 Example
 -------
@@ -37,6 +40,7 @@ Example
 True
 """
 
+from mbd._lazy import lazy_exports
 from mbd.models.robots.arm import InvalidJointValues, RobotArm
 from mbd.models.robots.component import ArmComponent
 from mbd.models.robots.computed_torque import computed_torque_loop
@@ -52,6 +56,11 @@ from mbd.models.robots.trajectory import (
     plan_joint_motion,
 )
 from mbd.models.robots.transforms import TransformGraph
+
+_SERVO_DESIGN, __getattr__, __dir__ = lazy_exports(
+    __name__,
+    {"mbd.models.robots.servo_tuning": ["ServoDesign", "ServoSpec", "TuningError", "tune_cascade"]},
+)
 
 __all__ = [
     "ArmComponent",
@@ -72,4 +81,5 @@ __all__ = [
     "scara",
     "servo_loop",
     "stanford",
+    *_SERVO_DESIGN,
 ]

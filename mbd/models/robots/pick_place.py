@@ -11,7 +11,7 @@ Theory and sources: docs/THEORY.md §9.3.
     feed-forward with the nominal model (payload estimate ``payload_hat``, nominal
     friction ``F_c_hat``, ``F_v_hat``) evaluated on the references, plus per-joint
     cascades (current PI, velocity I-P, position P) designed by
-    :func:`~mbd.analysis.servo_tuning.tune_cascade`.  The reference is a Cartesian
+    :func:`~mbd.models.robots.servo_tuning.tune_cascade`.  The reference is a Cartesian
     pick-and-place (above pick, down, up, over, down, up) planned through the fictitious
     TTTRRR robot, solved by inverse geometry at every 1 ms sample, and stored as the
     default stimuli.  Outputs: the motor voltages ``u{i}`` (limits ``+-u_max``, safe 0 V).
@@ -30,7 +30,6 @@ from math import pi
 import casadi as ca
 import numpy as np
 
-from mbd.analysis.servo_tuning import ServoSpec, tune_cascade
 from mbd.models.robots.arm import spd_solve
 from mbd.models.robots.computed_torque import computed_torque_loop, rigid_body_terms
 from mbd.models.robots.library import SCARA_D1, puma560, scara
@@ -41,6 +40,7 @@ from mbd.models.robots.servo import (
     drive_dynamics,
     friction_torque,
 )
+from mbd.models.robots.servo_tuning import ServoSpec, tune_cascade
 from mbd.models.robots.trajectory import plan_cartesian_motion, plan_joint_motion
 from mbd.system import Continuous, Discrete, Parameter, Signal, System
 

@@ -12,7 +12,7 @@ prismatic joint ``N`` is in rad/m):
   smoothed as ``tanh(q'/v_smooth)`` so that fixed-step integration stays accurate.
 
 Cascade per joint, innermost first (designed in that order by
-:func:`mbd.analysis.servo_tuning.tune_cascade`):
+:func:`mbd.models.robots.servo_tuning.tune_cascade`):
 
 - current PI: ``u = K_pi (i_ref - i) + I_i + k_e N q'`` (back-EMF feed-forward),
   saturated at ``+-u_max``;

@@ -4,13 +4,13 @@ import control
 import numpy as np
 import pytest
 
-from mbd.analysis.servo_tuning import (
+from mbd.models.robots.servo import DCDrive, servo_loop
+from mbd.models.robots.servo_tuning import (
     OVERSHOOT_TOLERANCE,
     ServoSpec,
     TuningError,
     tune_cascade,
 )
-from mbd.models.robots.servo import DCDrive, servo_loop
 
 DRIVE = DCDrive()
 J_LOAD = 1.0
