@@ -26,6 +26,7 @@ from mbd.models.robots.pick_place import (
     scara_pick_place_plan,
 )
 from mbd.models.robots.servo_tuning import tune_cascade
+from mbd.simulation import simulate
 
 
 def best(fn, repeat: int) -> tuple[float, object]:
@@ -58,8 +59,8 @@ def main() -> None:
     for label, closed, arm in (("scara_pick_place", cell, scara(False, False)),
                                ("puma560_computed_torque", pcl, puma560(True, False))):  # fmt: skip
         stop = 1.0 if args.quick else closed.metadata["duration"]
-        t_cl, _ = best(lambda c=closed, s=stop: c.simulate(s), repeat)
-        t_ol, _ = best(lambda a=arm, s=stop: a.plant().simulate(s, dt=1e-3), repeat)
+        t_cl, _ = best(lambda c=closed, s=stop: simulate(c, s), repeat)
+        t_ol, _ = best(lambda a=arm, s=stop: simulate(a.plant(), s, dt=1e-3), repeat)
         print(
             f"{label:<24} closed loop {stop / t_cl:6.2f}x real time, open-loop plant "
             f"{stop / t_ol:6.2f}x; closed/open time ratio {t_cl / t_ol:5.2f}"

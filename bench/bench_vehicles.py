@@ -15,6 +15,7 @@ import numpy as np
 
 from mbd.catalog import load
 from mbd.models.vehicles.paths import dubins_path, reeds_shepp_path
+from mbd.simulation import simulate
 
 
 def _queries(n: int, seed: int = 0):
@@ -52,7 +53,7 @@ def main() -> None:
     for name, stop, dt in (("diff_drive_tracking", 20.0, 1e-3), ("eps", 2.0, 1e-3)):
         sys_ = load(name)
         t0 = time.perf_counter()
-        sys_.simulate(stop, dt=dt)
+        simulate(sys_, stop, dt=dt)
         wall = time.perf_counter() - t0
         print(f"MIL {name:<20} {stop:g} s in {wall:.2f} s: real-time factor {stop / wall:.1f}")
 

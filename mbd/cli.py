@@ -130,6 +130,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from mbd.simulation import simulate
+
     sys_ = _load(args)
     params = parse_assignments(args.set)
     stop, options = args.stop, {"dt": args.dt, "method": args.method or "rk4"}
@@ -139,7 +141,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         stop, options = experiment_settings(sys_, args.stop, args.dt, args.method)
     if stop is None:
         raise UsageError(f"model '{args.model}' has no default stop time; give --stop")
-    res = sys_.simulate(stop, params=params, **options)
+    res = simulate(sys_, stop, params=params, **options)
     if args.events:
         for event in res.events:
             print(event.line())

@@ -538,12 +538,6 @@ class System:
                 )
 
     # ----------------------------------------------------------------- analysis
-    def simulate(self, stop: float, **kwargs: Any):
-        """Simulate the closed system; see :func:`mbd.simulation.simulate`."""
-        from mbd.simulation import simulate
-
-        return simulate(self, stop, **kwargs)
-
     def linear_matrices(
         self,
         x0: Sequence[float] | None = None,

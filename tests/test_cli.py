@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from mbd.catalog import load
+from mbd.simulation import simulate
 
 SCRIPT = Path(sys.executable).with_name("mbd")
 
@@ -46,14 +47,14 @@ def test_simulate_writes_plot_and_csv(tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
     rows = list(csv.reader(run.open()))
     assert rows[0][0] == "time" and float(rows[-1][0]) == pytest.approx(1.0)
-    ref = load("dc_motor").simulate(1.0)
+    ref = simulate(load("dc_motor"), 1.0)
     assert float(rows[-1][rows[0].index("w")]) == pytest.approx(ref["w"][-1], rel=1e-12)
 
 
 def test_simulate_with_a_parameter_change():
     out = mbd("simulate", "dc_motor", "--stop", "0.5", "--set", "gear_ratio=20").stdout
     w = float(next(x for x in out.splitlines() if x.startswith("w =")).split()[2])
-    ref = load("dc_motor").with_parameters(gear_ratio=20.0).simulate(0.5)["w"][-1]
+    ref = simulate(load("dc_motor").with_parameters(gear_ratio=20.0), 0.5)["w"][-1]
     assert w == pytest.approx(ref, rel=1e-5)
 
 

@@ -11,6 +11,7 @@ import pytest
 from mbd.catalog import load
 from mbd.models import Component, RealInput, RealOutput, flatten
 from mbd.models.library.blocks import DiscretePID, FirstOrder
+from mbd.simulation import simulate
 from mbd.system import Continuous, Discrete, InconsistentSystem, Parameter, Signal, System
 
 
@@ -53,8 +54,8 @@ def test_json_round_trip_evaluates_identically(systems):
         a = evaluate(model, np.random.default_rng(7))
         b = evaluate(back, np.random.default_rng(7))
         assert all(np.array_equal(x, y) for x, y in zip(a, b))
-        ra = model.simulate(0.2, dt=1e-3)
-        rb = back.simulate(0.2, dt=1e-3)
+        ra = simulate(model, 0.2, dt=1e-3)
+        rb = simulate(back, 0.2, dt=1e-3)
         assert all(np.array_equal(ra[k], rb[k]) for k in ra.signals)
 
 

@@ -6,7 +6,7 @@ generated code in place of the model (SIL)::
 
     gen = generate(system, "out")
     ctrl = CompiledController(gen, build_shared(gen))
-    system.simulate(1.0, controller=ctrl)
+    simulate(system, 1.0, controller=ctrl)  # mbd.simulation.simulate
 
 Two ways to start an instance: :meth:`CompiledController.reset` (the simulation protocol)
 sets every tunable parameter to the given vector, so it runs the kernels at any parameter

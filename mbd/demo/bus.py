@@ -15,6 +15,7 @@ import numpy as np
 from mbd.demo import plots
 from mbd.demo.case import DemoCase
 from mbd.demo.steps import StepRecord
+from mbd.simulation import simulate
 from mbd.system import System
 
 __all__ = ["BusCase"]
@@ -47,7 +48,7 @@ class BusCase(DemoCase):
 
     def mil(self, rec: StepRecord) -> None:
         s = self.system
-        res = s.simulate(self.duration)
+        res = simulate(s, self.duration)
         csv = res.to_csv(self.out / "model" / "mil.csv")
         pairs = [
             ("sensor offset y_s", res["y_ref"], res["y_s"], "m"),

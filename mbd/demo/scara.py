@@ -15,6 +15,7 @@ import numpy as np
 from mbd.demo import plots
 from mbd.demo.case import DemoCase
 from mbd.demo.steps import StepRecord
+from mbd.simulation import simulate
 from mbd.system import System
 
 __all__ = ["ScaraCase", "scara_joint_servo"]
@@ -83,7 +84,7 @@ class ScaraCase(DemoCase):
         return (min(t_end, 2.0) if self.quick else t_end), {"plan length [s]": t_end}
 
     def mil(self, rec: StepRecord) -> None:
-        res = self.system.simulate(self.duration)
+        res = simulate(self.system, self.duration)
         csv = res.to_csv(self.out / "model" / "mil.csv")
         units = ["rad", "rad", "m", "rad"]
         pairs = [(f"q{j}", res[f"q{j}_ref"], res[f"q{j}_meas"], units[j - 1]) for j in range(1, 5)]

@@ -11,6 +11,7 @@ from mbd.models.flatten import ir_name
 from mbd.models.library.blocks import DiscretePI, FirstOrder
 from mbd.models.library.electrical import DCMotor
 from mbd.models.library.rotational import Fixed, Inertia, Spring
+from mbd.simulation import simulate
 
 
 class Pendulum1D(Component):
@@ -158,7 +159,7 @@ def test_equation_forms_are_equivalent():
                 self.equation(der(x) + 2 * x)
             self.equation(self.y.s == x)
 
-    outs = [flatten(Forms(k)).simulate(0.5, dt=0.01)["y"] for k in range(3)]
+    outs = [simulate(flatten(Forms(k)), 0.5, dt=0.01)["y"] for k in range(3)]
     assert np.array_equal(outs[0], outs[1]) and np.array_equal(outs[0], outs[2])
     assert outs[0][-1] == pytest.approx(np.exp(-1.0), rel=1e-8)  # RK4, h lambda = 0.02
 

@@ -15,6 +15,7 @@ from mbd.models.library.rotational import (
     Spring,
     TorqueSource,
 )
+from mbd.simulation import simulate
 
 MOTOR = {"R": 1.2, "L": 2.5e-3, "k": 0.06, "J": 4e-5, "b": 2e-5}
 
@@ -46,7 +47,7 @@ def test_dc_motor_from_components_has_two_states_and_the_analytic_step_response(
     tf = control.tf([k], np.polyadd(np.polymul([L, R], [J, b]), [k * k]))
     t = np.linspace(0.0, 0.05, 51)
     ref = control.step_response(tf, t).outputs.ravel()
-    res = sys.simulate(0.05, dt=1e-3, inputs={"u": 1.0}, method="cvodes", rtol=1e-12, atol=1e-14)
+    res = simulate(sys, 0.05, dt=1e-3, inputs={"u": 1.0}, method="cvodes", rtol=1e-12, atol=1e-14)
     assert np.max(np.abs(res["w"] - ref)) <= 1e-9  # rad/s, of a 16 rad/s response
 
 
@@ -80,7 +81,7 @@ def test_two_inertias_through_an_ideal_gear_reduce_to_one_degree_of_freedom():
     G = control.ss2tf(lin[w_out, 0])
     ref = control.tf([r], [Jeff, d])  # w2/tau
     assert np.allclose(control.evalfr(G, 2j), control.evalfr(ref, 2j), rtol=1e-12)
-    res = sys.simulate(2.0, dt=1e-2, inputs={"tau": 0.7})
+    res = simulate(sys, 2.0, dt=1e-2, inputs={"tau": 0.7})
     t = res.t
     w2 = 0.7 * r / d * (1 - np.exp(-d / Jeff * t))
     assert np.allclose(res["J2_w"], w2, atol=1e-9)
@@ -91,7 +92,7 @@ def test_two_inertias_through_an_ideal_gear_reduce_to_one_degree_of_freedom():
 def test_fixed_start_of_a_dummy_state_is_met_through_the_constraint():
     model = GearTrain(**{"J1.phi": 1.0})  # fix the motor angle, which is not a state
     sys = flatten(model, outputs=["J1.phi", "J2.phi"], prune_states=False)
-    res = sys.simulate(0.01, dt=1e-3, inputs={"tau": 0.0})
+    res = simulate(sys, 0.01, dt=1e-3, inputs={"tau": 0.0})
     assert res["J1_phi"][0] == pytest.approx(1.0, abs=1e-12)
     assert res["J2_phi"][0] == pytest.approx(0.2, abs=1e-12)
 
@@ -253,7 +254,7 @@ def test_initial_equation_gives_a_steady_start():
     sys = flatten(SteadyLag())
     assert sys.states[0].start == pytest.approx(6.0, rel=1e-12)
     assert "(initial equation)" in sys.metadata["equations"]["initial"][0]
-    res = sys.simulate(0.5, dt=1e-2)
+    res = simulate(sys, 0.5, dt=1e-2)
     assert np.allclose(res["y"], 6.0, rtol=1e-12)
     from mbd.models.errors import InitializationError
 

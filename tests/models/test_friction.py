@@ -16,6 +16,7 @@ from mbd.models.library.friction import (
 from mbd.models.library.rotational import Fixed as RotFixed
 from mbd.models.library.rotational import Inertia
 from mbd.models.library.translational import ConstantSpeed, Fixed, ForceSource, Mass, Spring
+from mbd.simulation import simulate
 
 POS = {"F_C": 1.0, "F_S": 1.8, "v_S": 0.05, "delta": 1.5, "F_v": 0.3}
 NEG = {"F_C_neg": 0.7, "F_S_neg": 1.1, "v_S_neg": 0.02, "delta_neg": 2.0, "F_v_neg": 0.5}
@@ -113,7 +114,7 @@ def test_dahl_rise_on_a_moving_belt_is_the_analytic_exponential():
     sys = flatten(
         Belt(DahlFriction(F_C=F_C, sigma0=sigma0), **{"block.m": 1e9}), outputs=["fric.f"]
     )  # a huge block: the belt slides under it at v
-    res = sys.simulate(1.0, dt=1e-2, method="cvodes", rtol=1e-12, atol=1e-14)
+    res = simulate(sys, 1.0, dt=1e-2, method="cvodes", rtol=1e-12, atol=1e-14)
     # on a monotone branch dF/dx = sigma0 (1 - F/F_C): F = -F_C (1 - exp(-sigma0 v t / F_C))
     ref = -F_C * (1 - np.exp(-sigma0 * v * res.t / F_C))
     assert np.allclose(res["fric_f"], ref, atol=1e-7)
@@ -136,7 +137,7 @@ class DahlBench(Component):
 
 def test_dahl_shows_pre_sliding_hysteresis():
     sys = flatten(DahlBench(), outputs=["body.s", "fric.f"])
-    res = sys.simulate(4 * np.pi, dt=4e-3, inputs={"F": lambda t: 0.6 * np.sin(t)}, method="rk4")
+    res = simulate(sys, 4 * np.pi, dt=4e-3, inputs={"F": lambda t: 0.6 * np.sin(t)}, method="rk4")
     cycle = res.t >= 2 * np.pi  # one period after the first
     s, f = res["body_s"][cycle], res["fric_f"][cycle]
     assert np.max(np.abs(f)) < 1.0  # never reaches F_C: pre-sliding only
@@ -154,7 +155,7 @@ def test_lugre_block_on_belt_sticks_and_slips():
     lugre = LuGreFriction(sigma0=1e5, sigma1=316.0, F_v=0.4, F_C=1.0, F_S=F_S, v_S=1e-3)
     sys = flatten(Belt(lugre), outputs=["block.v", "block.s"])
     dt = 5e-3
-    res = sys.simulate(12.0, dt=dt, method="cvodes", rtol=1e-8, atol=1e-10)
+    res = simulate(sys, 12.0, dt=dt, method="cvodes", rtol=1e-8, atol=1e-10)
     v, s = res["block_v"], res["block_s"]
     stuck = np.abs(v - 0.1) < 1e-3  # carried along with the belt
     longest, run = 0, 0
@@ -174,7 +175,7 @@ def test_stick_slip_mode_slides_on_the_stribeck_curve(v_belt):
     elem = StribeckFriction(symmetric=False, mode="stick-slip", sigma0=1e4, sigma1=100.0,
                             **POS, **NEG)  # fmt: skip
     sys = flatten(Belt(elem, **{"block.m": 1e12, "belt.v_fixed": v_belt}), outputs=["fric.f"])
-    res = sys.simulate(0.5, dt=1e-2, method="cvodes", rtol=1e-10, atol=1e-12)
+    res = simulate(sys, 0.5, dt=1e-2, method="cvodes", rtol=1e-10, atol=1e-12)
     neg = {k[:-4]: v for k, v in NEG.items()}
     # the block (flange_b) stands while the belt (flange_a) runs: v = -v_belt
     assert res["fric_f"][-1] == pytest.approx(stribeck_curve(-v_belt, **neg), rel=1e-8)
@@ -183,5 +184,5 @@ def test_stick_slip_mode_slides_on_the_stribeck_curve(v_belt):
 def test_stick_slip_mode_sticks_and_slips_on_a_belt():
     elem = StribeckFriction(mode="stick-slip", F_C=1.0, F_S=1.5, v_S=1e-3, delta=2.0, F_v=0.4)
     sys = flatten(Belt(elem), outputs=["block.v", "block.s"])
-    res = sys.simulate(8.0, dt=5e-3, method="cvodes", rtol=1e-8, atol=1e-10)
+    res = simulate(sys, 8.0, dt=5e-3, method="cvodes", rtol=1e-8, atol=1e-10)
     assert np.mean(np.abs(res["block_v"] - 0.1) < 1e-3) > 0.5 and res["block_v"].min() < -0.1

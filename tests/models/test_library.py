@@ -18,6 +18,7 @@ from mbd.models.library.electrical import (
     VoltageSensor,
     VoltageSource,
 )
+from mbd.simulation import simulate
 
 
 class Torsion(Component):
@@ -41,7 +42,7 @@ class Torsion(Component):
 
 def test_torsional_oscillator_is_a_cosine():
     sys = flatten(Torsion())
-    res = sys.simulate(1.0, dt=1e-3)
+    res = simulate(sys, 1.0, dt=1e-3)
     wn = np.sqrt(40.0 / 0.1)
     # RK4 at w_n dt = 0.02: global error ~ (w_n dt)^4 w_n t / 120 ~ 3e-8 of the amplitude
     assert np.allclose(res["phi"], 0.3 * np.cos(wn * res.t), atol=3e-8)
@@ -76,7 +77,7 @@ def test_translational_mass_spring_damper_transfer_function():
     ref = control.tf([1.0], [2.0, 3.0, 50.0])
     for s in (0.5j, 3j, 10j):
         assert control.evalfr(G, s) == pytest.approx(control.evalfr(ref, s), rel=1e-12)
-    res = sys.simulate(20.0, dt=1e-2, inputs={"F": 5.0})  # static deflection F/c
+    res = simulate(sys, 20.0, dt=1e-2, inputs={"F": 5.0})  # static deflection F/c
     assert res["s"][-1] == pytest.approx(0.5 + 5.0 / 50.0, abs=1e-6)
 
 
@@ -98,7 +99,7 @@ class RC(Component):
 
 
 def test_rc_charging_curve():
-    res = flatten(RC()).simulate(0.5, dt=1e-3)
+    res = simulate(flatten(RC()), 0.5, dt=1e-3)
     assert np.allclose(res["vc"], 5.0 * (1 - np.exp(-res.t / 0.1)), atol=1e-9)
 
 
@@ -121,7 +122,7 @@ class RL(Component):
 
 
 def test_rl_current_rise():
-    res = flatten(RL()).simulate(0.3, dt=1e-3, inputs={"u": 4.0})
+    res = simulate(flatten(RL()), 0.3, dt=1e-3, inputs={"u": 4.0})
     assert np.allclose(res["i"], 2.0 * (1 - np.exp(-res.t * 20.0)), atol=1e-8)
 
 
@@ -142,7 +143,7 @@ class MotorEnergy(Component):
 def test_dc_motor_energy_balance():
     """Energy in = copper and bearing losses + magnetic and kinetic energy (lossless EMF)."""
     sys = flatten(MotorEnergy(), outputs=["motor.inductor.i", "load.w"])
-    res = sys.simulate(0.5, dt=2.5e-4, inputs={"u": 6.0})
+    res = simulate(sys, 0.5, dt=2.5e-4, inputs={"u": 6.0})
     i, w, t = res["motor_inductor_i"], res["load_w"], res.t
     e_in = simpson(6.0 * i, x=t)
     losses = simpson(0.8 * i**2 + 1e-4 * w**2, x=t)
@@ -177,7 +178,7 @@ class BlockChain(Component):
 
 def test_signal_blocks():
     sys = flatten(BlockChain())
-    res = sys.simulate(1.0, dt=1e-3, inputs={"a": lambda t: t, "b": 0.2})
+    res = simulate(sys, 1.0, dt=1e-3, inputs={"a": lambda t: t, "b": 0.2})
     t = res.t
     lim = np.clip(3.0 * (t - 0.2), -2.0, 2.0)
     assert np.allclose(res["y_lim"], lim, atol=1e-12)
@@ -217,7 +218,7 @@ def test_continuous_pid_loop_matches_the_closed_loop_transfer_function():
     T = control.feedback(C * P, 1)
     t = np.linspace(0, 2, 201)
     ref = control.step_response(T, t).outputs.ravel()
-    res = sys.simulate(2.0, dt=1e-3, inputs={"r": 1.0}, method="cvodes")
+    res = simulate(sys, 2.0, dt=1e-3, inputs={"r": 1.0}, method="cvodes")
     assert np.allclose(res["y"][::10], ref, atol=1e-8)
 
 
@@ -234,7 +235,7 @@ class OpenPI(Component):
 
 def test_pi_limits_and_back_calculation_anti_windup():
     sys = flatten(OpenPI(), outputs=["pi.x_i", "pi.v"])
-    res = sys.simulate(5.0, dt=1e-2, inputs={"r": 1.0, "y_m": 0.0})
+    res = simulate(sys, 5.0, dt=1e-2, inputs={"r": 1.0, "y_m": 0.0})
     assert np.max(res["u"]) <= 1.0 + 1e-15
     # saturated equilibrium: k/Ti e + (u_max - v)/Tt = 0 -> v = u_max + Tt k e / Ti
     assert res["pi_v"][-1] == pytest.approx(1.0 + 0.2 * 2.0 / 0.5, rel=1e-6)
@@ -246,7 +247,7 @@ def test_discrete_pid_loop_matches_the_hand_written_recurrence():
     ctrl = blocks.DiscretePID(Ts, k=k, Ti=Ti, Td=Td, Nd=Nd, Tt=Tt, u_min=-0.8, u_max=0.8)
     sys = flatten(Loop(ctrl))
     assert sys.discrete.Ts == Ts and len(sys.discrete.states) == 3
-    res = sys.simulate(1.0, dt=1e-3, inputs={"r": 1.0})
+    res = simulate(sys, 1.0, dt=1e-3, inputs={"r": 1.0})
     # reference: the PID recurrence of the module docstring, with the exact ZOH plant
     a = np.exp(-Ts / 0.4)
     y = xi = e_prev = d_prev = 0.0
@@ -326,7 +327,7 @@ class Positioned(Component):
 
 def test_position_source_follows_the_critically_damped_filter():
     sys = flatten(Positioned())
-    res = sys.simulate(0.5, dt=1e-3, inputs={"ref": 1.0}, method="cvodes")
+    res = simulate(sys, 0.5, dt=1e-3, inputs={"ref": 1.0}, method="cvodes")
     wc, t = 2 * np.pi * 5.0, res.t
     assert np.allclose(res["phi"], 1 - (1 + wc * t) * np.exp(-wc * t), atol=1e-8)
     # the torque it takes: J * phi'' with phi'' = wc^2 (1 - wc t) e^{-wc t}
@@ -369,7 +370,7 @@ class Pushed(Component):
 
 def test_translational_position_source_pushes_with_m_times_acceleration():
     sys = flatten(Pushed(), outputs=["body.s"])
-    res = sys.simulate(1.0, dt=1e-3, inputs={"ref": 0.5}, method="cvodes")
+    res = simulate(sys, 1.0, dt=1e-3, inputs={"ref": 0.5}, method="cvodes")
     wc, t = 2 * np.pi * 2.0, res.t
     assert np.allclose(res["body_s"], 0.5 * (1 - (1 + wc * t) * np.exp(-wc * t)), atol=1e-8)
     assert np.allclose(res["f"], 3.0 * 0.5 * wc**2 * (1 - wc * t) * np.exp(-wc * t), atol=1e-6)

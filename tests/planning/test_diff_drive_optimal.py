@@ -17,6 +17,7 @@ from mbd.planning.diff_drive_optimal import (
 from mbd.planning.maps import standard_map
 from mbd.planning.plan import shortcut
 from mbd.planning.rrt import rrt_bidirectional
+from mbd.simulation import simulate
 
 B = 0.25
 RNG = np.random.default_rng(7)
@@ -132,7 +133,7 @@ def test_planner_path_becomes_a_tracked_reference(collision_free):
     ref = dd.reference(wheel_speed=0.5, dt=0.01, hold=1.0)
     assert np.allclose([ref.x[-1], ref.y[-1]], m.goal)
     closed = diff_drive_tracking("lyapunov", reference=ref, start=(*m.start, 0.0))
-    res = closed.simulate(float(ref.t[-1]), dt=0.01)
+    res = simulate(closed, float(ref.t[-1]), dt=0.01)
     err = np.hypot(
         res["x"] - np.interp(res.t, ref.t, ref.x), res["y"] - np.interp(res.t, ref.t, ref.y)
     )

@@ -11,6 +11,7 @@ from fmpy.fmi1 import FMICallException
 from fmu_helpers import pi_controller, servo_loop
 
 from mbd.catalog import CATALOG, load
+from mbd.simulation import simulate
 
 TS = 0.01
 
@@ -36,8 +37,8 @@ def test_controller_matches_mil_sample_by_sample(exported, opener, fmi, name):
         o.set(ref=1.0, meas=_meas(t))
         got.append(o.get("cmd", "integral"))
         o.do_step(t, TS)
-    mil = pi_controller().simulate(
-        (n - 1) * TS, dt=TS, inputs={"ref": 1.0, "meas": _meas}, params={"kp": 3.0}
+    mil = simulate(
+        pi_controller(), (n - 1) * TS, dt=TS, inputs={"ref": 1.0, "meas": _meas}, params={"kp": 3.0}
     )
     np.testing.assert_allclose(np.array(got)[:, 0], mil["cmd"], rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(np.array(got)[:, 1], mil["integral"], rtol=1e-13, atol=1e-15)
@@ -86,10 +87,10 @@ def test_closed_loop_matches_mil(exported, fmi, interval):
         start_values={"a": 2.0},
         output=["meas", "cmd", "angle"],
     )
-    mil = servo_loop().simulate(2.0, inputs={"ref": 1.0}, params={"a": 2.0})
+    mil = simulate(servo_loop(), 2.0, inputs={"ref": 1.0}, params={"a": 2.0})
     _at_samples(res, mil, ["meas", "cmd", "angle"], 1e-12)
     assert abs(res["meas"][-1] - 1.0) < 0.05  # the integral action removes the error
-    default = servo_loop().simulate(2.0, inputs={"ref": 1.0})
+    default = simulate(servo_loop(), 2.0, inputs={"ref": 1.0})
     assert np.max(np.abs(default["meas"] - mil["meas"])) > 0.01  # 'a' took effect
 
 
@@ -111,4 +112,4 @@ def test_library_closed_loop_matches_mil(exported, fmi):
         input=signal,
         output=sys_.output_names,
     )
-    _at_samples(res, sys_.simulate(2.0, inputs=u), sys_.output_names, 1e-10)
+    _at_samples(res, simulate(sys_, 2.0, inputs=u), sys_.output_names, 1e-10)

@@ -18,6 +18,7 @@ import pytest
 from fmu_helpers import oscillator, servo_loop
 
 from mbd.codegen import toolchain
+from mbd.simulation import simulate
 
 HARNESS_2 = r"""
 #include <stdarg.h>
@@ -322,6 +323,6 @@ def test_runtime_is_clean_under_sanitizers(exported, fmi, name, tmp_path):
     assert "runtime error" not in run.stderr and "AddressSanitizer" not in run.stderr
     x = np.array([float(v) for v in run.stdout.split()])
     sys_ = factory()
-    mil = sys_.simulate(1.0, dt=1e-3, inputs=inputs)
+    mil = simulate(sys_, 1.0, dt=1e-3, inputs=inputs)
     np.testing.assert_allclose(x, [mil[s.name][-1] for s in sys_.states], rtol=1e-12)
     assert np.all(np.abs(x) > 1e-3)  # the input drove the states away from zero

@@ -17,6 +17,7 @@ from fmpy.fmi1 import FMICallException
 from fmu_helpers import gain, oscillator
 
 from mbd.catalog import CATALOG, load
+from mbd.simulation import simulate
 
 KINDS = {"ME": "ModelExchange", "CS": "CoSimulation"}
 
@@ -40,7 +41,7 @@ def test_oscillator_matches_mil_with_input_and_parameter(exported, fmi, kind):
     sys_ = oscillator()
     path = exported("oscillator", oscillator, fmi)
     stop = 3.0
-    mil = sys_.simulate(stop, dt=1e-3, inputs={"force": 0.7}, params={"k": 6.0})
+    mil = simulate(sys_, stop, dt=1e-3, inputs={"force": 0.7}, params={"k": 6.0})
     res = fmpy.simulate_fmu(
         str(path),
         fmi_type=KINDS[kind],
@@ -53,7 +54,7 @@ def test_oscillator_matches_mil_with_input_and_parameter(exported, fmi, kind):
     )
     _close(res, mil, ["pos", "vel", "energy"], 1e-12 if kind == "CS" else 1e-6)
     # the input and the parameter did something: the default run is far away
-    default = sys_.simulate(stop, dt=1e-3)
+    default = simulate(sys_, stop, dt=1e-3)
     assert np.max(np.abs(np.interp(res["time"], default.t, default["pos"]) - res["pos"])) > 0.1
 
 
@@ -65,8 +66,8 @@ def test_an_input_step_takes_effect(exported, fmi, kind):
     signal = np.array(
         [(0.0, 0.0), (1.0, 0.0), (1.0, 2.0), (3.0, 2.0)], dtype=[("time", float), ("force", float)]
     )
-    mil = sys_.simulate(
-        3.0, dt=1e-3, inputs={"force": lambda t: 2.0 if t >= 1.0 else 0.0}, method="cvodes"
+    mil = simulate(
+        sys_, 3.0, dt=1e-3, inputs={"force": lambda t: 2.0 if t >= 1.0 else 0.0}, method="cvodes"
     )
     res = fmpy.simulate_fmu(
         str(path),
@@ -92,7 +93,7 @@ def test_cs_sub_steps_and_the_step_parameter(exported, fmi):
         output_interval=2.5e-3,
         output=["pos", "vel"],
     )
-    mil = sys_.simulate(1.0, dt=2.5e-3 / 3)
+    mil = simulate(sys_, 1.0, dt=2.5e-3 / 3)
     _close(res, mil, ["pos", "vel"], 1e-12)
     # rk4_step = 10 ms at 10 ms communication steps: MIL RK4 at 10 ms, not at 1 ms
     coarse = fmpy.simulate_fmu(
@@ -103,7 +104,7 @@ def test_cs_sub_steps_and_the_step_parameter(exported, fmi):
         start_values={"rk4_step": 1e-2},
         output=["pos"],
     )
-    _close(coarse, sys_.simulate(1.0, dt=1e-2), ["pos"], 1e-12)
+    _close(coarse, simulate(sys_, 1.0, dt=1e-2), ["pos"], 1e-12)
     assert abs(coarse["pos"][-1] - mil["pos"][-1]) > 1e-9  # the step parameter mattered
 
 
@@ -120,9 +121,9 @@ def test_tunable_parameter_change_between_steps(exported, opener, fmi):
     for _ in range(100):
         o.do_step(t, h)
         t += h
-    first = sys_.simulate(1.0, dt=1e-3)
+    first = simulate(sys_, 1.0, dt=1e-3)
     x1 = {n: first[n][-1] for n in ("pos", "vel")}
-    second = sys_.simulate(1.0, dt=1e-3, params={"k": 6.0}, x0=x1)
+    second = simulate(sys_, 1.0, dt=1e-3, params={"k": 6.0}, x0=x1)
     got = o.get("pos", "vel", "energy")
     want = [second["pos"][-1], second["vel"][-1], second["energy"][-1]]
     np.testing.assert_allclose(got, want, rtol=1e-11)
@@ -205,7 +206,7 @@ def test_library_models_match_mil(exported, name, fmi):
             assert name == "scara"  # Coulomb friction switches: CS only, by design
             continue
         # CS: the same RK4 steps; ME: a reference accurate enough for CVode
-        mil = sys_.simulate(stop, dt=1e-3 if kind == "CS" else 1e-4, inputs=u)
+        mil = simulate(sys_, stop, dt=1e-3 if kind == "CS" else 1e-4, inputs=u)
         res = fmpy.simulate_fmu(
             str(path),
             fmi_type=KINDS[kind],

@@ -8,6 +8,7 @@ import pytest
 from mbd.catalog import CATALOG, load
 from mbd.cli import main
 from mbd.models.robots import puma560, scara
+from mbd.simulation import simulate
 from mbd.system import System
 
 
@@ -84,7 +85,7 @@ def test_energy_conserved_in_frictionless_free_motion(make):
 
     drifts = []
     for dt in (4e-3, 2e-3):
-        res = sys_.simulate(0.4, dt=dt, x0=x0)
+        res = simulate(sys_, 0.4, dt=dt, x0=x0)
         x = np.array([res[s.name] for s in sys_.states]).T
         E = np.array([energy(xi) for xi in x[:: max(1, len(x) // 20)]])
         drifts.append(np.abs(E - E[0]).max())

@@ -10,6 +10,7 @@ from mbd.models.connectors import RotationalFlange, TranslationalFlange
 from mbd.models.library.rotational import IdealGear, Inertia, TorqueSource
 from mbd.models.library.translational import ForceSource
 from mbd.models.robots import puma560, scara
+from mbd.simulation import simulate
 
 
 class DrivenArm(Component):
@@ -63,8 +64,9 @@ def test_motor_inertias_through_gears_equal_the_built_in_armature():
         start |= {f"motor{i + 1}_phi": G[i] * q0[i], f"motor{i + 1}_w": 0.0}
     # the flattened drive keeps the motor angles and speeds as its states
     x0 = [start[s.name] for s in sys_.states]
-    res = sys_.simulate(0.3, dt=1e-3, x0=x0, inputs={f"u{i + 1}": tau_m[i] for i in range(6)})
-    ref_res = ref.plant().simulate(
+    res = simulate(sys_, 0.3, dt=1e-3, x0=x0, inputs={f"u{i + 1}": tau_m[i] for i in range(6)})
+    ref_res = simulate(
+        ref.plant(),
         0.3,
         dt=1e-3,
         x0=np.r_[q0, np.zeros(6)],
@@ -87,10 +89,15 @@ def test_directly_driven_scara_with_friction_equals_the_plant():
     names = ["q1", "q2", "q3", "q4", "qd1", "qd2", "qd3", "qd4"]
     x0_comp = [dict(zip(["arm_" + n for n in names], x0))[s.name] for s in sys_.states]
     u = [2.0, -1.0, 20.0, 0.05]
-    res = sys_.simulate(0.2, dt=1e-3, x0=x0_comp, inputs={f"u{i + 1}": u[i] for i in range(4)})
+    res = simulate(sys_, 0.2, dt=1e-3, x0=x0_comp, inputs={f"u{i + 1}": u[i] for i in range(4)})
     plant = arm.plant()
-    ref = plant.simulate(
-        0.2, dt=1e-3, x0=x0, params={"payload": 1.5}, inputs={f"tau{i + 1}": u[i] for i in range(4)}
+    ref = simulate(
+        plant,
+        0.2,
+        dt=1e-3,
+        x0=x0,
+        params={"payload": 1.5},
+        inputs={f"tau{i + 1}": u[i] for i in range(4)},
     )
     for i in range(4):
         np.testing.assert_allclose(res[f"arm_q{i + 1}"], ref[f"q{i + 1}"], atol=1e-10)

@@ -17,6 +17,7 @@ from mbd.models.robots.computed_torque import (
     rigid_body_terms,
 )
 from mbd.models.robots.trajectory import plan_joint_motion
+from mbd.simulation import simulate
 from mbd.system import ModelError
 
 OMEGA, ZETA = 10.0, 0.8
@@ -74,7 +75,7 @@ def test_gains_place_the_requested_poles():
 def test_exact_parameters_give_the_designed_decoupled_error(arm, refs):
     loop = computed_torque_loop(arm, omega=OMEGA, zeta=ZETA, payload=2.0)
     x0 = {f"q{j + 1}": -E0[j] for j in range(4)}
-    res = loop.simulate(1.2, dt=1e-3, inputs=refs, x0=x0)
+    res = simulate(loop, 1.2, dt=1e-3, inputs=refs, x0=x0)
     kd, kp = pd_gains(OMEGA, ZETA)
     for j in range(4):
         want = companion_solution([kd, kp], [E0[j], 0.0], res.t)
@@ -83,7 +84,7 @@ def test_exact_parameters_give_the_designed_decoupled_error(arm, refs):
 
 def test_exact_parameters_pid_error_obeys_the_cubic(arm, refs):
     loop = computed_torque_loop(arm, omega=OMEGA, zeta=ZETA, alpha=0.5, payload=1.0)
-    res = loop.simulate(1.2, dt=1e-3, inputs=refs, x0={"q2": 0.02})
+    res = simulate(loop, 1.2, dt=1e-3, inputs=refs, x0={"q2": 0.02})
     kd, kp, ki = pid_gains(OMEGA, ZETA, 0.5)
     # state (int e, e, e'): int e obeys the cubic with int e(0) = 0, e(0) = -0.02, e'(0) = 0
     want = companion_solution([kd, kp, ki], [0.0, -0.02, 0.0], res.t)
@@ -93,7 +94,7 @@ def test_exact_parameters_pid_error_obeys_the_cubic(arm, refs):
 
 def test_mismatched_payload_breaks_decoupling_as_eq_9_2a_says(arm, refs):
     loop = computed_torque_loop(arm, omega=OMEGA, zeta=ZETA, payload=4.0, payload_hat=0.0)
-    res = loop.simulate(1.2, dt=1e-3, inputs=refs)
+    res = simulate(loop, 1.2, dt=1e-3, inputs=refs)
     e = errors(res)
     assert np.max(np.abs(e)) > 1e-2  # no longer the zero error of the designed dynamics
     # eq. 9.2a against the plant's own forward dynamics at states along the run
@@ -127,7 +128,7 @@ def test_pd_steady_state_error_under_payload_mismatch(arm):
     loop = computed_torque_loop(arm, omega=OMEGA, zeta=ZETA, payload=3.0, payload_hat=0.0)
     q_ref = {"q1_ref": 0.3, "q2_ref": -0.5, "q3_ref": -0.1, "q4_ref": 0.2}
     x0 = {f"q{j}": v for j, v in zip(range(1, 5), q_ref.values())}
-    res = loop.simulate(3.0, dt=1e-3, inputs=q_ref, x0=x0)
+    res = simulate(loop, 3.0, dt=1e-3, inputs=q_ref, x0=x0)
     q_end = np.array([res[f"q{j}"][-1] for j in range(1, 5)])
     H_hat, _ = rigid_body_terms(arm, q_end, np.zeros(4), 0.0)
     dg = np.zeros(4)
@@ -145,7 +146,7 @@ def test_discrete_controller_approximates_the_design_and_limits_torque(arm, refs
     assert [(s.min, s.max, s.safe) for s in loop.discrete.outputs] == [
         (-t, t, 0.0) for t in tau_max
     ]
-    res = loop.simulate(1.2, inputs=refs, x0={"q1": 0.05})
+    res = simulate(loop, 1.2, inputs=refs, x0={"q1": 0.05})
     kd, kp = pd_gains(OMEGA, ZETA)
     want = companion_solution([kd, kp], [-0.05, 0.0], res.t)
     assert np.max(np.abs(errors(res)[:, 0] - want)) < 0.03 * 0.05

@@ -7,6 +7,7 @@ from mbd.catalog import CATALOG, load
 from mbd.models.robots import scara
 from mbd.models.robots.library import SCARA_D1
 from mbd.models.robots.pick_place import PUMA560_TAU_MAX, SCARA_TRACKING_BOUND
+from mbd.simulation import simulate
 
 
 @pytest.fixture(scope="module")
@@ -16,7 +17,7 @@ def cell():
 
 @pytest.fixture(scope="module")
 def cell_run(cell):
-    return cell.simulate(cell.metadata["duration"])  # default stimuli: the planned motion
+    return simulate(cell, cell.metadata["duration"])  # default stimuli: the planned motion
 
 
 @pytest.fixture(scope="module")
@@ -71,15 +72,15 @@ def test_plan_visits_pick_and_place_exactly(cell):
 
 
 def test_rk4_at_1ms_is_accurate_for_the_cell(cell):
-    a = cell.simulate(0.6, dt=1e-3)  # the first descent, at full speed
-    b = cell.simulate(0.6, dt=5e-4)
+    a = simulate(cell, 0.6, dt=1e-3)  # the first descent, at full speed
+    b = simulate(cell, 0.6, dt=5e-4)
     for j in range(1, 5):
         assert np.max(np.abs(a[f"q{j}"] - b[f"q{j}"][::2])) < 1e-6
 
 
 @pytest.mark.slow
 def test_heavier_payload_than_assumed_degrades_tracking(cell, cell_run):
-    heavy = cell.simulate(cell.metadata["duration"], params={"payload": 5.5})
+    heavy = simulate(cell, cell.metadata["duration"], params={"payload": 5.5})
     e_nom = np.abs(cell_run["q3_ref"] - cell_run["q3"]).max()
     e_heavy = np.abs(heavy["q3_ref"] - heavy["q3"]).max()
     assert e_heavy > 1.5 * e_nom  # the feed-forward no longer cancels the dynamics
@@ -88,7 +89,7 @@ def test_heavier_payload_than_assumed_degrades_tracking(cell, cell_run):
 
 @pytest.mark.slow
 def test_puma_tracks_its_joint_motion_within_torque_limits(puma):
-    res = puma.simulate(puma.metadata["duration"])
+    res = simulate(puma, puma.metadata["duration"])
     err = np.stack([res[f"q{j}_ref"] - res[f"q{j}"] for j in range(1, 7)], axis=1)
     assert np.max(np.abs(err)) < 1e-4
     assert np.max(np.abs(joints(res, "qd", 6))) > 0.5  # it really moves
@@ -101,7 +102,7 @@ def test_puma_tracks_its_joint_motion_within_torque_limits(puma):
 @pytest.mark.slow
 def test_puma_payload_mismatch_shows_in_the_error(puma):
     stop = puma.metadata["duration"]
-    exact = puma.simulate(stop)
-    wrong = puma.simulate(stop, params={"payload": 2.5})  # controller assumes 0.5 kg
+    exact = simulate(puma, stop)
+    wrong = simulate(puma, stop, params={"payload": 2.5})  # controller assumes 0.5 kg
     e = [np.max(np.abs(r["q2_ref"] - r["q2"])) for r in (exact, wrong)]
     assert e[1] > 3 * e[0]

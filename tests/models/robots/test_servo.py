@@ -15,6 +15,7 @@ from mbd.models.robots.servo import (
     friction_torque,
     servo_loop,
 )
+from mbd.simulation import simulate
 
 DRIVE = DCDrive()
 GAINS = CascadeGains(K_pp=15.0, K_pv=200.0, K_iv=9000.0, K_pi=0.7, K_ii=360.0)
@@ -56,7 +57,7 @@ def test_parameters_carry_units_and_friction_ranges():
 def test_drive_energy_balance_open_loop():
     """Electrical energy in = copper loss + magnetic + kinetic energy + friction losses."""
     plant = drive_plant(DRIVE, J_load=0.8, b_load=0.2)
-    res = plant.simulate(0.6, dt=2e-4, inputs={"u": lambda t: 24.0 * (t > 0.01)})
+    res = simulate(plant, 0.6, dt=2e-4, inputs={"u": lambda t: 24.0 * (t > 0.01)})
     t, qd, i, u = res.t, res["qd"], res["i"], res["u"]
     d = {k: getattr(DRIVE, k) for k in ("F_c", "F_s", "v_s", "F_v", "v_smooth")}
     tau_f = np.array([float(friction_torque(v, d)) for v in qd])
@@ -71,7 +72,7 @@ def test_drive_energy_balance_open_loop():
     assert qd[-1] > 1.0  # it really runs
     assert np.max(np.abs(e_in - e_out)) < 1e-3 * e_in[-1]
     # steady speed of the loaded motor: N k_t i = b qd + tau_f, u = R i + k_e N qd
-    res = plant.simulate(0.5, dt=1e-3, inputs={"u": 24.0}, params=NO_COULOMB)
+    res = simulate(plant, 0.5, dt=1e-3, inputs={"u": 24.0}, params=NO_COULOMB)
     b_tot = b + DRIVE.F_v
     k = DRIVE.N * DRIVE.k_t
     qd_ss = 24.0 * k / (DRIVE.R * b_tot + k * DRIVE.k_e * DRIVE.N)
@@ -80,7 +81,7 @@ def test_drive_energy_balance_open_loop():
 
 def test_large_step_respects_limits_and_settles_without_windup():
     loop = servo_loop(DRIVE, 1.0, GAINS, Ts=1e-3)
-    res = loop.simulate(3.0, inputs={"q_ref": 2.0})
+    res = simulate(loop, 3.0, inputs={"q_ref": 2.0})
     assert np.max(np.abs(res["u"])) <= DRIVE.u_max
     assert np.max(np.abs(res["i"])) <= 1.05 * DRIVE.i_max  # current tracks its clamped ref
     assert np.max(np.abs(res["i"])) > 0.9 * DRIVE.i_max  # the limit was active
@@ -90,11 +91,11 @@ def test_large_step_respects_limits_and_settles_without_windup():
 
 def test_discrete_cascade_converges_to_the_continuous_one():
     cont = servo_loop(DRIVE, 1.0, GAINS)
-    r_c = cont.simulate(0.25, dt=1e-4, inputs={"q_ref": 0.01}, params=NO_COULOMB)
+    r_c = simulate(cont, 0.25, dt=1e-4, inputs={"q_ref": 0.01}, params=NO_COULOMB)
     diffs = []
     for Ts in (1e-3, 2e-4):
         disc = servo_loop(DRIVE, 1.0, GAINS, Ts=Ts)
-        r_d = disc.simulate(0.25, dt=1e-4, inputs={"q_ref": 0.01}, params=NO_COULOMB)
+        r_d = simulate(disc, 0.25, dt=1e-4, inputs={"q_ref": 0.01}, params=NO_COULOMB)
         diffs.append(np.max(np.abs(r_d["q"] - r_c["q"])))
     assert diffs[0] < 0.05 * 0.01
     assert diffs[1] < diffs[0] / 2  # first-order convergence in Ts
@@ -107,6 +108,6 @@ def test_constant_torque_disturbance_is_rejected(k_ip):
     loop = servo_loop(DRIVE, 1.0, gains, position_integral=k_ip > 0)
     assert len(loop.states) == (6 if k_ip else 5)
     load = {"q_ref": 0.1, "tau_ff": lambda t: -20.0 * (t >= 1.0)}
-    res = loop.simulate(2.5, dt=5e-4, inputs=load)
+    res = simulate(loop, 2.5, dt=5e-4, inputs=load)
     assert np.max(np.abs(res["q"] - 0.1)[res.t > 1.0]) > 1e-3  # it was disturbed
     assert res["q"][-1] == pytest.approx(0.1, abs=1e-6)

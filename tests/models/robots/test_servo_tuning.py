@@ -11,6 +11,7 @@ from mbd.models.robots.servo_tuning import (
     TuningError,
     tune_cascade,
 )
+from mbd.simulation import simulate
 
 DRIVE = DCDrive()
 J_LOAD = 1.0
@@ -39,7 +40,7 @@ def test_simulated_step_of_the_tuned_ir_loop_meets_the_spec(spec, Ts):
     design = tune_cascade(DRIVE, J_LOAD, spec, Ts=Ts, joint="q1")
     loop = servo_loop(DRIVE, J_LOAD, design.gains, Ts=Ts)
     dt = 1e-4 if Ts is None else Ts
-    res = loop.simulate(0.8, dt=dt, inputs={"q_ref": STEP}, params=NO_COULOMB)
+    res = simulate(loop, 0.8, dt=dt, inputs={"q_ref": STEP}, params=NO_COULOMB)
     overshoot, settling = step_metrics(res.t, res["q"], STEP)
     assert overshoot <= spec.overshoot + OVERSHOOT_TOLERANCE
     if spec.settling_time is not None:

@@ -18,6 +18,7 @@ from mbd.models.vehicles.bus_steering import (
     ackermann_bus_eps,
     ackermann_bus_eps_closed_loop,
 )
+from mbd.simulation import simulate
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +144,7 @@ def test_sampled_loop_is_stable_and_as_fast_as_the_design(bus, loop):
 
 @pytest.mark.slow
 def test_tracks_the_lane_change_and_the_curve(bus):
-    res = bus.simulate(30.0)
+    res = simulate(bus, 30.0)
     err = res["y_s"] - res["y_ref"]
     assert np.max(np.abs(err)) < TRACKING_BOUND
     assert abs(err[-1]) < 1e-3  # back on the wire after the curve
@@ -159,7 +160,7 @@ def test_tracks_the_lane_change_and_the_curve(bus):
 def test_heavy_bus_tracks_within_the_bound(bus):
     """The heaviest bus (worst lane-change lag); 2 ms steps (the 1 ms current loop
     stays well inside RK4's stability region)."""
-    res = bus.simulate(30.0, params={"m": MASS_RANGE[1]}, dt=2e-3)
+    res = simulate(bus, 30.0, params={"m": MASS_RANGE[1]}, dt=2e-3)
     err = res["y_s"] - res["y_ref"]
     assert np.max(np.abs(err)) < TRACKING_BOUND
 

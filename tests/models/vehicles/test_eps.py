@@ -17,6 +17,7 @@ from mbd.models.vehicles.eps import (
     eps_lane_keeping,
     eps_plant,
 )
+from mbd.simulation import simulate
 
 
 def assist_torque(sys_, res):
@@ -41,7 +42,7 @@ def test_steady_state_assist_ratio_follows_the_boost_curve():
     t = np.array([a for lv in levels for a in (lv[0], lv[0] + 1e-6)][1:] + [30.0])
     torque = np.repeat([lv[1] for lv in levels], 2)
     speed = np.repeat([lv[2] for lv in levels], 2)
-    res = sys_.simulate(30.0, dt=2e-3, inputs={"T_driver": (t, torque), "speed": (t, speed)})
+    res = simulate(sys_, 30.0, dt=2e-3, inputs={"T_driver": (t, torque), "speed": (t, speed)})
     for t_end, T_d, v in [
         (6.0, 0.25, 0.0),
         (14.0, 3.0, 0.0),
@@ -63,7 +64,7 @@ def test_steady_state_assist_ratio_follows_the_boost_curve():
 
 def test_prescribed_driver_torque_is_reached():
     sys_ = eps("driver_torque", Ts=2e-3)
-    res = sys_.simulate(6.0, dt=2e-3)  # hand ramps to 0.3 rad, T_ref = 1.5 N m
+    res = simulate(sys_, 6.0, dt=2e-3)  # hand ramps to 0.3 rad, T_ref = 1.5 N m
     assert res["T_sensor"][-1] == pytest.approx(1.5, abs=1e-3)
     assert res["T_hand"][-1] == pytest.approx(1.5, abs=1e-3)
 
@@ -137,8 +138,11 @@ def test_angle_gains_place_the_polynomial_on_the_component_model():
 
 
 def test_angle_step_response():
-    res = eps("angle").simulate(
-        2.0, dt=1e-3, inputs={"delta_ref": lambda t: 0.01 * (t >= 0.1), "F_yf": 1500.0}
+    res = simulate(
+        eps("angle"),
+        2.0,
+        dt=1e-3,
+        inputs={"delta_ref": lambda t: 0.01 * (t >= 0.1), "F_yf": 1500.0},
     )
     d = res["delta"]
     assert np.max(d) <= 0.01 * 1.05  # overshoot below 5 %
@@ -149,7 +153,7 @@ def test_angle_step_response():
 def test_lane_keeping_converges_and_follows_a_curve():
     sys_ = load("eps_lane_keeping")
     curve = (np.array([0.0, 5.0, 5.001, 12.0]), np.array([0.0, 0.0, 1 / 250, 1 / 250]))
-    res = sys_.simulate(12.0, dt=1e-3, inputs={"kappa": curve})  # starts 0.5 m off centre
+    res = simulate(sys_, 12.0, dt=1e-3, inputs={"kappa": curve})  # starts 0.5 m off centre
     k5 = int(5.0 / 1e-3)
     assert abs(res["lateral_offset"][k5]) < 1e-2
     assert abs(res["lateral_offset"][-1]) < 2e-2
@@ -170,8 +174,8 @@ def test_yaw_stabilisation_reduces_the_lane_offset_entering_a_curve():
     curve = (np.array([0.0, 1.0, 1.001, 6.0]), np.array([0.0, 0.0, 0.01, 0.01]))
     peak = {}
     for k_yaw in (0.0, 0.05):
-        res = sys_.simulate(
-            6.0, dt=1e-3, inputs={"kappa": curve}, params={"k_yaw": k_yaw}, x0={"y": 0.0}
+        res = simulate(
+            sys_, 6.0, dt=1e-3, inputs={"kappa": curve}, params={"k_yaw": k_yaw}, x0={"y": 0.0}
         )
         peak[k_yaw] = np.max(np.abs(res["lateral_offset"]))
     assert peak[0.05] < 0.85 * peak[0.0]

@@ -26,6 +26,7 @@ from mbd.models.vehicles.paths import (
     reeds_shepp_path,
 )
 from mbd.models.vehicles.tracking import diff_drive_tracking
+from mbd.simulation import simulate
 
 rsplan_planner = pytest.importorskip("rsplan.planner")
 
@@ -160,7 +161,7 @@ def test_tracking_a_planned_path_reaches_the_goal(planner):
     goal = (1.0, 1.2, math.pi)
     path = planner((0.0, 0.0, 0.0), goal, 0.5)
     tr = path.trajectory(speed=0.25, dt=0.01, hold=2.0)
-    res = diff_drive_tracking(reference=tr, start=(0.0, 0.0, 0.0)).simulate(tr.t[-1], dt=0.01)
+    res = simulate(diff_drive_tracking(reference=tr, start=(0.0, 0.0, 0.0)), tr.t[-1], dt=0.01)
     end = (res["x_meas"][-1], res["y_meas"][-1], res["theta_meas"][-1])
     assert_reaches(end, goal, tol=1e-2)
 

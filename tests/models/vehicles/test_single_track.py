@@ -11,6 +11,7 @@ from mbd.models.vehicles.single_track import (
     yaw_rate_gain,
 )
 from mbd.models.vehicles.tyres import magic_formula, pacejka_lateral_force
+from mbd.simulation import simulate
 
 D = CAR_DATA
 L = D["l_f"] + D["l_r"]
@@ -35,7 +36,7 @@ def test_linearisation_equals_matrices(m, v):
 def test_steady_state_cornering_equals_analytic_formulas(v):
     """Simulate a constant steering angle to steady state (independent of the matrices)."""
     delta = 0.01
-    res = car(speed=v).simulate(4.0, dt=2e-3, inputs={"delta": delta})
+    res = simulate(car(speed=v), 4.0, dt=2e-3, inputs={"delta": delta})
     r_ss, a_y = res["yaw_rate"][-1], res["a_y"][-1]
     assert r_ss / delta == pytest.approx(
         yaw_rate_gain(D["m"], v, D["c_f"], D["c_r"], D["l_f"], D["l_r"]), rel=1e-8
@@ -82,8 +83,8 @@ def test_magic_formula_slope_and_peak():
 
 
 def test_pacejka_saturates_in_hard_cornering():
-    lin = car(tyre="linear").simulate(3.0, dt=2e-3, inputs={"delta": 0.1})
-    nl = car(tyre="pacejka").simulate(3.0, dt=2e-3, inputs={"delta": 0.1})
+    lin = simulate(car(tyre="linear"), 3.0, dt=2e-3, inputs={"delta": 0.1})
+    nl = simulate(car(tyre="pacejka"), 3.0, dt=2e-3, inputs={"delta": 0.1})
     fz_f = D["m"] * 9.81 * D["l_r"] / L
     assert np.max(np.abs(nl["F_yf"])) <= fz_f * (1 + 1e-9)
     assert abs(nl["a_y"][-1]) < 9.81 * 1.0001  # friction circle: |a_y| <= mu g

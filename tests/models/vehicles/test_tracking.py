@@ -23,6 +23,7 @@ from mbd.models.vehicles.tracking import (
     tracking_law,
 )
 from mbd.models.vehicles.trajectories import circle, figure_eight
+from mbd.simulation import simulate
 
 GAINS = {"zeta": 0.8, "a": 1.7, "b_gain": 12.0}
 
@@ -123,7 +124,7 @@ def test_lyapunov_controller_converges_with_nonincreasing_v(reference):
 @pytest.mark.parametrize("reference", [circle(1.0, 0.3, 40.0), figure_eight(duration=40.0)])
 def test_sampled_diff_drive_loop_converges(kind, reference):
     sys_ = diff_drive_tracking(kind=kind, reference=reference)
-    res = sys_.simulate(40.0, dt=0.01)
+    res = simulate(sys_, 40.0, dt=0.01)
     wmax = DIFF_DRIVE_DATA["omega_max"]
     assert np.max(np.abs(res["omega_l_cmd"])) <= wmax
     assert np.max(np.abs(res["omega_r_cmd"])) <= wmax
