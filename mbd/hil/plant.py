@@ -377,7 +377,7 @@ class FmuPlant(PlantSimulator):
 
 def plant_fmu(system: System, path, dt: float = 1e-3):
     """Write the plant FMU of ``system`` (FMI 2, RK4 sub-step ``dt``) to ``path``."""
-    from mbd.codegen.fmu.export import export_fmu
+    from mbd.codegen.fmu import export_fmu
 
     return export_fmu(system, path, fmi=2, part="plant", step=dt, validate=False)
 

@@ -183,7 +183,7 @@ class InProcessTarget:
         return k
 
     def _calibrate(self, m) -> int:
-        from mbd.codegen.errors import CodegenError
+        from mbd.codegen import CodegenError
 
         values = self.db.get_message_by_frame_id(CAL_ID).decode(bytes(m.data), decode_choices=False)
         index, value = int(values["cal_index"]), float(values["cal_value"])

@@ -18,9 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mbd.codegen import GeneratedCode, toolchain
+from mbd.codegen import GeneratedCode, generate_kernels, toolchain
 from mbd.codegen.binding import load_library
-from mbd.codegen.kernels import generate_kernels
 from mbd.events import require_no_events
 from mbd.simulation import (
     InputSpec,
