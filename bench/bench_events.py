@@ -24,6 +24,7 @@ import time
 from mbd.catalog import load
 from mbd.event_simulation import ChatteringError, simulate_events
 from mbd.models.hybrid import stick_slip
+from mbd.simulation import simulate
 
 
 def best(fn, repeats: int) -> tuple[float, object]:
@@ -37,7 +38,7 @@ def best(fn, repeats: int) -> tuple[float, object]:
 
 def chatter() -> int:
     try:
-        stick_slip(stiction=False).simulate(1.0)
+        simulate(stick_slip(stiction=False), 1.0)
     except ChatteringError as exc:
         return int(str(exc).split(": ")[1].split(" events")[0])
     raise RuntimeError("coulomb_slip did not chatter")
@@ -62,7 +63,7 @@ def main() -> None:
     print(f"coulomb_slip to its chattering error: {n} events, {t_chat:.3f} s CPU "
           f"(incl. the slip before), {n / t_chat:.0f} events/s")  # fmt: skip
     for name, stop in (("stick_slip", 5.0), ("bouncing_ball", 3.5)):
-        t_run, res = best(lambda name=name, stop=stop: load(name).simulate(stop), args.repeats)
+        t_run, res = best(lambda name=name, stop=stop: simulate(load(name), stop), args.repeats)
         events = [e for e in res.events if e.kind == "state"]
         extra = (t_run - per_interval * len(res.t)) / max(len(events), 1)
         print(

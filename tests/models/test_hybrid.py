@@ -49,6 +49,7 @@ import pytest
 from mbd.catalog import load
 from mbd.event_simulation import ChatteringError
 from mbd.models.hybrid import bouncing_ball, stick_slip
+from mbd.simulation import simulate
 
 
 def ball_impacts(h0, e, g, n):
@@ -63,7 +64,7 @@ def ball_impacts(h0, e, g, n):
 def test_bouncing_ball_impacts_equal_the_analytic_ones(h0, e):
     g = 9.81
     times, speeds, _ = ball_impacts(h0, e, g, 11)
-    res = bouncing_ball(h0=h0, e=e).simulate((times[-2] + times[-1]) / 2, dt=1e-4)
+    res = simulate(bouncing_ball(h0=h0, e=e), (times[-2] + times[-1]) / 2, dt=1e-4)
     times, speeds = times[:10], speeds[:10]
     impacts = [ev for ev in res.events if ev.causes == ("floor",)]
     assert len(impacts) == 10
@@ -85,7 +86,7 @@ def test_bouncing_ball_impacts_equal_the_analytic_ones(h0, e):
 def test_bouncing_ball_zeno_point_is_reported_as_chattering():
     _, _, t_inf = ball_impacts(1.0, 0.8, 9.81, 1)
     with pytest.raises(ChatteringError, match="indicator 'floor'") as info:
-        load("bouncing_ball").simulate(5.0)
+        simulate(load("bouncing_ball"), 5.0)
     t_stop = float(str(info.value).split("t = ")[1].split(" s")[0])
     assert t_stop == pytest.approx(t_inf, abs=1e-5)
 
@@ -133,7 +134,7 @@ def test_stick_slip_phases_equal_the_analytic_solution(params):
     m, k, F_s, F_c, v_b = (values[n] for n in ("m", "k", "F_s", "F_c", "v_belt"))
     stop = 5.0
     phases = stick_slip_phases(m, k, F_s, F_c, v_b, 0.0, 0.0, -1, stop)
-    res = model.simulate(stop, dt=1e-3, params=params)
+    res = simulate(model, stop, dt=1e-3, params=params)
     switches = [ev for ev in res.events if ev.modes_after != ev.modes_before]
     ends = [p[1] for p in phases if p[1] < stop]
     assert len(switches) == len(ends) >= 7
@@ -166,7 +167,7 @@ def test_coulomb_friction_without_stiction_is_reported_as_chattering():
     velocity back to zero (|k x| < F_c there), so no mode is consistent."""
     model = stick_slip(stiction=False)
     with pytest.raises(ChatteringError, match="'coulomb_slip' chatters .*'slip_velocity'") as info:
-        model.simulate(3.0)
+        simulate(model, 3.0)
     assert "\n" not in str(info.value) and "modes taking [-1.0, 1.0]" in str(info.value)
     # it stops at the first arrival at belt speed, the end of the first slip phase (50
     # events there, the default bound, not minutes of integration)
