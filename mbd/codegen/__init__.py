@@ -12,7 +12,8 @@ Public API (each name is imported on first use):
   :func:`compile_objects`, through :mod:`mbd.codegen.toolchain` with its flags
   :data:`STRICT_CFLAGS` (``$CC``, ``$CFLAGS``, ``$LDFLAGS`` honoured);
 - running it from Python (:mod:`mbd.codegen.binding`): :class:`CompiledController`, one
-  instance of the generated C API through ctypes;
+  instance of the generated C API through ctypes; :func:`load_library` loads a built
+  library through a copy named by its content (a rebuilt one is never the stale one);
 - errors (:mod:`mbd.codegen.errors`): :class:`CodegenError` and its children
   :class:`BuildError` (and its :class:`CompileError`), :class:`NoSuchPartition`,
   :class:`NotACIdentifier`.
@@ -47,7 +48,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "mbd.codegen.kernels": ["KernelSource", "generate_kernels"],
         "mbd.codegen.build": ["build_shared", "compile_objects"],
         "mbd.codegen.toolchain": ["STRICT_CFLAGS"],
-        "mbd.codegen.binding": ["CompiledController"],
+        "mbd.codegen.binding": ["CompiledController", "load_library"],
         "mbd.codegen.errors": [
             "BuildError",
             "CodegenError",

@@ -18,8 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mbd.codegen import GeneratedCode, generate_kernels, toolchain
-from mbd.codegen.binding import load_library
+from mbd.codegen import GeneratedCode, generate_kernels, load_library, toolchain
 from mbd.events import require_no_events
 from mbd.simulation import (
     InputSpec,
