@@ -18,6 +18,7 @@ import pytest
 
 from mbd.catalog import CATALOG, load
 from mbd.metadata import Metadata, MetadataError, Stimulus
+from mbd.simulation import simulate
 from mbd.system import Continuous, Discrete, InconsistentSystem, Parameter, Signal, System
 
 META = {
@@ -220,7 +221,7 @@ def test_typed_metadata():
 def test_default_stimulus_drives_the_simulation():
     """The typed series is what MIL uses for an input that a run does not give."""
     s = hybrid()
-    res = s.simulate(1.0, dt=0.01)
+    res = simulate(s, 1.0, dt=0.01)
     assert np.allclose(res["r"], np.interp(res.t, [0, 0.5, 1.0], [0, 1, 1]))
 
 
@@ -327,7 +328,7 @@ def _stages(system: System, tmp):
     from mbd.sil.runner import run_sil
     from mbd.sil.scenario import Scenario
 
-    system.simulate(0.01)
+    simulate(system, 0.01)
     yield "simulate"
     if system.discrete is not None:
         gen = generate(system, tmp / "code")
