@@ -9,7 +9,7 @@ Run:  .venv/bin/python bench/bench_modelica.py --msl PATH/ModelicaStandardLibrar
   in a temporary folder), split into rumoca's load and mbd's translation and flattening;
 - import time, warm: a fresh process with rumoca's parse cache on disk filled, and again
   in the same process (the session kept, as a test session or a long-lived tool has it);
-- MIL: wall time of ``System.simulate`` over the class's experiment (StopTime, Interval)
+- MIL: wall time of ``mbd.simulation.simulate`` over the class's experiment (StopTime, Interval)
   with RK4 and with CVODES (rtol 1e-6), beside rumoca's own simulator
   (``rumoca.Model.simulate``, its default solver) on the same model, same stop time and
   output interval, in the same run; the ratio is rumoca's time over mbd's.
@@ -86,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     from mbd.models.modelica import import_class
     from mbd.models.modelica.importer import experiment_settings
     from mbd.models.modelica.library import load_dae_json, parse_class_spec, session
+    from mbd.simulation import simulate
 
     print(f"rumoca {rumoca.version()}, MSL {args.msl}")
     header = (f"{'model':<52} {'cold':>7} {'warm':>7} {'again':>7} {'mbd':>6}  "
@@ -105,8 +106,8 @@ def main(argv: list[str] | None = None) -> int:
         load = _best(lambda sp=spec: load_dae_json(sp), args.repeat)  # rumoca, session kept
         stop, rk4 = experiment_settings(system, None, None, "rk4")
         _, cv = experiment_settings(system, None, None, "cvodes")
-        t_rk4 = _best(lambda s=system, o=rk4, st=stop: s.simulate(st, **o), args.repeat)
-        t_cv = _best(lambda s=system, o=cv, st=stop: s.simulate(st, **o), args.repeat)
+        t_rk4 = _best(lambda s=system, o=rk4, st=stop: simulate(s, st, **o), args.repeat)
+        t_cv = _best(lambda s=system, o=cv, st=stop: simulate(s, st, **o), args.repeat)
         rm = session(spec).load(str(spec.file), model=spec.name)
         t_rm = _best(lambda m=rm, st=stop, o=cv: m.simulate(t=(0.0, st), dt=o["dt"]), args.repeat)
         cold_s = f"{cold:7.2f}" if cold is not None else "      -"

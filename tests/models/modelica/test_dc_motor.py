@@ -19,6 +19,7 @@ import pytest
 import mbd.models.modelica
 from mbd.models.dc_motor import dc_motor
 from mbd.models.modelica import import_class
+from mbd.simulation import simulate
 
 MO = Path(mbd.models.modelica.__file__).with_name("DCMotorDrive.mo")
 
@@ -64,8 +65,8 @@ def _coordinates(system, phi, w, i):
 def test_same_simulation_to_1e_10(systems):
     mbd_sys, mo_sys = systems
     u = {"u": lambda t: 12.0 * np.sin(20 * t) + 6.0}
-    a = mbd_sys.simulate(0.5, dt=1e-3, inputs=u)
-    b = mo_sys.simulate(0.5, dt=1e-3, inputs=u)
+    a = simulate(mbd_sys, 0.5, dt=1e-3, inputs=u)
+    b = simulate(mo_sys, 0.5, dt=1e-3, inputs=u)
     for name in ("phi", "w", "i"):
         scale = max(1.0, np.abs(a[name]).max())
         np.testing.assert_allclose(b[name], a[name], rtol=0, atol=1e-10 * scale)
@@ -81,8 +82,8 @@ def test_msl_drive_under_mbds_speed_pi_equals_dc_motor_speed_pi(msl_path, monkey
     mbd_loop, msl_loop = dc_motor_speed_pi(), msl_dc_motor_speed_pi()
     assert msl_loop.discrete.Ts == mbd_loop.discrete.Ts == 1e-3
     ref = {"w_ref": lambda t: 20.0 if t < 0.25 else -30.0}  # a step into the voltage limit
-    a = mbd_loop.simulate(0.5, inputs=ref)
-    b = msl_loop.simulate(0.5, inputs=ref)
+    a = simulate(mbd_loop, 0.5, inputs=ref)
+    b = simulate(msl_loop, 0.5, inputs=ref)
     for name in ("w", "i"):
         scale = max(1.0, np.abs(a[name]).max())
         np.testing.assert_allclose(b[name], a[name], rtol=0, atol=1e-10 * scale)

@@ -21,6 +21,7 @@ import pytest
 from mbd.models.errors import NonlinearLoop
 from mbd.models.modelica import ModelicaSourceError, UnsupportedConstruct, import_class
 from mbd.models.modelica.compare import read_result_csv, read_signal_list, tube_check
+from mbd.simulation import simulate
 
 #: The examples mbd cannot reproduce yet: (reason, exception type, a pattern of its message
 #: naming the construct).  Each is checked: the import must fail with that exception and
@@ -145,8 +146,13 @@ def test_example_inside_the_reference_tube(name, msl_path, msl_reference):
         pytest.xfail(reason)
     system = import_class(name, modelica_path=[msl_path])
     assert system.metadata["modelica"]["experiment"].get("StopTime") == settings["StopTime"]
-    res = system.simulate(
-        settings["StopTime"], dt=settings["Interval"], method="cvodes", rtol=1e-8, atol=1e-10
+    res = simulate(
+        system,
+        settings["StopTime"],
+        dt=settings["Interval"],
+        method="cvodes",
+        rtol=1e-8,
+        atol=1e-10,
     )
     ir = {modelica: ir for ir, modelica in system.metadata["paths"].items()}
     t_ref, ref = read_result_csv(folder / f"{name.rsplit('.', 1)[-1]}.csv")

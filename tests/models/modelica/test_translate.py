@@ -21,6 +21,7 @@ from mbd.models.modelica import (
     import_class,
 )
 from mbd.models.modelica.dae import DaeDocument
+from mbd.simulation import simulate
 
 FEATURES = """\
 model Features
@@ -108,7 +109,7 @@ def test_for_equations_and_arrays_match_the_analytic_solution(tmp_path):
     spec, _ = _mo(tmp_path, DECAY, "Decay")
     sys_ = import_class(spec)
     assert sorted(s.name for s in sys_.states) == ["x_1", "x_2", "x_3"]
-    res = sys_.simulate(1.0, dt=0.01, method="cvodes", rtol=1e-10, atol=1e-12)
+    res = simulate(sys_, 1.0, dt=0.01, method="cvodes", rtol=1e-10, atol=1e-12)
     for i, k in enumerate(sys_.parameter_vector(), start=1):
         assert k == float(i)
         np.testing.assert_allclose(res[f"x_{i}"], np.exp(-k * res.t), rtol=1e-7, atol=1e-9)
@@ -212,7 +213,7 @@ def test_no_event_and_start_time_zero_are_taken_as_written(tmp_path):
     sys_ = import_class(spec)
     assert list(sys_.parameter_names) == []  # t0 was decided
     assert list(sys_.metadata["modelica"]["decided"]) == ["`time < t0` = false for every t >= 0"]
-    res = sys_.simulate(0.4, dt=1e-3, method="cvodes", rtol=1e-10, atol=1e-12)
+    res = simulate(sys_, 0.4, dt=1e-3, method="cvodes", rtol=1e-10, atol=1e-12)
     t_cross = 0.5  # x = 1 - t until x = 0.5, then x = 0.5 - 2 (t - 0.5)
     expected = np.where(res.t < t_cross, 1 - res.t, 0.5 - 2 * (res.t - t_cross))
     np.testing.assert_allclose(res["x"], expected, atol=1e-8)
