@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+import sys
 
 import cantools
 import numpy as np
@@ -22,7 +23,7 @@ def test_generated_dbc_carries_names_units_ranges_and_cycle_time(pi_system):
     u = commands.get_signal_by_name("u")
     assert (r.unit, y.unit, u.unit) == ("rad", "rad", "N m")
     assert (y.minimum, y.maximum, u.minimum, u.maximum) == (-10, 10, -5, 5)
-    assert r.minimum is None and r.maximum is None
+    assert (r.minimum, r.maximum) == (-sys.float_info.max, sys.float_info.max)  # open
     assert r.comment == "reference"
     assert all(s.is_float and s.length == 64 for s in (r, y, u))
 

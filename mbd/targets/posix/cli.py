@@ -38,6 +38,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
         "runtime static "
         f"{result.info['runtime_static_bytes']} B"
     )
+    if result.a2l:
+        print(f"a2l: {result.a2l} (ASAM MCD-2 MC, addresses from the executable)")
     print(f"run: {result.executable} --help")
     return 0
 

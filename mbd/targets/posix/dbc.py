@@ -5,7 +5,10 @@ the last bit: each controller input and output is an IEEE float64 signal (8 byte
 eight per CAN FD frame.  Sensor frames (``<model>_in<k>``, IDs from 0x100) are sent by the
 node ``plant``, command frames (``<model>_out<k>``, IDs from 0x200) by the controller;
 names, units, ranges (``[min|max]``), descriptions and the cycle time (``GenMsgCycleTime``)
-come from the model.
+come from the model; a bound the model leaves open is written as the float64 limit
+(``FLOAT64_LIMIT``), the range the A2L gives the same signal.  Two standard identifiers
+are reserved for XCP on CAN (``XCP_CMD_ID`` from the master, ``XCP_RES_ID`` from the
+controller), unless the DBC names frames ``<model>_xcp_cmd`` and ``<model>_xcp_res``.
 
 A user DBC may use scaled integers instead.  :func:`bus_layout` checks any DBC against
 the controller before code is generated: every frame has its own identifier, every input
@@ -32,6 +35,7 @@ import contextlib
 import logging
 import math
 import re
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,10 +55,18 @@ __all__ = [
     "load_dbc",
     "SENSOR_ID_BASE",
     "COMMAND_ID_BASE",
+    "FLOAT64_LIMIT",
+    "XCP_CMD_ID",
+    "XCP_RES_ID",
 ]
 
 SENSOR_ID_BASE = 0x100
 COMMAND_ID_BASE = 0x200
+# XCP on CAN (ASAM MCD-1 XCP): the last two standard identifiers below 0x7FF, the lowest
+# priority on the bus, so calibration traffic never delays a sensor or command frame
+XCP_CMD_ID = 0x7F0
+XCP_RES_ID = 0x7F1
+FLOAT64_LIMIT = sys.float_info.max  # an open bound, written [-max|max] (DBC has no "none")
 _PER_FRAME = 8  # float64 signals per CAN FD frame (64 bytes)
 _FD_LENGTHS = (8, 12, 16, 20, 24, 32, 48, 64)
 _EXTENDED_FLAG = 0x80000000  # bit 31 of a DBC frame identifier: 29-bit (extended) format
@@ -125,7 +137,8 @@ def controller_of(system: System) -> Discrete:
 
 
 def _num(x: float) -> str:
-    return repr(float(x)) if not float(x).is_integer() else str(int(x))
+    x = float(x)
+    return str(int(x)) if x.is_integer() and abs(x) < 1e15 else repr(x)
 
 
 def _quote(text: str) -> str:
@@ -153,10 +166,8 @@ def generate_dbc(system: System) -> str:
             length = next(n for n in _FD_LENGTHS if n >= 8 * len(chunk))
             lines.append(f"BO_ {fid} {model}_{tag}{k // _PER_FRAME}: {length} {sender}")
             for j, s in enumerate(chunk):
-                lo = 0 if s.min is None else s.min
-                hi = 0 if s.max is None else s.max
-                if s.min is None or s.max is None:
-                    lo = hi = 0  # DBC has no half-open range: [0|0] means none
+                lo = -FLOAT64_LIMIT if s.min is None else s.min
+                hi = FLOAT64_LIMIT if s.max is None else s.max
                 lines.append(
                     f" SG_ {s.name} : {64 * j}|64@1- (1,0) [{_num(lo)}|{_num(hi)}] "
                     f'"{_quote(s.unit)}" {receiver}'
@@ -225,7 +236,7 @@ def _bits(sig) -> set[int]:
 
 
 def _intersect(a: float | None, b: float | None, pick) -> float | None:
-    vals = [v for v in (a, b) if v is not None]
+    vals = [v for v in (a, b) if v is not None and abs(v) != FLOAT64_LIMIT]  # open bounds
     return pick(vals) if vals else None
 
 

@@ -9,6 +9,10 @@
 #include "{{ can }}.h"
 
 static {{ model }}_t instance;
+/* The inputs and outputs of the newest step, in static storage: the A2L's MEASUREMENTs
+ * address them (and instance's parameters and states) at fixed locations. */
+static {{ model }}_inputs_t step_inputs;
+static {{ model }}_outputs_t step_outputs;
 
 static const double input_start[{{ inputs | length }}] = { {% for s in inputs %}{{ s.start | c_double }}{{ ", " if not loop.last }}{% endfor %} };
 static const double input_min[{{ inputs | length }}] = { {% for s in inputs %}{{ "NAN" if s.lo is none else s.lo | c_double }}{{ ", " if not loop.last }}{% endfor %} };
@@ -35,11 +39,9 @@ static int get_param(int index, double *value)
 
 static void step(const double *u, double *y)
 {
-    {{ model }}_inputs_t in;
-    {{ model }}_outputs_t out;
-{% for s in inputs %}    in.{{ s.name }} = u[{{ loop.index0 }}];
-{% endfor %}    {{ model }}_step(&instance, &in, &out);
-{% for s in outputs %}    y[{{ loop.index0 }}] = out.{{ s.name }};
+{% for s in inputs %}    step_inputs.{{ s.name }} = u[{{ loop.index0 }}];
+{% endfor %}    {{ model }}_step(&instance, &step_inputs, &step_outputs);
+{% for s in outputs %}    y[{{ loop.index0 }}] = step_outputs.{{ s.name }};
 {% endfor %}}
 
 static void guard_counts(unsigned long counts[RT_GUARD_COUNTERS])
