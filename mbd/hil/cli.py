@@ -187,6 +187,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     from mbd.hil.faults import parse_fault
     from mbd.hil.lifecycle import watch_parent
     from mbd.hil.plant import Sensors
+    from mbd.hil.recording_formats import parse_formats
     from mbd.hil.report import sil_reference, write_report
     from mbd.hil.session import HilConfig, run_session
     from mbd.hil.tuning import parse_tune
@@ -197,6 +198,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     bus = parse_bus(args.bus)
     faults = [parse_fault(f) for f in args.fault or []]
     tuning = [parse_tune(t) for t in args.tune or []]
+    formats = parse_formats(args.format)
     if bus.kind == "udp_multicast" and not in_private_netns():
         return _in_netns(args)
     watch_parent()  # a re-executed session dies with the command that started it
@@ -234,6 +236,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
         seed=args.seed,
         plant=args.plant,
         fmu=Path(args.fmu) if args.fmu else None,
+        formats=formats,
     )
     result = run_session(system, cfg)
     compare = not args.no_sil and not faults and not tuning and sensors.ideal
@@ -280,6 +283,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--period", help="sample period, e.g. 1ms (default: the controller's Ts)")
     p.add_argument("--record", help="recording directory (default out/hil_MODEL/recording)")
+    p.add_argument(
+        "--format",
+        default="asc",
+        help="bus log formats, comma separated: asc (always), blf, mf4 (frames, decoded "
+        "signals and the plant's signals as ASAM MDF 4); default asc",
+    )
     p.add_argument("--workdir", help="build and SIL directory (default out/hil_MODEL)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument(

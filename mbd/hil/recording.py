@@ -4,6 +4,9 @@ Files in the recording directory:
 
 - ``frames.asc``: every frame on the bus (sent ``Tx``, received ``Rx``), python-can's ASC
   writer (Vector ASCII log, readable with ``can.ASCReader``);
+- ``frames.blf``, ``recording.mf4`` (with ``formats`` ``blf``, ``mf4``): the same frames as
+  Vector BLF, and an ASAM MDF 4 file with the frames as bus logging, their decoded
+  signals and the plant's signals (:mod:`mbd.hil.recording_formats`);
 - ``signals.csv``: the plant simulator's decoded signals, one row per plant step (time,
   plant states and outputs, the commands it applied, the external inputs);
 - ``session.json``: metadata (versions, model hash, parameters, bus, options), written at
@@ -11,8 +14,9 @@ Files in the recording directory:
 - ``target_log.csv``, ``target_stats.json``, ``target_stderr.txt``: the target's own
   cycle log, statistics and messages.
 
-Both logs are flushed at least every ``flush_interval`` seconds of wall time, so a crash,
-a kill or Ctrl-C leaves everything up to that point on disk.
+The logs are flushed at least every ``flush_interval`` seconds of wall time, so a crash,
+a kill or Ctrl-C leaves everything up to that point on disk (MF4: up to its last rewrite,
+see :class:`~mbd.hil.recording_formats.Mf4Log`).
 """
 
 from __future__ import annotations
@@ -59,8 +63,13 @@ class Recorder:
         metadata: dict[str, Any],
         *,
         flush_interval: float = 0.05,
+        formats: Sequence[str] = ("asc",),
+        database=None,
+        units: dict[str, str] | None = None,
     ) -> None:
         import can
+
+        from mbd.hil.recording_formats import BlfLog, Mf4Log
 
         self.dir = Path(directory)
         self.dir.mkdir(parents=True, exist_ok=True)
@@ -72,6 +81,13 @@ class Recorder:
         self._csv_file = self.signals_path.open("w", newline="")
         self._csv = csv.writer(self._csv_file)
         self._csv.writerow(["time", *signal_names])
+        self.formats = tuple(formats)
+        self._logs: list = []  # BLF and MF4 beside the ASC log
+        if "blf" in self.formats:
+            self._logs.append(BlfLog(self.dir / "frames.blf"))
+        if "mf4" in self.formats:
+            self.mf4 = Mf4Log(self.dir / "recording.mf4", database, signal_names, units or {})
+            self._logs.append(self.mf4)
         self.flush_interval = flush_interval
         self._last_flush = time.monotonic()
         self.frames = 0
@@ -93,12 +109,16 @@ class Recorder:
         """Log one frame (``msg.timestamp`` is its wall-clock time)."""
         msg.is_rx = not sent
         self._asc.on_message_received(msg)
+        for log in self._logs:
+            log.frame(msg)
         self.frames += 1
         self._maybe_flush()
 
     def row(self, t: float, values: np.ndarray) -> None:
         """Log one plant step."""
         self._csv.writerow([repr(t), *map(repr, values.tolist())])
+        if "mf4" in self.formats:
+            self.mf4.row(t, values)
         self.rows += 1
         self._maybe_flush()
 
@@ -111,6 +131,8 @@ class Recorder:
     def flush(self) -> None:
         self._asc.file.flush()
         self._csv_file.flush()
+        for log in self._logs:
+            log.flush()
 
     def write_metadata(self) -> None:
         path = self.dir / "session.json"
@@ -122,5 +144,9 @@ class Recorder:
         """Flush and close both logs, complete the metadata with ``outcome``."""
         self._asc.stop()
         self._csv_file.close()
+        for log in self._logs:
+            log.close()
+        if "mf4" in self.formats and self.mf4.error:
+            outcome = {**outcome, "mf4_error": self.mf4.error}
         self.metadata.update(outcome, complete=True, frames=self.frames, rows=self.rows)
         self.write_metadata()

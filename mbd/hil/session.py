@@ -89,6 +89,7 @@ class HilConfig:
     keep_trace: bool = True  # False (soaks): rows only in the recording, bounded memory
     plant: str = "casadi"  # or "fmu": the plant FMU through fmpy
     fmu: Path | None = None  # the plant FMU (default: exported into the workdir)
+    formats: Sequence[str] = ("asc",)  # recording formats: asc, blf, mf4 (recording_formats)
 
 
 @dataclass
@@ -321,6 +322,7 @@ def _metadata(system: System, cfg: HilConfig, period: float) -> dict[str, Any]:
         priority=cfg.priority,
         pacing=cfg.pacing,
         seed=cfg.seed,
+        formats=list(cfg.formats),
     )
     return {
         "model": system.name,
@@ -468,7 +470,12 @@ class Session:
     def _open_recording(self) -> None:
         rec_dir = self.record_dir
         self.rec = Recorder(
-            rec_dir, self.plant.signal_names, _metadata(self.system, self.cfg, self.period)
+            rec_dir,
+            self.plant.signal_names,
+            _metadata(self.system, self.cfg, self.period),
+            formats=self.cfg.formats,
+            database=self.target.layout.database,
+            units=dict(self.plant.units),
         )
         self._resources.callback(self._close_recording)
         (rec_dir / "summary.json").unlink(missing_ok=True)  # an earlier session's

@@ -167,10 +167,12 @@ def test_every_address_is_the_symbol_plus_the_member_offset(pi_target, capfd, ca
 
 
 @pytest.mark.netns
-def test_running_target_holds_the_values_at_the_a2l_addresses(pi_target, pi_system, udp_peer):
+def test_running_target_holds_the_values_at_the_a2l_addresses(
+    pi_target, pi_system, udp_peer, tmp_path
+):
     with ElfImage(pi_target.executable) as image:
         entries = {e.name: e.address for e in a2l_entries(pi_system, pi_target.layout, image)}
-    proc = start_target(pi_target.executable, "--lockstep")
+    proc = start_target(pi_target.executable, "--lockstep", "--stats", str(tmp_path / "s.json"))
 
     def peek(name: str) -> float:
         with open(f"/proc/{proc.pid}/mem", "rb") as mem:
