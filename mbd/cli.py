@@ -157,7 +157,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         outputs = outputs or list(res.signals)[:8]
     elif args.variables:
         raise UsageError("--variables chooses the variables of a Modelica class only")
-    if args.out:
+    if args.out and args.out.suffix.lower() == ".mf4":
+        from mbd.mdf_export import write_mf4
+
+        print(f"wrote {write_mf4(res, args.out)}")
+    elif args.out:
         print(f"wrote {res.to_csv(args.out)}")
     if args.plot:
         print(f"wrote {res.plot(args.plot)}")
@@ -208,7 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_modelica_path(p)
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter value")
-    p.add_argument("--out", type=Path, help="write the result as CSV")
+    p.add_argument("--out", type=Path, help="write the result as CSV, or MF4 when it ends in .mf4")
     p.add_argument("--plot", type=Path, help="write a PNG plot")
     p.set_defaults(func=_cmd_simulate)
     for module in COMMAND_MODULES:
