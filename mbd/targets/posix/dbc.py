@@ -62,8 +62,8 @@ __all__ = [
 
 SENSOR_ID_BASE = 0x100
 COMMAND_ID_BASE = 0x200
-# XCP on CAN (ASAM MCD-1 XCP): the last two standard identifiers below 0x7FF, the lowest
-# priority on the bus, so calibration traffic never delays a sensor or command frame
+# XCP on CAN (ASAM MCD-1 XCP): near the top of the standard range, far above the sensor,
+# command and calibration frames, so XCP frames lose arbitration to all of them
 XCP_CMD_ID = 0x7F0
 XCP_RES_ID = 0x7F1
 FLOAT64_LIMIT = sys.float_info.max  # an open bound, written [-max|max] (DBC has no "none")
@@ -236,7 +236,7 @@ def _bits(sig) -> set[int]:
 
 
 def _intersect(a: float | None, b: float | None, pick) -> float | None:
-    vals = [v for v in (a, b) if v is not None and abs(v) != FLOAT64_LIMIT]  # open bounds
+    vals = [v for v in (a, b) if v is not None]
     return pick(vals) if vals else None
 
 
@@ -292,9 +292,16 @@ def _check_value_type(sig, swhere: str, valtype: int | None) -> None:
 def _load(dbc_text: str, where: str) -> cantools.database.can.Database:
     try:
         with _quiet_overwrites():
-            return cantools.database.load_string(dbc_text, "dbc", strict=False)
+            db = cantools.database.load_string(dbc_text, "dbc", strict=False)
     except Exception as exc:  # cantools raises several unrelated types for bad text
         raise DbcError(f"{where}: does not parse: {exc}") from None
+    for sig in (s for m in db.messages for s in m.signals):
+        # the float64 range is how a DBC writes "no bound": the target has none to check
+        if sig.minimum is not None and abs(sig.minimum) == FLOAT64_LIMIT:
+            sig.minimum = None
+        if sig.maximum is not None and abs(sig.maximum) == FLOAT64_LIMIT:
+            sig.maximum = None
+    return db
 
 
 def _check_frame(msg, mwhere: str, owners: dict[tuple[int, bool], str]) -> None:
