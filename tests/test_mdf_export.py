@@ -2,20 +2,19 @@
 
 from __future__ import annotations
 
+import asammdf
 import numpy as np
-import pytest
 
 from mbd.catalog import load
 from mbd.cli import main
-
-asammdf = pytest.importorskip("asammdf")
+from mbd.simulation import simulate
 
 
 def test_simulate_writes_every_signal_unit_and_sample_to_mf4(tmp_path, capsys):
     out = tmp_path / "run.mf4"
     assert main(["simulate", "dc_motor_speed_pi", "--stop", "0.05", "--out", str(out)]) == 0
     assert f"wrote {out}" in capsys.readouterr().out
-    want = load("dc_motor_speed_pi").simulate(0.05)
+    want = simulate(load("dc_motor_speed_pi"), 0.05)
     mdf = asammdf.MDF(str(out))
     try:
         assert len(mdf.groups) == 1 and mdf.groups[0].channel_group.acq_name == want.model
