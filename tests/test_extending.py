@@ -33,6 +33,7 @@ SECTIONS = [
     "A friction law",
     "A robot",
     "A library model with state events",
+    "A Modelica class",
     "A Gamma region",
     "A CAN backend",
     "A target",
@@ -185,6 +186,22 @@ def test_a_model_with_state_events_switches_at_the_closed_form_times():
     T = np.asarray(run.signals["T"])
     assert T.max() <= 21.0 + 1e-6 and T[run.t > expected[0]].min() >= 19.0 - 1e-6
     assert list(_catalog_entries("A library model with state events", ns)) == ["thermostat"]
+
+
+def test_a_modelica_class_is_the_damped_oscillator_of_the_closed_form():
+    ns = run_section("A Modelica class")
+    oscillator = ns["oscillator"]
+    assert [p.name for p in oscillator.parameters] == ["m", "c", "d", "s0"]
+    m, c, d = 3.0, 40.0, 1.5  # another point than the page's, by modifier
+    run = oscillator.with_parameters(m=m, c=c, d=d).simulate(1.5, dt=1e-3, x0={"s": 0.2})
+    zeta, w_n = d / (2 * math.sqrt(c * m)), math.sqrt(c / m)
+    w_d = w_n * math.sqrt(1 - zeta**2)
+    t = np.asarray(run.t)
+    closed = 0.2 * np.exp(-zeta * w_n * t) * (np.cos(w_d * t) + zeta * w_n / w_d * np.sin(w_d * t))
+    assert np.abs(np.asarray(run.signals["s"]) - closed).max() < 1e-9
+    v = np.asarray(run.signals["v"])
+    energy = (m * v**2 + c * np.asarray(run.signals["s"]) ** 2) / 2
+    assert np.allclose(run.signals["energy"], energy, rtol=0, atol=1e-12)
 
 
 def test_a_gamma_region_proves_and_witnesses_a_family_with_a_known_margin():
