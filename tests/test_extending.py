@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mbd.simulation import simulate
+
 ROOT = Path(__file__).resolve().parents[1]
 EXTENDING = ROOT / "docs" / "EXTENDING.md"
 THEORY = ROOT / "docs" / "THEORY.md"
@@ -111,7 +113,7 @@ def test_a_component_rack_drive_moves_as_one_mass():
     m, J, r, F = 3.0, 2e-4, 0.01, 10.0
     assert ns["s_end"] == pytest.approx(F / (2 * (m + J / r**2)), abs=1e-9)
     heavier = ns["rack_drive"].with_parameters(pinion_J=4e-4, rack_r=0.02)
-    run = heavier.simulate(2.0, inputs={"F": 7.0})
+    run = simulate(heavier, 2.0, inputs={"F": 7.0})
     # rk4 is exact on the quadratic s(t)
     assert run.signals["slide_s"][-1] == pytest.approx(7.0 * 4 / (2 * (m + 4e-4 / 0.02**2)))
 
@@ -175,7 +177,7 @@ def test_a_robot_catalog_line_names_its_plant():
 
 def test_a_model_with_state_events_switches_at_the_closed_form_times():
     ns = run_section("A library model with state events")
-    run = ns["thermostat"]().simulate(300.0, dt=0.5)
+    run = simulate(ns["thermostat"](), 300.0, dt=0.5)
     tau, heat, cool = 60.0, math.log((25 - 19) / (25 - 21)), math.log((21 - 15) / (19 - 15))
     expected = [tau * math.log((25 - 18) / (25 - 21))]
     while expected[-1] < 300.0:
@@ -193,7 +195,7 @@ def test_a_modelica_class_is_the_damped_oscillator_of_the_closed_form():
     oscillator = ns["oscillator"]
     assert [p.name for p in oscillator.parameters] == ["m", "c", "d", "s0"]
     m, c, d = 3.0, 40.0, 1.5  # another point than the page's, by modifier
-    run = oscillator.with_parameters(m=m, c=c, d=d).simulate(1.5, dt=1e-3, x0={"s": 0.2})
+    run = simulate(oscillator.with_parameters(m=m, c=c, d=d), 1.5, dt=1e-3, x0={"s": 0.2})
     zeta, w_n = d / (2 * math.sqrt(c * m)), math.sqrt(c / m)
     w_d = w_n * math.sqrt(1 - zeta**2)
     t = np.asarray(run.t)
