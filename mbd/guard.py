@@ -32,7 +32,14 @@ import numpy as np
 
 from mbd.system import Discrete, ModelError, Signal
 
-__all__ = ["GuardCounts", "GuardError", "StepGuard", "input_fallback", "output_safe"]
+__all__ = [
+    "COUNTER_DESCRIPTIONS",
+    "GuardCounts",
+    "GuardError",
+    "StepGuard",
+    "input_fallback",
+    "output_safe",
+]
 
 
 class GuardError(ModelError):
@@ -66,12 +73,22 @@ def output_safe(s: Signal) -> float:
 
 @dataclass
 class GuardCounts:
-    """How often the guard replaced something, since the controller was reset."""
+    """How often the guard replaced something, since the controller was reset
+    (:data:`COUNTER_DESCRIPTIONS` says what each counts)."""
 
-    inputs_replaced: int = 0  # non-finite inputs replaced by their fallback
-    inputs_clamped: int = 0  # finite inputs outside [min, max] clamped to the range
-    states_held: int = 0  # steps whose update was not finite: the state kept its value
-    outputs_replaced: int = 0  # non-finite outputs replaced by their safe value
+    inputs_replaced: int = 0
+    inputs_clamped: int = 0
+    states_held: int = 0
+    outputs_replaced: int = 0
+
+
+#: What each counter of :class:`GuardCounts` counts (reports and FMU variables show it).
+COUNTER_DESCRIPTIONS = {
+    "inputs_replaced": "non-finite inputs replaced by their fallback",
+    "inputs_clamped": "finite inputs outside their range [min, max] clamped to it",
+    "states_held": "steps whose update was not finite, so the state kept its value",
+    "outputs_replaced": "non-finite outputs replaced by their safe value",
+}
 
 
 @dataclass(frozen=True)

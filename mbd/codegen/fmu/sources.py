@@ -12,6 +12,7 @@ kernels of the partition's two functions from :func:`mbd.codegen.kernels.generat
 
 from __future__ import annotations
 
+import math
 import shutil
 from pathlib import Path
 from typing import Any
@@ -58,7 +59,7 @@ def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dic
     loop = table.part == "loop"
     nscratch = {
         "plant": 7 * sizes["nx"] + sizes["nu"] + sizes["ny"],  # RK4, then the seeds
-        "controller": sizes["nz"],
+        "controller": sizes["nz"] + sizes["nu"] + sizes["ny"],  # z_next, guarded u, y
         "loop": 5 * sizes["nx"] + sizes.get("nuc", 0) + sizes.get("nud", 0) + sizes["nz"],
     }[table.part]
     return {
@@ -86,6 +87,25 @@ def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dic
         "hybrid": int(loop),
         "has_dd": int(plant),
         "me_refusal": table.me_refusal or "",
+        "guard_values": _guard_values(table.guard),
+    }
+
+
+def _guard_values(guard: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The guard's values for the template: an input without a bound is ``None`` there
+    (written as -HUGE_VAL or HUGE_VAL, since a double literal cannot be infinite)."""
+    if guard is None:
+        return None
+
+    def bound(x: float) -> float | None:
+        return float(x) if math.isfinite(x) else None
+
+    return {
+        "lo": [bound(x) for x in guard["lo"]],
+        "hi": [bound(x) for x in guard["hi"]],
+        "fallback": [float(x) for x in guard["fallback"]],
+        "safe": [float(x) for x in guard["safe"]],
+        "counters": guard["counters"],
     }
 
 

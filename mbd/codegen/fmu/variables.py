@@ -12,10 +12,21 @@ closed loop of both) into a :class:`VariableTable`.  Value references index one
     p            every parameter of the System (those the partition does not use stay
                  undeclared slots, folded at their nominal value)
     rk4_step     Co-Simulation sub-step       (plant)
+    guard.*      the guard's counters         (controller)
 
 (the closed loop: time, x, z, external inputs, plant outputs, controller outputs, p,
-rk4_step; see :func:`_loop_table`).  An output equal to the state of the same name is
-declared as that state with causality "output", since FMI names are unique.
+rk4_step, guard.*; see :func:`_loop_table`).  An output equal to the state of the same
+name is declared as that state with causality "output", since FMI names are unique.
+
+A controller's step is guarded as the generated ``<model>_step`` is (:mod:`mbd.guard`):
+:attr:`VariableTable.guard` holds the input ranges, fallbacks and output safe values the
+C code applies, and the counts are Float64 local variables ``guard.inputs_replaced``,
+``guard.inputs_clamped``, ``guard.states_held`` and ``guard.outputs_replaced``
+(``causality="local"``, ``variability="discrete"``, calculated), which an importer reads
+like any other variable; they start at 0 and are reset, saved and restored with the
+FMU's state.  Non-finite values cannot enter through ``fmi*Set*`` (they are refused,
+issue 15 observation 6), so rule 1 acts on what the FMU computes itself: the plant's
+outputs that a closed loop feeds to its controller.
 
 Declared variables appear in the modelDescription.xml in value-reference order, so
 FMI 2 positions and FMI 3 value references sort the same way.  The ModelStructure
@@ -28,7 +39,7 @@ import hashlib
 import json
 import math
 import uuid
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 import casadi as ca
@@ -37,11 +48,21 @@ from mbd.codegen.fmu.errors import UnsupportedFeature
 from mbd.codegen.fmu.features import discontinuities
 from mbd.codegen.fmu.sensitivities import sensitivity_functions
 from mbd.events import require_no_events
-from mbd.system import Signal, System
+from mbd.guard import COUNTER_DESCRIPTIONS, GuardCounts, StepGuard
+from mbd.system import Discrete, Signal, System
 
-__all__ = ["FmuVariable", "Unknown", "VariableTable", "select_part", "variable_table"]
+__all__ = [
+    "GUARD_PREFIX",
+    "FmuVariable",
+    "Unknown",
+    "VariableTable",
+    "select_part",
+    "variable_table",
+]
 
 STEP_NAME = "rk4_step"
+#: The guard's counters are the FMU variables GUARD_PREFIX + field of GuardCounts.
+GUARD_PREFIX = "guard."
 DEFAULT_STEP = 1e-3
 _GUID_NAMESPACE = uuid.UUID("6f1d2a52-3c1e-5b7a-9d0e-6d6264666d75")
 
@@ -122,6 +143,8 @@ class VariableTable:
     me_refusal: str | None  # why Model Exchange is not provided (None: it is)
     functions: dict[str, ca.Function] = field(repr=False, compare=False)
     wiring: dict[str, tuple[int, ...]] = field(default_factory=dict)  # loop: input slots
+    # controller, loop: what the controller's guard applies (see _guard), else None
+    guard: dict[str, Any] | None = None
 
     @property
     def declared(self) -> list[FmuVariable]:
@@ -293,6 +316,17 @@ class _Slots:
             description="Co-Simulation: largest fixed RK4 sub-step",
         )
 
+    def guard_counters(self) -> None:
+        """The counters of the controller's guard (Float64 locals, calculated, discrete)."""
+        self.mark("guard")
+        for f in fields(GuardCounts):
+            self.add(
+                name=GUARD_PREFIX + f.name,
+                kind="local",
+                description=f"controller guard (mbd.guard): {COUNTER_DESCRIPTIONS[f.name]}",
+                discrete=True,
+            )
+
     def checked(self) -> tuple[FmuVariable, ...]:
         """The variables, once their declared names are known to be unique."""
         names = [v.name for v in self.variables if v.declared]
@@ -302,6 +336,11 @@ class _Slots:
                 f"model '{self.system.name}': FMU variable names must be unique, but {dup} "
                 "name more than one of states, inputs, outputs and parameters; rename them in "
                 "the model"
+            )
+        if GUARD_PREFIX[:-1] in names:
+            raise UnsupportedFeature(
+                f"model '{self.system.name}': the variable name '{GUARD_PREFIX[:-1]}' is taken "
+                f"by the FMU's guard counters ({GUARD_PREFIX}*); rename it in the model"
             )
         return tuple(self.variables)
 
@@ -351,6 +390,20 @@ def _unknowns(
             deps += [layout["p"] + j for j in dp[i]]
         out.append(Unknown(first + i, tuple(sorted(deps))))
     return out
+
+
+def _guard(disc: Discrete, first_counter: int) -> dict[str, Any]:
+    """The values the controller's guard applies (:class:`mbd.guard.StepGuard`, in I/O
+    order; +-inf where an input has no bound) and the value reference of its first
+    counter."""
+    g = StepGuard.of(disc)
+    return {
+        "lo": g.lo.tolist(),
+        "hi": g.hi.tolist(),
+        "fallback": g.fallback.tolist(),
+        "safe": g.safe.tolist(),
+        "counters": first_counter,
+    }
 
 
 def variable_table(
@@ -416,6 +469,8 @@ def variable_table(
     slots.mark("step")
     if plant:
         slots.sub_step(step)
+    else:
+        slots.guard_counters()
     variables = slots.checked()
     layout = slots.layout
 
@@ -469,6 +524,7 @@ def variable_table(
             "provides Co-Simulation only, stepping at the sample period"
         ),
         functions=funcs,
+        guard=None if plant else _guard(partition, layout["guard"]),
     )
 
 
@@ -476,10 +532,10 @@ def _loop_table(system: System, step: float | None) -> VariableTable:
     """The closed loop (plant and sampled controller) for Co-Simulation, as MIL runs it.
 
     Value references: time, x, z, external inputs, plant outputs, controller outputs,
-    parameters, rk4_step.  The system's outputs are declared outputs; the other partition
-    outputs (the wires of the loop) are calculated locals.  Plant outputs equal to a
-    same-named state are that state.  Outputs list no dependencies (through the sampled
-    loop they depend on everything).
+    parameters, rk4_step, the guard's counters.  The system's outputs are declared
+    outputs; the other partition outputs (the wires of the loop) are calculated locals.
+    Plant outputs equal to a same-named state are that state.  Outputs list no
+    dependencies (through the sampled loop they depend on everything).
     """
     cont, disc = system.continuous, system.discrete
     step = _sub_step(step)
@@ -509,6 +565,7 @@ def _loop_table(system: System, step: float | None) -> VariableTable:
     slots.parameters(_used_parameters(cont.f, cont.g, disc.F, disc.G), discrete=False)
     slots.mark("step")
     slots.sub_step(step)
+    slots.guard_counters()
     variables = slots.checked()
     layout = slots.layout
     ext = [s.name for s in system.inputs]
@@ -565,4 +622,5 @@ def _loop_table(system: System, step: float | None) -> VariableTable:
         ),
         functions=funcs,
         wiring={"plant": wiring(cont, disc, "yd"), "controller": wiring(disc, cont, "y")},
+        guard=_guard(disc, layout["guard"]),
     )

@@ -1,3 +1,4 @@
+{% import "codegen/templates/guard.in.c" as guard %}
 {% set M = model.name %}{% set U = model.upper %}
 /* {{ M }}.h: controller of model '{{ M }}'.
 {% if model.description %}
@@ -97,10 +98,7 @@ typedef struct {
 
 /* What the step's guard replaced since {{ M }}_init(). */
 typedef struct {
-    unsigned long inputs_replaced;  /* non-finite inputs, replaced by their fallback */
-    unsigned long inputs_clamped;   /* finite inputs outside their range, clamped */
-    unsigned long states_held;      /* steps whose update was not finite (state kept) */
-    unsigned long outputs_replaced; /* non-finite outputs, replaced by their safe value */
+{{ guard.counters("    ") }}
 } {{ M }}_guard_t;
 
 /* One controller instance. */

@@ -115,10 +115,13 @@ def test_a_state_that_overflows_fails_the_step(call_worker, fmi):
 
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_a_controller_state_never_becomes_non_finite(call_worker, fmi):
-    w = _worker(call_worker, "pi", fmi, "CS")  # integral: vr 1, ref: 2, meas: 3
+    """The guard (mbd.guard) does not take an update that overflows: the step succeeds
+    with the integral kept and the command at its safe value (tests/codegen/fmu/
+    test_guard.py compares this with MIL)."""
+    w = _worker(call_worker, "pi", fmi, "CS")  # integral: vr 1, ref: 2, meas: 3, cmd: 4
     calls = _start(fmi, "CS") + [["set", [2, 3], [1e308, -1e308]], ["doStep", "now", 0.01]]
-    *_, step = _run(w, calls)
-    assert step["status"] == FAIL and "'integral' became inf" in step["log"][0]
+    *_, step, get = _run(w, [*calls, ["get", [1, 4]]])
+    assert step["status"] == OK and get["status"] == OK and get["out"] == [0.0, 0.0]
 
 
 # ------------------------------------------------------ observation 6: non-finite values
