@@ -64,6 +64,10 @@ class SessionError(ModelError):
     """A session that could not start or run (target build, start-up, bus)."""
 
 
+#: The longest --duration the target takes (rt_runtime.c, DURATION_MAX_S) [s].
+TARGET_DURATION_MAX = 1e9
+
+
 @dataclass
 class HilConfig:
     """How to run a session (see :func:`run_session`)."""
@@ -334,10 +338,23 @@ def _metadata(system: System, cfg: HilConfig, period: float) -> dict[str, Any]:
     }
 
 
+def _backstop_factor(cfg: HilConfig) -> int:
+    """The target's own end (its --duration) is a backstop well after the session's:
+    this many times the session's duration, plus 60 s."""
+    return 40 if cfg.lockstep else 1
+
+
 def _check_config(cfg: HilConfig) -> None:
     """Refuse a configuration that cannot run, before anything is built or opened."""
     if not (math.isfinite(cfg.duration) and cfg.duration > 0):
         raise SessionError(f"session duration must be > 0 s, got {cfg.duration}")
+    factor = _backstop_factor(cfg)
+    if cfg.duration * factor + 60 > TARGET_DURATION_MAX:
+        raise SessionError(
+            f"session duration {cfg.duration:g} s is too long: the target's backstop "
+            f"({factor} x duration + 60 s) would exceed its limit of "
+            f"{TARGET_DURATION_MAX:g} s; use at most {(TARGET_DURATION_MAX - 60) / factor:.10g} s"
+        )
     lossy = sorted({f.kind for f in cfg.faults if f.kind in ("drop", "corrupt", "duplicate")})
     if cfg.lockstep and lossy:
         raise SessionError(
@@ -496,7 +513,7 @@ class Session:
 
     def _target_command(self) -> list[Any]:
         cfg = self.cfg
-        backstop = cfg.duration * (40 if cfg.lockstep else 1) + 60
+        backstop = cfg.duration * _backstop_factor(cfg) + 60
         priority = cfg.priority if cfg.priority is not None else 0 if cfg.lockstep else 80
         return [
             self.target.executable,

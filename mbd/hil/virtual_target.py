@@ -4,10 +4,12 @@ For ``--bus virtual`` (tests, machines without network namespaces or CAN): the g
 controller C code (:mod:`mbd.codegen`, loaded with ctypes as in SIL) runs in a thread of
 the session process and speaks the target's protocol of :mod:`mbd.targets.posix`: the
 same DBC and calibration frames, lock-step (one step per complete set of sensor frames)
-or periodic with a watchdog, input and output saturation to the DBC ranges, safe outputs
+or periodic with a watchdog, saturation to the DBC ranges as the target's decoder and
+encoder do it (a finite sensor value is saturated, a non-finite one goes on to the
+controller's guard, :mod:`mbd.guard`; a NaN command leaves as the bound), safe outputs
 at the start, on a trip and at the stop, and a statistics JSON with the target's keys
-(counters, watchdog, events).  It is not the real-time executable: no SCHED_FIFO, and
-its timing says nothing about the target's.
+(counters, saturation, the guard's counts, watchdog, events).  It is not the real-time
+executable: no SCHED_FIFO, and its timing says nothing about the target's.
 """
 
 from __future__ import annotations
@@ -26,6 +28,18 @@ from mbd.hil.tuning import CAL_ACK_ID, CAL_ID
 from mbd.system import System
 
 __all__ = ["InProcessTarget"]
+
+
+def _saturate(v: float, lo: float, hi: float) -> tuple[float, bool]:
+    """``rt_saturate`` of the target's runtime: NaN becomes the lower bound (else the
+    upper, else 0), values beyond a bound the bound; whether it changed ``v``."""
+    if math.isnan(v):
+        return (lo if math.isfinite(lo) else hi if math.isfinite(hi) else 0.0), True
+    if v < lo:
+        return lo, True
+    if v > hi:
+        return hi, True
+    return v, False
 
 
 def _bounds(frames, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -86,6 +100,7 @@ class InProcessTarget:
             ),
             0,
         )
+        self.saturated = {"inputs": 0, "outputs": 0}
         self.cycles = self.steps = self.trips = self.recoveries = 0
         self.tripped = True
         self.cal = {"index": -1, "status": 0, "value": 0.0, "count": 0}
@@ -130,8 +145,10 @@ class InProcessTarget:
     def _send(self, y: np.ndarray) -> None:
         import can
 
-        y = np.where(np.isnan(y), np.where(np.isfinite(self.y_lo), self.y_lo, 0.0), y)
-        y = np.clip(y, self.y_lo, self.y_hi)
+        y = np.array(y, dtype=float)
+        for i in range(y.size):
+            y[i], changed = _saturate(float(y[i]), self.y_lo[i], self.y_hi[i])
+            self.saturated["outputs"] += changed
         frames = []
         for f in self.layout.tx:
             msg = self.db.get_message_by_frame_id(f.frame_id)
@@ -179,7 +196,10 @@ class InProcessTarget:
         values = self.db.get_message_by_frame_id(f.frame_id).decode(bytes(m.data))
         for s in f.signals:
             v = float(values[s.name])
-            self.u[s.index] = min(max(v, self.u_lo[s.index]), self.u_hi[s.index])
+            if math.isfinite(v):  # else the controller's guard replaces it, as on the target
+                v, changed = _saturate(v, self.u_lo[s.index], self.u_hi[s.index])
+                self.saturated["inputs"] += changed
+            self.u[s.index] = v
         return k
 
     def _calibrate(self, m) -> int:
@@ -284,6 +304,8 @@ class InProcessTarget:
             "skipped_cycles": 0,
             "exit": {"reason": "signal", "signal": "SIGTERM"},
             "frames": self.counters,
+            "saturated": dict(self.saturated),
+            "guard": vars(self.ctrl.guard),
             "watchdog": {
                 "cycles": self.watchdog,
                 "trips": self.trips,
