@@ -85,12 +85,19 @@ def _cmd_sil(args: argparse.Namespace) -> int:
             f"{'pass' if v.passed else 'FAIL'}  {v.name:<{width}}  {v.kind:<6}  "
             f"max abs {v.max_abs:.3e}  max rel {v.max_rel:.3e}  at t = {v.worst_time:.4f} s"
         )
+    bad_guard = res.guard_failures()
+    for g in bad_guard:
+        print(f"FAIL  {g.message}")
+    if not bad_guard:
+        counts = ", ".join(f"{g.name} {g.mil}" for g in res.guard)
+        print(f"guard (mbd.guard): the same counts in the model and the code: {counts}")
     for f, c in res.coverage.items():
         print(f"coverage {f}: {c['pct']}% of {c['lines']} lines")
     ratio = res.sil_seconds / max(res.mil_seconds, 1e-12)
     print(
         f"SIL {'PASSED' if res.passed else 'FAILED'} for {system.name}: "
         + (f"parameter(s) {', '.join(p.name for p in bad)} differ from the model; " if bad else "")
+        + (f"guard counter(s) {', '.join(g.name for g in bad_guard)} differ; " if bad_guard else "")
         + f"{len(res.verdicts) - len(res.failures())}/{len(res.verdicts)} signals within "
         f"tolerance, max rel error {res.summary()['max_rel_error']:.3e} ({real}); "
         f"SIL/MIL time {ratio:.2f}; report {index}"

@@ -1,4 +1,5 @@
-"""Back-to-back comparison of two runs, signal by signal, sample by sample."""
+"""Back-to-back comparison of two runs, signal by signal, sample by sample, and of what
+the controller's guard (:mod:`mbd.guard`) did in each."""
 
 from __future__ import annotations
 
@@ -7,10 +8,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from mbd.guard import COUNTER_DESCRIPTIONS, GuardCounts
 from mbd.sil.scenario import Scenario
 from mbd.simulation import SimulationResult
 
-__all__ = ["SignalVerdict", "compare_runs"]
+__all__ = ["GuardVerdict", "SignalVerdict", "compare_guards", "compare_runs"]
 
 
 @dataclass(frozen=True)
@@ -75,3 +77,47 @@ def compare_runs(
             )
         )
     return verdicts
+
+
+@dataclass(frozen=True)
+class GuardVerdict:
+    """One counter of the controller's guard in both runs.
+
+    The model and the generated code apply the same rules to the same inputs, so each
+    rule must have fired equally often in both; a count that differs means the two took
+    different branches (a range, fallback or safe value that differs, or a value that is
+    finite in one and not in the other), whatever the signals show.
+    """
+
+    name: str  # a field of mbd.guard.GuardCounts
+    mil: int
+    sil: int
+
+    @property
+    def passed(self) -> bool:
+        return self.mil == self.sil
+
+    @property
+    def description(self) -> str:
+        return COUNTER_DESCRIPTIONS[self.name]
+
+    @property
+    def message(self) -> str:
+        """One line for people: the counter, what it counts, both counts."""
+        return (
+            f"guard counter '{self.name}' ({self.description}): {self.sil} in the generated "
+            f"code, {self.mil} in the model"
+        )
+
+    def to_dict(self) -> dict:
+        return {
+            **asdict(self),
+            "passed": self.passed,
+            "description": self.description,
+            "message": self.message,
+        }
+
+
+def compare_guards(mil: GuardCounts, sil: GuardCounts) -> list[GuardVerdict]:
+    """The guard's counts of the MIL run against those of the SIL run, counter by counter."""
+    return [GuardVerdict(k, int(n), int(getattr(sil, k))) for k, n in asdict(mil).items()]

@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import ctypes
 from collections.abc import Mapping
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 
 from mbd.codegen import GeneratedCode, generate_kernels, load_library, toolchain
 from mbd.events import require_no_events
+from mbd.guard import GuardCounts
 from mbd.simulation import (
     InputSpec,
     SimulationError,
@@ -126,6 +128,16 @@ class CompiledLoop:
         self._defaults = self._lib.mbd_sil_loop_defaults
         self._defaults.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_double)]
         self._defaults.restype = ctypes.c_int
+        self._guard = self._lib.mbd_sil_loop_guard
+        self._guard.argtypes = [ctypes.POINTER(ctypes.c_ulong)]
+        self._guard.restype = None
+
+    @property
+    def guard(self) -> GuardCounts:
+        """What the controller's guard replaced in the last :meth:`run` (mbd.guard)."""
+        counts = (ctypes.c_ulong * len(fields(GuardCounts)))()
+        self._guard(counts)
+        return GuardCounts(*(int(c) for c in counts))
 
     def defaults(self) -> dict[str, float]:
         """The tunable parameters as the loop's ``<model>_init()`` leaves them, by the

@@ -1,4 +1,9 @@
-"""SIL reports: JSON and JUnit XML for CI, PNG plots and an HTML index for people."""
+"""SIL reports: JSON and JUnit XML for CI, PNG plots and an HTML index for people.
+
+Each report has the signal verdicts, the parameter checks and the counts of the
+controller's guard (:mod:`mbd.guard`) in the model and in the code, one JUnit test case
+per counter (``guard:inputs_clamped``, ...), which fails when the counts differ.
+"""
 
 from __future__ import annotations
 
@@ -43,8 +48,10 @@ def _plot(result: SilResult, name: str, path: Path) -> None:
 
 
 def _junit(result: SilResult) -> str:
-    tests = len(result.parameters) + len(result.verdicts)
-    failures = len(result.parameter_failures()) + len(result.failures())
+    tests = len(result.parameters) + len(result.verdicts) + len(result.guard)
+    failures = (
+        len(result.parameter_failures()) + len(result.failures()) + len(result.guard_failures())
+    )
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         f'<testsuite name={quoteattr("sil." + result.model)} tests="{tests}" '
@@ -70,6 +77,14 @@ def _junit(result: SilResult) -> str:
             )
             lines.append(f"    <failure message={quoteattr(msg)}/>")
         lines.append("  </testcase>")
+    for g in result.guard:  # what the controller's guard did, model against code
+        lines.append(
+            f"  <testcase classname={quoteattr('sil.' + result.model)} "
+            f"name={quoteattr('guard:' + g.name)}>"
+        )
+        if not g.passed:
+            lines.append(f"    <failure message={quoteattr(g.message)}/>")
+        lines.append("  </testcase>")
     lines.append("</testsuite>")
     return "\n".join(lines) + "\n"
 
@@ -93,6 +108,7 @@ def write_report(result: SilResult, outdir: str | Path, *, plots: bool = True) -
         **summary,
         "verdicts": result.verdicts,
         "parameter_checks": result.parameters,
+        "guard_checks": result.guard,
         "plots": figures,
         "realtime_factor": result.duration / max(result.sil_seconds, 1e-9),
         "samples": int(np.size(result.sample_index)),

@@ -6,7 +6,8 @@ recorded controller inputs are replayed into both implementations.  The generate
 runs as deployed (:mod:`mbd.sil.deployed`): before the first step every parameter value
 it holds after ``<model>_init()`` is compared with the model's, and only the parameters
 the scenario overrides are set.  Every controller output and discrete state is compared
-at every sample instant.
+at every sample instant, and the counts of the controller's guard (:mod:`mbd.guard`) of
+both runs must be equal.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from mbd.codegen import CompiledController, GeneratedCode, generate
-from mbd.sil.compare import SignalVerdict, compare_runs
+from mbd.sil.compare import GuardVerdict, SignalVerdict, compare_guards, compare_runs
 from mbd.sil.compiled_loop import CompiledLoop
 from mbd.sil.deployed import DeployedController, ParameterVerdict, compare_parameters
 from mbd.sil.native import build_controller, line_coverage, open_tree, unload
@@ -53,10 +54,11 @@ class SilResult:
     coverage: dict = field(default_factory=dict)
     engine: str = "python"
     parameters: list[ParameterVerdict] = field(default_factory=list)
+    guard: list[GuardVerdict] = field(default_factory=list)
 
     @property
     def passed(self) -> bool:
-        return all(v.passed for v in self.verdicts) and all(v.passed for v in self.parameters)
+        return all(v.passed for v in (*self.verdicts, *self.parameters, *self.guard))
 
     @property
     def duration(self) -> float:
@@ -69,6 +71,10 @@ class SilResult:
     def parameter_failures(self) -> list[ParameterVerdict]:
         """The parameters whose value in the code differs from the model's."""
         return [v for v in self.parameters if not v.passed]
+
+    def guard_failures(self) -> list[GuardVerdict]:
+        """The guard's counters that differ between the model and the code."""
+        return [v for v in self.guard if not v.passed]
 
     def summary(self) -> dict:
         return {
@@ -89,6 +95,7 @@ class SilResult:
             "max_abs_error": max((v.max_abs for v in self.verdicts), default=0.0),
             "signals": [v.to_dict() for v in self.verdicts],
             "parameters": [v.to_dict() for v in self.parameters],
+            "guard": [v.to_dict() for v in self.guard],
             "coverage": self.coverage,
         }
 
@@ -178,15 +185,18 @@ def run_sil(
         parameters = compare_parameters(system, native.params, f"{gen.name}_init()")
 
     t0 = time.perf_counter()
-    mil = _run(system, scenario, ModelController(disc))
+    model = ModelController(disc)
+    mil = _run(system, scenario, model)
     t1 = time.perf_counter()
     if engine == "c":
         loop = CompiledLoop(system, gen, work / "build_loop", mil.meta["dt"])
         parameters = compare_parameters(system, loop.defaults(), f"{gen.name}_init()")
         t1 = time.perf_counter()
         sil = loop.run(scenario.duration, scenario.stimuli, scenario.parameters)
+        code_guard = loop.guard
     else:
         sil = _run(system, scenario, DeployedController(native, scenario.parameters))
+        code_guard = native.guard
     t2 = time.perf_counter()
     cov = {}
     if with_coverage:
@@ -217,4 +227,5 @@ def run_sil(
         coverage=cov,
         engine=engine,
         parameters=parameters,
+        guard=compare_guards(model.guard.counts, code_guard),
     )

@@ -58,7 +58,8 @@ def _one(
         "passed": res.passed,
         "max_rel_error": worst.max_rel,
         "worst_signal": worst.name,
-        "failures": [v.name for v in (*res.parameter_failures(), *res.failures())],
+        "failures": [v.name for v in (*res.parameter_failures(), *res.failures())]
+        + [f"guard:{g.name}" for g in res.guard_failures()],
     }
 
 

@@ -75,7 +75,8 @@ def test_generated_pi_equals_model_and_report_is_complete(pi_tree, tmp_path):
     summary = json.loads((tmp_path / "report" / "summary.json").read_text())
     assert summary["passed"] is True
     junit = (tmp_path / "report" / "junit.xml").read_text()
-    assert 'tests="5"' in junit and 'failures="0"' in junit  # 3 parameters, 2 signals
+    # 3 parameters, 2 signals, 4 guard counters
+    assert 'tests="9"' in junit and 'failures="0"' in junit
     assert [p["name"] for p in summary["parameters"]] == ["k", "kp", "ki"]
     assert all(p["passed"] and p["code"] == p["model"] for p in summary["parameters"])
 

@@ -119,3 +119,12 @@ int mbd_sil_loop(int n, int sub, const double *ext, const double *x0, const doub
     (void)NP;
     return 0;
 }
+
+/* The counts of the controller's guard (mbd.guard) in the last run, in the order of
+ * {{ name }}_guard_t: inputs replaced, inputs clamped, states held, outputs replaced. */
+void mbd_sil_loop_guard(unsigned long *counts) {
+    counts[0] = mbd_loop_m.guard.inputs_replaced;
+    counts[1] = mbd_loop_m.guard.inputs_clamped;
+    counts[2] = mbd_loop_m.guard.states_held;
+    counts[3] = mbd_loop_m.guard.outputs_replaced;
+}
