@@ -4,7 +4,8 @@
 bidirectional RRT on ``clutter``), shortcut, driven as spin-then-straight primitives of
 the differential-drive robot (:func:`~mbd.planning.diff_drive_optimal.polyline_path`) and
 tracked by the sampled Lyapunov controller of
-:func:`~mbd.models.vehicles.diff_drive_tracking`.
+:func:`~mbd.models.vehicles.diff_drive_tracking`; the map's bounds (its walls) are the
+range of the controller's position inputs.
 """
 
 from __future__ import annotations
@@ -40,7 +41,10 @@ def diff_drive_planned(
     path = shortcut(m.space, plan.path)
     dd = polyline_path(path, 0.0, DIFF_DRIVE_DATA["b"] / 2)
     ref = dd.reference(wheel_speed=wheel_speed, dt=Ts, hold=2.0)
-    tracking = diff_drive_tracking("lyapunov", Ts=Ts, reference=ref, start=(*m.start, 0.0))
+    walls = tuple(zip(m.space.lower.tolist(), m.space.upper.tolist()))
+    tracking = diff_drive_tracking(
+        "lyapunov", Ts=Ts, reference=ref, start=(*m.start, 0.0), workspace=walls
+    )
     return tracking.replace(
         name="diff_drive_planned",
         description=f"differential drive tracking an RRT path (seed {seed}) across the "

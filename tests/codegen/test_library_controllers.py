@@ -11,6 +11,7 @@ import pytest
 
 from mbd.catalog import CATALOG, load
 from mbd.codegen import CompiledController, build_shared, generate
+from mbd.guard import StepGuard
 from mbd.system import System
 
 LIBRARY = ["diff_drive_tracking", "scara_pick_place", "puma560_computed_torque"]
@@ -20,10 +21,12 @@ def _check(system: System, tmp_path, samples: int = 20) -> None:
     gen = generate(system, tmp_path / system.name)
     ctrl = CompiledController(gen, build_shared(gen))  # strict C99 flags, -Werror
     disc = system.discrete
+    guard = StepGuard.of(disc)
     rng = np.random.default_rng(11)
     for _ in range(samples):
         z = disc.x0 + rng.uniform(-0.5, 0.5, size=len(disc.states))
         u = np.array([s.start for s in disc.inputs]) + rng.uniform(-1, 1, len(disc.inputs))
+        u = np.clip(u, guard.lo, guard.hi)  # inside the input ranges: the guard stays out
         ctrl.reset(z, system.p0)
         _, y = ctrl.step(u)
         y_ref = np.asarray(disc.G(z, u, system.p0), dtype=float).ravel()

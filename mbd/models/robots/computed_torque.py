@@ -15,7 +15,7 @@ by its payload estimate ``payload_hat`` (the plant's ``payload`` is uncertain).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -132,6 +132,7 @@ def computed_torque_loop(
     q0: Sequence[float] | None = None,
     name: str | None = None,
     description: str = "",
+    input_ranges: Mapping[str, tuple[float, float]] | None = None,
 ) -> System:
     """The arm's plant under computed torque.
 
@@ -155,6 +156,9 @@ def computed_torque_loop(
         Default reference stimuli for ``System.metadata["stimuli"]``.
     q0:
         Initial joint positions (the plant's state start values; default 0).
+    input_ranges:
+        ``(min, max)`` of controller inputs by name (references and measurements), which
+        the controller's guard clamps to (:mod:`mbd.guard`); say where each comes from.
 
     Signals: references ``q{i}_ref, qd{i}_ref, qdd{i}_ref``; plant states ``q{i}``,
     ``qd{i}`` and their measurements ``q{i}_meas``, ``qd{i}_meas``; controller outputs
@@ -236,11 +240,17 @@ def computed_torque_loop(
         )
         for j, k in enumerate(names)
     ]
+    ranges = dict(input_ranges or {})
+
+    def ranged(name: str) -> dict[str, float]:
+        lo, hi = ranges.get(name, (None, None))
+        return {"min": lo, "max": hi}
+
     refs = []
     for pre, suffix, desc in (("q", "", "position"), ("qd", "/s", "velocity"), ("qdd", "/s2", "")):
         refs += [
             Signal(f"{pre}{j + 1}_ref", f"{units[j]}{suffix}", description=f"joint {k} "
-                   f"{desc or 'acceleration'} reference")
+                   f"{desc or 'acceleration'} reference", **ranged(f"{pre}{j + 1}_ref"))
             for j, k in enumerate(names)
         ]  # fmt: skip
     int_states = [
@@ -254,9 +264,17 @@ def computed_torque_loop(
             cp, states=tuple(replace(s, start=start.get(s.name, s.start)) for s in cp.states)
         )
     measured = [
-        Signal(f"{sig.name}_meas", sig.unit, description=f"measured {sig.description}")
+        Signal(
+            f"{sig.name}_meas",
+            sig.unit,
+            description=f"measured {sig.description}",
+            **ranged(f"{sig.name}_meas"),
+        )
         for sig in cp.outputs
     ]
+    unknown = sorted(set(ranges) - {s.name for s in (*refs, *measured)})
+    if unknown:
+        raise ModelError(f"computed torque: input_ranges names no controller input {unknown}")
     meta = dict(plant.metadata)
     meta["equations"] = {"computed torque": [__doc__.split("\n\n")[1].replace("\n", " ")]}
     if stimuli:

@@ -16,11 +16,23 @@ Theory and sources: docs/THEORY.md §9.3.
     TTTRRR robot, solved by inverse geometry at every 1 ms sample, and stored as the
     default stimuli.  Outputs: the motor voltages ``u{i}`` (limits ``+-u_max``, safe 0 V).
     With nominal parameters it tracks the plan within :data:`SCARA_TRACKING_BOUND`.
+    Input ranges (:func:`scara_input_ranges`; the controller's guard clamps to them,
+    :mod:`mbd.guard`): positions within the joint limits of :func:`scara` (the data
+    sheet's), speeds within each drive's no-load speed ``u_max / (k_e N)`` (the back-EMF
+    equals the supply), accelerations within ``k_t i_max / (N J_m)`` (the rotor alone at
+    the peak current), currents within ``2 u_max / R`` (the supply across the winding
+    against the back-EMF at the no-load speed).
 
 ``puma560_computed_torque``
     The Puma 560's rigid-body plant (with armature) under a discrete computed-torque
     controller (``Ts = 1 ms``) tracking a coordinated joint-space motion; outputs the
-    joint torques ``tau{i}`` limited to :data:`PUMA560_TAU_MAX`.
+    joint torques ``tau{i}`` limited to :data:`PUMA560_TAU_MAX`.  Input ranges (the
+    controller's guard clamps to them): positions within the joint limits of
+    :func:`puma560` (Robotics Toolbox's ``qlim``), speeds within
+    ``tau_max / (G^2 B)``, the speed at which the motor's viscous friction (Robotics
+    Toolbox's ``B`` at the motor, ``G`` the gear ratio) takes the joint's whole peak
+    torque, and accelerations within ``tau_max / (G^2 J_m)``, the armature alone under
+    the peak torque.
 """
 
 from __future__ import annotations
@@ -49,6 +61,8 @@ __all__ = [
     "SCARA_DRIVES",
     "SCARA_TRACKING_BOUND",
     "puma560_computed_torque",
+    "puma560_input_ranges",
+    "scara_input_ranges",
     "scara_pick_place",
     "scara_pick_place_plan",
 ]
@@ -87,6 +101,33 @@ SCARA_PAYLOAD = 2.0
 
 #: Puma 560 joint torque limits [N m] (typical peak values quoted in the literature).
 PUMA560_TAU_MAX = (97.6, 186.4, 89.4, 24.2, 20.1, 21.3)
+
+
+def scara_input_ranges() -> dict[str, tuple[float, float]]:
+    """The ranges of the cell controller's inputs, by name (see the module docstring)."""
+    qlim = scara(armature=False, friction=False).qlim
+    out = {}
+    for j, d in enumerate(SCARA_DRIVES):
+        k, q = j + 1, (float(qlim[j, 0]), float(qlim[j, 1]))
+        qd, qdd, i = d.u_max / (d.k_e * d.N), d.k_t * d.i_max / (d.N * d.J_m), 2 * d.u_max / d.R
+        out[f"q{k}_ref"] = out[f"q{k}_meas"] = q
+        out[f"qd{k}_ref"] = out[f"qd{k}_meas"] = (-qd, qd)
+        out[f"qdd{k}_ref"] = (-qdd, qdd)
+        out[f"i{k}_meas"] = (-i, i)
+    return out
+
+
+def puma560_input_ranges() -> dict[str, tuple[float, float]]:
+    """The ranges of the computed-torque controller's inputs (see the module docstring)."""
+    arm = puma560(armature=True, friction=True)
+    out = {}
+    for j, (link, tau) in enumerate(zip(arm.links, PUMA560_TAU_MAX)):
+        k, g2 = j + 1, link.G**2
+        qd, qdd = tau / (g2 * link.B), tau / (g2 * link.Jm)
+        out[f"q{k}_ref"] = out[f"q{k}_meas"] = tuple(float(q) for q in link.qlim)
+        out[f"qd{k}_ref"] = out[f"qd{k}_meas"] = (-qd, qd)
+        out[f"qdd{k}_ref"] = (-qdd, qdd)
+    return out
 
 
 def scara_pick_place_plan(Ts: float = TS):
@@ -190,8 +231,14 @@ def scara_pick_place() -> System:
         + [Signal(f"i{j + 1}", "A", i0[j], f"joint {k} motor current")
            for j, k in enumerate(names)]
     )  # fmt: skip
-    measured = [Signal(f"{s.name}_meas", s.unit, description=f"measured {s.description}")
-                for s in states]  # fmt: skip
+    ranges = scara_input_ranges()
+
+    def ranged(name: str) -> dict[str, float]:
+        lo, hi = ranges[name]
+        return {"min": float(lo), "max": float(hi)}
+
+    measured = [Signal(f"{s.name}_meas", s.unit, description=f"measured {s.description}",
+                       **ranged(f"{s.name}_meas")) for s in states]  # fmt: skip
     volts = [
         Signal(f"u{j + 1}", "V", description=f"joint {k} motor voltage", min=-d.u_max,
                max=d.u_max, safe=0.0)
@@ -201,8 +248,9 @@ def scara_pick_place() -> System:
     for pre, suffix, what in REFERENCES:
         for j, k in enumerate(names):
             start = float(tr.q[0, j]) if pre == "q" else 0.0
+            name = f"{pre}{j + 1}_ref"
             refs.append(
-                Signal(f"{pre}{j + 1}_ref", f"{units[j]}{suffix}", start, f"joint {k} {what}")
+                Signal(name, f"{units[j]}{suffix}", start, f"joint {k} {what}", **ranged(name))
             )
     integ = [Signal(f"I_v{j + 1}", arm.links[j].effort_unit,
                     description=f"joint {k} velocity-loop integrator")
@@ -268,5 +316,6 @@ def puma560_computed_torque() -> System:
         name="puma560_computed_torque",
         description="Puma 560 rigid-body plant under discrete computed torque (1 ms), "
         "tracking a coordinated joint-space motion",
+        input_ranges=puma560_input_ranges(),
     )
     return loop.with_metadata(duration=float(tr.t[-1]))

@@ -265,6 +265,7 @@ _CTRL_STATES = [
     Signal("delta_int", "rad.s", description="integral of the servo angle error"),
 ]
 _REF_INPUTS = [
+    # a wire no tighter than 10 m radius: a 12 m city bus turns no tighter (this library's bound)
     Signal("kappa", "1/m", description="curvature of the guide wire", min=-0.1, max=0.1),
     Signal(
         "y_ref",
@@ -277,7 +278,18 @@ _REF_INPUTS = [
 
 
 def _plant_outputs(act: System) -> list[Signal]:
-    """The plant's outputs with their physical ranges (the DBC documents them)."""
+    """The plant's outputs with their physical ranges (the DBC documents them, the
+    controller's guard clamps its inputs to them, :mod:`mbd.guard`).
+
+    Offsets from the wire within +-5 m (the guide-wire sensor's lateral range, this
+    library's assumption, beyond a lane's width); the road-wheel angle within the
+    steering lock of +-0.7 rad (40 deg, above the command limit :data:`DELTA_MAX`); its
+    rate within +-20 rad/s: the drag link is driven by at most the motor's peak force
+    ``150 A K_t G / r_p`` = 30 kN, the aligning load ``t_trail mu F_z / l_arm`` = 32 kN
+    (``mu`` <= 1, the front axle's load at the largest mass, 32 t) and the centring spring
+    at the lock (21 kN), against its damping ``10 kN s/m + B_m (G/r_p)^2`` = 23.9 kN s/m,
+    so it moves at most 3.5 m/s, 17.5 rad/s at the road wheels.
+    """
     by = {s.name: s for s in act.continuous.outputs}
     return [
         Signal(
@@ -291,7 +303,7 @@ def _plant_outputs(act: System) -> list[Signal]:
         Signal("y_cg", "m", description="displacement of the CG", min=-5.0, max=5.0),
         Signal("F_yf", "N", description="front axle lateral force", min=-1e5, max=1e5),
         replace(by["delta"], min=-0.7, max=0.7),
-        replace(by["delta_rate"], min=-2.0, max=2.0),
+        replace(by["delta_rate"], min=-20.0, max=20.0),
         replace(by["i_meas"], min=-I_MAX, max=I_MAX),
     ]
 

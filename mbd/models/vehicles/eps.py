@@ -37,6 +37,30 @@ Controllers (sampled every ``Ts``, default 1 ms; pure functions of ``(z, u, p)``
 through the trail, lane keeping steers on a look-ahead error with curvature feedforward,
 and an additional steering angle ``k_yaw (r_ref - r)`` stabilises the yaw rate
 (``r_ref`` from the steady-state yaw gain of the commanded angle).
+
+Ranges of the controllers' inputs (the guard clamps to them, :mod:`mbd.guard`):
+
+- torsion-bar torque ``T_sensor`` and ``T_ref``: +-:data:`T_SENSOR_MAX` = 10 N m, the
+  torque sensor's range, which this library assumes at the torsion bar's twist stop
+  (about +-5 deg at 115 N m/rad);
+- vehicle ``speed``: [0, 70] m/s (:data:`SPEED_RANGE`), a speed magnitude (from the
+  wheel speeds) up to above a passenger car's top speed; the boost curve is defined for
+  ``v > -v_0`` only;
+- road-wheel angles ``delta``, ``delta_ref``: +-:data:`DELTA_LOCK` = 0.7 rad, the
+  steering lock this library assumes (about 3.3 hand-wheel turns lock to lock at the
+  steering ratio 15);
+- road-wheel rate ``delta_rate``: +-:data:`DELTA_RATE_MAX` = 10 rad/s.  The rack is
+  driven by at most the motor's peak force ``I_MAX K_t G / r_p`` = 7.7 kN, the tyre's
+  aligning load ``t_trail mu m g (l_r/l) / l_arm`` = 2.6 kN (``mu`` <= 1) and the
+  centring spring at the lock ``K_r l_arm DELTA_LOCK`` = 3.2 kN, against its viscous
+  damping ``B_r + B_m (G/r_p)^2`` = 15.7 kN s/m: it moves at most 0.86 m/s, 8.2 rad/s
+  at the road wheels (without the column; the steer-by-wire modes, which take it);
+- lane keeping: the car's ``lateral_offset`` +-5 m (a lane camera's view, this
+  library's assumption) and ``heading_error`` +-pi/2 (beyond, the car no longer faces
+  along the lane); ``yaw_rate`` +-2 rad/s, above the largest cornering yaw rate
+  ``min(mu g / v, v tan(DELTA_LOCK) / l) <= sqrt(mu g tan(DELTA_LOCK) / l)`` = 1.76 rad/s
+  (``mu`` <= 1); lane curvature ``kappa`` within ``tan(DELTA_LOCK) / l`` = 0.31 1/m, the
+  tightest curve the car can follow.
 """
 
 from __future__ import annotations
@@ -65,6 +89,43 @@ __all__ = [
 
 EPS_MODES = ("assist", "driver_torque", "angle")
 I_MAX = 80.0
+#: Input ranges of the controllers (derivations in the module docstring).
+T_SENSOR_MAX = 10.0  # N m, torque sensor
+SPEED_RANGE = (0.0, 70.0)  # m/s
+DELTA_LOCK = 0.7  # rad, steering lock
+DELTA_RATE_MAX = 10.0  # rad/s
+LATERAL_OFFSET_MAX = 5.0  # m
+YAW_RATE_MAX = 2.0  # rad/s
+
+
+def _range(lim: float) -> dict[str, float]:
+    return {"min": -lim, "max": lim}
+
+
+def _speed_input() -> Signal:
+    lo, hi = SPEED_RANGE
+    return Signal("speed", "m/s", start=10.0, description="vehicle speed", min=lo, max=hi)
+
+
+def _torque_input(name: str, description: str) -> Signal:
+    return Signal(name, "N.m", description=description, **_range(T_SENSOR_MAX))
+
+
+def _angle_inputs(reference: bool = True) -> list[Signal]:
+    sigs = [
+        Signal("delta", "rad", description="road-wheel angle", **_range(DELTA_LOCK)),
+        Signal("delta_rate", "rad/s", description="road-wheel rate", **_range(DELTA_RATE_MAX)),
+    ]
+    if reference:
+        ref = Signal(
+            "delta_ref", "rad", description="road-wheel angle command", **_range(DELTA_LOCK)
+        )
+        sigs.insert(0, ref)
+    return sigs
+
+
+def _wheelbase(vehicle: System) -> float:
+    return float(vehicle.parameter("l_f").value + vehicle.parameter("l_r").value)
 
 
 class UnknownEPSMode(ModelError):
@@ -188,7 +249,7 @@ def _assist_controller(Ts: float, p: ca.SX, pv: dict[str, Any], torque_loop: boo
         return Discrete.from_sx(
             Ts=Ts,
             states=[],
-            inputs=[Signal("T_sensor", "N.m"), Signal("speed", "m/s", start=10.0)],
+            inputs=[_torque_input("T_sensor", "torsion-bar torque"), _speed_input()],
             outputs=[_current_output(), Signal("T_assist", "N.m", description="boost torque")],
             z=None,
             u=u,
@@ -211,9 +272,9 @@ def _assist_controller(Ts: float, p: ca.SX, pv: dict[str, Any], torque_loop: boo
         Ts=Ts,
         states=[Signal("T_int", "N.m.s", description="integral of the torque error")],
         inputs=[
-            Signal("T_sensor", "N.m"),
-            Signal("speed", "m/s", start=10.0),
-            Signal("T_ref", "N.m", description="prescribed torsion-bar torque"),
+            _torque_input("T_sensor", "torsion-bar torque"),
+            _speed_input(),
+            _torque_input("T_ref", "prescribed torsion-bar torque"),
         ],
         outputs=[_current_output(), Signal("T_assist", "N.m", description="column torque cmd")],
         z=z,
@@ -246,11 +307,7 @@ def _angle_controller(Ts: float, p: ca.SX, pv: dict[str, Any]) -> Discrete:
     return Discrete.from_sx(
         Ts=Ts,
         states=[Signal("delta_int", "rad.s", description="integral of the angle error")],
-        inputs=[
-            Signal("delta_ref", "rad", description="road-wheel angle command"),
-            Signal("delta", "rad"),
-            Signal("delta_rate", "rad/s"),
-        ],
+        inputs=_angle_inputs(),
         outputs=[_current_output()],
         z=z,
         u=u,
@@ -426,12 +483,11 @@ def eps_lane_keeping(speed: float = 20.0, tyre: str = "linear", Ts: float = 1e-3
         Ts=Ts,
         states=[Signal("delta_int", "rad.s", description="integral of the angle error")],
         inputs=[
-            Signal("lateral_offset", "m"),
-            Signal("heading_error", "rad"),
-            Signal("yaw_rate", "rad/s"),
-            Signal("kappa", "1/m"),
-            Signal("delta", "rad"),
-            Signal("delta_rate", "rad/s"),
+            Signal("lateral_offset", "m", **_range(LATERAL_OFFSET_MAX)),
+            Signal("heading_error", "rad", **_range(math.pi / 2)),
+            Signal("yaw_rate", "rad/s", **_range(YAW_RATE_MAX)),
+            Signal("kappa", "1/m", **_range(math.tan(DELTA_LOCK) / _wheelbase(vehicle))),
+            *_angle_inputs(reference=False),
         ],
         outputs=[
             _current_output(),

@@ -26,6 +26,14 @@ states: a pure function of its inputs and parameters, ready for code generation)
 outputs are wheel-speed commands, scaled down together when one would exceed the wheel
 limit so the commanded curvature is kept.  :func:`diff_drive_tracking` closes the loop
 with the continuous differential-drive plant.
+
+Input ranges (the controller's guard clamps to them, :mod:`mbd.guard`), from the robot's
+wheel-speed limit ``omega_max`` (:data:`DIFF_DRIVE_DATA`): speeds within its top speed
+``R omega_max`` (1 m/s) and turn rates within its top turn rate ``2 R omega_max / b``
+(6.7 rad/s), which no reference it can follow exceeds; positions within the workspace
+when one is given (a planning map's bounds), else within what the top speed covers in
+the longest run of a generated target (:data:`LONGEST_RUN`, 1e9 s), and the unwrapped
+headings within what the top turn rate turns in that time.
 """
 
 from __future__ import annotations
@@ -47,6 +55,7 @@ from mbd.system import Discrete, ModelError, Parameter, Signal, System
 
 __all__ = [
     "CONTROLLERS",
+    "LONGEST_RUN",
     "V_EPS",
     "UnknownController",
     "controller_parameters",
@@ -65,6 +74,10 @@ V_EPS = 1e-3
 SINC_EPS = 1e-4
 
 DEFAULT_GAINS = {"zeta": 0.7, "a": 1.5, "b_gain": 20.0}
+
+#: The longest run of a generated target [s] (``<model>_rt --duration`` at most 1e9 s):
+#: the bound on how far poses can drift, for the input ranges.
+LONGEST_RUN = 1e9
 
 
 class UnknownController(ModelError):
@@ -142,16 +155,47 @@ def controller_parameters(kind: str, **gains: float) -> list[Parameter]:
     return out
 
 
+def _input_ranges(
+    data: Mapping[str, float], workspace: tuple[tuple[float, float], ...] | None
+) -> dict[str, dict[str, float]]:
+    """``min``/``max`` of each controller input (see the module docstring)."""
+    v_max = data["R"] * data["omega_max"]
+    w_max = 2 * v_max / data["b"]
+    if workspace is None:
+        reach = v_max * LONGEST_RUN
+        workspace = ((-reach, reach), (-reach, reach))
+    (x_lo, x_hi), (y_lo, y_hi) = workspace
+    heading = {"min": -w_max * LONGEST_RUN, "max": w_max * LONGEST_RUN}
+    x, y = {"min": x_lo, "max": x_hi}, {"min": y_lo, "max": y_hi}
+    return {
+        "x_r": x,
+        "y_r": y,
+        "theta_r": heading,
+        "v_r": {"min": -v_max, "max": v_max},
+        "w_r": {"min": -w_max, "max": w_max},
+        "x_meas": x,
+        "y_meas": y,
+        "theta_meas": heading,
+    }
+
+
 def tracking_controller(
-    kind: str, Ts: float, p: ca.SX, index: Mapping[str, int], omega_max: float
+    kind: str,
+    Ts: float,
+    p: ca.SX,
+    index: Mapping[str, int],
+    omega_max: float,
+    workspace: tuple[tuple[float, float], tuple[float, float]] | None = None,
 ) -> Discrete:
     """The sampled tracking controller for a differential drive, as a Discrete partition.
 
     Inputs: the reference ``x_r, y_r, theta_r, v_r, w_r`` and the measured pose
-    ``x_meas, y_meas, theta_meas``.  Outputs: ``omega_l_cmd``, ``omega_r_cmd`` (limited
-    to ``+-omega_max``, safe value 0 = stop), ``v_cmd``, ``w_cmd``, the errors
-    ``e1, e2, e3`` and (lyapunov) ``V``.  ``p`` is the system's parameter vector and
-    ``index`` the positions of ``R``, ``b``, ``omega_max`` and the gains in it.
+    ``x_meas, y_meas, theta_meas``, with the ranges of the module docstring
+    (``workspace``: ``((x_min, x_max), (y_min, y_max))`` [m] the robot moves in).
+    Outputs: ``omega_l_cmd``, ``omega_r_cmd`` (limited to ``+-omega_max``, safe value
+    0 = stop), ``v_cmd``, ``w_cmd``, the errors ``e1, e2, e3`` and (lyapunov) ``V``.
+    ``p`` is the system's parameter vector and ``index`` the positions of ``R``, ``b``,
+    ``omega_max`` and the gains in it.
     """
     _check_kind(kind)
     u = ca.SX.sym("u", 8)
@@ -176,15 +220,17 @@ def tracking_controller(
     if kind == "lyapunov":
         outs.append(lyapunov_function(e, gains["b_gain"]))
         out_sigs.append(Signal("V", "", description="Lyapunov function"))
+    rng = _input_ranges({**DIFF_DRIVE_DATA, "omega_max": omega_max}, workspace)
     ref_sigs = [
-        Signal("x_r", "m", description="reference x"),
-        Signal("y_r", "m", description="reference y"),
-        Signal("theta_r", "rad", description="reference heading (unwrapped)"),
-        Signal("v_r", "m/s", description="reference speed"),
-        Signal("w_r", "rad/s", description="reference turn rate"),
+        Signal("x_r", "m", description="reference x", **rng["x_r"]),
+        Signal("y_r", "m", description="reference y", **rng["y_r"]),
+        Signal("theta_r", "rad", description="reference heading (unwrapped)", **rng["theta_r"]),
+        Signal("v_r", "m/s", description="reference speed", **rng["v_r"]),
+        Signal("w_r", "rad/s", description="reference turn rate", **rng["w_r"]),
     ]
     meas = [
-        Signal(n, unit) for n, unit in (("x_meas", "m"), ("y_meas", "m"), ("theta_meas", "rad"))
+        Signal(n, unit, **rng[n])
+        for n, unit in (("x_meas", "m"), ("y_meas", "m"), ("theta_meas", "rad"))
     ]
     return Discrete.from_sx(
         Ts=Ts,
@@ -204,13 +250,15 @@ def diff_drive_tracking(
     Ts: float = 0.01,
     reference: ReferenceTrajectory | None = None,
     start: tuple[float, float, float] = (-0.3, 0.3, 0.5),
+    workspace: tuple[tuple[float, float], tuple[float, float]] | None = None,
     **gains: float,
 ) -> System:
     """Closed loop: differential-drive plant (continuous) and sampled tracking controller.
 
     The reference robot's pose and velocities are external inputs; their default time
     series (``reference``, a figure-eight of 60 s by default) are in
-    ``metadata["stimuli"]``.  ``start`` is the robot's initial pose.
+    ``metadata["stimuli"]``.  ``start`` is the robot's initial pose, ``workspace`` the
+    area it moves in (the range of the position inputs, see :func:`tracking_controller`).
     """
     _check_kind(kind)
     if not Ts > 0:
@@ -219,7 +267,7 @@ def diff_drive_tracking(
     p = ca.SX.sym("p", len(params))
     index = {q.name: i for i, q in enumerate(params)}
     plant = diff_drive_partition(p, index, start)
-    ctrl = tracking_controller(kind, Ts, p, index, DIFF_DRIVE_DATA["omega_max"])
+    ctrl = tracking_controller(kind, Ts, p, index, DIFF_DRIVE_DATA["omega_max"], workspace)
     ref = reference or figure_eight()
     return System(
         "diff_drive_tracking",
