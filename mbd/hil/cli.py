@@ -125,7 +125,8 @@ def _print_text(summary: dict) -> None:
     print(
         f"{summary['model']}: {summary['mode']} HIL on {summary['bus']}, "
         f"{summary['samples']} samples of {summary['period_s'] * 1e3:g} ms "
-        f"({summary['simulated_s']:g} s simulated, {summary['wall_s']:g} s wall): "
+        f"({summary['simulated_s']:g} s simulated, {summary['wall_s']:g} s wall of at most "
+        f"{summary['wall_cap_s']:g} s): "
         f"{summary['exit_reason']}"
     )
     for side in ("plant", "target"):
@@ -156,7 +157,7 @@ def _print_text(summary: dict) -> None:
             f"{wd['safe_after_stop_s']} s later (watchdog trips {wd['trips']})"
         )
     for ev in summary["events"]:
-        if ev["source"] == "plant" and ("fault" in ev["text"] or "lost" in ev["text"]):
+        if ev["source"] == "plant" and any(w in ev["text"] for w in ("fault", "lost", "cap")):
             print(f"  event t={ev['t']} s: {ev['text']}")
     for tu in summary["tuning"]:
         print(f"  tuning: {tu}")
@@ -237,6 +238,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
         plant=args.plant,
         fmu=Path(args.fmu) if args.fmu else None,
         formats=formats,
+        max_wall=args.max_wall,
     )
     result = run_session(system, cfg)
     compare = not args.no_sil and not faults and not tuning and sensors.ideal
@@ -266,6 +268,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "when it exists, else udp_multicast in a private network namespace)",
     )
     p.add_argument("--duration", type=float, default=10.0, help="simulated seconds (default 10)")
+    p.add_argument(
+        "--max-wall",
+        type=float,
+        metavar="S",
+        help="wall-clock seconds the session may run once the target is ready (default: "
+        "40 x duration + 60 s lock-step, duration + 60 s real time); reaching it ends the "
+        "session with exit status 3",
+    )
     mode = p.add_mutually_exclusive_group()
     mode.add_argument(
         "--lockstep",

@@ -17,6 +17,8 @@
   (absolute + relative); real time within ``max|ds/dt| * (Ts + d99)`` per signal, where
   ``d99`` is the measured p99 end-to-end latency: what a command held up to one period
   plus the latency late can change a signal by;
+- ``wall_cap_s``: the wall-clock cap the session ran under (``mbd.hil.session.wall_cap``
+  or ``--max-wall``), beside ``wall_s``, what it took;
 - ``events``: the plant's and the target's events (faults, watchdog, stop);
 - ``ended``: how the session ended (:func:`session_end`) and ``exit_code``: the exit
   status of ``mbd hil`` with its meaning (:data:`EXIT_CODES`, the same in both modes).
@@ -63,7 +65,7 @@ EXIT_CODES = {
     "on stderr, no summary)",
     3: "FAIL: the session ran, but differed from SIL beyond the tolerance, the target's "
     "parameter defaults differed from the model's, or it ended otherwise than asked "
-    "(target lost, bus off, plant stopped, an error)",
+    "(target lost, bus off, plant stopped, the wall-clock cap reached, an error)",
     129: "interrupted by SIGHUP",
     130: "interrupted by SIGINT (Ctrl-C)",
     137: "killed by SIGKILL (the summary is written by the command that started it)",
@@ -220,8 +222,8 @@ def _watchdog(result: HilResult) -> dict[str, Any]:
 
 def session_end(result: HilResult) -> dict[str, Any]:
     """How the session ended: ``how`` (completed, plant stopped, target lost, bus off,
-    error, interrupted, parent exited), the signal that stopped it, the event that says
-    why, and whether that is the end the injected faults asked for."""
+    wall-clock cap, error, interrupted, parent exited), the signal that stopped it, the
+    event that says why, and whether that is the end the injected faults asked for."""
     reason = result.exit_reason
     how = {"duration": "completed", "duration (plant stopped)": "completed"}.get(reason, reason)
     if reason == "interrupted" and result.parent_exited:
@@ -269,6 +271,7 @@ def summarize(result: HilResult, sil: SimulationResult | None = None) -> dict[st
         "samples": result.samples,
         "simulated_s": round(result.samples * result.period, 9),
         "wall_s": round(result.wall_seconds, 3),
+        "wall_cap_s": result.wall_cap,
         "exit_reason": result.exit_reason,
         "completed": result.completed,
         "target_returncode": result.target_returncode,

@@ -12,6 +12,12 @@ trace.  Real time: the plant is paced to the wall clock (:class:`~mbd.hil.plant.
 sends the sensor frames every period and applies the newest commands (zero-order hold),
 while the target runs its own ``clock_nanosleep`` loop.
 
+Every session has a wall-clock cap (:func:`wall_cap`, derived from the requested
+duration unless ``max_wall`` gives one): a lock-step plant that waits for a slow
+controller, or a real-time plant that fell behind, ends there with ``exit_reason``
+"wall-clock cap" and an event that says how far it got, instead of running on.  The
+target's own ``--duration`` is a backstop set after the cap.
+
 Before the first step the session compares the parameter values the target starts with
 (what its ``<model>_init()`` leaves, reported by ``<model>_rt --info``) with the model's
 (:func:`mbd.sil.deployed.compare_parameters`); the result carries the verdicts.
@@ -57,6 +63,7 @@ __all__ = [
     "prepare_target",
     "run_session",
     "target_defaults",
+    "wall_cap",
 ]
 
 
@@ -66,6 +73,26 @@ class SessionError(ModelError):
 
 #: The longest --duration the target takes (rt_runtime.c, DURATION_MAX_S) [s].
 TARGET_DURATION_MAX = 1e9
+#: Lock-step: how many times slower than real time a session may run by default (the
+#: library's heaviest loop, the Puma's computed torque, runs about 10 x slower on a
+#: loaded 2-core VM), and the wall-clock seconds granted on top of it in both modes.
+LOCKSTEP_SLOWDOWN = 40
+WALL_MARGIN = 60.0
+#: Seconds the target has to report ready, and after the cap to be stopped by the plant.
+READY_TIMEOUT = 60.0
+_STOP_SLACK = 30.0
+
+
+def wall_cap(duration: float, lockstep: bool) -> float:
+    """The default wall-clock cap [s] of a session of ``duration`` simulated seconds,
+    counted from the target's ready line: ``LOCKSTEP_SLOWDOWN * duration + WALL_MARGIN``
+    lock-step, ``duration + WALL_MARGIN`` in real time."""
+    return (LOCKSTEP_SLOWDOWN if lockstep else 1) * duration + WALL_MARGIN
+
+
+def _target_backstop(cap: float) -> float:
+    """The target's --duration: after the plant's cap, whatever its start-up took."""
+    return cap + READY_TIMEOUT + _STOP_SLACK
 
 
 @dataclass
@@ -94,6 +121,7 @@ class HilConfig:
     plant: str = "casadi"  # or "fmu": the plant FMU through fmpy
     fmu: Path | None = None  # the plant FMU (default: exported into the workdir)
     formats: Sequence[str] = ("asc",)  # recording formats: asc, blf, mf4 (recording_formats)
+    max_wall: float | None = None  # wall-clock cap [s]; default wall_cap(duration, lockstep)
 
 
 @dataclass
@@ -126,6 +154,7 @@ class HilResult:
     stop_signal: str | None = None  # the signal that interrupted the session (SIGINT, ...)
     parent_exited: bool = False  # interrupted because the command that started it died
     error: str | None = None  # what ended a session with exit_reason "error"
+    wall_cap: float = math.inf  # the wall-clock cap the session ran under [s]
 
     @property
     def completed(self) -> bool:
@@ -312,10 +341,11 @@ def _link(channel: str, state: str) -> None:
     subprocess.run(["ip", "link", "set", channel, state], capture_output=True, timeout=10)
 
 
-def _metadata(system: System, cfg: HilConfig, period: float) -> dict[str, Any]:
+def _metadata(system: System, cfg: HilConfig, period: float, cap: float) -> dict[str, Any]:
     c = dict(
         bus=str(cfg.bus),
         duration=cfg.duration,
+        wall_cap=cap,
         mode="lockstep" if cfg.lockstep else "realtime",
         period=period,
         faults=[asdict(f) for f in cfg.faults],
@@ -338,22 +368,32 @@ def _metadata(system: System, cfg: HilConfig, period: float) -> dict[str, Any]:
     }
 
 
-def _backstop_factor(cfg: HilConfig) -> int:
-    """The target's own end (its --duration) is a backstop well after the session's:
-    this many times the session's duration, plus 60 s."""
-    return 40 if cfg.lockstep else 1
+def _session_cap(cfg: HilConfig) -> float:
+    """The session's wall-clock cap [s]: ``cfg.max_wall``, else :func:`wall_cap`."""
+    return wall_cap(cfg.duration, cfg.lockstep) if cfg.max_wall is None else cfg.max_wall
 
 
 def _check_config(cfg: HilConfig) -> None:
     """Refuse a configuration that cannot run, before anything is built or opened."""
     if not (math.isfinite(cfg.duration) and cfg.duration > 0):
         raise SessionError(f"session duration must be > 0 s, got {cfg.duration}")
-    factor = _backstop_factor(cfg)
-    if cfg.duration * factor + 60 > TARGET_DURATION_MAX:
+    cap = _session_cap(cfg)
+    if not (math.isfinite(cap) and cap > 0):
+        raise SessionError(f"wall-clock cap (--max-wall) must be > 0 s, got {cap}")
+    # the target's own end (its --duration) is a backstop after the session's cap
+    if _target_backstop(cap) > TARGET_DURATION_MAX:
+        longest = TARGET_DURATION_MAX - READY_TIMEOUT - _STOP_SLACK
+        if cfg.max_wall is not None:
+            raise SessionError(
+                f"wall-clock cap (--max-wall) {cap:g} s is too long for the target (its "
+                f"limit is {TARGET_DURATION_MAX:g} s); use at most {longest:.10g} s"
+            )
+        factor = LOCKSTEP_SLOWDOWN if cfg.lockstep else 1
         raise SessionError(
-            f"session duration {cfg.duration:g} s is too long: the target's backstop "
-            f"({factor} x duration + 60 s) would exceed its limit of "
-            f"{TARGET_DURATION_MAX:g} s; use at most {(TARGET_DURATION_MAX - 60) / factor:.10g} s"
+            f"session duration {cfg.duration:g} s is too long: its wall-clock cap "
+            f"({factor} x duration + {WALL_MARGIN:g} s) would exceed the target's limit of "
+            f"{TARGET_DURATION_MAX:g} s; use at most "
+            f"{(longest - WALL_MARGIN) / factor:.10g} s"
         )
     lossy = sorted({f.kind for f in cfg.faults if f.kind in ("drop", "corrupt", "duplicate")})
     if cfg.lockstep and lossy:
@@ -399,6 +439,7 @@ class Session:
         self.record_dir = Path(cfg.record_dir or self.workdir / "recording")
         # the outcome, completed by run() and by the teardown
         self.reason, self.error = "not started", None
+        self.cap = _session_cap(cfg)  # the wall-clock cap [s], counted from the ready line
         self.stop_signal: str | None = None  # set by the SIGINT/SIGTERM/SIGHUP handler
         self.parent_exited = False  # the signal came because the parent died
         self.returncode: int | None = None
@@ -479,6 +520,7 @@ class Session:
         self.y = plant.yd.copy()
         self.t_start = time.monotonic()
         self.last_command = self.t_start
+        self.deadline = math.inf  # when the wall-clock cap is reached (monotonic)
         self.pending: list[tuple[int, int, Any]] = []
         self._seq = 0
         self.recorded_rows = 0
@@ -489,7 +531,7 @@ class Session:
         self.rec = Recorder(
             rec_dir,
             self.plant.signal_names,
-            _metadata(self.system, self.cfg, self.period),
+            _metadata(self.system, self.cfg, self.period, self.cap),
             formats=self.cfg.formats,
             database=self.target.layout.database,
             units=dict(self.plant.units),
@@ -513,7 +555,7 @@ class Session:
 
     def _target_command(self) -> list[Any]:
         cfg = self.cfg
-        backstop = cfg.duration * _backstop_factor(cfg) + 60
+        backstop = _target_backstop(self.cap)
         priority = cfg.priority if cfg.priority is not None else 0 if cfg.lockstep else 80
         return [
             self.target.executable,
@@ -564,8 +606,9 @@ class Session:
         for p in self.parameters:
             if not p.passed:
                 self.event("plant", f"parameter check failed: {p.message}")
-        self.proc.wait_ready(60.0)
+        self.proc.wait_ready(READY_TIMEOUT)
         self.t_start = self.last_command = time.monotonic()
+        self.deadline = self.t_start + self.cap
         self.event("target", "ready: " + self.proc.lines[-1].split(": ready", 1)[-1].strip())
 
     # -- run -------------------------------------------------------------------------
@@ -702,9 +745,11 @@ class Session:
     def run_lockstep(self) -> str:
         n = int(round(self.cfg.duration / self.period))
         tx = len(self.codec.command_ids)
-        for _ in range(n):
+        for k in range(n):
             if self.stop_signal:
                 return "interrupted"
+            if time.monotonic() >= self.deadline:
+                return self.capped(k, n)
             self.session_faults(self.plant.t)
             self.tuner.poll(self)
             if not self.plant_running:
@@ -715,9 +760,12 @@ class Session:
                 if self.stop_signal:
                     return "interrupted"
                 self.send_due()
-                left = end - time.monotonic()
-                if left <= 0:
+                now = time.monotonic()
+                if now >= end:
                     return self.lost_target("no command frames within the reply timeout")
+                if now >= self.deadline:
+                    return self.capped(k, n)
+                left = min(end, self.deadline) - now
                 wait = (
                     min(left, 0.05, max(0.0, (self.pending[0][0] - time.monotonic_ns()) * 1e-9))
                     if self.pending
@@ -738,6 +786,8 @@ class Session:
             t = pacer.k * self.period
             self.session_faults(t)
             pacer.wait()
+            if time.monotonic() >= self.deadline:
+                return self.capped(pacer.k, n)
             self.send_due()
             while self.receive(0.0) is not None:
                 pass
@@ -765,6 +815,16 @@ class Session:
             if self.command_log and np.array_equal(self.command_log[-1][1], self.safe):
                 break
         return "plant stopped"
+
+    def capped(self, k: int, n: int) -> str:
+        """The wall-clock cap is reached before step ``k`` of ``n``: the plant stops."""
+        self.event(
+            "plant",
+            f"wall-clock cap of {self.cap:g} s reached after {k} of {n} steps "
+            f"({k * self.period:g} of {self.cfg.duration:g} s simulated); the plant stops "
+            "(--max-wall sets the cap)",
+        )
+        return "wall-clock cap"
 
     def lost_target(self, why: str) -> str:
         code = self.proc.returncode
@@ -856,6 +916,7 @@ class Session:
             stop_signal=self.stop_signal,
             parent_exited=self.parent_exited,
             error=self.error,
+            wall_cap=self.cap,
         )
 
 
