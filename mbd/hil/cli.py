@@ -273,8 +273,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=float,
         metavar="S",
         help="wall-clock seconds the session may run once the target is ready (default: "
-        "40 x duration + 60 s lock-step, duration + 60 s real time); reaching it ends the "
-        "session with exit status 3",
+        "40 x duration + 60 s); reaching it ends the session with exit status 3",
     )
     mode = p.add_mutually_exclusive_group()
     mode.add_argument(

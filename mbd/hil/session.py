@@ -14,7 +14,8 @@ while the target runs its own ``clock_nanosleep`` loop.
 
 Every session has a wall-clock cap (:func:`wall_cap`, derived from the requested
 duration unless ``max_wall`` gives one): a lock-step plant that waits for a slow
-controller, or a real-time plant that fell behind, ends there with ``exit_reason``
+controller, or a real-time plant that fell far behind (catch-up pacing on a loaded
+machine), ends there with ``exit_reason``
 "wall-clock cap" and an event that says how far it got, instead of running on.  The
 target's own ``--duration`` is a backstop set after the cap.
 
@@ -73,21 +74,21 @@ class SessionError(ModelError):
 
 #: The longest --duration the target takes (rt_runtime.c, DURATION_MAX_S) [s].
 TARGET_DURATION_MAX = 1e9
-#: Lock-step: how many times slower than real time a session may run by default (the
+#: How many times slower than real time a session may run by default (lock-step, the
 #: library's heaviest loop, the Puma's computed torque, runs about 10 x slower on a
-#: loaded 2-core VM), and the wall-clock seconds granted on top of it in both modes.
-LOCKSTEP_SLOWDOWN = 40
+#: loaded 2-core VM; a real-time plant with catch-up pacing falls behind as much under
+#: load, which its deadline misses report), and the wall-clock seconds granted on top.
+SLOWDOWN = 40
 WALL_MARGIN = 60.0
 #: Seconds the target has to report ready, and after the cap to be stopped by the plant.
 READY_TIMEOUT = 60.0
 _STOP_SLACK = 30.0
 
 
-def wall_cap(duration: float, lockstep: bool) -> float:
+def wall_cap(duration: float) -> float:
     """The default wall-clock cap [s] of a session of ``duration`` simulated seconds,
-    counted from the target's ready line: ``LOCKSTEP_SLOWDOWN * duration + WALL_MARGIN``
-    lock-step, ``duration + WALL_MARGIN`` in real time."""
-    return (LOCKSTEP_SLOWDOWN if lockstep else 1) * duration + WALL_MARGIN
+    counted from the target's ready line: ``SLOWDOWN * duration + WALL_MARGIN``."""
+    return SLOWDOWN * duration + WALL_MARGIN
 
 
 def _target_backstop(cap: float) -> float:
@@ -121,7 +122,7 @@ class HilConfig:
     plant: str = "casadi"  # or "fmu": the plant FMU through fmpy
     fmu: Path | None = None  # the plant FMU (default: exported into the workdir)
     formats: Sequence[str] = ("asc",)  # recording formats: asc, blf, mf4 (recording_formats)
-    max_wall: float | None = None  # wall-clock cap [s]; default wall_cap(duration, lockstep)
+    max_wall: float | None = None  # wall-clock cap [s]; default wall_cap(duration)
 
 
 @dataclass
@@ -370,7 +371,7 @@ def _metadata(system: System, cfg: HilConfig, period: float, cap: float) -> dict
 
 def _session_cap(cfg: HilConfig) -> float:
     """The session's wall-clock cap [s]: ``cfg.max_wall``, else :func:`wall_cap`."""
-    return wall_cap(cfg.duration, cfg.lockstep) if cfg.max_wall is None else cfg.max_wall
+    return wall_cap(cfg.duration) if cfg.max_wall is None else cfg.max_wall
 
 
 def _check_config(cfg: HilConfig) -> None:
@@ -388,12 +389,10 @@ def _check_config(cfg: HilConfig) -> None:
                 f"wall-clock cap (--max-wall) {cap:g} s is too long for the target (its "
                 f"limit is {TARGET_DURATION_MAX:g} s); use at most {longest:.10g} s"
             )
-        factor = LOCKSTEP_SLOWDOWN if cfg.lockstep else 1
         raise SessionError(
             f"session duration {cfg.duration:g} s is too long: its wall-clock cap "
-            f"({factor} x duration + {WALL_MARGIN:g} s) would exceed the target's limit of "
-            f"{TARGET_DURATION_MAX:g} s; use at most "
-            f"{(longest - WALL_MARGIN) / factor:.10g} s"
+            f"({SLOWDOWN} x duration + {WALL_MARGIN:g} s) would exceed the target's limit of "
+            f"{TARGET_DURATION_MAX:g} s; use at most {(longest - WALL_MARGIN) / SLOWDOWN:.10g} s"
         )
     lossy = sorted({f.kind for f in cfg.faults if f.kind in ("drop", "corrupt", "duplicate")})
     if cfg.lockstep and lossy:

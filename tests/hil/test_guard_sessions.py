@@ -128,10 +128,9 @@ def test_a_hostile_frame_gives_the_same_commands_and_counts_on_both_targets(bad,
 
 @pytest.mark.parametrize("lockstep", [True, False])
 def test_a_session_longer_than_the_target_can_run_is_refused_up_front(lockstep, tmp_path):
-    # the target's --duration is the wall-clock cap (40 x duration + 60 s lock-step,
-    # duration + 60 s real time) + 60 s to get ready + 30 s to be stopped
-    factor = 40 if lockstep else 1
-    longest = (TARGET_DURATION_MAX - 150) / factor
+    # the target's --duration is the wall-clock cap (40 x duration + 60 s, both modes)
+    # + 60 s to get ready + 30 s to be stopped
+    longest = (TARGET_DURATION_MAX - 150) / 40
     cfg = HilConfig(bus=parse_bus("virtual"), duration=longest * 1.001, lockstep=lockstep)
     cfg.workdir = tmp_path / "never"
     with pytest.raises(SessionError, match=f"use at most {longest:.10g} s$"):

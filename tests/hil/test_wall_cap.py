@@ -120,14 +120,14 @@ def test_a_realtime_session_that_would_outlast_its_cap_ends_there(servo, work):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("lockstep", "factor"), [(True, 40), (False, 1)])
-def test_the_default_cap_derives_from_the_duration_and_is_reported(servo, work, lockstep, factor):
+@pytest.mark.parametrize("lockstep", [True, False])
+def test_the_default_cap_derives_from_the_duration_and_is_reported(servo, work, lockstep):
     duration = 0.05
     result, summary = _run(
         servo, work, f"cap_default_{lockstep}", duration=duration, lockstep=lockstep
     )
     assert result.exit_reason == "duration"
-    assert summary["wall_cap_s"] == factor * duration + 60.0  # README, docs/DESIGN.md
+    assert summary["wall_cap_s"] == 40 * duration + 60.0  # README, docs/DESIGN.md
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, math.inf])
