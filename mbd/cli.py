@@ -3,19 +3,55 @@
 Core commands (``models``, ``info``, ``simulate``) live here; each stage contributes its
 own commands through a module with ``register(subparsers)`` listed in
 :data:`COMMAND_MODULES`.
+
+:func:`main` is the one place that turns every expected error into one line on stderr,
+``mbd COMMAND: error: WHAT, WHERE; WHAT TO DO``, and a non-zero exit status: the project's
+errors (:class:`~mbd.system.ModelError` and its subclasses), operating-system errors on
+the user's paths, text that is not UTF-8, TOML, JSON or CSV that does not parse, usage
+errors.  Anything else is a bug in mbd: it is reported as an internal error (exit status
+:data:`INTERNAL_ERROR`).  ``--debug`` shows the traceback instead.  Exit statuses: 0 done,
+1 an error in the input (or a check that failed, as each command says), 2 a usage error,
+3 not Gamma-stable (``mbd gamma``), 130 interrupted (Ctrl-C), 141 stdout closed by its
+reader, 70 an internal error.
 """
 
 from __future__ import annotations
 
+import _thread
 import argparse
+import contextlib
+import csv
 import importlib
+import json
+import math
+import os
 import sys
 from pathlib import Path
 
 from mbd import __version__
-from mbd.system import ModelError
+from mbd.system import ModelError, System
 
-__all__ = ["main", "parse_assignments"]
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "INTERNAL_ERROR",
+    "ParameterValueError",
+    "UsageError",
+    "add_force_option",
+    "finite_float",
+    "main",
+    "non_negative_int",
+    "parameter_overrides",
+    "parse_assignments",
+    "positive_float",
+    "warn",
+]
+
+#: Exit status of an exception no check expected, that is a bug (sysexits' EX_SOFTWARE).
+INTERNAL_ERROR = 70
 
 COMMAND_MODULES: list[str] = [
     "mbd.codegen.cli",
@@ -32,6 +68,91 @@ COMMAND_MODULES: list[str] = [
 
 class UsageError(ModelError):
     """A command-line argument that cannot be used as given."""
+
+
+class ParameterValueError(UsageError):
+    """A parameter value that no physical system has, or one outside its declared range."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors as one line that points to ``--help``."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"{self.prog}: error: {message}; see `{self.prog} --help`\n")
+        raise SystemExit(2)
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number (``nan`` and ``inf`` are refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (a time, a step, a duration)."""
+    value = finite_float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (a seed, a count)."""
+    try:
+        value = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+def warn(args: argparse.Namespace, message: str) -> None:
+    """One warning line on stderr: ``mbd COMMAND: warning: MESSAGE``."""
+    print(f"mbd {getattr(args, 'command', '')}: warning: {message}", file=sys.stderr)
+
+
+def parameter_overrides(
+    system: System,
+    args: argparse.Namespace,
+    values: dict[str, float] | None = None,
+    *,
+    source: str = "--set",
+) -> dict[str, float]:
+    """Parameter values from ``--set`` (or ``values`` from ``source``), checked on ``system``.
+
+    Values no physical system has (not finite, breaking one of the model's
+    :class:`~mbd.system.Requirements`) are an error; values outside a parameter's declared
+    range ``[min, max]`` are an error unless ``args.force``, then a warning.
+    """
+    if values is None:
+        values = parse_assignments(getattr(args, "set", None), source)
+    impossible, outside = system.parameter_problems(values)
+    if impossible:
+        raise ParameterValueError(
+            f"{source}: {'; '.join(impossible)}; model '{system.name}' cannot have these values"
+        )
+    if outside and not getattr(args, "force", False):
+        raise ParameterValueError(
+            f"{source}: {'; '.join(outside)}; give --force to run with it anyway"
+        )
+    for message in outside:
+        warn(args, f"{source}: {message} (accepted with --force)")
+    return values
+
+
+def add_force_option(p: argparse.ArgumentParser, extra: str = "") -> None:
+    """``--force``: accept parameter values outside their declared range (with a warning)."""
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="accept --set values outside a parameter's declared range, with a warning" + extra,
+    )
 
 
 def parse_assignments(items: list[str] | None, what: str = "--set") -> dict[str, float]:
@@ -115,6 +236,9 @@ def _cmd_info(args: argparse.Namespace) -> int:
             for p in sys_.parameters
         ],
     )
+    req = sys_.requirements
+    if req is not None:
+        table("requirements", [[c, f"({why})"] for c, why in zip(req.conditions, req.reasons)])
     eqs = sys_.metadata.equations
     counts = sys_.metadata.equation_counts
     if counts:
@@ -130,54 +254,118 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from mbd.simulation import simulate
+    from mbd.simulation import SimulationInterrupted, simulate
+    from mbd.user_paths import PLOT_SUFFIXES, output_file
 
     sys_ = _load(args)
-    params = parse_assignments(args.set)
+    params = parameter_overrides(sys_, args)
+    modelica = "modelica" in sys_.metadata
     stop, options = args.stop, {"dt": args.dt, "method": args.method or "rk4"}
-    if "modelica" in sys_.metadata:  # the class's experiment annotation gives the defaults
+    if modelica:  # the class's experiment annotation gives the defaults
         from mbd.models.modelica.importer import experiment_settings
 
         stop, options = experiment_settings(sys_, args.stop, args.dt, args.method)
     if stop is None:
         raise UsageError(f"model '{args.model}' has no default stop time; give --stop")
-    res = simulate(sys_, stop, params=params, **options)
+    if args.variables and not modelica:
+        raise UsageError("--variables chooses the variables of a Modelica class only")
+    out = output_file(args.out, "--out") if args.out else None
+    plot = output_file(args.plot, "--plot", suffixes=PLOT_SUFFIXES) if args.plot else None
+    # a CSV alone streams to disk in constant memory; a plot or MF4 needs the result in
+    # memory, and so does a Modelica class (its columns take the Modelica names afterwards)
+    mf4 = out is not None and out.suffix.lower() == ".mf4"
+    stream = out if out is not None and plot is None and not modelica and not mf4 else None
+    if stream is None:
+        _check_simulation_size(sys_, stop, options["dt"], args.output_step)
+
+    def named(res):  # every variable of a Modelica class under its Modelica name
+        if not modelica:
+            return res
+        from mbd.models.modelica.importer import modelica_result
+
+        return modelica_result(sys_, res, args.variables)
+
+    try:
+        res = simulate(
+            sys_,
+            stop,
+            params=params,
+            output_step=args.output_step,
+            stream_to=stream,
+            progress=True,
+            **options,
+        )
+    except SimulationInterrupted as interrupt:
+        res = named(interrupt.result)
+        t = interrupt.result.meta["interrupted_at"]
+        if stream is not None:
+            print(f"interrupted at t = {t:g} s; {out} keeps the rows computed until then")
+        else:
+            for path, write in ((out, lambda path: _write_result(res, path)), (plot, res.plot)):
+                if path is not None and res.t.size:
+                    print(f"interrupted at t = {t:g} s; wrote the rows until then to {write(path)}")
+        raise
     if args.events:
         for event in res.events:
             print(event.line())
         if not res.events:
             print(f"{sys_.name}: no events up to t = {res.t[-1]:g} s")
     outputs = list(sys_.output_names)
-    if "modelica" in sys_.metadata:  # every variable under its Modelica name
-        from mbd.models.modelica.importer import modelica_result
-
-        res = modelica_result(sys_, res, args.variables)
+    if modelica:
+        res = named(res)
         paths = sys_.metadata.get("paths", {})
         outputs = [paths.get(n, n) for n in outputs if paths.get(n, n) in res.signals]
         outputs = outputs or list(res.signals)[:8]
-    elif args.variables:
-        raise UsageError("--variables chooses the variables of a Modelica class only")
-    if args.out and args.out.suffix.lower() == ".mf4":
-        from mbd.mdf_export import write_mf4
-
-        print(f"wrote {write_mf4(res, args.out)}")
-    elif args.out:
-        print(f"wrote {res.to_csv(args.out)}")
-    if args.plot:
-        print(f"wrote {res.plot(args.plot)}")
-    if not (args.out or args.plot):
+    if stream is not None:
+        print(f"wrote {out} ({res.meta['rows']} rows)")
+    elif out:
+        print(f"wrote {_write_result(res, out)}")
+    if plot:
+        print(f"wrote {res.plot(plot)}")
+    if not (out or plot):
         for name in outputs:
             print(f"{name} = {res[name][-1]:.6g} at t = {res.t[-1]:g} s")
     return 0
 
 
+def _write_result(res, path: Path) -> Path:
+    """``res`` as MF4 when ``path`` ends in ``.mf4``, else as CSV."""
+    if path.suffix.lower() == ".mf4":
+        from mbd.mdf_export import write_mf4
+
+        return write_mf4(res, path)
+    return res.to_csv(path)
+
+
+def _check_simulation_size(
+    system: System, stop: float, dt: float | None, output_step: float | None
+) -> None:
+    """Refuse an in-memory result beyond the budget, naming the options that fit."""
+    from mbd.budget import check_memory, memory_budget
+    from mbd.simulation import result_size, step_size
+
+    dt, _ = step_size(system, dt)
+    size = result_size(system, stop, dt, output_step)
+    fit = memory_budget() / (8.0 * (size.columns + 1))  # rows that fit
+    every = size.every * math.ceil(size.rows / fit)
+    scale = 10 ** max(len(str(every)) - 2, 0)  # two significant digits, rounded up
+    every = math.ceil(every / scale) * scale
+    check_memory(
+        size.memory_bytes,
+        f"simulating '{system.name}' for {stop:g} s at dt = {dt:g} s ({size.describe()})",
+        f"record fewer samples (--output-step {every * dt:g} fits), simulate a shorter --stop, "
+        "or give --out FILE.csv without --plot to stream the result to disk",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="mbd",
         description="Model-based design for robot and vehicle control: models, generated "
         "C99, FMUs, SIL, CAN HIL and robust Gamma-stability sweeps.",
     )
     parser.add_argument("--version", action="version", version=f"mbd {__version__}")
+    parser.add_argument("--debug", action="store_true", help=_DEBUG_HELP)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     p = sub.add_parser("models", help="list the library models")
     p.set_defaults(func=_cmd_models)
@@ -191,10 +379,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="simulate a library model or a Modelica class (MIL)")
     p.add_argument("model", help="library model, or Modelica class (Package.Class, File.mo:Class)")
     p.add_argument(
-        "--stop", type=float, help="stop time [s] (a Modelica class: its experiment StopTime)"
+        "--stop",
+        type=positive_float,
+        help="stop time [s] (a Modelica class: its experiment StopTime)",
     )
     p.add_argument(
-        "--dt", type=float, default=None, help="step [s] (default 1 ms, Ts, or the Interval)"
+        "--dt",
+        type=positive_float,
+        default=None,
+        help="step [s] (default 1 ms, Ts, or the Interval)",
+    )
+    p.add_argument(
+        "--output-step",
+        type=positive_float,
+        metavar="S",
+        help="record every S seconds only (a multiple of dt; default: every step)",
     )
     p.add_argument(
         "--method",
@@ -212,28 +411,136 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_modelica_path(p)
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter value")
-    p.add_argument("--out", type=Path, help="write the result as CSV, or MF4 when it ends in .mf4")
-    p.add_argument("--plot", type=Path, help="write a PNG plot")
+    add_force_option(p)
+    p.add_argument(
+        "--out",
+        type=Path,
+        help="write the result as CSV (streamed to disk without --plot), or MF4 when it ends "
+        "in .mf4",
+    )
+    p.add_argument("--plot", type=Path, help="write a plot (.png, .svg or .pdf)")
     p.set_defaults(func=_cmd_simulate)
     for module in COMMAND_MODULES:
         importlib.import_module(module).register(sub)
+    for command in sub.choices.values():  # also accepted after the command
+        command.add_argument(
+            "--debug", action="store_true", default=argparse.SUPPRESS, help=_DEBUG_HELP
+        )
     return parser
 
 
+_DEBUG_HELP = "show the traceback of an error instead of one line"
+
+
+def _describe(exc: BaseException) -> tuple[int, str]:
+    """Exit status and message of an exception; :data:`INTERNAL_ERROR` for a bug."""
+    if isinstance(exc, ModelError):
+        return 1, str(exc)
+    if isinstance(exc, OSError):
+        what = exc.strerror or str(exc) or type(exc).__name__
+        if exc.filename is not None:
+            return 1, f"{what}: '{exc.filename}'; check the path and its permissions"
+        return 1, f"{what}; check the files, devices and addresses this command uses"
+    if isinstance(exc, UnicodeDecodeError):
+        return 1, f"input is not UTF-8 text ({exc.reason} at byte {exc.start}); save it as UTF-8"
+    if isinstance(exc, tomllib.TOMLDecodeError):
+        return 1, f"not valid TOML: {exc}"
+    if isinstance(exc, json.JSONDecodeError):
+        return 1, f"not valid JSON: {exc}"
+    if isinstance(exc, csv.Error):
+        return 1, f"not valid CSV: {exc}"
+    if isinstance(exc, MemoryError):
+        return 1, "out of memory; ask for a smaller result (a coarser step, a shorter run)"
+    return INTERNAL_ERROR, (
+        f"internal error ({type(exc).__name__}: {exc}); this is a bug in mbd, please report it "
+        "with the output of the same command with --debug"
+    )
+
+
+def _print_error(command: str, message: str) -> None:
+    """``mbd COMMAND: error: MESSAGE`` as one line; detail lines (compiler output) indented."""
+    first, *rest = message.strip().splitlines() or [""]
+    sys.stderr.write(f"mbd {command}: error: {first}\n")
+    for line in rest:
+        sys.stderr.write(f"  {line}\n")
+
+
+def _stdout_broken() -> bool:
+    """Whether stdout is a pipe whose reader has gone (poll reports an error on it)."""
+    import select
+
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poller.poll(0))
+    except (OSError, ValueError, AttributeError):  # no descriptor (captured), no poll
+        return False
+
+
+@contextlib.contextmanager
+def _interrupts_kept():
+    """Ctrl-C is never lost: a KeyboardInterrupt that Python raised inside a garbage
+    collector or weakref callback (where it would be printed as "Exception ignored" and
+    dropped) is raised again in the main thread, once that callback has returned."""
+    import threading
+
+    previous = sys.unraisablehook
+    pending: list[threading.Timer] = []
+
+    def hook(unraisable):
+        if unraisable.exc_type is not None and issubclass(unraisable.exc_type, KeyboardInterrupt):
+            # from another thread, a moment later: raised here it would be dropped again
+            again = threading.Timer(0.01, _thread.interrupt_main)
+            again.daemon = True
+            pending.append(again)
+            again.start()
+        else:
+            previous(unraisable)
+
+    sys.unraisablehook = hook
+    try:
+        yield
+    finally:
+        sys.unraisablehook = previous
+        for again in pending:  # the command ended first: nothing left to interrupt
+            again.cancel()
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run one ``mbd`` command; returns its exit status (see the module docstring)."""
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error (already printed)
+        return exc.code if isinstance(exc.code, int) else int(exc.code is not None)
+    except KeyboardInterrupt:  # while the commands' modules load
+        print("mbd: interrupted", file=sys.stderr)
+        return 130
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    for stream in (sys.stdout, sys.stderr):  # file names need not be UTF-8 (surrogates)
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            reconfigure(errors="backslashreplace")
     try:
-        return int(args.func(args) or 0)
-    except ModelError as exc:
-        print(f"mbd {args.command}: error: {exc}", file=sys.stderr)
-        return 1
+        with _interrupts_kept():
+            return int(args.func(args) or 0)
     except KeyboardInterrupt:
+        if args.debug:
+            raise
         print(f"mbd {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        if isinstance(exc, BrokenPipeError) and _stdout_broken():
+            # a reader such as `head` closed the pipe: stop quietly, as a POSIX filter does
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 141
+        if args.debug:
+            raise
+        status, message = _describe(exc)
+        _print_error(args.command, message)
+        return status
 
 
 if __name__ == "__main__":
