@@ -46,9 +46,12 @@ __all__ = [
     "input_function",
     "input_sources",
     "input_specs",
+    "result_size",
     "step_size",
     "rk4_step_function",
+    "ResultSize",
     "SimulationError",
+    "SimulationInterrupted",
     "SimulationResult",
     "simulate",
 ]
@@ -182,6 +185,9 @@ def simulate(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     controller: ControllerImplementation | None = None,
+    output_step: float | None = None,
+    stream_to: str | Path | None = None,
+    progress: bool = False,
 ) -> SimulationResult:
     """Simulate ``system`` from 0 to ``stop`` seconds on a grid of step ``dt``.
 
@@ -189,16 +195,30 @@ def simulate(
     With a discrete partition ``Ts`` must be an integer multiple of ``dt``.
     ``controller`` replaces the evaluation of the discrete partition (default: the
     model's own functions), which is how SIL runs generated code in the same loop.
+
+    The result's size is estimated before anything is allocated
+    (:func:`result_size`); beyond the memory budget the call raises
+    :class:`~mbd.budget.TooLarge`.  ``output_step`` (a multiple of ``dt``) records every
+    ``output_step / dt``-th step only; ``stream_to`` writes the rows to that CSV file as
+    they are computed (the format of :meth:`SimulationResult.to_csv`), in constant memory,
+    and returns only the last row.  ``progress`` shows a progress line on a terminal.
+    Ctrl-C raises :class:`SimulationInterrupted`, which carries the rows computed so far
+    (a streamed file keeps them too).
+
     A model with state or time events is simulated by
     :func:`mbd.event_simulation.simulate_events` (error-controlled steps, event location);
-    ``method`` then names its solver, and the default ``"rk4"`` means ``"dop853"``.
+    ``method`` then names its solver, and the default ``"rk4"`` means ``"dop853"``.  Its
+    result is held in memory (``stream_to`` is written when it is complete) and
+    ``output_step`` is refused.
     """
-    if system.continuous is not None and getattr(system.continuous, "events", None) is not None:
-        from mbd.event_simulation import simulate_events
+    from mbd.budget import check_disk, check_memory
+    from mbd.progress import Progress
 
-        return simulate_events(
+    if system.continuous is not None and getattr(system.continuous, "events", None) is not None:
+        return _simulate_with_events(
             system, stop, dt=dt, inputs=inputs, params=params, x0=x0, z0=z0, method=method,
-            rtol=rtol, atol=atol, controller=controller,
+            rtol=rtol, atol=atol, controller=controller, output_step=output_step,
+            stream_to=stream_to,
         )  # fmt: skip
     if not (math.isfinite(stop) and stop > 0):
         raise SimulationError(f"model '{system.name}': stop time must be > 0, got {stop}")
@@ -206,8 +226,18 @@ def simulate(
         raise SimulationError(f"unknown method '{method}'; use 'rk4' or 'cvodes'")
     disc, cont = system.discrete, system.continuous
     dt, sub = step_size(system, dt)
-    n = int(round(stop / dt))
-    t = np.arange(n + 1) * dt
+    size = result_size(system, stop, dt, output_step)
+    n = size.steps
+    what = f"simulating '{system.name}' for {stop:g} s at dt = {dt:g} s ({size.describe()})"
+    if stream_to is None:
+        check_memory(
+            size.memory_bytes,
+            what,
+            "record fewer samples (a coarser output step), simulate a shorter time, or "
+            "stream the result to a CSV file",
+        )
+    else:
+        check_disk(size.csv_bytes, stream_to, what, "use a coarser output step or a shorter time")
     ext_fns = [
         input_function(s.name, spec) for s, spec in zip(system.inputs, input_specs(system, inputs))
     ]
@@ -216,7 +246,7 @@ def simulate(
     x = initial_state(system, cont, x0, "state") if cont else np.zeros(0)
     z = initial_state(system, disc, z0, "discrete state") if disc else np.zeros(0)
     ext_at = lambda tt: np.array([fn(tt) for fn in ext_fns], dtype=float)  # noqa: E731
-    recorder = _Recorder()
+    recorder = _Recorder(system, size, stream_to)
 
     yd = np.array([s.start for s in disc.outputs], dtype=float) if disc else np.zeros(0)
     if cont:
@@ -229,39 +259,144 @@ def simulate(
         controller = controller or ModelController(disc)
         controller.reset(z, p)
 
+    bar = Progress(stop, f"simulate {system.name}", unit="s") if progress else None
     yc = np.zeros(len(cont.outputs)) if cont else np.zeros(0)
-    for k in range(n + 1):
-        tk = t[k]
-        e0 = ext_at(tk)
-        if cont:
-            uc = _gather(src_c, e0, yd, yc)
-            yc = np.asarray(cont.g(x, uc, p), dtype=float).ravel()
-        if disc and k % sub == 0:
-            z_k, yd = controller.step(_gather(src_d, e0, yd, yc))
-        if cont:
-            uc = _gather(src_c, e0, yd, yc)
-            yc = np.asarray(cont.g(x, uc, p), dtype=float).ravel()
-            recorder.add(k, cont.states, x)
-            recorder.add(k, cont.outputs, yc)
-        if disc:
-            recorder.add(k, disc.states, z_k)
-            recorder.add(k, disc.outputs, yd)
-        recorder.add(k, system.inputs, e0)
-        if cont and k < n:
-            um = _gather(src_c, ext_at(tk + dt / 2), yd, yc)
-            u1 = _gather(src_c, ext_at(tk + dt), yd, yc)
-            x = np.asarray(stepper(x, uc, um, u1, p), dtype=float).ravel()
-            if not np.all(np.isfinite(x)):
-                raise SimulationError(
-                    f"model '{system.name}': the state became non-finite at t = {tk + dt:.6g} s"
-                )
-    return SimulationResult(
-        system.name,
-        t,
-        recorder.signals(),
-        recorder.units,
-        {"method": method, "dt": dt, "hash": system.hash},
+    tk = 0.0
+    try:
+        for k in range(n + 1):
+            tk = k * dt  # equal to np.arange(n + 1) * dt, element by element
+            e0 = ext_at(tk)
+            if cont:
+                uc = _gather(src_c, e0, yd, yc)
+                yc = np.asarray(cont.g(x, uc, p), dtype=float).ravel()
+            if disc and k % sub == 0:
+                z_k, yd = controller.step(_gather(src_d, e0, yd, yc))
+            if cont:
+                uc = _gather(src_c, e0, yd, yc)
+                yc = np.asarray(cont.g(x, uc, p), dtype=float).ravel()
+                recorder.add(k, cont.states, x)
+                recorder.add(k, cont.outputs, yc)
+            if disc:
+                recorder.add(k, disc.states, z_k)
+                recorder.add(k, disc.outputs, yd)
+            recorder.add(k, system.inputs, e0)
+            recorder.end_point(k, tk)
+            if cont and k < n:
+                um = _gather(src_c, ext_at(tk + dt / 2), yd, yc)
+                u1 = _gather(src_c, ext_at(tk + dt), yd, yc)
+                x = np.asarray(stepper(x, uc, um, u1, p), dtype=float).ravel()
+                if not np.all(np.isfinite(x)):
+                    raise SimulationError(
+                        f"model '{system.name}': the state became non-finite at t = {tk + dt:.6g} s"
+                    )
+            if bar is not None:
+                bar.update(tk)
+    except KeyboardInterrupt:
+        recorder.close()
+        meta = {"method": method, "dt": dt, "hash": system.hash, "interrupted_at": tk}
+        raise SimulationInterrupted(
+            SimulationResult(system.name, recorder.t, recorder.signals(), recorder.units, meta)
+        ) from None
+    finally:
+        if bar is not None:
+            bar.close()
+    recorder.close()
+    meta = {"method": method, "dt": dt, "hash": system.hash}
+    if stream_to is not None:
+        meta.update(csv=str(stream_to), rows=recorder.rows)
+    return SimulationResult(system.name, recorder.t, recorder.signals(), recorder.units, meta)
+
+
+class SimulationInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`simulate`; ``result`` holds the rows recorded until then."""
+
+    def __init__(self, result: SimulationResult) -> None:
+        super().__init__(f"simulation of '{result.model}' interrupted")
+        self.result = result
+
+
+@dataclass(frozen=True)
+class ResultSize:
+    """What a simulation will record: ``steps`` integration steps, ``rows`` recorded
+    (every ``every``-th step) of ``columns`` signals besides time."""
+
+    steps: int
+    every: int
+    rows: int
+    columns: int
+
+    @property
+    def memory_bytes(self) -> float:
+        return 8.0 * self.rows * (self.columns + 1)
+
+    @property
+    def csv_bytes(self) -> float:
+        return 25.0 * self.rows * (self.columns + 1)  # repr() of a double and a comma
+
+    def describe(self) -> str:
+        return f"{self.rows:.4g} samples x {self.columns + 1} columns"
+
+
+def _simulate_with_events(
+    system: System,
+    stop: float,
+    *,
+    output_step: float | None,
+    stream_to: str | Path | None,
+    **kwargs: Any,
+) -> SimulationResult:
+    """:func:`mbd.event_simulation.simulate_events` behind the size check of
+    :func:`simulate` (its output grid is that of ``dt``, plus the event instants)."""
+    from mbd.budget import check_memory
+    from mbd.event_simulation import simulate_events
+
+    if output_step is not None:
+        raise SimulationError(
+            f"model '{system.name}' has events: its result is recorded on the dt grid and at "
+            "every event, an output step is not supported; leave it out or choose a larger dt"
+        )
+    if not (math.isfinite(stop) and stop > 0):
+        raise SimulationError(f"model '{system.name}': stop time must be > 0, got {stop}")
+    dt, _ = step_size(system, kwargs.get("dt"))
+    size = result_size(system, stop, dt)
+    check_memory(
+        size.memory_bytes,
+        f"simulating '{system.name}' for {stop:g} s at dt = {dt:g} s ({size.describe()})",
+        "simulate a shorter time or choose a larger dt",
     )
+    res = simulate_events(system, stop, **kwargs)
+    if stream_to is not None:
+        res.to_csv(stream_to)
+        res.meta["rows"] = len(res.t)
+    return res
+
+
+def result_size(
+    system: System, stop: float, dt: float, output_step: float | None = None
+) -> ResultSize:
+    """Estimate the size of a simulation's result before running it.
+
+    ``dt`` is the integration step (see :func:`step_size`); ``output_step`` must be a
+    positive multiple of it.  Raises :class:`SimulationError` for a step count that no
+    run can reach (``stop / dt`` beyond 2**53).
+    """
+    steps = stop / dt
+    if not steps < 2.0**53:  # k * dt stays exact below 2**53; also refuses inf and nan
+        raise SimulationError(
+            f"model '{system.name}': stop = {stop:g} s at dt = {dt:g} s is {steps:.3g} steps, "
+            "more than any run can take; use a larger step or a shorter time"
+        )
+    every = 1
+    if output_step is not None:
+        ratio = output_step / dt if math.isfinite(output_step) else math.nan
+        every = round(ratio) if math.isfinite(ratio) else 0
+        if every < 1 or abs(every * dt - output_step) > 1e-9 * output_step:
+            raise SimulationError(
+                f"model '{system.name}': the output step {output_step:g} s is not a positive "
+                f"multiple of the integration step dt = {dt:g} s"
+            )
+    n = int(round(steps))
+    return ResultSize(n, every, n // every + 1, len(_column_names(system)[0]))
 
 
 def initial_state(
@@ -295,25 +430,86 @@ def _gather(
     return np.array([pools[k][i] for k, i in src], dtype=float)
 
 
-class _Recorder:
-    """The recorded columns of a run, one value per grid point and signal name."""
+def _column_names(system: System) -> tuple[list[str], dict[str, str]]:
+    """The recorded signal names in the order :func:`simulate` adds them (continuous states
+    and outputs, discrete states and outputs, inputs; a name used twice is one column) and
+    their units."""
+    disc, cont = system.discrete, system.continuous
+    groups = [system.inputs]
+    if disc:
+        groups[:0] = [disc.states, disc.outputs]
+    if cont:
+        groups[:0] = [cont.states, cont.outputs]
+    units: dict[str, str] = {}
+    for signals in groups:
+        for s in signals:
+            units.setdefault(s.name, s.unit)
+    return list(units), units
 
-    def __init__(self) -> None:
-        self.columns: dict[str, list[float]] = {}
-        self.units: dict[str, str] = {}
+
+class _Recorder:
+    """The recorded columns of a run: one value per signal name at every ``size.every``-th
+    grid point, in one array allocated up front (:func:`result_size`) or, with
+    ``stream_to``, written to that CSV file in blocks with only the last row in memory."""
+
+    BLOCK = 1024  # CSV rows written at once
+
+    def __init__(self, system: System, size: ResultSize, stream_to: str | Path | None) -> None:
+        self.names, self.units = _column_names(system)
+        self._column = {name: j for j, name in enumerate(self.names)}
+        self._every = size.every
+        self._row = np.empty(len(self.names))
+        self.rows = 0
+        self._file = None
+        if stream_to is None:
+            self._t = np.empty(size.rows)
+            self._data = np.empty((len(self.names), size.rows))  # each signal contiguous
+        else:
+            self._t, self._data = np.zeros(1), np.zeros((len(self.names), 1))
+            # open for the whole run; close() closes it, on Ctrl-C too
+            self._file = Path(stream_to).open("w", newline="")  # noqa: SIM115
+            self._writer = csv.writer(self._file)
+            self._writer.writerow(["time", *self.names])
+            self._writer.writerow(["s", *(self.units[n] for n in self.names)])
+            self._block: list[list[str]] = []
 
     def add(self, k: int, signals: Sequence[Signal], values: Sequence[float]) -> None:
-        """Record the ``values`` of ``signals`` at grid point ``k``."""
-        for s, value in zip(signals, values):
-            col = self.columns.setdefault(s.name, [])
-            if len(col) > k:  # a state that is also an output of the same name: one column
-                col[k] = float(value)
-            else:
-                col.append(float(value))
-            self.units.setdefault(s.name, s.unit)
+        """Record the ``values`` of ``signals`` at grid point ``k``; a value added later for
+        the same name replaces the earlier one (a state that is also an output: one column)."""
+        if k % self._every == 0:
+            self._row[[self._column[s.name] for s in signals]] = values
+
+    def end_point(self, k: int, t: float) -> None:
+        """Close grid point ``k`` at time ``t``: store or write its row."""
+        if k % self._every:
+            return
+        if self._file is None:
+            self._t[self.rows] = t
+            self._data[:, self.rows] = self._row
+        else:
+            self._block.append([repr(float(t)), *(repr(float(v)) for v in self._row)])
+            self._t[0], self._data[:, 0] = t, self._row
+            if len(self._block) >= self.BLOCK:
+                self._writer.writerows(self._block)
+                self._block.clear()
+        self.rows += 1
+
+    def close(self) -> None:
+        """Write the rows still buffered and close the CSV file (if streaming)."""
+        if self._file is not None and not self._file.closed:
+            self._writer.writerows(self._block)
+            self._block.clear()
+            self._file.close()
+
+    @property
+    def t(self) -> np.ndarray:
+        """The recorded times (streaming: the last one)."""
+        return self._t[: self.rows] if self._file is None else self._t[: min(self.rows, 1)]
 
     def signals(self) -> dict[str, np.ndarray]:
-        return {name: np.asarray(col) for name, col in self.columns.items()}
+        """The recorded columns by name (streaming: the last row)."""
+        n = self.rows if self._file is None else min(self.rows, 1)
+        return {name: self._data[j, :n] for j, name in enumerate(self.names)}
 
 
 def step_size(system: System, dt: float | None = None) -> tuple[float, int]:
@@ -325,8 +521,8 @@ def step_size(system: System, dt: float | None = None) -> tuple[float, int]:
     disc = system.discrete
     if dt is None:
         dt = disc.Ts / math.ceil(disc.Ts / 1e-3 - 1e-9) if disc else 1e-3
-    if not dt > 0:
-        raise SimulationError(f"model '{system.name}': dt must be > 0, got {dt}")
+    if not (math.isfinite(dt) and dt > 0):
+        raise SimulationError(f"model '{system.name}': dt must be a finite number > 0, got {dt}")
     if disc is None:
         return float(dt), 1
     sub = round(disc.Ts / dt)
