@@ -32,6 +32,7 @@ import fnmatch
 import hashlib
 import json
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import FrozenInstanceError, asdict, dataclass, field, replace
 from typing import Any
@@ -46,6 +47,7 @@ __all__ = [
     "Discrete",
     "ModelError",
     "Parameter",
+    "Requirements",
     "Signal",
     "System",
     "InconsistentSystem",
@@ -127,6 +129,89 @@ def match_names(patterns: Iterable[str], names: Sequence[str], owner: str) -> se
             )
         chosen.update(hits)
     return chosen
+
+
+_RELATIONS = {
+    ca.OP_LT: ("<", ">"),
+    ca.OP_LE: ("<=", ">="),
+    ca.OP_EQ: ("==", "=="),
+    ca.OP_NE: ("!=", "!="),
+}
+
+
+def _condition_text(cond: ca.SX) -> str:
+    """``R > 0`` for CasADi's ``(0<R)``: a relation with its constant side on the right."""
+    for op, (sym, flipped) in _RELATIONS.items():
+        if cond.is_op(op):
+            a, b = cond.dep(0), cond.dep(1)
+            if a.is_constant() and not b.is_constant():
+                return f"{b} {flipped} {a}"
+            return f"{a} {sym} {b}"
+    return str(cond)
+
+
+@dataclass(frozen=True)
+class Requirements:
+    """Conditions on the parameters that every physically meaningful value set meets.
+
+    Modelica states them as ``assert`` on parameters (Modelica Language Specification 3.5,
+    section 8.3.7): a resistance is not negative, a lower limit is not above the upper
+    one.  Here ``check(p)`` gives 1 for every condition that holds for the parameter
+    vector ``p``; ``conditions`` are their readable forms in IR names, ``reasons`` say why
+    each must hold.  Non-finite values are refused before these conditions are evaluated
+    (:meth:`System.parameter_problems`).
+    """
+
+    conditions: tuple[str, ...]
+    reasons: tuple[str, ...]
+    check: ca.Function = field(repr=False)
+
+    @classmethod
+    def from_sx(
+        cls, p: Sequence[ca.SX], items: Sequence[tuple[ca.SX, str]], names: Sequence[str]
+    ) -> Requirements | None:
+        """Conditions ``items`` (relation, reason) on the symbols ``p``, named ``names``.
+
+        Returns None without conditions; repeated conditions are kept once.
+        """
+        pv = _vec(p)
+        elems = [pv[i] for i in range(pv.numel())]
+        known = {e.element_hash() for e in elems}
+        named = [ca.SX.sym(n) for n in names]
+        texts: dict[str, tuple[ca.SX, str]] = {}
+        for cond, reason in items:
+            cond = ca.SX(cond)
+            if not cond.is_scalar():
+                raise InconsistentSystem(f"requirement '{reason}' is not one scalar relation")
+            stray = [str(v) for v in ca.symvar(cond) if v.element_hash() not in known]
+            if stray:
+                raise InconsistentSystem(
+                    f"requirement '{reason}' ({cond}) uses {', '.join(stray)}, which are not "
+                    "parameters; a requirement is a condition on parameters only"
+                )
+            shown = ca.substitute([cond], elems, named)[0] if elems else cond
+            texts.setdefault(_condition_text(shown), (cond, reason))
+        if not texts:
+            return None
+        conds = [c for c, _ in texts.values()]
+        fn = ca.Function("requirements", [pv], [ca.vertcat(*conds)], ["p"], ["ok"])
+        return cls(tuple(texts), tuple(r for _, r in texts.values()), fn)
+
+    def violated(self, p: Sequence[float]) -> list[int]:
+        """Indices of the conditions that ``p`` does not meet."""
+        ok = np.asarray(self.check(np.asarray(p, dtype=float)), dtype=float).ravel()
+        return [i for i, v in enumerate(ok) if v != 1.0]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "conditions": list(self.conditions),
+            "reasons": list(self.reasons),
+            "check": self.check.serialize(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Requirements:
+        return cls(tuple(d["conditions"]), tuple(d["reasons"]), ca.Function.deserialize(d["check"]))
 
 
 def _signals(items: Sequence[Signal | str]) -> tuple[Signal, ...]:
@@ -276,6 +361,10 @@ class System:
         the keys stages read (``stimuli``, ``duration``, ``gamma_region``, ``equations``,
         ``equation_counts``, ``paths``, ``tracking_error_bound``) are validated and read
         through its typed properties; other keys are kept as they are.
+    requirements:
+        Conditions every physically meaningful parameter set meets (a resistance is
+        positive, a lower limit lies below the upper one); the nominal values must meet
+        them, and :meth:`parameter_problems` checks a user's values against them.
     """
 
     __slots__ = (
@@ -286,6 +375,7 @@ class System:
         "output_names",
         "description",
         "metadata",
+        "requirements",
     )
 
     def __init__(
@@ -298,6 +388,7 @@ class System:
         outputs: Sequence[str] | None = None,
         description: str = "",
         metadata: Mapping[str, Any] | None = None,
+        requirements: Requirements | None = None,
     ) -> None:
         init = object.__setattr__  # the only assignments a System ever gets
         init(self, "name", name)
@@ -312,6 +403,7 @@ class System:
             except MetadataError as err:
                 raise InconsistentSystem(f"model '{name}': {err}") from None
         init(self, "metadata", metadata)
+        init(self, "requirements", requirements)
         produced = self._produced()
         init(self, "output_names", tuple(outputs) if outputs is not None else tuple(produced))
         self._check()
@@ -339,6 +431,7 @@ class System:
             "outputs": self.output_names,
             "description": self.description,
             "metadata": self.metadata,
+            "requirements": self.requirements,
         }
 
     def replace(self, **changes: Any) -> System:
@@ -456,6 +549,39 @@ class System:
         ]
         return self.replace(parameters=new)
 
+    def parameter_problems(self, values: Mapping[str, float]) -> tuple[list[str], list[str]]:
+        """What is wrong with the parameter set that ``values`` give (nominal elsewhere).
+
+        Returns ``(impossible, outside)``: one message per value no physical system has (not
+        finite, or a violated :class:`Requirements` condition), and one per value outside
+        its parameter's declared range ``[min, max]``.  Unknown names raise, listing the
+        parameters.
+        """
+        impossible, outside = [], []
+        for name, value in values.items():
+            par = self.parameter(name)
+            if not math.isfinite(value):
+                impossible.append(f"{name} = {value} is not a finite number")
+            elif (par.min is not None and value < par.min) or (
+                par.max is not None and value > par.max
+            ):
+                lo = "-inf" if par.min is None else f"{par.min:g}"
+                hi = "inf" if par.max is None else f"{par.max:g}"
+                outside.append(
+                    f"{name} = {value:g} is outside its declared range [{lo}, {hi}]"
+                    + (f" {par.unit}" if par.unit else "")
+                )
+        if self.requirements is not None and not impossible:
+            p = self.parameter_vector(values)
+            for i in self.requirements.violated(p):
+                text = self.requirements.conditions[i]
+                used = [n for n in self.parameter_names if re.search(rf"\b{n}\b", text)]
+                at = ", ".join(f"{n} = {p[self.parameter_names.index(n)]:g}" for n in used)
+                impossible.append(
+                    f"{text} does not hold with {at} ({self.requirements.reasons[i]})"
+                )
+        return impossible, outside
+
     def _require_continuous(self, what: str) -> Continuous:
         if self.continuous is None:
             raise InconsistentSystem(f"model '{self.name}' has no continuous partition ({what})")
@@ -535,6 +661,20 @@ class System:
                 raise InconsistentSystem(
                     f"{where}: metadata['stimuli'] has a series for '{name}', which is not "
                     f"an input of the model; its inputs are: {', '.join(external) or '(none)'}"
+                )
+        if self.requirements is not None:
+            req = self.requirements
+            if req.check.size1_in(0) != np_ or req.check.size1_out(0) != len(req.conditions):
+                raise InconsistentSystem(
+                    f"{where}: the requirements take {req.check.size1_in(0)} parameters and "
+                    f"give {req.check.size1_out(0)} conditions, expected {np_} and "
+                    f"{len(req.conditions)}"
+                )
+            bad = req.violated(self.p0)
+            if bad:
+                raise InconsistentSystem(
+                    f"{where}: the parameter values do not meet "
+                    + "; ".join(f"{req.conditions[i]} ({req.reasons[i]})" for i in bad)
                 )
 
     # ----------------------------------------------------------------- analysis
@@ -632,7 +772,7 @@ class System:
             "continuous": part_dict(self.continuous, ("f", "g")),
             "discrete": part_dict(self.discrete, ("F", "G")),
             "metadata": self.metadata.to_dict(),
-        }
+        } | ({"requirements": self.requirements.to_dict()} if self.requirements else {})
 
     def to_json(self, indent: int | None = 1) -> str:
         return json.dumps(self.to_dict(), indent=indent, sort_keys=True)
@@ -677,6 +817,9 @@ class System:
             outputs=d["outputs"],
             description=d.get("description", ""),
             metadata=d.get("metadata", {}),
+            requirements=Requirements.from_dict(d["requirements"])
+            if d.get("requirements")
+            else None,
         )
 
     @classmethod

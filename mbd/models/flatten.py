@@ -67,7 +67,7 @@ from mbd.models.structure import (
     pantelides,
     solve_linear_blocks,
 )
-from mbd.system import Continuous, Discrete, Parameter, Signal, System
+from mbd.system import Continuous, Discrete, Parameter, Requirements, Signal, System
 
 __all__ = ["flatten", "ir_name"]
 
@@ -311,6 +311,11 @@ class _Flattener:
             Parameter(ir_name(d.path), d.value, d.unit, d.description, d.min, d.max, d.tunable)
             for d in self.free_params
         ]
+        requirements = Requirements.from_sx(
+            [d.sym for d in self.free_params],
+            [(self.bind(c), why) for comp in self.comps for c, why in comp._requirements],
+            [p.name for p in params],
+        )
         names = {p.name for p in params}
         for part in (continuous, discrete):
             if part is not None:
@@ -324,6 +329,7 @@ class _Flattener:
             outputs=list(dict.fromkeys(system_outputs)),
             description=description,
             metadata={"equations": self.sections, "equation_counts": counts, "paths": paths},
+            requirements=requirements,
         )
 
     def _check_names(self) -> None:

@@ -116,6 +116,7 @@ class FirstOrder(_SISO):
         super().build()
         k = self.parameter("k", 1.0, "", "gain")
         T = self.parameter("T", 1.0, "s", "time constant")
+        self.require(T > 0, "a time constant is positive")
         x = self.variable("x", self.unit, "state")
         self.equation(T * der(x) == k * self.u.s - x)
         self.equation(self.y.s == x)
@@ -128,6 +129,7 @@ class Limiter(_SISO):
         super().build()
         y_min = self.parameter("y_min", -1.0, self.unit, "lower limit")
         y_max = self.parameter("y_max", 1.0, self.unit, "upper limit")
+        self.require(y_min <= y_max, "the lower limit is not above the upper limit")
         self.equation(self.y.s == ca.fmin(ca.fmax(self.u.s, y_min), y_max))
 
 
@@ -155,6 +157,12 @@ class _Controller(Component):
         self.Tt = self.parameter("Tt", 0.1, "s", "anti-windup tracking time")
         self.u_min = self.parameter("u_min", -1e9, uo, "lower output limit")
         self.u_max = self.parameter("u_max", 1e9, uo, "upper output limit")
+        self.require(self.Ti > 0, "the integral time is positive")
+        self.require(self.Tt > 0, "the anti-windup tracking time is positive")
+        self.require(self.u_min <= self.u_max, "the lower output limit is not above the upper")
+        if self.derivative:
+            self.require(self.Td >= 0, "the derivative time is not negative")
+            self.require(self.Nd > 0, "the derivative filter ratio is positive")
         self.e = self.variable("e", ui, "control error r - y_m")
         self.v = self.variable("v", uo, "unlimited command")
         self.equation(self.e == self.r.s - self.y_m.s)

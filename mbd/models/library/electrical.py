@@ -52,6 +52,7 @@ class Resistor(_OnePort):
     def build(self) -> None:
         super().build()
         R = self.parameter("R", 1.0, "Ohm", "resistance")
+        self.require(R >= 0, "a resistance is not negative")
         self.equation(self.v == R * self.i)
 
 
@@ -61,6 +62,7 @@ class Inductor(_OnePort):
     def build(self) -> None:
         super().build()
         L = self.parameter("L", 1e-3, "H", "inductance")
+        self.require(L > 0, "an inductance is positive")
         self.equation(L * der(self.i) == self.v)
 
 
@@ -70,6 +72,7 @@ class Capacitor(_OnePort):
     def build(self) -> None:
         super().build()
         C = self.parameter("C", 1e-6, "F", "capacitance")
+        self.require(C > 0, "a capacitance is positive")
         self.equation(C * der(self.v) == self.i)
 
 
@@ -143,6 +146,7 @@ class DCMotor(Component):
         k = self.parameter("k", 0.05, "N.m/A", "torque constant")
         J = self.parameter("J", 1e-5, "kg.m2", "rotor inertia")
         b = self.parameter("b", 1e-6, "N.m.s/rad", "viscous bearing friction")
+        self.require(k != 0, "the torque constant is not zero")
         self.p = Pin()
         self.n = Pin()
         self.flange = RotationalFlange()

@@ -142,14 +142,24 @@ class _Friction(Component):
         xu = self.vu[:-2]
         sigma0 = self.parameter("sigma0", 1e5, f"{self.fu}/{xu}", "bristle stiffness")
         sigma1 = self.parameter("sigma1", 316.0, f"{self.fu}.s/{xu}", "bristle damping")
+        self.require(sigma0 > 0, "the bristle stiffness is positive")
+        self.require(sigma1 >= 0, "the bristle damping is not negative")
         z = self.variable("z", xu, "mean bristle deflection")
         self.equation(der(z) == self.v - sigma0 * ca.fabs(self.v) * z / g)
         self.equation(self.f == sigma0 * z + sigma1 * der(z) + F_v * self.v)
+
+    def _stribeck_requirements(self, F_C: Any, F_S: Any, v_S: Any, delta: Any, F_v: Any) -> None:
+        self.require(F_C >= 0, "a Coulomb friction level is not negative")
+        self.require(F_S >= 0, "a static friction level is not negative")
+        self.require(v_S > 0, "the Stribeck velocity is positive")
+        self.require(delta > 0, "the Stribeck exponent is positive")
+        self.require(F_v >= 0, "a viscous friction coefficient is not negative")
 
     def _sign(self) -> Any:
         if self.mode == "exact":
             return ca.sign(self.v)
         v_reg = self.parameter("v_reg", 1e-4, self.vu, "regularisation velocity")
+        self.require(v_reg > 0, "the regularisation velocity is positive")
         return ca.tanh(self.v / v_reg)
 
 
@@ -159,6 +169,7 @@ class ViscousFriction(_Friction):
     def build(self) -> None:
         super().build()
         F_v = self.parameter("F_v", 1.0, f"{self.fu}.s/{self.vu[:-2]}", "viscous coefficient")
+        self.require(F_v >= 0, "a viscous friction coefficient is not negative")
         self.equation(self.f == F_v * self.v)
 
 
@@ -168,6 +179,7 @@ class CoulombFriction(_Friction):
     def build(self) -> None:
         super().build()
         F_C = self.parameter("F_C", 1.0, self.fu, "Coulomb friction")
+        self.require(F_C >= 0, "a Coulomb friction level is not negative")
         self.equation(self.f == F_C * self._sign())
 
 
@@ -189,13 +201,15 @@ class StribeckFriction(_Friction):
         fu, vu = self.fu, self.vu
 
         def params(suffix: str, label: str) -> list[Any]:
-            return [
+            out = [
                 self.parameter(f"F_C{suffix}", 1.0, fu, f"Coulomb friction{label}"),
                 self.parameter(f"F_S{suffix}", 1.5, fu, f"static friction{label}"),
                 self.parameter(f"v_S{suffix}", 0.01, vu, f"Stribeck velocity{label}"),
                 self.parameter(f"delta{suffix}", 2.0, "1", f"Stribeck exponent{label}"),
                 self.parameter(f"F_v{suffix}", 0.1, f"{fu}.s/{vu[:-2]}", f"viscous{label}"),
             ]
+            self._stribeck_requirements(*out)
+            return out
 
         pos = params("", "" if self.symmetric else " (v > 0)")
         if self.symmetric:
@@ -224,6 +238,8 @@ class DahlFriction(_Friction):
         xu = self.vu[:-2]
         F_C = self.parameter("F_C", 1.0, self.fu, "Coulomb friction")
         sigma0 = self.parameter("sigma0", 1e4, f"{self.fu}/{xu}", "rest stiffness")
+        self.require(F_C > 0, "the Coulomb friction level is positive (it divides)")
+        self.require(sigma0 > 0, "the rest stiffness is positive")
         self.equation(der(self.f) == sigma0 * (self.v - ca.fabs(self.v) * self.f / F_C))
 
 
@@ -246,6 +262,7 @@ class LuGreFriction(_Friction):
         v_S = self.parameter("v_S", 1e-3, vu, "Stribeck velocity")
         delta = self.parameter("delta", 2.0, "1", "Stribeck exponent")
         F_v = self.parameter("F_v", 0.4, f"{fu}.s/{xu}", "viscous friction")
+        self._stribeck_requirements(F_C, F_S, v_S, delta, F_v)
         self._bristles(stribeck_level(self.v, F_C, F_S, v_S, delta), F_v)
 
 

@@ -43,6 +43,7 @@ class Inertia(Component):
 
     def build(self) -> None:
         J = self.parameter("J", 1.0, "kg.m2", "moment of inertia")
+        self.require(J > 0, "a moment of inertia is positive")
         self.flange_a = RotationalFlange()
         self.flange_b = RotationalFlange()
         phi = self.variable("phi", "rad", "rotation angle")
@@ -82,6 +83,7 @@ class Damper(_Compliant):
     def build(self) -> None:
         super().build()
         d = self.parameter("d", 1.0, "N.m.s/rad", "damping")
+        self.require(d >= 0, "a passive damper's damping is not negative")
         self.equation(self.tau == d * der(self.flange_b.phi - self.flange_a.phi))
 
 
@@ -92,6 +94,8 @@ class SpringDamper(_Compliant):
         super().build()
         c = self.parameter("c", 1e3, "N.m/rad", "stiffness")
         d = self.parameter("d", 1.0, "N.m.s/rad", "damping")
+        self.require(c >= 0, "a spring's stiffness is not negative")
+        self.require(d >= 0, "a passive damper's damping is not negative")
         phi_rel0 = self.parameter("phi_rel0", 0.0, "rad", "unstretched relative angle")
         w_rel = der(self.flange_b.phi - self.flange_a.phi)
         self.equation(self.tau == c * (self.phi_rel - phi_rel0) + d * w_rel)
@@ -102,6 +106,7 @@ class IdealGear(Component):
 
     def build(self) -> None:
         ratio = self.parameter("ratio", 1.0, "1", "transmission ratio phi_a / phi_b")
+        self.require(ratio != 0, "a transmission ratio is not zero")
         self.flange_a = RotationalFlange()
         self.flange_b = RotationalFlange()
         self.equation(self.flange_a.phi == ratio * self.flange_b.phi)
@@ -129,6 +134,7 @@ class Position(Component):
 
     def build(self) -> None:
         f_crit = self.parameter("f_crit", 50.0, "Hz", "filter bandwidth")
+        self.require(f_crit > 0, "a filter bandwidth is positive")
         self.phi_ref = RealInput("rad", "reference angle")
         self.flange = RotationalFlange()
         phi = self.variable("phi", "rad", "filtered angle")

@@ -42,6 +42,7 @@ class Mass(Component):
 
     def build(self) -> None:
         m = self.parameter("m", 1.0, "kg", "mass")
+        self.require(m > 0, "a mass is positive")
         self.flange_a = TranslationalFlange()
         self.flange_b = TranslationalFlange()
         s = self.variable("s", "m", "position")
@@ -79,6 +80,7 @@ class Damper(_Compliant):
     def build(self) -> None:
         super().build()
         d = self.parameter("d", 1.0, "N.s/m", "damping")
+        self.require(d >= 0, "a passive damper's damping is not negative")
         self.equation(self.f == d * der(self.flange_b.s - self.flange_a.s))
 
 
@@ -89,6 +91,8 @@ class SpringDamper(_Compliant):
         super().build()
         c = self.parameter("c", 1e3, "N/m", "stiffness")
         d = self.parameter("d", 1.0, "N.s/m", "damping")
+        self.require(c >= 0, "a spring's stiffness is not negative")
+        self.require(d >= 0, "a passive damper's damping is not negative")
         s_rel0 = self.parameter("s_rel0", 0.0, "m", "unstretched length")
         v_rel = der(self.flange_b.s - self.flange_a.s)
         self.equation(self.f == c * (self.s_rel - s_rel0) + d * v_rel)
@@ -123,6 +127,7 @@ class Position(Component):
 
     def build(self) -> None:
         f_crit = self.parameter("f_crit", 50.0, "Hz", "filter bandwidth")
+        self.require(f_crit > 0, "a filter bandwidth is positive")
         self.s_ref = RealInput("m", "reference position")
         self.flange = TranslationalFlange()
         s = self.variable("s", "m", "filtered position")
