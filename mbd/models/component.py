@@ -29,6 +29,7 @@ Example
 
 from __future__ import annotations
 
+import math
 import weakref
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -38,11 +39,27 @@ import casadi as ca
 
 from mbd.models.errors import DeclarationError, UnknownModifier
 
-__all__ = ["STATE_SELECT", "Component", "Equation", "ParameterDecl", "Variable", "der", "lookup"]
+__all__ = [
+    "MAX_DEPTH",
+    "STATE_SELECT",
+    "Component",
+    "Equation",
+    "ParameterDecl",
+    "Variable",
+    "der",
+    "lookup",
+]
 
 _REGISTRY: weakref.WeakValueDictionary[int, Variable | ParameterDecl] = (
     weakref.WeakValueDictionary()
 )
+
+#: Components whose build() is running, innermost last (for messages and the depth bound).
+_BUILDING: list[Component] = []
+
+#: Deepest nesting of build() calls: far beyond any real model, well inside Python's
+#: recursion limit, so a component that builds itself stops with a named error.
+MAX_DEPTH = 64
 
 _VAR_KINDS = ("internal", "potential", "flow", "input", "output", "discrete_state")
 STATE_SELECT = {"avoid": 0, "default": 1, "prefer": 2}  # rank: who stays a state
@@ -217,8 +234,21 @@ class Component:
         self._updates: list[tuple[Variable, Any]] = []
         self._initial_equations: list[Equation] = []
         self._Ts: float | None = None
+        self._requirements: list[tuple[Any, str]] = []
+        self._bad_modifiers: list[str] = []  # raised by add(), which knows the path
         self._mods: dict[str, Any] = dict(modifiers)
-        self.build()
+        if len(_BUILDING) >= MAX_DEPTH:
+            chain = " > ".join(type(c).__name__ for c in _BUILDING[:4])
+            raise DeclarationError(
+                f"{type(self).__name__}: components nest deeper than {MAX_DEPTH} levels "
+                f"({chain} > ... > {type(_BUILDING[-1]).__name__}); does a build() create "
+                f"a {type(self).__name__} again without a bound?"
+            )
+        _BUILDING.append(self)
+        try:
+            self.build()
+        finally:
+            _BUILDING.pop()
         mods, self._mods = self._mods, {}
         if mods:
             self.modify(mods)
@@ -249,6 +279,11 @@ class Component:
         self._check_free(name, allow=sub)
         object.__setattr__(sub, "_name", name)
         object.__setattr__(sub, "_parent", self)
+        if sub._bad_modifiers:
+            inside = " > ".join(type(c).__name__ for c in _BUILDING)
+            raise DeclarationError(
+                f"{sub._where()}{f' (in {inside})' if inside else ''}: {sub._bad_modifiers[0]}"
+            )
         self._subs[name] = sub
         object.__setattr__(self, name, sub)
         prefix = name + "."
@@ -411,6 +446,25 @@ class Component:
             raise DeclarationError(f"{self._where()}: equations must be scalar, got {lhs.shape}")
         return Equation(lhs, rhs, self)
 
+    def require(self, condition: Any, reason: str) -> None:
+        """A condition on parameters that every meaningful value set meets (Modelica's
+        ``assert`` on parameters), e.g. ``self.require(R > 0, "resistance must be
+        positive")``; flattening makes it a :class:`~mbd.system.Requirements` entry, and
+        values that break it are refused."""
+        cond = ca.SX(condition) if not isinstance(condition, bool) else None
+        if cond is None or not cond.is_scalar():
+            raise DeclarationError(
+                f"{self._where()}: require() takes one relation of parameters such as "
+                f"`R > 0`, got {condition!r}"
+            )
+        for sym in ca.symvar(cond):
+            if not isinstance(lookup(sym), ParameterDecl):
+                raise DeclarationError(
+                    f"{self._where()}: require({cond}) uses '{sym}', which is not a "
+                    f"parameter; requirements are conditions on parameters only"
+                )
+        self._requirements.append((cond, reason))
+
     def connect(self, a: Component, b: Component) -> None:
         """Connect two connectors of this component or of its direct sub-components."""
         from mbd.models.connectors import Connector
@@ -425,6 +479,11 @@ class Component:
                     f"{self._where()}: connect() of '{c.path or c.name}', which is not a "
                     f"connector of this component or of one of its direct sub-components"
                 )
+        if a is b:
+            raise DeclarationError(
+                f"{self._where()}: connect({a.path or a.name}, {b.path or b.name}) connects a "
+                f"connector to itself; connect it to another connector"
+            )
         self._connections.append((a, b))
 
     def sample(self, Ts: float) -> None:
@@ -468,6 +527,27 @@ class Component:
             else:
                 self._modify_one(key, value)
 
+    def _number(self, name: str, field: str, value: Any, optional: bool = False) -> float | None:
+        """A modifier's numeric value, or a DeclarationError naming the component path."""
+        if optional and value is None:
+            return None
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not ok:
+            try:
+                value = float(value)  # numpy scalars and 0-d arrays
+                ok = not isinstance(value, bool)
+            except (TypeError, ValueError):
+                ok = False
+        if not ok or not math.isfinite(value):
+            what = f"{name}.{field}" if field else name
+            msg = f"modifier {what}={value!r} is not a finite number; give one such as {name}=1.5"
+            if self._parent is None and any(c is not self for c in _BUILDING):
+                # created inside a parent's build(): its path is known once it is attached
+                self._bad_modifiers.append(msg)
+                return math.nan
+            raise DeclarationError(f"{self._where()}: {msg}")
+        return float(value)
+
     def _modify_one(self, name: str, value: Any) -> None:
         if name in self._params:
             decl = self._params[name]
@@ -475,11 +555,13 @@ class Component:
                 allowed = {"value", "min", "max", "tunable", "description"}
                 self._check_fields(name, value, allowed)
                 for k, v in value.items():
-                    setattr(decl, k, float(v) if k == "value" else v)
+                    if k in ("value", "min", "max"):
+                        v = self._number(name, k, v, optional=k != "value")
+                    setattr(decl, k, v)
             elif isinstance(value, (ca.SX, ca.MX)):
                 decl.binding = ca.SX(value)
             else:
-                decl.value = float(value)
+                decl.value = self._number(name, "", value)
             return
         if name in self._vars:
             var = self._vars[name]
@@ -491,9 +573,11 @@ class Component:
                         f"{tuple(STATE_SELECT)}"
                     )
                 for k, v in value.items():
-                    setattr(var, k, float(v) if k == "start" else v)
+                    if k in ("start", "min", "max"):
+                        v = self._number(name, k, v, optional=k != "start")
+                    setattr(var, k, v)
             else:
-                var.start, var.fixed = float(value), True
+                var.start, var.fixed = self._number(name, "", value), True
             return
         known = ", ".join(list(self._params) + [v for v in self._vars if v]) or "none"
         raise UnknownModifier(
