@@ -1,62 +1,175 @@
-"""``mbd sil``: back-to-back check of generated controller code against the model."""
+"""``mbd sil``: back-to-back check of generated controller code against the model.
+
+Everything the run needs is checked before code is generated: the scenario, the
+tolerance, parameter values (``--set`` and the scenario's ``[parameters]``, against the
+model's ranges and requirements), the report directory, the size of both runs and of a
+sweep, and that ``--scheduler`` has Dask to talk to.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
-from mbd.system import ModelError
+from mbd.system import ModelError, System
 
 __all__ = ["register"]
 
+#: Sizes held at once by one SIL run, in results of the simulation: the MIL and the SIL
+#: run, and the comparison's temporaries.
+_RESULTS_PER_RUN = 3
+
 
 def _tolerance(text: str):
+    """``abs=A,rel=R`` (either may be left out): finite, not negative, each key once."""
     from mbd.sil.scenario import Tolerance
 
-    values = {}
+    if not text.strip():
+        raise ModelError("--tol '': empty; give abs=A,rel=R, e.g. --tol abs=1e-9,rel=1e-6")
+    values: dict[str, float] = {}
     for part in text.split(","):
         key, sep, val = part.partition("=")
-        if not sep or key.strip() not in ("abs", "rel"):
-            raise ModelError(f"--tol {text!r}: expected abs=A,rel=R")
+        key = key.strip()
+        if not sep or key not in ("abs", "rel"):
+            raise ModelError(f"--tol {text!r}: expected abs=A,rel=R, e.g. abs=1e-9,rel=1e-6")
+        if key in values:
+            raise ModelError(f"--tol {text!r}: '{key}' is given twice; give it once")
         try:
-            values[key.strip()] = float(val)
+            value = float(val)
         except ValueError:
-            raise ModelError(f"--tol {text!r}: {val!r} is not a number") from None
+            raise ModelError(f"--tol {text!r}: {val.strip()!r} is not a number") from None
+        if not (math.isfinite(value) and value >= 0):
+            raise ModelError(
+                f"--tol {text!r}: {key} = {val.strip()} must be a finite number >= 0 (an "
+                "infinite tolerance passes everything, nan or a negative one fails everything)"
+            )
+        values[key] = value
     return Tolerance(**values)
+
+
+def _check_size(system: System, scenario) -> None:
+    """Refuse a run whose results would not fit in memory, before code is generated (a
+    sweep holds one run per worker, and its rows are small)."""
+    from mbd.budget import check_memory
+    from mbd.simulation import result_size, step_size
+
+    dt, _ = step_size(system, scenario.dt)
+    size = result_size(system, scenario.duration, dt)
+    what = (
+        f"SIL of '{system.name}' over {scenario.duration:g} s at dt = {dt:g} s "
+        f"({size.describe()} per run, MIL and SIL compared in memory)"
+    )
+    check_memory(
+        _RESULTS_PER_RUN * size.memory_bytes,
+        what,
+        "check a shorter --duration (or scenario duration); a long run is better checked "
+        "as several scenarios",
+    )
+
+
+def _check_sweep_values(system: System, args, scenario, name: str, values) -> None:
+    """Every sweep value through the same checks as --set (impossible: error, out of
+    range: error unless --force)."""
+    from mbd.cli import ParameterValueError, warn
+
+    system.parameter(name)  # unknown names raise, listing the parameters
+    impossible, outside = [], []
+    for v in values:
+        bad, off = system.parameter_problems({**scenario.parameters, name: float(v)})
+        impossible += bad[:1]
+        outside += off[:1]
+    if impossible:
+        raise ParameterValueError(
+            f"--sweep {args.sweep}: {len(impossible)} of {len(values)} values are impossible, e.g. "
+            f"{impossible[0]}; sweep a range model '{system.name}' can have"
+        )
+    if outside and not args.force:
+        raise ParameterValueError(
+            f"--sweep {args.sweep}: {len(outside)} of {len(values)} values are outside the "
+            f"declared range, e.g. "
+            f"{outside[0]}; give --force to sweep them anyway"
+        )
+    if outside:
+        warn(args, f"--sweep: {len(outside)} values outside the declared range (--force)")
+
+
+def _check_scheduler(args) -> None:
+    if not args.scheduler:
+        return
+    if not args.sweep:
+        raise ModelError("--scheduler is for --sweep: a single run does not use Dask")
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise ModelError(
+            f"--scheduler {args.scheduler}: Dask's distributed package is not installed; "
+            "install it (pip install 'dask[distributed]', the 'dist' extra of mbd) or run the "
+            "sweep locally without --scheduler"
+        ) from None
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
     from mbd.catalog import load
+    from mbd.cli import parameter_overrides, parse_assignments
     from mbd.sil.native import open_tree
     from mbd.sil.report import write_report
     from mbd.sil.runner import run_sil
     from mbd.sil.scenario import Scenario, load_scenario
-    from mbd.sil.sweep import parse_sweep, run_sweep
+    from mbd.sil.sweep import SweepInterrupted, parse_sweep, run_sweep
+    from mbd.user_paths import output_dir
 
+    _check_scheduler(args)
     system = load(args.model)
-    scenario = load_scenario(args.scenario) if args.scenario else Scenario(duration=args.duration)
-    if args.tol:
+    if args.scenario:
+        scenario = load_scenario(args.scenario)
+        if args.duration is not None:
+            scenario.duration = args.duration
+            scenario.check_recording()
+    else:
+        scenario = Scenario(duration=10.0 if args.duration is None else args.duration)
+    if args.tol is not None:
         scenario.tolerance = _tolerance(args.tol)
         scenario.signal_tolerances.clear()
-    report_dir = Path(args.report or f"out/sil_{system.name}")
-    real = "float" if args.float32 else "double"
+    # the scenario's values and --set together: a relation may involve both
+    given = {**scenario.parameters, **parse_assignments(args.set)}
+    source = f"{scenario.source} [parameters] and --set" if scenario.parameters else "--set"
+    scenario.parameters = parameter_overrides(system, args, given, source=source)
     if args.sweep:
         name, values = parse_sweep(args.sweep)
+        _check_sweep_values(system, args, scenario, name, values)
+    _check_size(system, scenario)
+    report_dir = output_dir(args.report or f"out/sil_{system.name}", "--report")
+    real = "float" if args.float32 else "double"
+    if args.sweep:
         if args.code:
             gen = open_tree(args.code, system.name)
         else:
             from mbd.codegen import generate
 
             gen = generate(system, report_dir / "code", part="controller")
-        rows = run_sweep(
-            system, scenario, gen, name, values, workdir=report_dir, scheduler=args.scheduler
-        )
-        report_dir.mkdir(parents=True, exist_ok=True)
+        interrupted = None
+        try:
+            rows = run_sweep(
+                system,
+                scenario,
+                gen,
+                name,
+                values,
+                workdir=report_dir,
+                scheduler=args.scheduler,
+                progress=True,
+            )
+        except SweepInterrupted as stop:
+            rows, interrupted = stop.rows, stop
         (report_dir / "sweep.json").write_text(json.dumps(rows, indent=1) + "\n")
         for r in rows:
             mark = "pass" if r["passed"] else "FAIL " + ",".join(r["failures"])
             print(f"{name} = {r['value']:<12.6g} max rel {r['max_rel_error']:.3e}  {mark}")
+        if interrupted is not None:
+            print(f"sweep interrupted: {len(rows)}/{len(values)} runs kept in {report_dir}")
+            raise interrupted
         ok = all(r["passed"] for r in rows)
         print(
             f"sweep: {sum(r['passed'] for r in rows)}/{len(rows)} pass; {report_dir / 'sweep.json'}"
@@ -106,14 +219,15 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
+    from mbd.cli import add_force_option, positive_float
+
     p = sub.add_parser("sil", help="check generated controller code against the model (SIL)")
     p.add_argument("model")
     p.add_argument("--scenario", type=Path, help="scenario TOML file")
     p.add_argument(
         "--duration",
-        type=float,
-        default=10.0,
-        help="simulated seconds without a scenario (default 10)",
+        type=positive_float,
+        help="simulated seconds (default: the scenario's, else 10)",
     )
     p.add_argument("--code", type=Path, help="use this generated tree instead of generating")
     p.add_argument("--tol", help="tolerance for every signal, abs=A,rel=R")
@@ -128,6 +242,13 @@ def register(sub) -> None:
         "c: the whole loop compiled (fast, double only)",
     )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="parameter value for both runs (over the scenario's)",
+    )
+    add_force_option(p, " (also for --sweep values and the scenario's [parameters])")
     p.add_argument("--sweep", metavar="NAME=LO:HI:N", help="batch SIL over a parameter")
     p.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler for --sweep")
     p.set_defaults(func=_cmd_sil)

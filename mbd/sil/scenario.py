@@ -26,7 +26,10 @@ Example (every key optional except ``duration``)::
 
 A number may also be written as a constant expression in quotes (``frequency =
 "1/(2*pi)"``), read by :func:`mbd.expressions.parse_number`, never by Python.  Errors
-name the file, the line and the key.
+name the file, the line and the key.  Tolerances are finite and not negative (an
+infinite one cannot fail, a NaN one cannot pass); an open-loop recording must cover the
+whole duration (it is not held past its end, the run would compare made-up inputs); CSV
+files are UTF-8 with rows of equal length, finite numbers and non-decreasing time.
 """
 
 from __future__ import annotations
@@ -59,10 +62,27 @@ class ScenarioError(ModelError):
 
 @dataclass(frozen=True)
 class Tolerance:
-    """Pass when ``|mil - sil| <= abs + rel * max|mil|`` at every sample."""
+    """Pass when ``|mil - sil| <= abs + rel * max|mil|`` at every sample.
+
+    Both bounds are finite and not negative: an infinite bound passes any difference, a
+    NaN or negative one fails every signal whatever the difference.
+    """
 
     abs: float = 1e-12
     rel: float = 1e-12
+
+    def __post_init__(self) -> None:
+        for key in ("abs", "rel"):
+            v = getattr(self, key)
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float))
+                or not (math.isfinite(v) and v >= 0)
+            ):
+                raise ScenarioError(
+                    f"tolerance {key} = {v!r}: expected a finite number >= 0 (inf passes "
+                    "everything, nan and negative values fail everything)"
+                )
 
     def bound(self, scale: float) -> float:
         return self.abs + self.rel * scale
@@ -86,6 +106,20 @@ class Scenario:
 
     def tolerance_for(self, signal: str) -> Tolerance:
         return self.signal_tolerances.get(signal, self.tolerance)
+
+    def check_recording(self) -> None:
+        """Raise unless the open-loop recording covers ``0 .. duration`` (see module doc)."""
+        if self.mode != "open-loop" or not self.recording:
+            return
+        t = next(iter(self.recording.values()))[0]
+        t0, t1 = float(t[0]), float(t[-1])
+        # one part in 1e9 of slack: a recording written as %g text ends at duration exactly
+        if t0 > 1e-9 * self.duration or t1 < self.duration * (1 - 1e-9):
+            raise ScenarioError(
+                f"{self.source}: the recording covers t = {t0:g} to {t1:g} s, but the run lasts "
+                f"duration = {self.duration:g} s and recorded inputs are not extended; record "
+                f"the whole run or set duration = {t1 - t0:g} (starting at t = 0)"
+            )
 
 
 _TOP_KEYS = {"duration", "dt", "mode", "parameters", "tolerance", "stimulus", "recording"}
@@ -162,7 +196,15 @@ class _Locator:
         return ScenarioError(f"{at}: key '{key}': {msg}")
 
 
-def _number(loc: _Locator, key: str, value: Any, *, positive: bool = False, **where) -> float:
+def _number(
+    loc: _Locator,
+    key: str,
+    value: Any,
+    *,
+    positive: bool = False,
+    non_negative: bool = False,
+    **where,
+) -> float:
     if isinstance(value, str):  # an expression in quotes, "2*pi*50": the arithmetic grammar
         try:
             value = parse_number(value)
@@ -171,41 +213,70 @@ def _number(loc: _Locator, key: str, value: Any, *, positive: bool = False, **wh
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise loc.error(key, f"expected a number, got {value!r}", **where)
     v = float(value)
-    if not math.isfinite(v) or (positive and v <= 0):
-        raise loc.error(
-            key,
-            f"expected a {'positive ' if positive else ''}finite number, got {value!r}",
-            **where,
-        )
+    if not math.isfinite(v) or (positive and v <= 0) or (non_negative and v < 0):
+        kind = "positive " if positive else "non-negative " if non_negative else ""
+        raise loc.error(key, f"expected a {kind}finite number, got {value!r}", **where)
     return v
 
 
+def _table(loc: _Locator, key: str, value: Any, what: str, **where) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise loc.error(key, f"expected {what}, got {value!r}", **where)
+    return value
+
+
 def _read_csv(loc: _Locator, base: Path, file: str, key: str, **where) -> dict[str, np.ndarray]:
+    from mbd.user_paths import PathError, read_text
+
     path = (base / file).resolve()
     if not path.is_file():
         raise loc.error(key, f"file '{path}' does not exist", **where)
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
+    try:
+        text = read_text(path)
+    except PathError as exc:
+        raise loc.error(key, str(exc), **where) from None
+    try:
+        rows = [r for r in csv.reader(text.splitlines()) if r]
+    except csv.Error as exc:
+        raise loc.error(key, f"'{path}' is not valid CSV: {exc}", **where) from None
     if len(rows) < 2:
         raise loc.error(key, f"'{path}' needs a header line and data", **where)
-    header, data = rows[0], []
+    header, data = [h.strip() for h in rows[0]], []
+    if "" in header or len(set(header)) != len(header):
+        raise loc.error(key, f"'{path}': the header needs distinct, non-empty names", **where)
     for i, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise loc.error(
+                key,
+                f"'{path}' line {i} has {len(row)} fields, the header has {len(header)}",
+                **where,
+            )
         try:
-            data.append([float(c) for c in row])
+            values = [float(c) for c in row]
         except ValueError:
             if i == 2:  # a units line, as SimulationResult.to_csv writes
                 continue
             raise loc.error(key, f"'{path}' line {i} is not numeric", **where) from None
+        if not all(math.isfinite(v) for v in values):
+            raise loc.error(key, f"'{path}' line {i} holds a non-finite value", **where)
+        data.append(values)
+    if not data:
+        raise loc.error(key, f"'{path}' has no data rows", **where)
     arr = np.array(data, dtype=float)
-    if arr.ndim != 2 or arr.shape[1] != len(header):
-        raise loc.error(key, f"'{path}' has rows of unequal length", **where)
-    return {h.strip(): arr[:, j] for j, h in enumerate(header)}
+    bad = np.flatnonzero(np.diff(arr[:, 0]) < 0)
+    if bad.size:
+        raise loc.error(
+            key, f"'{path}': time (first column) decreases after row {bad[0] + 1}", **where
+        )
+    return {h: arr[:, j] for j, h in enumerate(header)}
 
 
-def _stimulus(loc: _Locator, base: Path, item: Mapping[str, Any], k: int):
+def _stimulus(loc: _Locator, base: Path, item: Any, k: int):
     where = {"after": "stimulus", "occurrence": k}
+    if not isinstance(item, dict):
+        raise loc.error("stimulus", f"stimulus #{k + 1} is {item!r}; use [[stimulus]] tables")
     kind = item.get("type")
-    if kind not in _STIMULUS_KEYS:
+    if not isinstance(kind, str) or kind not in _STIMULUS_KEYS:
         raise loc.error(
             "type",
             f"stimulus #{k + 1} type {kind!r} is not one of {sorted(_STIMULUS_KEYS)}",
@@ -246,7 +317,7 @@ def _stimulus(loc: _Locator, base: Path, item: Mapping[str, Any], k: int):
         return item["signal"], num("value")
     cols = _read_csv(loc, base, str(item.get("file", "")), "file", **where)
     name = item.get("column", item["signal"])
-    if name not in cols:
+    if not isinstance(name, str) or name not in cols:
         raise loc.error("column", f"CSV has no column '{name}' (it has {list(cols)})", **where)
     t = next(iter(cols.values()))
     return item["signal"], (t, cols[name])
@@ -254,11 +325,13 @@ def _stimulus(loc: _Locator, base: Path, item: Mapping[str, Any], k: int):
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file."""
+    from mbd.user_paths import PathError, read_text
+
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read scenario: {exc.strerror}") from None
+        text = read_text(path, "scenario")
+    except PathError as exc:
+        raise ScenarioError(f"cannot read {exc}") from None
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -277,25 +350,24 @@ def load_scenario(path: str | Path) -> Scenario:
     if mode not in ("closed-loop", "open-loop"):
         raise loc.error("mode", f"{mode!r} is not 'closed-loop' or 'open-loop'")
     sc.mode = mode
-    params = doc.get("parameters", {})
-    if not isinstance(params, dict):
-        raise loc.error("parameters", "expected a table [parameters]")
+    params = _table(loc, "parameters", doc.get("parameters", {}), "a table [parameters]")
     sc.parameters = {k: _number(loc, k, v, after="parameters") for k, v in params.items()}
-    tol = doc.get("tolerance", {})
-    if not isinstance(tol, dict):
-        raise loc.error("tolerance", "expected a table [tolerance]")
+    tol = _table(loc, "tolerance", doc.get("tolerance", {}), "a table [tolerance]")
 
     def tolerance(d: Mapping[str, Any], default: Tolerance, after: str) -> Tolerance:
         for k in d:
             if k not in ("abs", "rel", "signals"):
                 raise loc.error(k, "a tolerance has only 'abs' and 'rel'", after=after)
         return Tolerance(
-            _number(loc, "abs", d.get("abs", default.abs), after=after),
-            _number(loc, "rel", d.get("rel", default.rel), after=after),
+            _number(loc, "abs", d.get("abs", default.abs), non_negative=True, after=after),
+            _number(loc, "rel", d.get("rel", default.rel), non_negative=True, after=after),
         )
 
     sc.tolerance = tolerance(tol, Tolerance(), "tolerance")
-    for name, d in tol.get("signals", {}).items():
+    signals = _table(
+        loc, "signals", tol.get("signals", {}), "tables [tolerance.signals.NAME]", after="tolerance"
+    )
+    for name, d in signals.items():
         if not isinstance(d, dict):
             raise loc.error(name, "expected a table of abs/rel", after="tolerance.signals")
         sc.signal_tolerances[name] = tolerance(d, sc.tolerance, f"tolerance.signals.{name}")
@@ -310,10 +382,17 @@ def load_scenario(path: str | Path) -> Scenario:
             )
         sc.stimuli[name] = spec
     if "recording" in doc:
-        rec = doc["recording"]
+        rec = _table(loc, "recording", doc["recording"], 'a table [recording] with file = "..."')
+        extra = sorted(set(rec) - {"file"})
+        if extra:
+            raise loc.error(extra[0], "a [recording] has only 'file'", after="recording")
         cols = _read_csv(loc, path.parent, str(rec.get("file", "")), "file", after="recording")
         t = next(iter(cols.values()))
         sc.recording = {n: (t, v) for n, v in list(cols.items())[1:]}
     if sc.mode == "open-loop" and not sc.recording:
         raise loc.error("mode", "open-loop mode needs a [recording] file with the inputs")
+    try:
+        sc.check_recording()
+    except ScenarioError as exc:
+        raise loc.error("file", str(exc).split(": ", 1)[1], after="recording") from None
     return sc
