@@ -205,6 +205,10 @@ def run_gamma(args: argparse.Namespace) -> int:
         raise GammaUsageError(f"--budget {args.budget}: give a positive number of cells")
     if args.max_degree is not None and args.max_degree < 1:
         raise GammaUsageError(f"--max-degree {args.max_degree}: give a positive degree")
+    if args.plot:
+        from mbd.user_paths import output_file
+
+        output_file(args.plot, "--plot", suffixes=(".png", ".svg"))
     poly, box, default_region = _problem(args)
     region = _region(args, default_region)
     plane, fixed = _plane_and_slice(args, box)

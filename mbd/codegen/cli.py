@@ -24,13 +24,32 @@ class ModelFileError(ModelError):
 def load_model(spec: str, params: dict[str, float] | None = None) -> System:
     """A library model by name, or a System from a ``.json`` file; ``params`` override values."""
     if spec.endswith(".json"):
-        path = Path(spec)
+        import json
+
+        from mbd.user_paths import PathError, read_text
+
         try:
-            system = System.from_json(path.read_text())
-        except OSError as exc:
-            raise ModelFileError(f"cannot read model file '{spec}': {exc.strerror}") from None
-        except (ValueError, KeyError, TypeError) as exc:
-            raise ModelFileError(f"model file '{spec}' is not a System JSON: {exc}") from None
+            text = read_text(spec, "model file")
+        except PathError as exc:
+            raise ModelFileError(f"cannot read {exc}") from None
+        try:
+            doc = json.loads(text)
+        except ValueError as exc:
+            raise ModelFileError(f"model file '{spec}' is not valid JSON: {exc}") from None
+        if not isinstance(doc, dict) or "ir_version" not in doc:
+            raise ModelFileError(
+                f"model file '{spec}' is not a System JSON (an object with 'ir_version', "
+                "'name', 'parameters', ...); write one with System.to_json()"
+            )
+        try:
+            system = System.from_dict(doc)
+        # a damaged file fails anywhere in the IR's constructors, CasADi's deserializer
+        # included (which raises RuntimeError)
+        except (ValueError, KeyError, TypeError, AttributeError, RuntimeError) as exc:
+            raise ModelFileError(
+                f"model file '{spec}' is not a valid System JSON ({type(exc).__name__}: {exc}); "
+                "write it again with System.to_json()"
+            ) from None
     else:
         from mbd.catalog import load
 
@@ -39,12 +58,15 @@ def load_model(spec: str, params: dict[str, float] | None = None) -> System:
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
-    from mbd.cli import parse_assignments
+    from mbd.cli import parameter_overrides
     from mbd.codegen import generate
+    from mbd.user_paths import output_dir
 
-    system = load_model(args.model, parse_assignments(args.set))
+    system = load_model(args.model)
+    system = system.with_parameters(**parameter_overrides(system, args))
     if args.tunable or args.constant:
         system = system.with_tunable(args.tunable or (), args.constant or ())
+    output_dir(args.out, "-o")
     gen = generate(system, args.out, args.part, real=args.real, force=args.force)
     state = "up to date (input hash matches), nothing written" if gen.skipped else "wrote"
     print(f"{gen.name}: {state} {gen.outdir}/")
@@ -87,5 +109,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             metavar="PATTERN",
             help=f"declare the parameters matching PATTERN (a name or glob) {what}; repeatable",
         )
-    p.add_argument("--force", action="store_true", help="rewrite even if up to date")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="rewrite even if up to date, and accept --set values outside a parameter's "
+        "declared range (with a warning)",
+    )
     p.set_defaults(func=_cmd_codegen)

@@ -10,7 +10,11 @@ __all__ = ["register", "run_demo"]
 
 
 def run_demo(out: Path, case: str = "scara", quick: bool = False) -> tuple[bool, Path, float]:
-    """Run the demo; returns (complete, report path, total seconds)."""
+    """Run the demo; returns (complete, report path, total seconds).
+
+    Ctrl-C stops the pipeline; the report of what was done is still written, then the
+    KeyboardInterrupt goes on to the caller (``mbd demo`` exits 130).
+    """
     from mbd.demo.report import write_report
     from mbd.demo.steps import Pipeline
 
@@ -23,11 +27,16 @@ def run_demo(out: Path, case: str = "scara", quick: bool = False) -> tuple[bool,
     pipeline = Pipeline(out, demo.steps())
     ok = pipeline.run()
     index = write_report(pipeline, demo.title, quick)
+    if any(r.status == "interrupted" for r in pipeline.records):
+        print(f"report of the steps done: {index}")
+        raise KeyboardInterrupt
     return ok, index, time.perf_counter() - t0
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    ok, index, seconds = run_demo(args.out, args.case, args.quick)
+    from mbd.user_paths import output_dir
+
+    ok, index, seconds = run_demo(output_dir(args.out, "--out"), args.case, args.quick)
     print(f"report: {index}")
     print(f"mbd demo {'completed' if ok else 'STOPPED EARLY'} in {seconds:.1f} s")
     return 0 if ok else 1

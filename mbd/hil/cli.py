@@ -15,7 +15,6 @@ import argparse
 import json
 import signal
 import sys
-import tempfile
 from pathlib import Path
 
 from mbd.system import ModelError
@@ -106,20 +105,6 @@ def _in_netns(args: argparse.Namespace) -> int:
     return run_session_process(cmd, env)  # unshare and sh exec: the child is the session
 
 
-def _output_dir(path: Path, flag: str) -> Path:
-    """``path`` as a directory this process can write into (made if missing), or a
-    one-line error that names ``flag``."""
-    if path.exists() and not path.is_dir():
-        raise ModelError(f"{flag} {path}: is a file, not a directory; name a directory")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=path):
-            pass
-    except OSError as exc:
-        raise ModelError(f"{flag} {path}: cannot write there ({exc.strerror})") from None
-    return path
-
-
 def _print_text(summary: dict) -> None:
     t, f = summary["timing"], summary["frames"]
     print(
@@ -181,8 +166,20 @@ def _print_text(summary: dict) -> None:
     print(f"  recording: {summary['record_dir']}")
 
 
+def _check_paths(args: argparse.Namespace) -> None:
+    """The session's directories and the plant FMU, before any work (and any namespace)."""
+    from mbd.user_paths import input_file, output_dir
+
+    if args.workdir:
+        output_dir(args.workdir, "--workdir")
+    if args.record:
+        output_dir(args.record, "--record")
+    if args.fmu:
+        input_file(args.fmu, "--fmu")
+
+
 def _cmd_hil(args: argparse.Namespace) -> int:
-    from mbd.cli import parse_assignments
+    from mbd.cli import parameter_overrides
     from mbd.codegen.cli import load_model
     from mbd.hil.bus import in_private_netns, parse_bus
     from mbd.hil.faults import parse_fault
@@ -192,6 +189,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     from mbd.hil.report import sil_reference, write_report
     from mbd.hil.session import HilConfig, run_session
     from mbd.hil.tuning import parse_tune
+    from mbd.user_paths import output_dir
 
     # Ctrl-C (SIGINT) stops the session, even when a shell started us with SIGINT ignored
     # (a background job); the re-executed session inherits that disposition too
@@ -200,13 +198,14 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     faults = [parse_fault(f) for f in args.fault or []]
     tuning = [parse_tune(t) for t in args.tune or []]
     formats = parse_formats(args.format)
+    _check_paths(args)
     if bus.kind == "udp_multicast" and not in_private_netns():
         return _in_netns(args)
     watch_parent()  # a re-executed session dies with the command that started it
-    for flag, given in (("--workdir", args.workdir), ("--record", args.record)):
-        if given:
-            _output_dir(Path(given), flag)
-    system = load_model(args.model, parse_assignments(args.set))
+    system = load_model(args.model)
+    system = system.with_parameters(**parameter_overrides(system, args))
+    for tune in tuning:  # a live change meets the same ranges as --set
+        parameter_overrides(system, args, {tune.name: tune.value}, source=f"--tune {tune.name}")
     sensors = Sensors(
         quantum={
             k: _float(v, "--sensor-quantum")
@@ -219,7 +218,8 @@ def _cmd_hil(args: argparse.Namespace) -> int:
         delay=args.sensor_delay,
         seed=args.seed,
     )
-    workdir = _output_dir(Path(args.workdir or f"out/hil_{system.name}"), "--workdir")
+    workdir = output_dir(args.workdir or f"out/hil_{system.name}", "--workdir")
+    workdir.mkdir(parents=True, exist_ok=True)
     cfg = HilConfig(
         bus=bus,
         duration=args.duration,
@@ -254,6 +254,8 @@ def _cmd_hil(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mbd hil`` to the command line."""
+    from mbd.cli import add_force_option, non_negative_int, positive_float
+
     p = subparsers.add_parser(
         "hil",
         help="HIL session: the controller's target executable against the plant simulator over CAN",
@@ -267,10 +269,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="udp_multicast[:GROUP], socketcan:CHANNEL or virtual (default: socketcan:vcan0 "
         "when it exists, else udp_multicast in a private network namespace)",
     )
-    p.add_argument("--duration", type=float, default=10.0, help="simulated seconds (default 10)")
+    p.add_argument(
+        "--duration", type=positive_float, default=10.0, help="simulated seconds (default 10)"
+    )
     p.add_argument(
         "--max-wall",
-        type=float,
+        type=positive_float,
         metavar="S",
         help="wall-clock seconds the session may run once the target is ready (default: "
         "40 x duration + 60 s); reaching it ends the session with exit status 3",
@@ -321,14 +325,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--fmu", help="the plant FMU to use (default: exported from the model)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter value")
+    add_force_option(p)
     p.add_argument("--sensor-noise", action="append", metavar="NAME=SIGMA", help="NAME or *")
     p.add_argument("--sensor-quantum", action="append", metavar="NAME=STEP", help="NAME or *")
-    p.add_argument("--sensor-delay", type=int, default=0, metavar="N", help="samples")
+    p.add_argument("--sensor-delay", type=non_negative_int, default=0, metavar="N", help="samples")
     p.add_argument("--actuator-limit", action="append", metavar="NAME=LO:HI")
     p.add_argument("--pacing", choices=["catch-up", "skip"], default="catch-up")
     p.add_argument("--priority", type=int, help="target SCHED_FIFO priority (0: normal)")
     p.add_argument("--cpu", type=int, help="pin the target to this CPU")
-    p.add_argument("--seed", type=int, default=0, help="seed of faults and sensor noise")
+    p.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of faults and sensor noise"
+    )
     p.add_argument("--no-sil", action="store_true", help="skip the comparison with SIL")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.set_defaults(func=_cmd_hil, parser=p)

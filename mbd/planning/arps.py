@@ -344,8 +344,10 @@ def program_path(program: str | Path) -> Path:
 
 def load_program(program: str | Path) -> Program:
     """Parse a program file (a path or a shipped program's name)."""
+    from mbd.user_paths import read_text
+
     p = program_path(program)
-    return parse(p.read_text(), p.name)
+    return parse(read_text(p, "ARPS program"), p.name)
 
 
 # ------------------------------------------------------------------------- running
@@ -433,6 +435,7 @@ class MotionPlan:
                 runs[-1][1].append(k)
             else:
                 runs.append((m.kind, [k]))
+        self._check_size(runs, Ts, qd_max, qdd_max, v_max, a_max)
         ts, qs, qds, qdds, segs = [], [], [], [], []
         t0, q_prev, euler_prev = 0.0, self.q_start, None
         pose_prev = self.robot.forward_kinematics(self.q_start)
@@ -444,16 +447,10 @@ class MotionPlan:
                 tr = path.sample(Ts)
                 t, q, qd, qdd = tr.t, tr.q, tr.qd, tr.qdd
             else:
-                if euler_prev is None:
-                    euler_prev = inverse_euler_zyz(pose_prev[:3, :3])
-                rows = [np.concatenate([pose_prev[:3, 3], euler_prev])]
-                rows += [
-                    np.concatenate([self.motions[k].pose[:3, 3], self.motions[k].euler])
-                    for k in idx
-                ]
+                rows = self._cartesian_corners(pose_prev, euler_prev, idx)
                 exact = [i + 1 for i, k in enumerate(idx[:-1]) if self.motions[k].exact]
                 cart = plan_cartesian_motion(
-                    np.array(rows), v_max, a_max, self.robot, Ts, exact=exact, q_start=q_prev
+                    rows, v_max, a_max, self.robot, Ts, exact=exact, q_start=q_prev
                 )
                 tr = cart.joints
                 t, q, qd, qdd = tr.t + t0, tr.q, tr.qd, tr.qdd
@@ -472,6 +469,48 @@ class MotionPlan:
         return (
             Trajectory(np.concatenate(ts), np.vstack(qs), np.vstack(qds), np.vstack(qdds), names),
             segs,
+        )
+
+    def _cartesian_corners(
+        self, pose_prev: np.ndarray, euler_prev: Any, idx: list[int]
+    ) -> np.ndarray:
+        """``(x, y, z, phi, theta, psi)`` rows of a straight run from ``pose_prev``."""
+        if euler_prev is None:
+            euler_prev = inverse_euler_zyz(pose_prev[:3, :3])
+        rows = [np.concatenate([pose_prev[:3, 3], euler_prev])]
+        rows += [np.concatenate([self.motions[k].pose[:3, 3], self.motions[k].euler]) for k in idx]
+        return np.array(rows)
+
+    def _check_size(self, runs, Ts, qd_max, qdd_max, v_max, a_max) -> None:
+        """Estimate the sampled trajectory from the runs' planned durations (planning
+        without sampling is cheap) and refuse one beyond the memory budget."""
+        from mbd.budget import check_memory, format_bytes, memory_budget
+
+        n = self.robot.n
+        joint_bytes = 16.0 * (1 + 3 * n)  # t, q, qd, qdd, and their concatenation
+        cart_bytes = joint_bytes + 8.0 * (31 + 21 * n)  # poses, twists, Jacobians
+        total = samples = 0.0
+        q_prev, euler_prev = self.q_start, None
+        pose_prev = self.robot.forward_kinematics(self.q_start)
+        for kind, idx in runs:
+            exact = [i + 1 for i, k in enumerate(idx[:-1]) if self.motions[k].exact]
+            if kind == "joint":
+                corners = np.vstack([q_prev] + [self.motions[k].q for k in idx])
+                path = plan_joint_motion(corners, qd_max, qdd_max, exact=exact, quantum=Ts)
+            else:
+                rows = self._cartesian_corners(pose_prev, euler_prev, idx)
+                path = plan_joint_motion(rows, v_max, a_max, exact=exact, quantum=Ts)
+            k = path.duration / Ts + 1
+            samples += k
+            total += k * (joint_bytes if kind == "joint" else cart_bytes)
+            last = self.motions[idx[-1]]
+            q_prev, pose_prev, euler_prev = last.q, last.pose, last.euler
+        budget = memory_budget()
+        check_memory(
+            total,
+            f"the trajectory sampled every Ts = {Ts:g} s ({samples:.3g} samples of {n} joints)",
+            f"sample it more coarsely (--ts {max(Ts * total / budget, Ts):.3g} or more fits in "
+            f"{format_bytes(budget)})",
         )
 
 

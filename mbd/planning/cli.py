@@ -46,7 +46,9 @@ PLANNERS = (
 
 
 def register(subparsers: Any) -> None:
-    """Add the ``arps`` sub-command."""
+    """Add the ``arps`` and ``plan`` sub-commands."""
+    from mbd.cli import non_negative_int, positive_float
+
     p = subparsers.add_parser(
         "arps",
         help="run an ARPS robot program (e.g. the Puma 560 palletizing) into a motion plan",
@@ -56,13 +58,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("--robot", choices=ROBOTS, default="puma560")
     p.add_argument("--json", action="store_true", help="print the motion plan as JSON")
     p.add_argument("--plot", metavar="FILE", help="write a 3-D plot of targets and tool path")
-    p.add_argument("--ts", type=float, default=0.05, help="trajectory sample period [s]")
+    p.add_argument("--ts", type=positive_float, default=0.05, help="trajectory sample period [s]")
     p.add_argument("--stimuli", metavar="FILE", help="write the joint references as JSON")
     p.set_defaults(func=_cmd_arps)
     p = subparsers.add_parser("plan", help="plan a collision-free path on a standard map")
     p.add_argument("map", help="standard map (empty, box, clutter, maze, bugtrap, narrow_passage)")
     p.add_argument("--planner", choices=PLANNERS, default="rrt_bidirectional")
-    p.add_argument("--seed", type=int, default=0, help="seed of the planner's samples")
+    p.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of the planner's samples (>= 0)"
+    )
     p.add_argument("--json", action="store_true", help="print the path as JSON")
     p.add_argument("--plot", metavar="FILE", help="write a plot of the map, tree and path")
     p.set_defaults(func=_cmd_plan)
@@ -101,8 +105,11 @@ def _plan(m: Any, planner: str, seed: int) -> Any:
 
 def _cmd_plan(args: argparse.Namespace) -> int:
     from mbd.planning.maps import standard_map
+    from mbd.user_paths import PLOT_SUFFIXES, output_file
 
     m = standard_map(args.map)
+    if args.plot:
+        output_file(args.plot, "--plot", suffixes=PLOT_SUFFIXES)
     plan = _plan(m, args.planner, args.seed)
     if args.json:
         out = {
@@ -135,9 +142,15 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_arps(args: argparse.Namespace) -> int:
     from mbd.models.robots import library
     from mbd.planning.arps import load_program, run
+    from mbd.user_paths import PLOT_SUFFIXES, output_file
 
+    program = load_program(args.program)
+    if args.stimuli:
+        output_file(args.stimuli, "--stimuli", suffixes=(".json",))
+    if args.plot:
+        output_file(args.plot, "--plot", suffixes=PLOT_SUFFIXES)
     arm = getattr(library, args.robot)(armature=False, friction=False)
-    plan = run(load_program(args.program), arm)
+    plan = run(program, arm)
     traj, runs = plan.trajectory(Ts=args.ts)
     if args.json:
         out = plan.to_json()

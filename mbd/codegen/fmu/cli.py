@@ -10,12 +10,17 @@ __all__ = ["register"]
 
 def _cmd_fmu(args: argparse.Namespace) -> int:
     from mbd.catalog import load
+    from mbd.cli import parameter_overrides
     from mbd.codegen.fmu.export import export_fmu
     from mbd.codegen.fmu.variables import variable_table
+    from mbd.user_paths import output_file
 
     system = load(args.model)
+    system = system.with_parameters(**parameter_overrides(system, args))
     table = variable_table(system, args.part, step=args.step)
-    out = args.output or Path(f"{table.model_identifier}.fmu")
+    out = output_file(
+        args.output or Path(f"{table.model_identifier}.fmu"), "-o", suffixes=(".fmu",)
+    )
     path = export_fmu(system, out, fmi=args.fmi, part=args.part, step=args.step)
     kinds = "Co-Simulation" if table.me_refusal else "Model Exchange and Co-Simulation"
     print(f"wrote {path} (FMI {args.fmi}.0, {kinds}, validated)")
@@ -26,6 +31,8 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mbd fmu`` to the ``mbd`` command line."""
+    from mbd.cli import add_force_option, positive_float
+
     p = subparsers.add_parser(
         "fmu",
         help="export a model as an FMU (FMI 2/3, Model Exchange + Co-Simulation)",
@@ -42,7 +49,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="plant, controller or the closed loop (CS only); default: the only partition",
     )
     p.add_argument(
-        "--step", type=float, help="Co-Simulation RK4 sub-step of a plant [s] (default 0.001)"
+        "--step",
+        type=positive_float,
+        help="Co-Simulation RK4 sub-step of a plant [s] (default 0.001)",
     )
     p.add_argument("-o", "--output", type=Path, help="the .fmu to write (default MODEL.fmu)")
+    p.add_argument(
+        "--set", action="append", metavar="NAME=VALUE", help="nominal parameter value (start)"
+    )
+    add_force_option(p)
     p.set_defaults(func=_cmd_fmu)

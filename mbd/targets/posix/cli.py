@@ -14,11 +14,16 @@ __all__ = ["register"]
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from mbd.cli import parse_assignments
+    from mbd.cli import parameter_overrides
     from mbd.codegen.cli import load_model
     from mbd.targets.posix.build import build
+    from mbd.user_paths import input_file, output_dir
 
-    system = load_model(args.model, parse_assignments(args.set))
+    system = load_model(args.model)
+    system = system.with_parameters(**parameter_overrides(system, args))
+    if args.dbc:
+        input_file(args.dbc, "--dbc")
+    output_dir(args.out, "-o")
     result = build(system, args.out, dbc=args.dbc, cc=args.cc, sanitize=args.sanitize)
     lay = result.layout
     print(f"{result.name}: built {result.executable}")
@@ -46,6 +51,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mbd build`` to the command line."""
+    from mbd.cli import add_force_option
+
     p = subparsers.add_parser(
         "build",
         help="build the POSIX real-time executable DIR/<model>_rt of a model's controller",
@@ -56,6 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--out", type=Path, required=True, help="output directory")
     p.add_argument("--dbc", type=Path, help="use this DBC instead of generating one")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter value")
+    add_force_option(p)
     p.add_argument("--cc", help="C compiler (default $CC, else cc)")
     p.add_argument("--sanitize", action="store_true", help="build with AddressSanitizer and UBSan")
     p.set_defaults(func=_cmd_build)
