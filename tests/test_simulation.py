@@ -116,3 +116,65 @@ def test_csv_and_png(tmp_path):
     assert np.array_equal(data[:, 0], res.t) and np.array_equal(data[:, 2], res["y"])
     png = res.plot(tmp_path / "run.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.hostile
+def test_streamed_csv_equals_the_in_memory_result_written_afterwards(tmp_path):
+    sys_ = sample_and_hold(0.1)
+    full = simulate(sys_, 1.0, dt=0.01)
+    ref = full.to_csv(tmp_path / "ref.csv")
+    streamed = simulate(sys_, 1.0, dt=0.01, stream_to=tmp_path / "stream.csv")
+    assert (tmp_path / "stream.csv").read_bytes() == ref.read_bytes()
+    assert streamed.meta["rows"] == 101 and streamed.t.tolist() == [full.t[-1]]
+    assert streamed["held"][0] == full["held"][-1]
+
+
+@pytest.mark.hostile
+def test_an_output_step_records_every_kth_step_of_the_same_run():
+    sys_ = sample_and_hold(0.1)
+    full = simulate(sys_, 1.0, dt=0.01)
+    coarse = simulate(sys_, 1.0, dt=0.01, output_step=0.05)
+    assert np.array_equal(coarse.t, full.t[::5])
+    for name in full.signals:
+        assert np.array_equal(coarse[name], full[name][::5]), name
+    with pytest.raises(SimulationError, match="not a positive multiple"):
+        simulate(sys_, 1.0, dt=0.01, output_step=0.015)
+
+
+@pytest.mark.hostile
+def test_sizes_are_estimated_before_anything_is_allocated(tmp_path):
+    from mbd.budget import TooLarge
+    from mbd.simulation import result_size
+
+    size = result_size(lag(), 1e9, 1e-3)
+    assert size.rows == 10**12 + 1 and size.columns == 3
+    assert size.memory_bytes == 8.0 * (10**12 + 1) * 4
+    with pytest.raises(TooLarge, match="TiB"):
+        simulate(lag(), 1e9, dt=1e-3)
+    with pytest.raises(TooLarge, match="free on its file system"):
+        simulate(lag(), 1e12, dt=1e-3, stream_to=tmp_path / "x.csv")
+    with pytest.raises(SimulationError, match="more than any run can take"):
+        simulate(lag(), 1.0, dt=1e-300)
+
+
+@pytest.mark.hostile
+def test_ctrl_c_keeps_the_rows_simulated_until_then(tmp_path):
+    from mbd.simulation import SimulationInterrupted
+
+    def pressed_at_half(t):
+        if t >= 0.5:
+            raise KeyboardInterrupt
+        return 1.0
+
+    full = simulate(lag(), 1.0, dt=0.01, inputs={"u": 1.0})
+    with pytest.raises(SimulationInterrupted) as stop:
+        simulate(lag(), 1.0, dt=0.01, inputs={"u": pressed_at_half})
+    part = stop.value.result
+    n = part.t.size
+    assert 45 <= n <= 50 and np.array_equal(part.t, full.t[:n])
+    assert np.array_equal(part["y"], full["y"][:n])
+    with pytest.raises(KeyboardInterrupt):  # streamed: the file keeps the rows
+        simulate(lag(), 1.0, dt=0.01, inputs={"u": pressed_at_half}, stream_to=tmp_path / "p.csv")
+    rows = (tmp_path / "p.csv").read_text().splitlines()[2:]
+    assert [float(r.split(",")[0]) for r in rows] == full.t[: len(rows)].tolist()
+    assert len(rows) >= 45
