@@ -166,9 +166,11 @@ def sweep(
 
 
 def _run_dask(scheduler, poly, region, box, n, jobs, margins, store, bar) -> list[dict]:
-    from distributed import Client, as_completed
+    from distributed import as_completed
 
-    with Client(scheduler) as client:
+    from mbd.dask_client import connect
+
+    with connect(scheduler) as client:
         [ctx] = client.scatter([(poly, region, box)], broadcast=True)
         window = 4 * max(1, len(client.nthreads()))
         pending = iter(jobs)

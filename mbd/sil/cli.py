@@ -88,26 +88,20 @@ def _check_sweep_values(system: System, args, scenario, name: str, values) -> No
     if outside and not args.force:
         raise ParameterValueError(
             f"--sweep {args.sweep}: {len(outside)} of {len(values)} values are outside the "
-            f"declared range, e.g. "
-            f"{outside[0]}; give --force to sweep them anyway"
+            f"declared range, e.g. {outside[0]}; give --force to sweep them anyway"
         )
     if outside:
         warn(args, f"--sweep: {len(outside)} values outside the declared range (--force)")
 
 
 def _check_scheduler(args) -> None:
+    from mbd.dask_client import require_distributed
+
     if not args.scheduler:
         return
     if not args.sweep:
         raise ModelError("--scheduler is for --sweep: a single run does not use Dask")
-    try:
-        import distributed  # noqa: F401
-    except ImportError:
-        raise ModelError(
-            f"--scheduler {args.scheduler}: Dask's distributed package is not installed; "
-            "install it (pip install 'dask[distributed]', the 'dist' extra of mbd) or run the "
-            "sweep locally without --scheduler"
-        ) from None
+    require_distributed(args.scheduler)
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:

@@ -118,10 +118,11 @@ def run_sweep(
     task = partial(_one, text, scenario, gen, str(workdir), name)
     bar = Progress(len(values), f"sweep {name}", unit="runs") if progress else None
     if scheduler:
-        from distributed import Client
         from distributed import as_completed as dask_completed
 
-        with Client(scheduler) as client:
+        from mbd.dask_client import connect
+
+        with connect(scheduler) as client:
             futures = client.map(task, values, pure=False)
             return _gather(futures, dask_completed, bar, lambda: client.cancel(futures))
     # forkserver: a worker forked from a process with threads (a Dask client, a timer)

@@ -341,3 +341,20 @@ def test_a_ctrl_c_that_lands_in_a_weakref_callback_is_not_lost(monkeypatch):
     run = run_mbd("models")
     assert run.status == 130 and "Exception ignored" not in run.err, run.err
     assert run.err.strip() == "mbd models: interrupted"
+
+
+@pytest.mark.slow
+def test_a_malformed_scheduler_address_is_named(tmp_path):
+    run = run_mbd(
+        "sil", "dc_motor_speed_pi", "--sweep", "pi_k=0.5:1:2", "--duration", "0.01",
+        "--scheduler", "not-an-address", "--report", str(tmp_path / "r"),
+    )  # fmt: skip
+    assert_one_line_error(run, "--scheduler not-an-address: cannot reach a Dask scheduler")
+
+
+def test_gamma_names_a_malformed_scheduler_address():
+    run = run_mbd(
+        "gamma", "--poly", "s + 1 + q", "--param", "q=0:1", "--method", "grid",
+        "--scheduler", "not-an-address",
+    )  # fmt: skip
+    assert_one_line_error(run, "--scheduler not-an-address: cannot reach a Dask scheduler")

@@ -1,0 +1,45 @@
+"""The Dask client of a user's ``--scheduler`` address, with errors that name it.
+
+SIL sweeps and Gamma grids run on a Dask cluster when given a scheduler address; both
+connect through :func:`connect`, so a missing ``distributed`` package, a malformed address
+and a scheduler that does not answer are one :class:`SchedulerError` each, not a
+traceback from inside Dask.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from mbd.system import ModelError
+
+__all__ = ["SchedulerError", "connect", "require_distributed"]
+
+
+class SchedulerError(ModelError):
+    """A ``--scheduler`` that cannot be used; the message names the address."""
+
+
+def require_distributed(address: str) -> None:
+    """Raise unless Dask's ``distributed`` package can be imported."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise SchedulerError(
+            f"--scheduler {address}: Dask's distributed package is not installed; install it "
+            "(pip install 'dask[distributed]', the 'dist' extra of mbd) or run without "
+            "--scheduler"
+        ) from None
+
+
+def connect(address: str) -> Any:
+    """A ``distributed.Client`` of the scheduler at ``address`` (``tcp://HOST:PORT``)."""
+    require_distributed(address)
+    from distributed import Client
+
+    try:
+        return Client(address)
+    except (ValueError, OSError) as exc:  # a malformed address, nobody answering there
+        raise SchedulerError(
+            f"--scheduler {address}: cannot reach a Dask scheduler ({exc}); give its address as "
+            "tcp://HOST:PORT and check that it runs"
+        ) from None
