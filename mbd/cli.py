@@ -477,6 +477,18 @@ def _stdout_broken() -> bool:
         return False
 
 
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is in the cause or context chain of ``exc``."""
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return True
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return False
+
+
 @contextlib.contextmanager
 def _interrupts_kept():
     """Ctrl-C is never lost: a KeyboardInterrupt that Python raised inside a garbage
@@ -532,6 +544,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mbd {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:
+        if _caused_by_interrupt(exc) and not args.debug:
+            # a Ctrl-C inside a C extension's callback comes back as its SystemError
+            print(f"mbd {args.command}: interrupted", file=sys.stderr)
+            return 130
         if isinstance(exc, BrokenPipeError) and _stdout_broken():
             # a reader such as `head` closed the pipe: stop quietly, as a POSIX filter does
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -358,3 +358,19 @@ def test_gamma_names_a_malformed_scheduler_address():
         "--scheduler", "not-an-address",
     )  # fmt: skip
     assert_one_line_error(run, "--scheduler not-an-address: cannot reach a Dask scheduler")
+
+
+def test_a_ctrl_c_turned_into_an_extensions_system_error_is_an_interrupt(monkeypatch):
+    """A KeyboardInterrupt raised in a Python callback of a C extension (CasADi's
+    ``DM.__array__``) comes back as a SystemError caused by it: still Ctrl-C, not a bug."""
+    import mbd.cli as cli
+
+    def work(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("<function DM.__array__> returned a result with an error") from exc
+
+    monkeypatch.setattr(cli, "_cmd_models", work)
+    run = run_mbd("models")
+    assert run.status == 130 and run.err.strip() == "mbd models: interrupted", run.err
