@@ -55,8 +55,12 @@ def check_memory(nbytes: float, what: str, way_out: str) -> None:
 
 
 def check_disk(nbytes: float, path: str | Path, what: str, way_out: str) -> None:
-    """Raise :class:`TooLarge` when ``nbytes`` exceed the free space where ``path`` goes."""
-    directory = Path(path).parent
+    """Raise :class:`TooLarge` when ``nbytes`` exceed the free space where ``path`` goes
+    (a device or a pipe such as ``/dev/null`` has no file system to fill)."""
+    path = Path(path)
+    if path.exists() and not path.is_file():
+        return
+    directory = path.parent
     while not directory.exists() and directory != directory.parent:
         directory = directory.parent
     free = shutil.disk_usage(directory).free

@@ -11,8 +11,8 @@ the user's paths, text that is not UTF-8, TOML, JSON or CSV that does not parse,
 errors.  Anything else is a bug in mbd: it is reported as an internal error (exit status
 :data:`INTERNAL_ERROR`).  ``--debug`` shows the traceback instead.  Exit statuses: 0 done,
 1 an error in the input (or a check that failed, as each command says), 2 a usage error,
-3 not Gamma-stable (``mbd gamma``), 130 interrupted (Ctrl-C), 141 stdout closed by its
-reader, 70 an internal error.
+3 not Gamma-stable (``mbd gamma``), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM),
+141 stdout closed by its reader, 70 an internal error.
 """
 
 from __future__ import annotations
@@ -25,10 +25,12 @@ import importlib
 import json
 import math
 import os
+import signal
 import sys
 from pathlib import Path
 
 from mbd import __version__
+from mbd.interrupts import Terminated
 from mbd.system import ModelError, System
 
 if sys.version_info >= (3, 11):
@@ -477,23 +479,34 @@ def _stdout_broken() -> bool:
         return False
 
 
-def _caused_by_interrupt(exc: BaseException) -> bool:
-    """Whether a KeyboardInterrupt is in the cause or context chain of ``exc``."""
+def _in_chain(exc: BaseException, kind: type[BaseException]) -> bool:
+    """Whether an exception of ``kind`` is ``exc`` or in its cause or context chain."""
     seen: set[int] = set()
     cur: BaseException | None = exc
     while cur is not None and id(cur) not in seen:
-        if isinstance(cur, KeyboardInterrupt):
+        if isinstance(cur, kind):
             return True
         seen.add(id(cur))
         cur = cur.__cause__ or cur.__context__
     return False
 
 
+def _stopped(command: str, exc: BaseException) -> int:
+    """``mbd COMMAND: interrupted`` (Ctrl-C, 130) or ``terminated`` (SIGTERM, 143)."""
+    prog = f"mbd {command}" if command else "mbd"
+    if _in_chain(exc, Terminated):
+        print(f"{prog}: terminated", file=sys.stderr)
+        return 143
+    print(f"{prog}: interrupted", file=sys.stderr)
+    return 130
+
+
 @contextlib.contextmanager
 def _interrupts_kept():
     """Ctrl-C is never lost: a KeyboardInterrupt that Python raised inside a garbage
     collector or weakref callback (where it would be printed as "Exception ignored" and
-    dropped) is raised again in the main thread, once that callback has returned."""
+    dropped) is raised again in the main thread, once that callback has returned.  SIGTERM
+    stops the command the same way (:class:`Terminated`), so what it wrote is kept."""
     import threading
 
     previous = sys.unraisablehook
@@ -509,25 +522,37 @@ def _interrupts_kept():
         else:
             previous(unraisable)
 
+    def terminate(signum, frame):
+        raise Terminated
+
     sys.unraisablehook = hook
+    previous_term = None
+    if threading.current_thread() is threading.main_thread():
+        previous_term = signal.signal(signal.SIGTERM, terminate)
     try:
         yield
     finally:
         sys.unraisablehook = previous
+        if previous_term is not None:
+            signal.signal(signal.SIGTERM, previous_term)
         for again in pending:  # the command ended first: nothing left to interrupt
             again.cancel()
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run one ``mbd`` command; returns its exit status (see the module docstring)."""
+    with _interrupts_kept():
+        return _run(argv)
+
+
+def _run(argv: list[str] | None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error (already printed)
         return exc.code if isinstance(exc.code, int) else int(exc.code is not None)
-    except KeyboardInterrupt:  # while the commands' modules load
-        print("mbd: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # while the commands' modules load
+        return _stopped("", exc)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
@@ -536,18 +561,15 @@ def main(argv: list[str] | None = None) -> int:
         if reconfigure is not None:
             reconfigure(errors="backslashreplace")
     try:
-        with _interrupts_kept():
-            return int(args.func(args) or 0)
-    except KeyboardInterrupt:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt as exc:
         if args.debug:
             raise
-        print(f"mbd {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return _stopped(args.command, exc)
     except Exception as exc:
-        if _caused_by_interrupt(exc) and not args.debug:
+        if _in_chain(exc, KeyboardInterrupt) and not args.debug:
             # a Ctrl-C inside a C extension's callback comes back as its SystemError
-            print(f"mbd {args.command}: interrupted", file=sys.stderr)
-            return 130
+            return _stopped(args.command, exc)
         if isinstance(exc, BrokenPipeError) and _stdout_broken():
             # a reader such as `head` closed the pipe: stop quietly, as a POSIX filter does
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -212,6 +212,7 @@ def simulate(
     ``output_step`` is refused.
     """
     from mbd.budget import check_disk, check_memory
+    from mbd.interrupts import stop_requests
     from mbd.progress import Progress
 
     if system.continuous is not None and getattr(system.continuous, "events", None) is not None:
@@ -263,40 +264,43 @@ def simulate(
     yc = np.zeros(len(cont.outputs)) if cont else np.zeros(0)
     tk = 0.0
     try:
-        for k in range(n + 1):
-            tk = k * dt  # equal to np.arange(n + 1) * dt, element by element
-            e0 = ext_at(tk)
-            if cont:
-                uc = _gather(src_c, e0, yd, yc)
-                yc = np.asarray(cont.g(x, uc, p), dtype=float).ravel()
-            if disc and k % sub == 0:
-                z_k, yd = controller.step(_gather(src_d, e0, yd, yc))
-            if cont:
-                uc = _gather(src_c, e0, yd, yc)
-                yc = np.asarray(cont.g(x, uc, p), dtype=float).ravel()
-                recorder.add(k, cont.states, x)
-                recorder.add(k, cont.outputs, yc)
-            if disc:
-                recorder.add(k, disc.states, z_k)
-                recorder.add(k, disc.outputs, yd)
-            recorder.add(k, system.inputs, e0)
-            recorder.end_point(k, tk)
-            if cont and k < n:
-                um = _gather(src_c, ext_at(tk + dt / 2), yd, yc)
-                u1 = _gather(src_c, ext_at(tk + dt), yd, yc)
-                x = np.asarray(stepper(x, uc, um, u1, p), dtype=float).ravel()
-                if not np.all(np.isfinite(x)):
-                    raise SimulationError(
-                        f"model '{system.name}': the state became non-finite at t = {tk + dt:.6g} s"
-                    )
-            if bar is not None:
-                bar.update(tk)
-    except KeyboardInterrupt:
+        with stop_requests() as requests:
+            for k in range(n + 1):
+                requests.check()  # Ctrl-C raised here, not inside a CasADi call (it is lost there)
+                tk = k * dt  # equal to np.arange(n + 1) * dt, element by element
+                e0 = ext_at(tk)
+                if cont:
+                    uc = _gather(src_c, e0, yd, yc)
+                    yc = np.asarray(cont.g(x, uc, p), dtype=float).ravel()
+                if disc and k % sub == 0:
+                    z_k, yd = controller.step(_gather(src_d, e0, yd, yc))
+                if cont:
+                    uc = _gather(src_c, e0, yd, yc)
+                    yc = np.asarray(cont.g(x, uc, p), dtype=float).ravel()
+                    recorder.add(k, cont.states, x)
+                    recorder.add(k, cont.outputs, yc)
+                if disc:
+                    recorder.add(k, disc.states, z_k)
+                    recorder.add(k, disc.outputs, yd)
+                recorder.add(k, system.inputs, e0)
+                recorder.end_point(k, tk)
+                if cont and k < n:
+                    um = _gather(src_c, ext_at(tk + dt / 2), yd, yc)
+                    u1 = _gather(src_c, ext_at(tk + dt), yd, yc)
+                    x = np.asarray(stepper(x, uc, um, u1, p), dtype=float).ravel()
+                    if not np.all(np.isfinite(x)):
+                        raise SimulationError(
+                            f"model '{system.name}': the state became non-finite at "
+                            f"t = {tk + dt:.6g} s"
+                        )
+                if bar is not None:
+                    bar.update(tk)
+    except KeyboardInterrupt as interrupt:
         recorder.close()
         meta = {"method": method, "dt": dt, "hash": system.hash, "interrupted_at": tk}
         raise SimulationInterrupted(
             SimulationResult(system.name, recorder.t, recorder.signals(), recorder.units, meta)
-        ) from None
+        ) from interrupt
     finally:
         if bar is not None:
             bar.close()

@@ -103,9 +103,11 @@ def output_file(
             f"{label}: {got}, the format is chosen by the suffix; use one of "
             f"{', '.join(suffixes)} (e.g. '{p.with_suffix(suffixes[0]).name}')"
         )
-    _writable_dir(p.parent, label, create=True)
-    if _exists(p) and not os.access(p, os.W_OK):
-        raise PathError(f"{label}: the file exists and is not writable; choose another name")
+    if _exists(p):  # replaced in place (a file) or written to (a device such as /dev/null)
+        if not os.access(p, os.W_OK):
+            raise PathError(f"{label}: the file exists and is not writable; choose another name")
+    else:
+        _writable_dir(p.parent, label, create=True)
     return p
 
 

@@ -204,8 +204,9 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     watch_parent()  # a re-executed session dies with the command that started it
     system = load_model(args.model)
     system = system.with_parameters(**parameter_overrides(system, args))
-    for tune in tuning:  # a live change meets the same ranges as --set
-        parameter_overrides(system, args, {tune.name: tune.value}, source=f"--tune {tune.name}")
+    for tune in tuning:  # a live change meets the same ranges (the tuner names unknown ones)
+        if tune.name in system.parameter_names:
+            parameter_overrides(system, args, {tune.name: tune.value}, source=f"--tune {tune.name}")
     sensors = Sensors(
         quantum={
             k: _float(v, "--sensor-quantum")

@@ -148,9 +148,9 @@ def _gather(futures: list, completed, bar, cancel) -> list[dict]:
             rows[index[fut]] = fut.result()
             if bar is not None:
                 bar.update(done)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
         cancel()
-        raise SweepInterrupted([r for r in rows if r is not None]) from None
+        raise SweepInterrupted([r for r in rows if r is not None]) from stop
     finally:
         if bar is not None:
             bar.close()

@@ -298,16 +298,20 @@ def test_file_names_that_are_not_utf8_are_printed_not_crashed_on(tmp_path):
 
 # ------------------------------------------------------------------ Ctrl-C
 @pytest.mark.slow
-def test_ctrl_c_stops_a_long_simulation_and_keeps_the_rows_written(tmp_path):
+@pytest.mark.parametrize(
+    "sig, status, word",
+    [(signal.SIGINT, 130, b"interrupted"), (signal.SIGTERM, 143, b"terminated")],
+)
+def test_ctrl_c_or_kill_stops_a_long_simulation_and_keeps_the_rows(tmp_path, sig, status, word):
     out = tmp_path / "long.csv"
     proc = mbd_process("simulate", "dc_motor", "--stop", "1e5", "--out", str(out))
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 200_000):
         time.sleep(0.2)  # until blocks of rows have reached the file
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     stdout, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
-    assert b"Traceback" not in err and err.strip().endswith(b"mbd simulate: interrupted")
+    assert proc.returncode == status, err
+    assert b"Traceback" not in err and err.strip().endswith(b"mbd simulate: " + word)
     assert b"keeps the rows computed until then" in stdout
     rows = out.read_text().splitlines()
     assert rows[0].startswith("time,") and rows[1].startswith("s,")
