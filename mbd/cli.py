@@ -11,8 +11,8 @@ the user's paths, text that is not UTF-8, TOML, JSON or CSV that does not parse,
 errors.  Anything else is a bug in mbd: it is reported as an internal error (exit status
 :data:`INTERNAL_ERROR`).  ``--debug`` shows the traceback instead.  Exit statuses: 0 done,
 1 an error in the input (or a check that failed, as each command says), 2 a usage error,
-3 not Gamma-stable (``mbd gamma``), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM),
-141 stdout closed by its reader, 70 an internal error.
+3 not Gamma-stable and 4 unknown (``mbd gamma``), 130 interrupted (Ctrl-C), 143 terminated
+(SIGTERM), 141 stdout closed by its reader, 70 an internal error.
 """
 
 from __future__ import annotations

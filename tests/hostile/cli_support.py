@@ -10,8 +10,8 @@ from dataclasses import dataclass
 from mbd.cli import INTERNAL_ERROR, main
 
 #: Exit statuses a command may end with: done, an error in the input (or a failed check),
-#: a usage error, "not Gamma-stable", interrupted.
-ALLOWED_STATUS = {0, 1, 2, 3, 130}
+#: a usage error, "not Gamma-stable" and "unknown" (gamma), interrupted.
+ALLOWED_STATUS = {0, 1, 2, 3, 4, 130}
 
 
 @dataclass
