@@ -426,21 +426,26 @@ def test_the_harness_interrupts_work_and_detects_a_hang(ws, monkeypatch):
     reported as a hang (the fuzzer's property can fail)."""
     import mbd.cli as cli
 
+    started = []
+
     def forever(args):
+        started.append("forever")
         while True:
             time.sleep(0.01)
 
     monkeypatch.setattr(cli, "_cmd_models", forever)
-    with ctrl_c_after(0.2, 5.0):
+    with ctrl_c_after(3.0, 5.0):  # after the parser is built, even on a loaded machine
         run = run_mbd("models")
-    assert run.status == 130 and "mbd models: interrupted" in run.err
+    assert started and run.status == 130 and "mbd models: interrupted" in run.err
 
     def deaf(args):
+        started.append("deaf")
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 5:
+        while time.monotonic() - t0 < 30:
             with contextlib.suppress(KeyboardInterrupt):
                 time.sleep(0.01)
 
     monkeypatch.setattr(cli, "_cmd_models", deaf)
-    with pytest.raises(Hang), ctrl_c_after(0.2, 0.5, again=0.1):
+    with pytest.raises(Hang), ctrl_c_after(3.0, 0.5, again=0.1):
         run_mbd("models")
+    assert started[-1] == "deaf"

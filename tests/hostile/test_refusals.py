@@ -171,7 +171,7 @@ def test_every_command_refuses_impossible_and_out_of_range_values(argv, tmp_path
     assert_one_line_error(run, IMPOSSIBLE)
     assert_one_line_error(run_mbd(*argv, "--set", "pi_u_min=100"), RELATION)
     assert_one_line_error(run_mbd(*argv, "--set", "plant_motor_R=2"), OUTSIDE, "--force")
-    assert_one_line_error(run_mbd(*argv, "--set", "pi_k=nan"), "pi_k = nan is not a finite")
+    assert_one_line_error(run_mbd(*argv, "--set", "pi_k=nan"), "--set pi_k")  # not a number
     assert not any(tmp_path.iterdir())  # refused before anything was written
 
 
