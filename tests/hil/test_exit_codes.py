@@ -96,12 +96,12 @@ def test_an_end_that_a_fault_asked_for_is_0_and_bad_output_paths_are_one_line(
     a_file = tmp_path / "a_file"
     a_file.write_text("x")
     for flag, path, what in [
-        ("--record", a_file, "is a file, not a directory"),
-        ("--workdir", a_file, "is a file, not a directory"),
-        ("--record", a_file / "sub", "cannot write there"),
+        ("--record", a_file, "is a file, a directory is expected"),
+        ("--workdir", a_file, "is a file, a directory is expected"),
+        ("--record", a_file / "sub", f"'{a_file}' is a file, not a directory"),
     ]:
         cmd = [sys.executable, "-m", "mbd.cli", "hil", str(model), "--bus", "virtual"]
         cmd += ["--duration", "0.1", flag, str(path)]
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
         assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
-        assert proc.stderr.strip().count("\n") == 0 and f"{flag} {path}: {what}" in proc.stderr
+        assert proc.stderr.strip().count("\n") == 0 and f"{flag} '{path}': {what}" in proc.stderr
