@@ -41,6 +41,8 @@ class GammaUsageError(ModelError):
 
 def register(subparsers: Any) -> None:
     """Add the ``gamma`` sub-command."""
+    from mbd.cli import finite_float
+
     p = subparsers.add_parser(
         "gamma",
         help="robust Gamma-stability of a polynomial family or a library model",
@@ -75,9 +77,9 @@ def register(subparsers: Any) -> None:
     )
     reg = p.add_argument_group("Gamma region (options intersect)")
     reg.add_argument("--hurwitz", action="store_true", help="Re s < 0 (the default)")
-    reg.add_argument("--sigma", type=float, help="minimum decay: Re s < -S")
-    reg.add_argument("--zeta", type=float, help="minimum damping Z (sector)")
-    reg.add_argument("--radius", type=float, help="maximum bandwidth: |s| < R")
+    reg.add_argument("--sigma", type=finite_float, help="minimum decay: Re s < -S")
+    reg.add_argument("--zeta", type=finite_float, help="minimum damping Z (sector)")
+    reg.add_argument("--radius", type=finite_float, help="maximum bandwidth: |s| < R")
     reg.add_argument(
         "--hyperbola",
         metavar="SIGMA,ZETA",
@@ -122,11 +124,14 @@ def _region(args: argparse.Namespace, default: Mapping[str, Any] | None):
 
     hyper = None
     if args.hyperbola is not None:
+        from mbd.cli import finite_float
+
         try:
-            sigma, zeta = (float(x) for x in args.hyperbola.split(","))
-        except ValueError:
+            sigma, zeta = (finite_float(x) for x in args.hyperbola.split(","))
+        except (ValueError, argparse.ArgumentTypeError):
             raise GammaUsageError(
-                f"--hyperbola {args.hyperbola!r}: expected SIGMA,ZETA, e.g. 0.5,0.7"
+                f"--hyperbola {args.hyperbola!r}: expected two finite numbers SIGMA,ZETA, "
+                "e.g. 0.5,0.7"
             ) from None
         hyper = (sigma, zeta)
     given = (

@@ -13,19 +13,27 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import signal
 import sys
 from pathlib import Path
 
 from mbd.system import ModelError
 
-__all__ = ["register", "parse_period"]
+__all__ = ["PERIOD_MAX", "PERIOD_MIN", "parse_period", "register"]
 
 _UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
 
 
+#: The periods the generated real-time runtime accepts (``rt_runtime.c``): no cycle (wake,
+#: receive, step, send) is shorter than 1 us, no control loop samples slower than hourly.
+PERIOD_MIN = 1e-6
+PERIOD_MAX = 3600.0
+
+
 def parse_period(text: str) -> float:
-    """``1ms``, ``500us``, ``0.002`` or ``0.002s`` in seconds."""
+    """``1ms``, ``500us``, ``0.002`` or ``0.002s`` in seconds, within
+    [:data:`PERIOD_MIN`, :data:`PERIOD_MAX`]."""
     for unit in ("ms", "us", "s"):
         if text.endswith(unit):
             number, scale = text[: -len(unit)], _UNITS[unit]
@@ -36,8 +44,11 @@ def parse_period(text: str) -> float:
         value = float(number) * scale
     except ValueError:
         raise ModelError(f"--period {text!r}: expected e.g. 1ms, 500us or 0.001") from None
-    if not value > 0:
-        raise ModelError(f"--period {text!r}: must be > 0")
+    if not PERIOD_MIN <= value <= PERIOD_MAX:  # also refuses nan and inf
+        raise ModelError(
+            f"--period {text!r}: must be between {PERIOD_MIN:g} s and {PERIOD_MAX:g} s, the "
+            "periods the real-time target accepts"
+        )
     return value
 
 
@@ -51,11 +62,17 @@ def _pairs(items: list[str] | None, what: str) -> dict[str, str]:
     return out
 
 
-def _float(text: str, what: str) -> float:
+def _float(text: str, what: str, *, minimum: float | None = None) -> float:
+    """A finite number (``nan`` and ``inf`` refused), at least ``minimum`` if given."""
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
         raise ModelError(f"{what}: {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ModelError(f"{what}: {text!r} is not a finite number")
+    if minimum is not None and value < minimum:
+        raise ModelError(f"{what}: {text!r} must be >= {minimum:g}")
+    return value
 
 
 def _limits(items: list[str] | None) -> dict[str, tuple[float, float]]:
@@ -64,8 +81,62 @@ def _limits(items: list[str] | None) -> dict[str, tuple[float, float]]:
         lo, sep, hi = value.partition(":")
         if not sep:
             raise ModelError(f"--actuator-limit {name}={value}: expected NAME=LO:HI")
-        out[name] = (_float(lo, "--actuator-limit"), _float(hi, "--actuator-limit"))
+        what = f"--actuator-limit {name}"
+        out[name] = (_float(lo, what), _float(hi, what))
+        if not out[name][0] < out[name][1]:
+            raise ModelError(f"{what}={value}: needs LO < HI")
     return out
+
+
+def _priority(text: str) -> int:
+    """argparse type: a SCHED_FIFO priority, 0 (normal scheduling) to 99 (Linux's range)."""
+    from mbd.cli import non_negative_int
+
+    value = non_negative_int(text)
+    if value > 99:
+        raise argparse.ArgumentTypeError(f"{text!r} is above 99, the highest SCHED_FIFO priority")
+    return value
+
+
+def _check_tuning(system, args: argparse.Namespace, tuning) -> None:
+    """Each ``--tune`` in time order, with the changes before it, meets the checks of
+    ``--set``: a step that raises ``pi_u_max`` first lets a later one raise ``pi_u_min``.
+    A change after the end of the session would never be made: refused."""
+    from mbd.cli import parameter_overrides
+
+    values: dict[str, float] = {}
+    for tune in sorted(tuning, key=lambda t: t.at):
+        if tune.at > args.duration:
+            raise ModelError(
+                f"--tune {tune.name}={tune.value:g}@{tune.at:g}: at {tune.at:g} s, after the "
+                f"session ends (--duration {args.duration:g}); give T <= the duration"
+            )
+        if tune.name not in system.parameter_names:
+            continue  # the tuner names unknown and non-tunable parameters
+        values[tune.name] = tune.value
+        parameter_overrides(system, args, dict(values), source=f"--tune {tune.name}")
+
+
+def _check_size(system, args: argparse.Namespace, period: float | None, compare: bool) -> None:
+    """Refuse a session whose trace (and SIL reference) would not fit in memory, before
+    anything is built; the plant records like a simulation at its integration step."""
+    from mbd.budget import check_memory
+    from mbd.simulation import result_size, step_size
+
+    if period is not None and args.duration / period >= 2.0**53:
+        raise ModelError(
+            f"--duration {args.duration:g} at --period {period:g} s is more frames than any "
+            "session can count; give a shorter --duration"
+        )
+    dt, _ = step_size(system)
+    size = result_size(system, args.duration, dt)
+    copies = 1 + (2 if compare else 0)  # the HIL trace; MIL and SIL for the comparison
+    check_memory(
+        copies * size.memory_bytes,
+        f"HIL of '{system.name}' over {args.duration:g} s ({size.describe()} kept in memory"
+        + (", and the SIL run it is compared with)" if compare else ")"),
+        "give a shorter --duration; a long run is better checked as several sessions",
+    )
 
 
 def _argv(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[str]:
@@ -204,28 +275,29 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     watch_parent()  # a re-executed session dies with the command that started it
     system = load_model(args.model)
     system = system.with_parameters(**parameter_overrides(system, args))
-    for tune in tuning:  # a live change meets the same ranges (the tuner names unknown ones)
-        if tune.name in system.parameter_names:
-            parameter_overrides(system, args, {tune.name: tune.value}, source=f"--tune {tune.name}")
+    _check_tuning(system, args, tuning)
     sensors = Sensors(
         quantum={
-            k: _float(v, "--sensor-quantum")
+            k: _float(v, f"--sensor-quantum {k}", minimum=0.0)
             for k, v in _pairs(args.sensor_quantum, "--sensor-quantum").items()
         },
         noise={
-            k: _float(v, "--sensor-noise")
+            k: _float(v, f"--sensor-noise {k}", minimum=0.0)
             for k, v in _pairs(args.sensor_noise, "--sensor-noise").items()
         },
         delay=args.sensor_delay,
         seed=args.seed,
     )
+    period = parse_period(args.period) if args.period else None
+    compare = not args.no_sil and not faults and not tuning and sensors.ideal
+    _check_size(system, args, period, compare)
     workdir = output_dir(args.workdir or f"out/hil_{system.name}", "--workdir")
     workdir.mkdir(parents=True, exist_ok=True)
     cfg = HilConfig(
         bus=bus,
         duration=args.duration,
         lockstep=args.mode != "realtime",
-        period=parse_period(args.period) if args.period else None,
+        period=period,
         workdir=workdir,
         record_dir=Path(args.record) if args.record else None,
         faults=faults,
@@ -242,7 +314,6 @@ def _cmd_hil(args: argparse.Namespace) -> int:
         max_wall=args.max_wall,
     )
     result = run_session(system, cfg)
-    compare = not args.no_sil and not faults and not tuning and sensors.ideal
     compare = compare and result.completed
     sil = sil_reference(system, args.duration, workdir=workdir / "sil") if compare else None
     summary = write_report(result, result.record_dir, sil, plots=not args.no_plots)
@@ -332,8 +403,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--sensor-delay", type=non_negative_int, default=0, metavar="N", help="samples")
     p.add_argument("--actuator-limit", action="append", metavar="NAME=LO:HI")
     p.add_argument("--pacing", choices=["catch-up", "skip"], default="catch-up")
-    p.add_argument("--priority", type=int, help="target SCHED_FIFO priority (0: normal)")
-    p.add_argument("--cpu", type=int, help="pin the target to this CPU")
+    p.add_argument(
+        "--priority",
+        type=_priority,
+        help="target SCHED_FIFO priority 1..99 (0: normal scheduling)",
+    )
+    p.add_argument("--cpu", type=non_negative_int, help="pin the target to this CPU")
     p.add_argument(
         "--seed", type=non_negative_int, default=0, help="seed of faults and sensor noise"
     )

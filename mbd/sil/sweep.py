@@ -49,8 +49,10 @@ def parse_sweep(text: str) -> tuple[str, np.ndarray]:
         lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
         raise ModelError(f"--sweep {text!r}: LO and HI must be numbers, N an integer") from None
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise ModelError(f"--sweep {text!r}: LO and HI must be finite numbers")
+    if not (math.isfinite(lo) and math.isfinite(hi) and math.isfinite(hi - lo)):
+        raise ModelError(
+            f"--sweep {text!r}: LO, HI and HI - LO must be finite numbers (doubles end at 1.8e308)"
+        )
     if n < 1 or hi < lo:
         raise ModelError(f"--sweep {text!r}: needs N >= 1 and LO <= HI")
     if n > MAX_RUNS:  # checked before the values are allocated

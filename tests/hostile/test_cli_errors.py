@@ -228,10 +228,40 @@ def test_build_names_a_missing_or_wrong_dbc(files):
         (["arps", "palletizing", "--ts", "0"], "--ts"),
         (["sil", "dc_motor_speed_pi", "--duration", "inf"], "--duration"),
         (["fmu", "dc_motor", "--step", "nan"], "--step"),
+        (["gamma", "--poly", "s+q", "--param", "q=1:2", "--radius", "inf"], "--radius"),
+        (["gamma", "--poly", "s+q", "--param", "q=1:2", "--sigma", "nan"], "--sigma"),
+        (["hil", "dc_motor_speed_pi", "--priority", "500"], "--priority"),
+        (["hil", "dc_motor_speed_pi", "--cpu", "-1"], "--cpu"),
     ],
 )
 def test_numbers_out_of_their_domain_are_usage_errors(argv, option):
     assert_one_line_error(run_mbd(*argv), option, f"see `mbd {argv[0]} --help`", status=2)
+
+
+@pytest.mark.parametrize(
+    "argv, text",
+    [
+        (["--period", "inf"], "--period 'inf': must be between 1e-06 s and 3600 s"),
+        (["--period", "nan"], "--period 'nan': must be between"),
+        (["--period", "1e-10"], "--period '1e-10': must be between"),  # 0 ns: issue 15, 2
+        (["--sensor-noise", "*=nan"], "--sensor-noise *: 'nan' is not a finite number"),
+        (["--sensor-quantum", "w=-1"], "--sensor-quantum w: '-1' must be >= 0"),
+        (["--actuator-limit", "u=-inf:1"], "--actuator-limit u: '-inf' is not a finite number"),
+        (["--actuator-limit", "u=1:-1"], "--actuator-limit u=1:-1: needs LO < HI"),
+    ],
+)
+def test_hil_numbers_are_finite_and_in_range(argv, text, tmp_path):
+    run = run_mbd("hil", "dc_motor_speed_pi", "--bus", "virtual", "--workdir", str(tmp_path), *argv)
+    assert_one_line_error(run, text)
+    assert not any(tmp_path.iterdir())  # refused before the session was built
+
+
+def test_gamma_hyperbola_and_sweep_bounds_are_finite():
+    run = run_mbd("gamma", "--poly", "s+q", "--param", "q=1:2", "--hyperbola", "nan,0.5")
+    assert_one_line_error(run, "--hyperbola 'nan,0.5': expected two finite numbers")
+    # both ends finite, their difference not: linspace would sweep nan
+    run = run_mbd("sil", "dc_motor_speed_pi", "--sweep", "pi_k=-1e308:1e308:3")
+    assert_one_line_error(run, "--sweep 'pi_k=-1e308:1e308:3'", "HI - LO must be finite")
 
 
 def test_scheduler_without_dask_says_what_to_install(monkeypatch):

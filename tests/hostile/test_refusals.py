@@ -198,5 +198,25 @@ def test_scenario_parameters_and_sweeps_meet_the_same_checks(tmp_path):
 
 
 def test_hil_live_tuning_meets_the_same_checks(tmp_path):
-    run = run_mbd("hil", "dc_motor_speed_pi", "--bus", "virtual", "--tune", "pi_u_min=100@0.5")
+    hil = ["hil", "dc_motor_speed_pi", "--bus", "virtual", "--workdir", str(tmp_path)]
+    run = run_mbd(*hil, "--tune", "pi_u_min=100@0.5")
     assert_one_line_error(run, "--tune pi_u_min", RELATION)
+    # in time order, with the changes before: the upper limit raised first admits the lower
+    # one; a bad --sensor-noise after the tuning check stops the run before the session
+    later = ("--sensor-noise", "*=nan")
+    run = run_mbd(*hil, "--tune", "pi_u_min=28@0.5", "--tune", "pi_u_max=30@0.2", *later)
+    assert_one_line_error(run, "--sensor-noise")
+    run = run_mbd(*hil, "--tune", "pi_u_min=28@0.2", "--tune", "pi_u_max=30@0.5", *later)
+    assert_one_line_error(run, "--tune pi_u_min", "pi_u_min = 28, pi_u_max = 24")
+    run = run_mbd(*hil, "--duration", "1", "--tune", "pi_k=0.5@2")
+    assert_one_line_error(run, "--tune pi_k=0.5@2", "after the session ends (--duration 1)")
+    assert not any(tmp_path.iterdir())
+
+
+def test_hil_refuses_a_session_larger_than_memory(tmp_path):
+    hil = ["hil", "dc_motor_speed_pi", "--bus", "virtual", "--workdir", str(tmp_path)]
+    run = run_mbd(*hil, "--duration", "1e9")
+    # 1e9 s at the plant's 1 ms step: 1e12 rows, three copies with the SIL comparison
+    line = assert_one_line_error(run, "HIL of 'dc_motor_speed_pi' over 1e+09 s", "1e+12 samples")
+    assert "shorter --duration" in line
+    assert not any(tmp_path.iterdir())
