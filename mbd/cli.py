@@ -6,7 +6,7 @@ own commands through a module with ``register(subparsers)`` listed in
 
 :func:`main` is the one place that turns every expected error into one line on stderr,
 ``mbd COMMAND: error: WHAT, WHERE; WHAT TO DO``, and a non-zero exit status: the project's
-errors (:class:`~mbd.system.ModelError` and its subclasses), operating-system errors on
+errors (:class:`~mbd.errors.ModelError` and its subclasses), operating-system errors on
 the user's paths, text that is not UTF-8, TOML, JSON or CSV that does not parse, usage
 errors.  Anything else is a bug in mbd: it is reported as an internal error (exit status
 :data:`INTERNAL_ERROR`).  ``--debug`` shows the traceback instead.  Exit statuses: 0 done,
@@ -28,10 +28,16 @@ import os
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+# only light modules here: a Ctrl-C while the numerical libraries load (a second) must
+# reach main() as an interrupt, so mbd.system and the commands are imported there
 from mbd import __version__
+from mbd.errors import ModelError
 from mbd.interrupts import Terminated
-from mbd.system import ModelError, System
+
+if TYPE_CHECKING:
+    from mbd.system import System
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -542,7 +548,27 @@ def _interrupts_kept():
 def main(argv: list[str] | None = None) -> int:
     """Run one ``mbd`` command; returns its exit status (see the module docstring)."""
     with _interrupts_kept():
-        return _run(argv)
+        status = _run(argv)
+        return status if _flush_stdout() else 141
+
+
+def _flush_stdout() -> bool:
+    """Write out what stdout still buffers; False (stdout then goes to /dev/null) when its
+    reader has gone, which Python would otherwise report at exit as an ignored exception."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _discard_stdout()
+        return False
+    except (OSError, ValueError):  # closed or not a file: nothing the user can act on
+        pass
+    return True
+
+
+def _discard_stdout() -> None:
+    """Point stdout at /dev/null, so the lines still buffered can be written at exit."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):  # no descriptor (tests)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 def _run(argv: list[str] | None) -> int:
@@ -572,7 +598,7 @@ def _run(argv: list[str] | None) -> int:
             return _stopped(args.command, exc)
         if isinstance(exc, BrokenPipeError) and _stdout_broken():
             # a reader such as `head` closed the pipe: stop quietly, as a POSIX filter does
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            _discard_stdout()
             return 141
         if args.debug:
             raise

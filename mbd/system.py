@@ -40,6 +40,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from mbd.errors import ModelError
 from mbd.metadata import Metadata, MetadataError
 
 __all__ = [
@@ -55,10 +56,6 @@ __all__ = [
 ]
 
 IR_VERSION = 1
-
-
-class ModelError(Exception):
-    """Base class of every error about a user's model; the message names the model part."""
 
 
 class InconsistentSystem(ModelError):

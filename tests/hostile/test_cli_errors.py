@@ -314,6 +314,32 @@ def test_a_closed_pipe_stops_the_listing_quietly():
     assert proc.returncode in (0, 141)
 
 
+@pytest.mark.parametrize("buffered", [True, False], ids=["buffered", "unbuffered"])
+def test_a_reader_gone_before_the_output_is_status_141_and_no_message(buffered):
+    """`mbd gamma ... | head -0`: block-buffered stdout (a pipe, no PYTHONUNBUFFERED) meets
+    the closed pipe only at exit, where Python reports an ignored exception and 120."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    if not buffered:
+        env["PYTHONUNBUFFERED"] = "1"
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # no reader at all: every write fails with EPIPE
+    cmd = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, "-m", "mbd.cli"]
+    argv = ["gamma", "--poly", "s^2 + q*s + 1", "--param", "q=1:2"]
+    proc = subprocess.run(
+        cmd + argv, stdout=write_end, stderr=subprocess.PIPE, env=env, timeout=120
+    )
+    os.close(write_end)
+    assert proc.returncode == 141 and proc.stderr == b"", proc.stderr
+
+
+def test_the_command_line_loads_no_numerics_before_main():
+    """A Ctrl-C in the second CasADi and NumPy take to load reaches main() as an
+    interrupt (one line, 130), not a traceback from the import of the script."""
+    code = "import sys, mbd.cli; print(sorted({'casadi', 'numpy', 'sympy'} & set(sys.modules)))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60)
+    assert proc.stdout.strip() == b"[]", proc.stdout
+
+
 def test_file_names_that_are_not_utf8_are_printed_not_crashed_on(tmp_path):
     name = os.fsencode(tmp_path) + b"/run\xff.csv"  # argv bytes a shell passes through
     cmd = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, "-m", "mbd.cli"]
