@@ -375,6 +375,41 @@ def test_ctrl_c_or_kill_stops_a_long_simulation_and_keeps_the_rows(tmp_path, sig
     assert len(times) > 1000 and times == [k * 0.001 for k in range(len(times))]
 
 
+def _loaded(pid: int, library: str) -> bool:
+    """Whether process ``pid`` has mapped a shared object whose path holds ``library``."""
+    try:
+        return library in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs Linux /proc")
+@pytest.mark.parametrize(
+    "sig, status, word",
+    [(signal.SIGINT, 130, b"interrupted"), (signal.SIGTERM, 143, b"terminated")],
+)
+def test_ctrl_c_or_kill_stops_gamma_in_one_line(sig, status, word):
+    """A certified margin of four parameters takes seconds of branch and bound; the signal
+    comes once the command is past Python's own start-up (CasADi mapped), wherever it then
+    is: loading the analysis or working."""
+    proc = mbd_process(
+        "gamma",
+        "--poly",
+        "s^4 + a*s^3 + b*s^2 + c*s + d",
+        *("--param", "a=1:2", "--param", "b=1:2", "--param", "c=0.1:1", "--param", "d=0.01:0.5"),
+        *("--budget", "10000000"),
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not _loaded(proc.pid, "casadi"):
+        time.sleep(0.05)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == status, (out, err)
+    assert b"Traceback" not in err and err.count(b"\n") == 1, err
+    assert err.startswith(b"mbd") and err.strip().endswith(word), err
+
+
 def test_a_ctrl_c_that_lands_in_a_weakref_callback_is_not_lost(monkeypatch):
     """Python drops a KeyboardInterrupt raised inside a garbage-collector callback ("Exception
     ignored"); the command still stops, without that traceback."""
