@@ -69,6 +69,18 @@ def _check_size(system: System, scenario) -> None:
     )
 
 
+def _check_duration(system: System, scenario) -> None:
+    """A run shorter than one controller period steps the controller once, at t = 0: SIL
+    would compare the initial values only, and a PASS would prove nothing about the code."""
+    disc = system.discrete
+    if disc is not None and scenario.duration < disc.Ts * (1 - 1e-9):
+        raise ModelError(
+            f"duration {scenario.duration:g} s is shorter than one controller period of "
+            f"'{system.name}' (Ts = {disc.Ts:g} s): only the initial values would be compared; "
+            f"give --duration {disc.Ts:g} or more"
+        )
+
+
 def _check_sweep_values(system: System, args, scenario, name: str, values) -> None:
     """Every sweep value through the same checks as --set (impossible: error, out of
     range: error unless --force)."""
@@ -133,6 +145,7 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     if args.sweep:
         name, values = parse_sweep(args.sweep)
         _check_sweep_values(system, args, scenario, name, values)
+    _check_duration(system, scenario)
     _check_size(system, scenario)
     report_dir = output_dir(args.report or f"out/sil_{system.name}", "--report")
     real = "float" if args.float32 else "double"

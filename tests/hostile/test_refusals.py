@@ -123,6 +123,13 @@ def _recording(tmp_path, stop: float, duration: float):
     return p
 
 
+def test_a_sil_run_shorter_than_one_controller_period_gives_no_verdict(tmp_path):
+    """1e-300 s steps the controller once, at t = 0: it was a PASS on the initial values."""
+    run = run_mbd("sil", "dc_motor_speed_pi", "--duration", "1e-300", "--report", str(tmp_path))
+    assert_one_line_error(run, "shorter than one controller period", "Ts = 0.001 s")
+    assert "PASS" not in run.out and not any(tmp_path.iterdir())
+
+
 def test_an_open_loop_recording_shorter_than_the_scenario_is_an_error(tmp_path):
     p = _recording(tmp_path, 0.5, 5)
     run = run_mbd("sil", "dc_motor_speed_pi", "--scenario", str(p))
