@@ -104,7 +104,7 @@ def _check_tuning(system, args: argparse.Namespace, tuning) -> None:
     A change after the end of the session would never be made: refused."""
     from mbd.cli import parameter_overrides
 
-    values: dict[str, float] = {}
+    current = system  # the parameters as the session has them at each change
     for tune in sorted(tuning, key=lambda t: t.at):
         if tune.at > args.duration:
             raise ModelError(
@@ -113,8 +113,9 @@ def _check_tuning(system, args: argparse.Namespace, tuning) -> None:
             )
         if tune.name not in system.parameter_names:
             continue  # the tuner names unknown and non-tunable parameters
-        values[tune.name] = tune.value
-        parameter_overrides(system, args, dict(values), source=f"--tune {tune.name}")
+        change = {tune.name: tune.value}
+        parameter_overrides(current, args, change, source=f"--tune {tune.name}")
+        current = current.with_parameters(**change)
 
 
 def _check_size(system, args: argparse.Namespace, period: float | None, compare: bool) -> None:
