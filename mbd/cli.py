@@ -283,7 +283,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     # memory, and so does a Modelica class (its columns take the Modelica names afterwards)
     mf4 = out is not None and out.suffix.lower() == ".mf4"
     stream = out if out is not None and plot is None and not modelica and not mf4 else None
-    if stream is None:
+    # a model with events has no output step and no streaming: simulate() checks its size
+    if stream is None and getattr(sys_.continuous, "events", None) is None:
         _check_simulation_size(sys_, stop, options["dt"], args.output_step)
 
     def named(res):  # every variable of a Modelica class under its Modelica name

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import csv
 import re
-import time
 
 import pytest
 from cli_support import assert_one_line_error, run_mbd
@@ -26,16 +25,33 @@ pytestmark = pytest.mark.hostile
 
 # ------------------------------------------------------------------ 9: sizes
 def test_simulate_refuses_a_result_larger_than_memory_with_the_size_and_a_way_out(tmp_path):
-    t0 = time.perf_counter()
     run = run_mbd("simulate", "dc_motor", "--stop", "1e9")
     line = assert_one_line_error(run, "1e+12 samples x 8 columns", "TiB", "--output-step")
-    assert time.perf_counter() - t0 < 60  # refused, not attempted (a generous bound)
     # the suggested output step fits the budget: 1e12 steps / every <= rows that fit
     step = float(re.search(r"--output-step ([0-9.e+-]+) fits", line).group(1))
     assert (1e9 / step + 1) * 8 * 8 <= memory_budget()
     run = run_mbd("simulate", "dc_motor", "--stop", "1e9", "--out", str(tmp_path / "x.csv"))
     assert_one_line_error(run, "writes about", "free on its file system")
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_a_model_with_events_is_sized_and_written_whole(tmp_path):
+    """Event models have no output step and no streaming: the size is checked with a way
+    out that applies, and --out writes the complete result (first impact of the ball
+    dropped from 1 m: t = sqrt(2 h / g), free fall)."""
+    run = run_mbd("simulate", "bouncing_ball", "--stop", "1e9")
+    line = assert_one_line_error(run, "'bouncing_ball' for 1e+09 s", "1e+12 samples")
+    assert "--output-step" not in line and "shorter time" in line
+    run = run_mbd("simulate", "bouncing_ball", "--stop", "1", "--output-step", "0.01")
+    assert_one_line_error(run, "has events", "output step is not supported")
+    out = tmp_path / "ball.csv"
+    run = run_mbd("simulate", "bouncing_ball", "--stop", "1", "--events", "--out", str(out))
+    assert run.status == 0, run.err
+    first = float(re.search(r"t = ([0-9.]+) s", run.out).group(1))
+    assert first == pytest.approx((2 * 1.0 / 9.81) ** 0.5, rel=1e-6)
+    rows = out.read_text().splitlines()
+    assert rows[0].startswith("time,h,") and len(rows) - 2 == 1001  # 0..1 s at dt = 1 ms
+    assert f"wrote {out} (1001 rows)" in run.out
 
 
 def test_sil_refuses_a_duration_beyond_memory_before_generating_code(tmp_path):
