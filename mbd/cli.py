@@ -517,15 +517,18 @@ def _interrupts_kept():
     import threading
 
     previous = sys.unraisablehook
-    pending: list[threading.Timer] = []
+    ended = threading.Event()
+
+    def interrupt_later() -> None:
+        if not ended.wait(0.05):  # the command ended first: nothing left to interrupt
+            _thread.interrupt_main()
 
     def hook(unraisable):
         if unraisable.exc_type is not None and issubclass(unraisable.exc_type, KeyboardInterrupt):
-            # from another thread, a moment later: raised here it would be dropped again
-            again = threading.Timer(0.01, _thread.interrupt_main)
-            again.daemon = True
-            pending.append(again)
-            again.start()
+            # from another thread, a moment later: raised here it would be dropped again.  A
+            # raw thread, because Thread.start() waits for it here, inside the hook, where the
+            # interrupt could land (it did, on a loaded machine)
+            _thread.start_new_thread(interrupt_later, ())
         else:
             previous(unraisable)
 
@@ -542,8 +545,7 @@ def _interrupts_kept():
         sys.unraisablehook = previous
         if previous_term is not None:
             signal.signal(signal.SIGTERM, previous_term)
-        for again in pending:  # the command ended first: nothing left to interrupt
-            again.cancel()
+        ended.set()
 
 
 def main(argv: list[str] | None = None) -> int:
