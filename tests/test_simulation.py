@@ -178,3 +178,22 @@ def test_ctrl_c_keeps_the_rows_simulated_until_then(tmp_path):
     rows = (tmp_path / "p.csv").read_text().splitlines()[2:]
     assert [float(r.split(",")[0]) for r in rows] == full.t[: len(rows)].tolist()
     assert len(rows) >= 45
+
+
+def test_a_state_and_an_output_of_the_same_name_are_one_column_holding_the_output(tmp_path):
+    """The grid is ``k * dt`` exactly, and an output named like a state replaces the
+    state's value in its column, in memory and streamed alike."""
+    x, u, a = ca.SX.sym("x"), ca.SX.sym("u"), ca.SX.sym("a")
+    plant = Continuous.from_sx(
+        states=[Signal("x", "m", start=1.0)], inputs=[Signal("u", "m/s", start=0.0)],
+        outputs=[Signal("x", "m"), Signal("y", "m")], x=x, u=u, p=a,
+        xdot=-a * x + u, y=ca.vertcat(2 * x, x),
+    )  # fmt: skip
+    twice = System("twice", parameters=[Parameter("a", 2.0, "1/s")], continuous=plant)
+    res = simulate(twice, 1.0, dt=0.01)
+    assert list(res.signals) == ["x", "y", "u"]
+    assert np.array_equal(res.t, np.arange(101) * 0.01)
+    assert np.array_equal(res["x"], 2 * res["y"])  # doubling is exact
+    assert abs(res["y"][-1] - np.exp(-2.0)) < 1e-9  # x' = -2 x, x(0) = 1
+    simulate(twice, 1.0, dt=0.01, stream_to=tmp_path / "s.csv")
+    assert (tmp_path / "s.csv").read_bytes() == res.to_csv(tmp_path / "m.csv").read_bytes()
