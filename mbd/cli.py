@@ -285,7 +285,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     stream = out if out is not None and plot is None and not modelica and not mf4 else None
     # a model with events has no output step and no streaming: simulate() checks its size
     if stream is None and getattr(sys_.continuous, "events", None) is None:
-        _check_simulation_size(sys_, stop, options["dt"], args.output_step)
+        _check_simulation_size(sys_, stop, options["dt"], args.output_step, streams=not modelica)
 
     def named(res):  # every variable of a Modelica class under its Modelica name
         if not modelica:
@@ -347,9 +347,10 @@ def _write_result(res, path: Path) -> Path:
 
 
 def _check_simulation_size(
-    system: System, stop: float, dt: float | None, output_step: float | None
+    system: System, stop: float, dt: float | None, output_step: float | None, *, streams: bool
 ) -> None:
-    """Refuse an in-memory result beyond the budget, naming the options that fit."""
+    """Refuse an in-memory result beyond the budget, naming the options that fit (and
+    streaming to disk, where the model ``streams``)."""
     from mbd.budget import check_memory, memory_budget
     from mbd.simulation import result_size, step_size
 
@@ -362,8 +363,13 @@ def _check_simulation_size(
     check_memory(
         size.memory_bytes,
         f"simulating '{system.name}' for {stop:g} s at dt = {dt:g} s ({size.describe()})",
-        f"record fewer samples (--output-step {every * dt:g} fits), simulate a shorter --stop, "
-        "or give --out FILE.csv without --plot to stream the result to disk",
+        f"record fewer samples (--output-step {every * dt:g} fits)"
+        + (
+            ", simulate a shorter --stop, or give --out FILE.csv without --plot to stream the "
+            "result to disk"
+            if streams
+            else " or simulate a shorter --stop"
+        ),
     )
 
 

@@ -132,6 +132,21 @@ def test_simulate_writes_modelica_names_and_honours_the_experiment(tmp_path, cap
     assert "3 states" in capsys.readouterr().out
 
 
+def test_a_modelica_class_records_every_output_step_and_is_not_streamed(tmp_path, capsys):
+    """Its CSV takes the Modelica names after the run, so it is held in memory: a run
+    beyond the memory budget is refused without the advice to stream."""
+    spec, _ = _mo(tmp_path, DECAY, "Decay")
+    out = tmp_path / "coarse.csv"
+    assert main(["simulate", spec, "--output-step", "0.1", "--out", str(out)]) == 0
+    header, units, *rows = out.read_text().splitlines()
+    assert header == "time,x[1],x[2],x[3]"
+    assert [float(r.split(",")[0]) for r in rows] == pytest.approx([0.1 * k for k in range(11)])
+    capsys.readouterr()
+    assert main(["simulate", spec, "--stop", "1e12", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "--output-step" in err and "stream" not in err and len(err.splitlines()) == 1
+
+
 REFUSED = {
     "when": (
         """\
