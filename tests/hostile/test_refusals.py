@@ -19,6 +19,7 @@ from cli_support import assert_one_line_error, run_mbd
 
 from mbd.budget import memory_budget
 from mbd.catalog import load
+from mbd.simulation import simulate
 
 pytestmark = pytest.mark.hostile
 
@@ -205,7 +206,7 @@ def test_force_runs_an_out_of_range_value_with_a_warning():
     assert run.status == 0, run.err
     assert f"mbd simulate: warning: --set: {OUTSIDE} (accepted with --force)" in run.err
     w = float(next(x for x in run.out.splitlines() if x.startswith("w =")).split()[2])
-    ref = load("dc_motor_speed_pi").with_parameters(plant_motor_R=2.0).simulate(0.05)
+    ref = simulate(load("dc_motor_speed_pi").with_parameters(plant_motor_R=2.0), 0.05)
     assert w == pytest.approx(ref["w"][-1], rel=1e-5)  # printed with 6 digits
 
 
