@@ -241,7 +241,9 @@ def test_a_can_backend_compiles_against_the_interface_and_matches_its_registry_l
     ((source,),) = [(code,) for lang, code in sections()["A CAN backend"] if lang == "c"]
     ((path, line),) = registry_lines("A CAN backend")
     assert path == "mbd/targets/posix/backends.py"
-    (entry,) = eval(line.split("\n", 1)[1], {"BusBackend": BusBackend})  # a tuple entry
+    # the page's line is one element of the BUS_BACKENDS tuple (its comma left out, so
+    # that ruff's Markdown formatting keeps it a call)
+    entry = eval(line.split("\n", 1)[1], {"BusBackend": BusBackend})
     assert entry.name not in [b.name for b in BUS_BACKENDS]
     assert re.search(rf"^const rt_bus_backend_t {entry.symbol} = {{", source, flags=re.M)
     assert f'.name = "{entry.name}"' in source
@@ -283,7 +285,7 @@ def test_a_can_backend_from_the_page_carries_the_targets_frames(tmp_path):
     (package / "targets" / "posix" / "rt_pipe.c").write_text(source)
     registry = package / "targets" / "posix" / "backends.py"
     text = registry.read_text()
-    registry.write_text(text.rstrip().removesuffix(")") + f"    {entry}\n)\n")
+    registry.write_text(text.rstrip().removesuffix(")") + f"    {entry},\n)\n")
     script = (
         "import sys\n"
         "from mbd.catalog import load\n"
