@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 from scipy.integrate import BDF, DOP853, LSODA, RK45, Radau
 
+from mbd.interrupts import StopRequests, stop_requests
 from mbd.simulation import (
     ControllerImplementation,
     InputSpec,
@@ -191,6 +192,7 @@ class _Run:
     """One event-driven simulation: the state between segments and the recorded grid."""
 
     def __init__(self, system, stop, dt, inputs, params, method, rtol, atol, max_step, ctrl):
+        self.requests = StopRequests()  # replaced by the signal-recording one in execute()
         name = system.name
         if not (math.isfinite(stop) and stop > 0):
             raise SimulationError(f"model '{name}': stop time must be > 0, got {stop}")
@@ -433,6 +435,7 @@ class _Run:
             za = self.indicators(ts, self.x)
             event = None
             while solver.status == "running" and event is None:
+                self.requests.check()  # Ctrl-C here, in Python, not lost inside CasADi
                 message = solver.step()
                 if solver.status == "failed":
                     raise SimulationError(
@@ -522,17 +525,18 @@ class _Run:
         at_zero = tuple(n for n, start, _ in self.time_events if start == 0.0)
         self.boundary(0.0, at_zero)
         t = 0.0
-        while t < t_end:
-            t_time, fired = self.next_time_events(t)
-            t_sample = (
-                self.grid[self.j * self.sub]
-                if self.disc and self.j * self.sub <= self.n
-                else math.inf
-            )
-            tb = min(t_time, t_sample, t_end)
-            self.integrate(t, tb)
-            t = tb
-            self.boundary(t, fired if t_time == tb else ())
+        with stop_requests() as self.requests:
+            while t < t_end:
+                t_time, fired = self.next_time_events(t)
+                t_sample = (
+                    self.grid[self.j * self.sub]
+                    if self.disc and self.j * self.sub <= self.n
+                    else math.inf
+                )
+                tb = min(t_time, t_sample, t_end)
+                self.integrate(t, tb)
+                t = tb
+                self.boundary(t, fired if t_time == tb else ())
         meta = {
             "method": f"{self.method} with event location",
             "dt": self.dt,

@@ -119,3 +119,24 @@ def test_stages_without_events_refuse_an_event_plant():
         PlantSimulator(controlled_sawtooth())
     with pytest.raises(EventsNotSupported, match="'loop' .*FMU export does not"):
         variable_table(controlled_sawtooth(), "loop")
+
+
+def test_ctrl_c_stops_an_event_simulation_at_a_safe_point():
+    """SIGINT during a long hybrid run is raised between solver steps, from the loop's own
+    check (a KeyboardInterrupt raised inside a CasADi call can be lost), and stops the run."""
+    import os
+    import signal
+    import threading
+    import traceback
+
+    from mbd.models.hybrid import stick_slip
+
+    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt) as stopped:
+            simulate(stick_slip(), 1e4, dt=0.1)  # about 10 min of work: only a stop ends it
+    finally:
+        timer.cancel()
+    where = traceback.extract_tb(stopped.value.__traceback__)[-1]
+    assert where.filename.endswith("interrupts.py") and where.name == "check", where
