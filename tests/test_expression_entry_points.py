@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 
 from mbd.analysis.polynomial import PolynomialError, from_expression, from_transfer_function
 from mbd.cli import UsageError, main, parse_assignments
-from mbd.hil.tuning import Tune, TuningError, parse_tune
+from mbd.hil.tuning import LiveTuningError, Tune, parse_tune
 from mbd.planning import arps
 from mbd.sil.scenario import ScenarioError, load_scenario
 
@@ -95,12 +95,12 @@ ENTRY_POINTS = {
     ),
     "hil --tune value": (
         lambda p, tmp: parse_tune(f"pi_k={p}@0.1"),
-        TuningError,
+        LiveTuningError,
         lambda p, tmp: ["hil", MODEL, "--tune", f"pi_k={p}@0.1"],
     ),
     "hil --tune time": (
         lambda p, tmp: parse_tune(f"pi_k=1.5@{p}"),
-        TuningError,
+        LiveTuningError,
         lambda p, tmp: ["hil", MODEL, "--tune", f"pi_k=1.5@{p}"],
     ),
     "sil scenario parameter": (
@@ -210,7 +210,7 @@ def test_random_text_gives_only_the_entry_points_own_error(text):
         (lambda: from_expression(text, ["q"]), PolynomialError),
         (lambda: from_transfer_function(text, ["q"]), PolynomialError),
         (lambda: parse_assignments([f"pi_k={text}"]), UsageError),
-        (lambda: parse_tune(f"pi_k={text}@{text}"), TuningError),
+        (lambda: parse_tune(f"pi_k={text}@{text}"), LiveTuningError),
         (lambda: arps.parse(f"SET X={text}\n"), arps.ArpsError),
     ):
         with contextlib.suppress(error):  # anything else fails the test

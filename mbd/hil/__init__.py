@@ -27,7 +27,7 @@ Public API (each name is imported on first use):
 - faults (:mod:`~mbd.hil.faults`): :func:`parse_fault`, :class:`Fault`,
   :class:`FaultError`;
 - live tuning (:mod:`~mbd.hil.tuning`): :func:`parse_tune`, :class:`Tune`,
-  :class:`Tuner`, :class:`TuningError`;
+  :class:`Tuner`, :class:`LiveTuningError`;
 - recording and reports: :class:`Recorder` (:mod:`~mbd.hil.recording`);
   :func:`summarize`, :func:`compare_with_sil` and :func:`write_report`
   (:mod:`~mbd.hil.report`).
@@ -58,7 +58,7 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "mbd.hil.plant": ["PlantError", "PlantSimulator", "Sensors"],
         "mbd.hil.virtual_target": ["InProcessTarget"],
         "mbd.hil.faults": ["Fault", "FaultError", "parse_fault"],
-        "mbd.hil.tuning": ["Tune", "Tuner", "TuningError", "parse_tune"],
+        "mbd.hil.tuning": ["LiveTuningError", "Tune", "Tuner", "parse_tune"],
         "mbd.hil.recording": ["Recorder"],
         "mbd.hil.report": ["compare_with_sil", "summarize", "write_report"],
     },

@@ -28,9 +28,9 @@ from mbd.system import ModelError, System
 __all__ = [
     "CAL_ACK_ID",
     "CAL_ID",
+    "LiveTuningError",
     "Tune",
     "Tuner",
-    "TuningError",
     "calibration_dbc",
     "parse_tune",
     "tunable_parameters",
@@ -40,7 +40,7 @@ CAL_ID = 0x300
 CAL_ACK_ID = 0x301
 
 
-class TuningError(ModelError):
+class LiveTuningError(ModelError):
     """A tuning request that cannot be carried out (names the parameter)."""
 
 
@@ -59,16 +59,16 @@ def parse_tune(text: str) -> Tune:
     name, sep, rest = text.partition("=")
     value, _, at = rest.partition("@")
     if not sep or not name.strip():
-        raise TuningError(f"--tune {text!r}: expected NAME=VALUE@T, e.g. Kp=3.5@1.0")
+        raise LiveTuningError(f"--tune {text!r}: expected NAME=VALUE@T, e.g. Kp=3.5@1.0")
     numbers = []
     for part, number in (("value", value), ("time", at or "0")):
         try:
             numbers.append(parse_number(number))
         except ExpressionError as exc:
-            raise TuningError(f"--tune {name.strip()} ({part}): {exc}") from None
+            raise LiveTuningError(f"--tune {name.strip()} ({part}): {exc}") from None
     tune = Tune(name.strip(), *numbers)
     if tune.at < 0:
-        raise TuningError(f"--tune {text!r}: expected NAME=VALUE@T with T >= 0")
+        raise LiveTuningError(f"--tune {text!r}: expected NAME=VALUE@T with T >= 0")
     return tune
 
 
@@ -116,7 +116,7 @@ class Tuner:
         names = tunable_parameters(system)
         for s in steps:
             if s.name not in names:
-                raise TuningError(
+                raise LiveTuningError(
                     f"model '{system.name}': '{s.name}' is not a tunable parameter of the "
                     f"controller; tunable: {', '.join(names) or '(none)'}"
                 )
@@ -125,7 +125,7 @@ class Tuner:
             self._cal = db.get_message_by_frame_id(CAL_ID)
             self._ack = db.get_message_by_frame_id(CAL_ACK_ID)
         except KeyError:
-            raise TuningError(
+            raise LiveTuningError(
                 f"target of '{system.name}' has no calibration frames; build it with "
                 "mbd.hil.tuning.calibration_dbc"
             ) from None

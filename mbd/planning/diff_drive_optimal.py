@@ -140,10 +140,10 @@ class DDPath:
         reference ``(x_r, y_r, theta_r, v_r, w_r)`` for the tracking controllers
         (:class:`~mbd.models.vehicles.trajectories.ReferenceTrajectory`), at rest for
         ``hold`` seconds at the end."""
-        from mbd.models.vehicles.trajectories import ReferenceTrajectory, TrajectoryError
+        from mbd.models.vehicles.trajectories import ReferenceTrajectory, ReferenceTrajectoryError
 
         if not (wheel_speed > 0 and dt > 0 and hold >= 0):
-            raise TrajectoryError(
+            raise ReferenceTrajectoryError(
                 f"differential-drive path reference: wheel_speed ({wheel_speed}) and dt ({dt}) "
                 f"must be > 0, hold ({hold}) >= 0"
             )

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mbd.models.vehicles.trajectories import ReferenceTrajectory, TrajectoryError
+from mbd.models.vehicles.trajectories import ReferenceTrajectory, ReferenceTrajectoryError
 
 __all__ = [
     "DUBINS_WORDS",
@@ -112,7 +112,7 @@ class Path:
             Pose and velocities ``v_r = +-speed``, ``w_r = v_r kappa``.
         """
         if not (speed > 0 and dt > 0 and hold >= 0):
-            raise TrajectoryError(
+            raise ReferenceTrajectoryError(
                 f"path trajectory: speed ({speed}) and dt ({dt}) must be > 0, hold >= 0"
             )
         segs = [s for s in self.segments if abs(s.length) > 0]
@@ -152,7 +152,7 @@ def _wrap(a: float) -> float:
 
 def _normalise(start: Pose, goal: Pose, rho: float) -> Pose:
     if not rho > 0:
-        raise TrajectoryError(f"turning radius must be > 0, got {rho}")
+        raise ReferenceTrajectoryError(f"turning radius must be > 0, got {rho}")
     dx, dy = goal[0] - start[0], goal[1] - start[1]
     c, s = math.cos(start[2]), math.sin(start[2])
     return (c * dx + s * dy) / rho, (-s * dx + c * dy) / rho, goal[2] - start[2]

@@ -22,7 +22,7 @@ from mbd.system import ModelError
 __all__ = [
     "REFERENCE_INPUTS",
     "ReferenceTrajectory",
-    "TrajectoryError",
+    "ReferenceTrajectoryError",
     "circle",
     "figure_eight",
 ]
@@ -31,7 +31,7 @@ __all__ = [
 REFERENCE_INPUTS = ("x_r", "y_r", "theta_r", "v_r", "w_r")
 
 
-class TrajectoryError(ModelError):
+class ReferenceTrajectoryError(ModelError):
     """A reference trajectory that cannot be built as asked."""
 
 
@@ -60,7 +60,7 @@ class ReferenceTrajectory:
 
 def _grid(duration: float, dt: float) -> np.ndarray:
     if not (duration > 0 and dt > 0):
-        raise TrajectoryError(f"duration ({duration}) and dt ({dt}) must be > 0")
+        raise ReferenceTrajectoryError(f"duration ({duration}) and dt ({dt}) must be > 0")
     return np.arange(int(round(duration / dt)) + 1) * dt
 
 
@@ -73,7 +73,7 @@ def circle(
 ) -> ReferenceTrajectory:
     """Counter-clockwise circle (``radius > 0``) starting at ``center + (radius, 0)``."""
     if radius == 0:
-        raise TrajectoryError("circle: radius must be nonzero")
+        raise ReferenceTrajectoryError("circle: radius must be nonzero")
     t = _grid(duration, dt)
     w = speed / radius
     th = w * t + np.pi / 2
