@@ -92,6 +92,11 @@ def test_fuzz_receive_path_keeps_the_controller_finite(tmp_path, model, dbc):
             "-max_total_time=20",
             "-seed=1",
             "-detect_leaks=0",
+            # libFuzzer's RSS limit reads getrusage's peak RSS, which Linux carries over
+            # from the forking parent: a full pytest run of 3.5 GB made every run "out of
+            # memory" at its first check; one allocation above 2 GB still fails it
+            "-rss_limit_mb=0",
+            "-malloc_limit_mb=2048",
             f"-dict={dictionary}",
             f"-artifact_prefix={tmp_path}/",  # a crash input is kept there, not in the cwd
             str(corpus),
