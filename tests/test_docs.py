@@ -1,7 +1,7 @@
 """The documentation stands alone and its examples run.
 
 - nothing in the repository points at material outside it (the course notes the project
-  grew from, or a ``../shared`` folder beside the clone);
+  grew from, or a folder of such material beside the clone);
 - every ``docs/THEORY.md §N`` cited anywhere names a section that exists, and every
   source cited in THEORY.md is in its reference list (and every listed one is cited);
 - the docstring examples of ``mbd/`` are part of the test run (``--doctest-modules``).
