@@ -27,6 +27,7 @@ import warnings
 from pathlib import Path
 
 from mbd.codegen.errors import BuildError
+from mbd.codegen.toolchain.templates import write_atomic
 
 __all__ = ["DEFAULT_LIMIT_MB", "CompileCache", "cache_dir", "default_cache"]
 
@@ -72,23 +73,11 @@ class CompileCache:
         entry = self._entry(key)
         try:
             data = entry.read_bytes()
+            mode = entry.stat().st_mode & 0o777
             os.utime(entry)  # recently used: evicted last
-        except FileNotFoundError:
+        except FileNotFoundError:  # none, or evicted between the read and the mode
             return False
-        try:
-            if out.read_bytes() == data:
-                return True
-        except FileNotFoundError:
-            pass
-        tmp = out.with_name(f".{out.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-        try:
-            tmp.write_bytes(data)
-            os.chmod(tmp, entry.stat().st_mode & 0o777)
-            os.replace(tmp, out)
-        except FileNotFoundError:  # evicted between the read and the mode
-            return False
-        finally:
-            tmp.unlink(missing_ok=True)
+        write_atomic(out, data, mode=mode)
         return True
 
     def store(self, key: str, built: Path) -> None:

@@ -155,10 +155,10 @@ def render(
     return write_atomic(out, text)
 
 
-def write_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` through a temporary file and a rename, unless
-    ``path`` already holds exactly that text."""
-    data = text.encode("utf-8")
+def write_atomic(path: Path, text: str | bytes, *, mode: int | None = None) -> Path:
+    """Write ``text`` (a str as UTF-8) to ``path`` through a temporary file and a rename,
+    with permission bits ``mode`` when given, unless ``path`` already holds exactly it."""
+    data = text.encode("utf-8") if isinstance(text, str) else text
     try:
         if path.read_bytes() == data:
             return path
@@ -167,6 +167,8 @@ def write_atomic(path: Path, text: str) -> Path:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
     try:
         tmp.write_bytes(data)
+        if mode is not None:
+            os.chmod(tmp, mode)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
