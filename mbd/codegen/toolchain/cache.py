@@ -15,10 +15,14 @@ preprocessed sources); this module only stores and fetches files by key.
   whole entry or none; a fetch copies the entry to a temporary file beside the output
   and renames it over the output.  An entry removed by another process's eviction
   between lookup and copy is a miss, never an error.
+- **Read-only:** a cache that cannot be written (a read-only file system, as inside the
+  vcan VM, a full disk) still serves its entries; a store that fails is skipped with one
+  warning per cache, and the build goes on: the cache never fails a build.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import secrets
 import shutil
@@ -33,6 +37,7 @@ __all__ = ["DEFAULT_LIMIT_MB", "CompileCache", "cache_dir", "default_cache"]
 
 DEFAULT_LIMIT_MB = 512.0
 _STALE_TMP_SECONDS = 3600.0  # a temporary file this old belongs to a process that died
+_UNWRITABLE_WARNED: set[Path] = set()  # caches whose failed store was reported already
 
 
 def cache_dir() -> Path:
@@ -74,23 +79,34 @@ class CompileCache:
         try:
             data = entry.read_bytes()
             mode = entry.stat().st_mode & 0o777
-            os.utime(entry)  # recently used: evicted last
         except FileNotFoundError:  # none, or evicted between the read and the mode
             return False
+        with contextlib.suppress(OSError):  # a read-only cache keeps its order of use
+            os.utime(entry)  # recently used: evicted last
         write_atomic(out, data, mode=mode)
         return True
 
     def store(self, key: str, built: Path) -> None:
         """Add ``built`` as the entry ``key``, then evict down to the bound."""
         entry = self._entry(key)
-        entry.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
         tmp = self.root / f".tmp-{os.getpid()}-{secrets.token_hex(8)}"
         try:
-            shutil.copy(built, tmp)
-            os.replace(tmp, entry)
-        finally:
-            tmp.unlink(missing_ok=True)
-        self.evict()
+            try:
+                entry.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+                shutil.copy(built, tmp)
+                os.replace(tmp, entry)
+            finally:
+                tmp.unlink(missing_ok=True)
+            self.evict()
+        except OSError as exc:
+            if self.root not in _UNWRITABLE_WARNED:
+                _UNWRITABLE_WARNED.add(self.root)
+                warnings.warn(
+                    f"compile cache '{self.root}' cannot be written "
+                    f"({exc.strerror or exc}); building without storing "
+                    "(set MBD_CACHE_DIR to a writable directory)",
+                    stacklevel=3,
+                )
 
     def evict(self) -> None:
         """Remove the least recently used entries until the cache holds at most three

@@ -217,6 +217,36 @@ def test_concurrent_processes_share_one_cache_and_one_output(tree, tmp_path):
     assert leftovers == []
 
 
+def test_a_read_only_cache_serves_its_entries_and_never_fails_a_build(
+    tree, tmp_path, recorder, private_cache
+):
+    """The cache inside the vcan VM is on the host's root file system, mounted read-only:
+    a hit is served, a miss compiles and warns once, and neither fails the build."""
+    _shared(tree, tmp_path / "host" / "libanswer.so")
+    script = (
+        "import sys, warnings; from pathlib import Path; from mbd.codegen import toolchain;"
+        "warnings.simplefilter('always'); t = Path(sys.argv[1]); o = Path(sys.argv[2]);"
+        "[toolchain.compile([t / 'answer.c'], o / d / 'libanswer.so', kind='shared',"
+        " include_dirs=[t], flags=f) for d, f in"
+        " (('hit', ('-O2',)), ('miss', ('-O1',)), ('miss2', ('-O0',)))]"
+    )
+    mount = 'mount --bind -o ro "$1" "$1" && shift && exec "$@"'
+    argv = ["unshare", "-rm", "sh", "-c", mount, "sh", str(private_cache)]
+    if subprocess.run([*argv, "true"], capture_output=True).returncode != 0:
+        pytest.skip("unshare -rm (a private mount namespace) is not permitted here")
+    proc = subprocess.run(
+        [*argv, sys.executable, "-c", script, str(tree), str(tmp_path / "ro")],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.count("cannot be written (Read-only file system)") == 1, proc.stderr
+    assert len(recorder.builds()) == 3  # the host's build and the two misses
+    for d in ("hit", "miss", "miss2"):
+        assert _answer(tmp_path / "ro" / d / "libanswer.so") == 42
+    assert len(list(private_cache.glob("*/*"))) == 1  # nothing was stored
+
+
 # ---------------------------------------------------------------- errors
 def test_a_compiler_error_names_the_command_and_its_first_lines(tree, tmp_path):
     bad = tmp_path / "bad.c"
