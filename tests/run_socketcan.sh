@@ -22,8 +22,11 @@ import os
 from hil_support import servo_loop
 from mbd.hil.session import prepare_target
 prepare_target(servo_loop(), os.environ["MBD_HIL_TEST_WORK"] + "/servo/target")')
+# the host's compile cache, which the VM reads (read-only) for the builds it repeats
+cache=$("$ROOT/.venv/bin/python" -c 'from mbd.codegen.toolchain.cache import cache_dir
+print(cache_dir().parent)')
 cd "$ROOT"
 # the VM does not inherit this environment: the command names what the tests need
 tools/vcan-vm/run --rw "$OUT" -- "MBD_RT_TEST_BUILD='$MBD_RT_TEST_BUILD'" \
-  "MBD_HIL_TEST_WORK='$MBD_HIL_TEST_WORK'" .venv/bin/pytest -q --color=no \
+  "MBD_HIL_TEST_WORK='$MBD_HIL_TEST_WORK'" "MBD_CACHE_DIR='$cache'" .venv/bin/pytest -q --color=no \
   -p no:cacheprovider -m socketcan "--junitxml='$OUT/socketcan.xml'" tests/targets tests/hil
