@@ -44,13 +44,14 @@ __all__ = [
     "STATE_SELECT",
     "Component",
     "Equation",
+    "ModeDecl",
     "ParameterDecl",
     "Variable",
     "der",
     "lookup",
 ]
 
-_REGISTRY: weakref.WeakValueDictionary[int, Variable | ParameterDecl] = (
+_REGISTRY: weakref.WeakValueDictionary[int, Variable | ParameterDecl | ModeDecl] = (
     weakref.WeakValueDictionary()
 )
 
@@ -157,6 +158,26 @@ class ParameterDecl:
 
 
 @dataclass(eq=False)
+class ModeDecl:
+    """A declared mode: a whole number that changes only at events (Modelica's discrete
+    Integer or Boolean), defined by a :meth:`Component.mode_equation` or by when-clause
+    assignments (:mod:`mbd.models.relations`); ``pre`` is its ``pre()`` marker, if used."""
+
+    name: str
+    owner: Component
+    sym: Any
+    start: float
+    unit: str = "1"
+    description: str = ""
+    pre: Any = None
+
+    @property
+    def path(self) -> str:
+        prefix = self.owner.path
+        return f"{prefix}.{self.name}" if prefix else self.name
+
+
+@dataclass(eq=False)
 class Equation:
     """``lhs = rhs`` declared by ``owner``; ``residual`` is ``lhs - rhs``; ``source`` is
     where it was written when that is not the owner (``file.mo:12`` of an imported class)."""
@@ -171,8 +192,8 @@ class Equation:
         return self.lhs - self.rhs
 
 
-def lookup(sym: Any) -> Variable | ParameterDecl | None:
-    """The variable or parameter an SX symbol was declared for, or None."""
+def lookup(sym: Any) -> Variable | ParameterDecl | ModeDecl | None:
+    """The variable, parameter or mode an SX symbol was declared for, or None."""
     s = sym if isinstance(sym, ca.SX) else ca.SX(sym)
     if s.nnz() != 1 or s.numel() != 1 or not s.is_symbolic():
         return None
@@ -182,9 +203,12 @@ def lookup(sym: Any) -> Variable | ParameterDecl | None:
 def der(expr: Any) -> ca.SX:
     """Time derivative of a variable, or of an expression by the chain rule.
 
-    Parameters are constant; the derivative of a variable is a new variable
-    ``der(name)``, itself differentiable.
+    Parameters are constant, and so are modes and held relations
+    (:mod:`mbd.models.relations`) between events; the derivative of a variable is a new
+    variable ``der(name)``, itself differentiable.
     """
+    from mbd.models.relations import marker
+
     e = ca.SX(expr)
     if e.is_constant():
         return ca.SX.zeros(e.shape)
@@ -193,13 +217,13 @@ def der(expr: Any) -> ca.SX:
     hit = lookup(e)
     if isinstance(hit, Variable):
         return hit.derivative.sym
-    if isinstance(hit, ParameterDecl):
+    if hit is not None or marker(e) is not None:
         return ca.SX(0)
     syms = ca.symvar(e)
     out = ca.SX(0)
     for s in syms:
         found = lookup(s)
-        if found is None:
+        if found is None and marker(s) is None:
             raise DeclarationError(
                 f"der(): symbol '{s}' is neither a variable nor a parameter of a component; "
                 f"declare it with Component.variable() or Component.parameter()"
@@ -235,6 +259,10 @@ class Component:
         self._initial_equations: list[Equation] = []
         self._Ts: float | None = None
         self._requirements: list[tuple[Any, str]] = []
+        self._modes: dict[str, ModeDecl] = {}
+        self._mode_equations: list[tuple[ModeDecl, Any]] = []
+        self._relations: list[Any] = []  # HeldRelation, made by mbd.models.relations
+        self._whens: list[Any] = []
         self._bad_modifiers: list[str] = []  # raised by add(), which knows the path
         self._mods: dict[str, Any] = dict(modifiers)
         if len(_BUILDING) >= MAX_DEPTH:
@@ -355,6 +383,7 @@ class Component:
             )
         taken = (
             (name in self._params)
+            or (name in self._modes)
             or (name in self._vars)
             or (name in self._subs and self._subs[name] is not allow)
         )
@@ -464,6 +493,54 @@ class Component:
                     f"parameter; requirements are conditions on parameters only"
                 )
         self._requirements.append((cond, reason))
+
+    def mode(self, name: str, start: float = 0.0, unit: str = "1", description: str = "") -> ca.SX:
+        """Declare a mode (a whole number changed only at events); return its symbol.
+
+        Give it a :meth:`mode_equation` or assign it in :meth:`when` clauses; equations
+        may use it like a parameter (it is constant between events).
+        """
+        self._check_free(name)
+        start = self._number(name, "start", start)
+        if start != round(start):
+            raise DeclarationError(f"{self._where()}: mode '{name}' starts at {start}; "
+                                   "modes are whole numbers")  # fmt: skip
+        decl = ModeDecl(name, self, ca.SX.sym(name), float(start), unit, description)
+        _REGISTRY[decl.sym.element_hash()] = decl
+        self._modes[name] = decl
+        object.__setattr__(self, name, decl.sym)
+        return decl.sym
+
+    def mode_equation(self, m: Any, expr: Any) -> None:
+        """``m = expr``, evaluated at every event (Modelica's discrete equation).
+
+        ``expr`` may use :func:`~mbd.models.relations.pre` of modes (a bare mode also
+        means its value before the event) and variables; write its conditions with
+        :func:`~mbd.models.relations.if_else` so that their changes are events (they are
+        evaluated at the event, not held).
+        """
+        decl = lookup(m)
+        if not isinstance(decl, ModeDecl):
+            raise DeclarationError(f"{self._where()}: mode_equation() needs a mode, got {m}")
+        if any(d is decl for d, _ in self._mode_equations):
+            raise DeclarationError(f"{self._where()}: mode '{decl.name}' has two equations")
+        self._mode_equations.append((decl, ca.SX(expr)))
+
+    def when(self, cond: Any, *actions: Any) -> None:
+        """``when cond then actions end when``: the actions
+        (:func:`~mbd.models.relations.reinit`, :func:`~mbd.models.relations.assign`)
+        happen at the event where ``cond`` becomes true."""
+        from mbd.models.relations import Assign, Reinit, When, condition
+
+        if not actions:
+            raise DeclarationError(f"{self._where()}: when() without actions does nothing")
+        for a in actions:
+            if not isinstance(a, (Reinit, Assign)):
+                raise DeclarationError(
+                    f"{self._where()}: when() actions are reinit(x, expr) or assign(m, expr), "
+                    f"got {a!r}"
+                )
+        self._whens.append(When(condition(cond), tuple(actions), self, len(self._whens)))
 
     def connect(self, a: Component, b: Component) -> None:
         """Connect two connectors of this component or of its direct sub-components."""

@@ -18,7 +18,11 @@ The steps, in order:
 5. consistent initialisation of the states from the start values (fixed ones are
    imposed, the others are guesses) and the initial equations, with the nominal
    parameters (Gauss-Newton from the guesses);
-6. when the model has outputs, states that no output depends on are dropped.
+6. modes, held relations and when-clauses (:mod:`mbd.models.relations`) become the event
+   partition (:mod:`mbd.models.event_flattening`); in sampled components relations are
+   taken literally (they are evaluated at the samples only);
+7. when the model has outputs, states that no output, indicator or event function depends
+   on are dropped.
 
 IR names are the dotted paths with ``_`` for ``.`` (:func:`ir_name`; ``motor.R`` is
 the parameter ``motor_R``), recorded in ``metadata["paths"]``.  The metadata also holds
@@ -36,11 +40,13 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from mbd.events import hybrid_continuous
 from mbd.models.aliases import eliminate_aliases
 from mbd.models.component import (
     STATE_SELECT,
     Component,
     Equation,
+    ModeDecl,
     ParameterDecl,
     Variable,
     der,
@@ -58,6 +64,13 @@ from mbd.models.errors import (
     UnbalancedModel,
     UnconnectedInput,
 )
+from mbd.models.event_flattening import (
+    declares_events,
+    flatten_events,
+    literal,
+    pre_to_modes,
+)
+from mbd.models.relations import marker, no_event
 from mbd.models.structure import (
     LinearityError,
     SingularityError,
@@ -232,6 +245,7 @@ class _Flattener:
         self.all_vars: dict[int, Variable] = {}
         self.initial_eqs: list[_Eq] = []
         self.wire_sources: dict[str, Variable] = {}  # inter-partition wire -> its output
+        self.events = declares_events([c for c in self.comps if c.sample_period is None])
 
     # -- helpers
     def where(self, comp: Component) -> str:
@@ -270,14 +284,21 @@ class _Flattener:
         parts = {"continuous": _Partition(), "discrete": _Partition()}
         for comp in self.comps:
             part = parts[self.partition_of(comp)]
+            if part is parts["discrete"] and (comp._modes or comp._whens):
+                raise DeclarationError(
+                    f"{self.where(comp)}: modes and when-clauses belong to continuous "
+                    "components; a sampled component updates discrete states with update()"
+                )
+            sampled = part is parts["discrete"] and comp._relations
             for v in comp._vars.values():
                 self.all_vars[_hash(v.sym)] = v
                 if _hash(v.sym) not in self.top_input_h:
                     part.vars.append(v)
             for e in comp._equations:
-                part.eqs.append(
-                    _Eq(self.bind(e.residual), self.origin(e), self.bind(e.lhs), self.bind(e.rhs))
-                )
+                res, lhs, rhs = (self.bind(a) for a in (e.residual, e.lhs, e.rhs))
+                if sampled:
+                    res, lhs, rhs = no_event(res), no_event(lhs), no_event(rhs)
+                part.eqs.append(_Eq(res, self.origin(e), lhs, rhs))
             for e in comp._initial_equations:
                 if part is parts["discrete"]:
                     raise DeclarationError(
@@ -455,7 +476,11 @@ class _Flattener:
                 for s in ca.symvar(e.residual):
                     h = _hash(s)
                     hit = lookup(s)
-                    if h in own or isinstance(hit, ParameterDecl):
+                    if (
+                        h in own
+                        or isinstance(hit, (ParameterDecl, ModeDecl))
+                        or marker(s) is not None
+                    ):
                         continue
                     if isinstance(hit, Variable) and hit.order and _hash(hit.base.sym) in own:
                         if pname == "discrete":
@@ -551,7 +576,8 @@ class _Flattener:
         def diff_eq(k: int) -> int:
             e = eqs[k]
             for s in ca.symvar(e.residual):
-                if _hash(s) not in idx and not isinstance(lookup(s), ParameterDecl):
+                known = isinstance(lookup(s), (ParameterDecl, ModeDecl)) or marker(s) is not None
+                if _hash(s) not in idx and not known:
                     raise StructurallySingular(
                         f"{e.origin}: index reduction must differentiate `{pr.eq(e)}`, "
                         f"which needs the time derivative of input '{pr(s)[0]}'; make that "
@@ -621,8 +647,11 @@ class _Flattener:
         inputs = self._inputs(part)
         y = [expr_of(v) for v in part.outputs.values()]
         x0 = self._initial(part, U, states, expr_of, inputs)
+        events = None
+        if self.events:
+            events = self._events(expr_of, x, x0, inputs)
         if self.prune and y:
-            keep = self._live_states(x, xdot, y)
+            keep = self._live_states(x, xdot, y + (events.expressions() if events else []))
             self.sections["states"] = [
                 line for k, line in enumerate(self.sections["states"]) if k in keep
             ]
@@ -633,6 +662,8 @@ class _Flattener:
             x = [x[k] for k in keep]
             xdot = [xdot[k] for k in keep]
             x0 = x0[keep]
+            if events:
+                events.x_next = [events.x_next[k] for k in keep]
         state_sigs = [
             Signal(
                 self.name_of(U[k]),
@@ -645,6 +676,28 @@ class _Flattener:
             for i, k in enumerate(states)
         ]
         counts["states"] = len(states)
+        if events:
+            counts["modes"] = len(events.modes)
+            counts["indicators"] = len(events.indicators)
+            self.sections["events"] = events.lines + [
+                f"indicator {i.name}: {i.description}" for i in events.indicators
+            ]
+            return hybrid_continuous(
+                states=state_sigs,
+                inputs=[s for s, _ in inputs],
+                outputs=[self._signal(n, v) for n, v in part.outputs.items()],
+                modes=events.modes,
+                indicators=events.indicators,
+                x=x,
+                u=[sym for _, sym in inputs],
+                p=[d.sym for d in self.free_params],
+                m=events.m,
+                xdot=[pre_to_modes(e) for e in xdot],
+                y=[pre_to_modes(e) for e in y],
+                zc=events.zc,
+                m_next=events.m_next,
+                x_next=events.x_next,
+            )
         return Continuous.from_sx(
             states=state_sigs,
             inputs=[s for s, _ in inputs],
@@ -654,6 +707,24 @@ class _Flattener:
             p=[d.sym for d in self.free_params],
             xdot=xdot,
             y=y,
+        )
+
+    def _events(self, expr_of, x: list[ca.SX], x0: np.ndarray, inputs):
+        """The event partition of the continuous components (modes, relations, whens)."""
+        comps = [c for c in self.comps if self.partition_of(c) == "continuous"]
+
+        def resolve(e: ca.SX) -> ca.SX:
+            syms = [s for s in ca.symvar(e) if isinstance(lookup(s), Variable)]
+            if not syms:
+                return e
+            return ca.substitute([e], syms, [expr_of(lookup(s)) for s in syms])[0]
+
+        u = ca.vertcat(*[sym for _, sym in inputs])
+        p = ca.vertcat(*[d.sym for d in self.free_params])
+        u0 = np.array([s.start for s, _ in inputs], dtype=float)
+        p0 = np.array([d.value for d in self.free_params], dtype=float)
+        return flatten_events(
+            comps, ir_name, resolve, x, (x0, u0, p0), (ca.vertcat(*x), u, p), self.pr
         )
 
     @staticmethod
@@ -815,6 +886,8 @@ class _Flattener:
             syms = [s for s in ca.symvar(eq.residual) if isinstance(lookup(s), Variable)]
             vals = [expr_of(lookup(s)) for s in syms]
             rows.append((f"{text} (initial equation)", ca.substitute([eq.residual], syms, vals)[0]))
+        if self.events:  # no modes yet: relations literally, modes at their starts
+            rows = [(text, literal(r, self.comps)) for text, r in rows]
         if not rows:
             self.sections["initial"] = ["all states start at their start values (guesses)"]
             return guess

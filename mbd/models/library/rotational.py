@@ -13,10 +13,12 @@ import casadi as ca
 
 from mbd.models.component import Component, der
 from mbd.models.connectors import RealInput, RealOutput, RotationalFlange
+from mbd.models.relations import if_else
 
 __all__ = [
     "AngleSensor",
     "Damper",
+    "ElastoBacklash",
     "Fixed",
     "IdealGear",
     "Inertia",
@@ -99,6 +101,32 @@ class SpringDamper(_Compliant):
         phi_rel0 = self.parameter("phi_rel0", 0.0, "rad", "unstretched relative angle")
         w_rel = der(self.flange_b.phi - self.flange_a.phi)
         self.equation(self.tau == c * (self.phi_rel - phi_rel0) + d * w_rel)
+
+
+class ElastoBacklash(_Compliant):
+    """Spring-damper in series with a backlash gap of total width ``b`` (MSL
+    ``Rotational.Components.ElastoBacklash``; docs/THEORY.md §1.3).
+
+    With ``phi = phi_rel - phi_rel0``: no torque inside the gap ``|phi| <= b/2``; in
+    contact ``tau = c (phi -+ b/2) + d w_rel``, never pulling the sides together (clipped
+    at zero, without an event, like MSL's ``noEvent`` there).  The two contact relations
+    ``phi > b/2`` and ``phi < -b/2`` are held: contact begins and ends at located events.
+    """
+
+    def build(self) -> None:
+        super().build()
+        b = self.parameter("b", 0.01, "rad", "total backlash (width of the gap)")
+        c = self.parameter("c", 1e5, "N.m/rad", "contact stiffness")
+        d = self.parameter("d", 0.0, "N.m.s/rad", "contact damping")
+        phi_rel0 = self.parameter("phi_rel0", 0.0, "rad", "relative angle at the gap's centre")
+        self.require(b >= 0, "a backlash is not negative")
+        self.require(c > 0, "a contact stiffness is positive")
+        self.require(d >= 0, "a contact damping is not negative")
+        phi = self.phi_rel - phi_rel0
+        w_rel = der(self.flange_b.phi - self.flange_a.phi)
+        pushing = ca.fmax(c * (phi - b / 2) + d * w_rel, 0)
+        pulling = ca.fmin(c * (phi + b / 2) + d * w_rel, 0)
+        self.equation(self.tau == if_else(phi > b / 2, pushing, if_else(phi < -b / 2, pulling, 0)))
 
 
 class IdealGear(Component):

@@ -1,0 +1,193 @@
+"""Flattening of modes, held relations and when-clauses into the event partition.
+
+Theory and sources: docs/THEORY.md §1.3.  :func:`flatten_events` takes the components'
+declarations (:mod:`mbd.models.relations`) and the solved continuous partition (every
+variable as an expression of the states, inputs, parameters and modes) and returns the
+parts of :func:`mbd.events.hybrid_continuous`:
+
+- the mode vector ``m``: the declared modes, then one mode per held relation (its value,
+  0 or 1, between events), then one *fired* flag per when-clause;
+- one indicator per held relation, ``rhs - lhs``, either direction;
+- the mode update ``h``, evaluated at an event with the modes before it: a held relation
+  takes the value of its relation at the event; a when-clause has fired where its
+  condition holds at the event but did not hold with the relations' values before it (its
+  rising edge); a declared mode takes its :meth:`~mbd.models.component.Component.mode_equation`
+  or the assignment of the first fired when-clause, else keeps its value;
+- the re-initialisation ``r``, which sees the updated modes: a state targeted by a
+  :func:`~mbd.models.relations.reinit` of a fired clause takes its expression.
+
+At the next pass of the event iteration the held relations equal their relations, so no
+clause fires twice at one event and the iteration settles (docs/DESIGN.md, "Events").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from mbd.events import Indicator
+from mbd.models.component import Component, lookup
+from mbd.models.errors import DeclarationError
+from mbd.models.relations import Assign, PreValue, Reinit, marker, no_event
+from mbd.system import Signal
+
+__all__ = ["FlatEvents", "declares_events", "flatten_events", "literal", "pre_to_modes"]
+
+
+@dataclass
+class FlatEvents:
+    """The event parts of a flattened continuous partition (see the module docs)."""
+
+    modes: list[Signal] = field(default_factory=list)
+    m: list[ca.SX] = field(default_factory=list)
+    indicators: list[Indicator] = field(default_factory=list)
+    zc: list[ca.SX] = field(default_factory=list)
+    m_next: list[ca.SX] = field(default_factory=list)
+    x_next: list[ca.SX] = field(default_factory=list)
+    lines: list[str] = field(default_factory=list)
+
+    def expressions(self) -> list[ca.SX]:
+        return self.zc + self.m_next + self.x_next
+
+
+def declares_events(comps: Sequence[Component]) -> bool:
+    """Whether any of ``comps`` declares modes, held relations or when-clauses."""
+    return any(c._modes or c._relations or c._whens for c in comps)
+
+
+def pre_to_modes(expr: ca.SX) -> ca.SX:
+    """``expr`` with ``pre(m)`` replaced by ``m`` (equal between events, and the value before
+    the event inside the mode update)."""
+    pres = [(s, m) for s in ca.symvar(expr) if isinstance(m := marker(s), PreValue)]
+    if not pres:
+        return expr
+    return ca.substitute([expr], [s for s, _ in pres], [m.mode.sym for _, m in pres])[0]
+
+
+def literal(expr: ca.SX, comps: Sequence[Component]) -> ca.SX:
+    """``expr`` with relations taken literally and modes at their start values (for the
+    consistent initialisation, which has no modes yet)."""
+    e = pre_to_modes(no_event(expr))
+    modes = [d for c in comps for d in c._modes.values()]
+    if not modes:
+        return e
+    return ca.substitute([e], [d.sym for d in modes], [ca.SX(d.start) for d in modes])[0]
+
+
+def flatten_events(
+    comps: Sequence[Component],
+    ir_name: Callable[[str], str],
+    resolve: Callable[[ca.SX], ca.SX],
+    states: Sequence[ca.SX],
+    start: tuple[np.ndarray, np.ndarray, np.ndarray],
+    args: tuple[ca.SX, ca.SX, ca.SX],
+    printer: Callable[..., list[str]],
+) -> FlatEvents:
+    """The event parts of the continuous components ``comps``.
+
+    ``resolve`` writes an expression in the states, inputs, parameters and modes (the
+    flattened solution); ``states`` are the state symbols; ``start`` the state, input and
+    parameter values at the start and ``args`` their symbols ``(x, u, p)``.
+    """
+    out = FlatEvents()
+    declared = [d for c in comps for d in c._modes.values()]
+    relations = [r for c in comps for r in c._relations]
+    whens = [w for c in comps for w in c._whens]
+
+    def resolved(e: ca.SX) -> ca.SX:
+        return pre_to_modes(resolve(pre_to_modes(e)))
+
+    def fresh(e: ca.SX) -> ca.SX:  # its relations evaluated at the event
+        return resolved(no_event(e))
+
+    for d in declared:
+        out.modes.append(Signal(ir_name(d.path), d.unit, d.start, d.description))
+        out.m.append(d.sym)
+    for r in relations:
+        where = f"{r.owner.path or 'the model'}"
+        text = printer(r.raw)[0]
+        out.modes.append(Signal(ir_name(r.name), "1", 0.0, f"held relation {text} ({where})"))
+        out.m.append(r.sym)
+        out.indicators.append(Indicator("zc_" + ir_name(r.name), 0, f"crossing of {text}"))
+        out.zc.append(resolved(r.indicator))
+    fired = []
+    for w in whens:
+        path = f"{w.owner.path.replace('.', '_') + '_' if w.owner.path else ''}when{w.index}"
+        sym = ca.SX.sym(path)
+        fired.append(sym)
+        text = printer(no_event(w.condition))[0]
+        out.modes.append(Signal(ir_name(path), "1", 0.0, f"when {text} fired at this event"))
+        out.m.append(sym)
+        actions = []
+        for a in w.actions:
+            t, e = printer(a.target, a.expr)
+            actions.append(f"reinit({t}, {e})" if isinstance(a, Reinit) else f"{t} := {e}")
+        out.lines.append(f"when {text}: " + "; ".join(actions))
+    # modes, in order: declared, relations, fired flags
+    edges = [ca.logic_and(fresh(w.condition), ca.logic_not(resolved(w.condition))) for w in whens]
+    equations = {id(d): e for c in comps for d, e in c._mode_equations}
+    for d in declared:
+        assigned = [
+            (k, a) for k, w in enumerate(whens) for a in w.actions
+            if isinstance(a, Assign) and lookup(a.target) is d
+        ]  # fmt: skip
+        if id(d) in equations and assigned:
+            raise DeclarationError(
+                f"mode '{d.path}' has a mode_equation() and is assigned in a when-clause; "
+                "give it one definition"
+            )
+        if id(d) in equations:
+            out.m_next.append(fresh(equations[id(d)]))
+            out.lines.append(f"{d.path} = {printer(no_event(equations[id(d)]))[0]} at events")
+            continue
+        value = d.sym
+        for k, a in reversed(assigned):  # the first clause that fires wins
+            value = ca.if_else(edges[k], fresh(a.expr), value)
+        out.m_next.append(value)
+    out.m_next += [fresh(r.raw) for r in relations]
+    out.m_next += edges
+    # re-initialisation (r sees the updated modes: fired flags of this event)
+    index = {s.element_hash(): i for i, s in enumerate(states)}
+    x_next = list(states)
+    for k, w in enumerate(whens):
+        seen = set()
+        for a in w.actions:
+            if not isinstance(a, Reinit):
+                continue
+            target = resolved(a.target)
+            var = lookup(a.target)
+            i = index.get(target.element_hash()) if target.is_symbolic() else None
+            if i is None:
+                raise DeclarationError(
+                    f"reinit({var.path}, ...): '{var.path}' is not a state of the flattened "
+                    f"model (it is {printer(target)[0]}); reinit a variable that stays a state"
+                )
+            if i in seen:
+                raise DeclarationError(f"when-clause reinitialises '{var.path}' twice")
+            seen.add(i)
+            if any(isinstance(marker(s), PreValue) for s in ca.symvar(a.expr)):
+                raise DeclarationError(
+                    f"reinit({var.path}, ...) uses pre() of a mode; the re-initialisation "
+                    "sees the modes after the event: use the mode itself"
+                )
+            x_next[i] = ca.if_else(fired[k], fresh(a.expr), x_next[i])
+    out.x_next = x_next
+    # start values of the held relations: their relations at the start
+    x0, u0, p0 = start
+    m = ca.vertcat(*out.m)
+    rel_values = ca.vertcat(*[fresh(r.raw) for r in relations])
+    fn = ca.Function("relations_at_start", [*args, m], [rel_values])
+    m0 = np.array([s.start for s in out.modes], dtype=float)
+    n_decl = len(declared)
+    for _ in range(len(relations) + 1):
+        values = np.array(fn(x0, u0, p0, m0), dtype=float).ravel()
+        if np.array_equal(values, m0[n_decl : n_decl + len(relations)]):
+            break
+        m0[n_decl : n_decl + len(relations)] = values
+    for i in range(len(relations)):
+        s = out.modes[n_decl + i]
+        out.modes[n_decl + i] = Signal(s.name, s.unit, float(m0[n_decl + i]), s.description)
+    return out
