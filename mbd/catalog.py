@@ -54,6 +54,18 @@ CATALOG["stick_slip"] = Entry(
     "mbd.models.hybrid:stick_slip",
     "mass on a spring on a moving belt, Coulomb friction with stiction: stick-slip cycles",
 )
+CATALOG["backlash_drive"] = Entry(
+    "mbd.models.hybrid_components:backlash_drive",
+    "motor -> gear -> elastic backlash -> load: contact at the gap's edges as state events",
+)
+CATALOG["scara_stiction"] = Entry(
+    "mbd.models.robots.library:scara_stiction_plant",
+    "the scara plant with stiction: each joint stuck or sliding (BearingFriction modes)",
+)
+CATALOG["puma560_stiction"] = Entry(
+    "mbd.models.robots.library:puma560_stiction_plant",
+    "the puma560 plant with stiction: each joint stuck or sliding (BearingFriction modes)",
+)
 
 # vehicles (mbd/models/vehicles)
 CATALOG["ackermann_bus"] = Entry(

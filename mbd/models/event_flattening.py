@@ -1,6 +1,6 @@
 """Flattening of modes, held relations and when-clauses into the event partition.
 
-Theory and sources: docs/THEORY.md §1.3.  :func:`flatten_events` takes the components'
+Theory and sources: docs/THEORY.md §1.7.  :func:`flatten_events` takes the components'
 declarations (:mod:`mbd.models.relations`) and the solved continuous partition (every
 variable as an expression of the states, inputs, parameters and modes) and returns the
 parts of :func:`mbd.events.hybrid_continuous`:
@@ -31,7 +31,7 @@ import numpy as np
 from mbd.events import Indicator
 from mbd.models.component import Component, lookup
 from mbd.models.errors import DeclarationError
-from mbd.models.relations import Assign, PreValue, Reinit, marker, no_event
+from mbd.models.relations import Assign, HeldRelation, PreValue, Reinit, marker, no_event
 from mbd.system import Signal
 
 __all__ = ["FlatEvents", "declares_events", "flatten_events", "literal", "pre_to_modes"]
@@ -54,7 +54,9 @@ class FlatEvents:
 
 
 def declares_events(comps: Sequence[Component]) -> bool:
-    """Whether any of ``comps`` declares modes, held relations or when-clauses."""
+    """Whether any of ``comps`` declares modes, held relations or when-clauses (held
+    relations that end up unused leave a partition without events: see
+    :func:`flatten_events`)."""
     return any(c._modes or c._relations or c._whens for c in comps)
 
 
@@ -77,6 +79,25 @@ def literal(expr: ca.SX, comps: Sequence[Component]) -> ca.SX:
     return ca.substitute([e], [d.sym for d in modes], [ca.SX(d.start) for d in modes])[0]
 
 
+def _used_relations(comps: Sequence[Component], equations: Sequence[ca.SX]) -> list:
+    """The held relations that the equations, when-clauses and mode equations use (also
+    through the operands of other used relations), in declaration order."""
+    roots = list(equations)
+    for c in comps:
+        roots += [e for _, e in c._mode_equations]
+        roots += [w.condition for w in c._whens]
+        roots += [a.expr for w in c._whens for a in w.actions]
+    used: set[int] = set()
+    todo = [s for e in roots for s in ca.symvar(ca.SX(e))]
+    while todo:
+        s = todo.pop()
+        rel = marker(s)
+        if isinstance(rel, HeldRelation) and s.element_hash() not in used:
+            used.add(s.element_hash())
+            todo += ca.symvar(rel.raw)
+    return [r for c in comps for r in c._relations if r.sym.element_hash() in used]
+
+
 def flatten_events(
     comps: Sequence[Component],
     ir_name: Callable[[str], str],
@@ -85,17 +106,21 @@ def flatten_events(
     start: tuple[np.ndarray, np.ndarray, np.ndarray],
     args: tuple[ca.SX, ca.SX, ca.SX],
     printer: Callable[..., list[str]],
+    equations: Sequence[ca.SX],
 ) -> FlatEvents:
     """The event parts of the continuous components ``comps``.
 
     ``resolve`` writes an expression in the states, inputs, parameters and modes (the
     flattened solution); ``states`` are the state symbols; ``start`` the state, input and
-    parameter values at the start and ``args`` their symbols ``(x, u, p)``.
+    parameter values at the start and ``args`` their symbols ``(x, u, p)``;
+    ``equations`` the solved right-hand sides and outputs, whose held relations (and those
+    of the when-clauses and mode equations) become modes; a relation wrapped in
+    :func:`~mbd.models.relations.no_event` everywhere does not.
     """
     out = FlatEvents()
     declared = [d for c in comps for d in c._modes.values()]
-    relations = [r for c in comps for r in c._relations]
     whens = [w for c in comps for w in c._whens]
+    relations = _used_relations(comps, equations)
 
     def resolved(e: ca.SX) -> ca.SX:
         return pre_to_modes(resolve(pre_to_modes(e)))

@@ -649,7 +649,9 @@ class _Flattener:
         x0 = self._initial(part, U, states, expr_of, inputs)
         events = None
         if self.events:
-            events = self._events(expr_of, x, x0, inputs)
+            events = self._events(expr_of, x, x0, inputs, xdot + y)
+            if not events.modes:  # every relation taken literally (no_event)
+                events = None
         if self.prune and y:
             keep = self._live_states(x, xdot, y + (events.expressions() if events else []))
             self.sections["states"] = [
@@ -709,7 +711,7 @@ class _Flattener:
             y=y,
         )
 
-    def _events(self, expr_of, x: list[ca.SX], x0: np.ndarray, inputs):
+    def _events(self, expr_of, x: list[ca.SX], x0: np.ndarray, inputs, equations):
         """The event partition of the continuous components (modes, relations, whens)."""
         comps = [c for c in self.comps if self.partition_of(c) == "continuous"]
 
@@ -724,7 +726,7 @@ class _Flattener:
         u0 = np.array([s.start for s, _ in inputs], dtype=float)
         p0 = np.array([d.value for d in self.free_params], dtype=float)
         return flatten_events(
-            comps, ir_name, resolve, x, (x0, u0, p0), (ca.vertcat(*x), u, p), self.pr
+            comps, ir_name, resolve, x, (x0, u0, p0), (ca.vertcat(*x), u, p), self.pr, equations
         )
 
     @staticmethod

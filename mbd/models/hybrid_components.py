@@ -2,7 +2,7 @@
 
 The same physics as the hand-written event models of :mod:`mbd.models.hybrid`, here
 declared with the modelling surface of :mod:`mbd.models.relations` and flattened by
-:func:`mbd.models.flatten`, which emits the event partition itself (docs/THEORY.md §1.3):
+:func:`mbd.models.flatten`, which emits the event partition itself (docs/THEORY.md §1.7):
 
 - :func:`bouncing_ball_when`: Modelica's bouncing ball, ``when h < 0 then reinit(v, -e
   pre(v))`` (M. Tiller, *Modelica by Example*, "Bouncing Ball"), with an impact counter;

@@ -1,6 +1,6 @@
 """Relations, modes and when-clauses in component equations: the Modelica event semantics.
 
-Theory and sources: docs/THEORY.md §1.3.  A component author writes, inside
+Theory and sources: docs/THEORY.md §1.7.  A component author writes, inside
 :meth:`~mbd.models.component.Component.build`:
 
 - :func:`if_else` (``if c then a else b``), :func:`abs_`, :func:`sign`, :func:`min_`,

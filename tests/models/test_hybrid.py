@@ -37,27 +37,20 @@ slip ends at the first ``tau > 0`` with ``v(tau) = v_b``,
 From the stuck break-away ``x = F_s / k``, ``v = v_b``, the slip lasts
 ``(pi + 2 atan(v_b / (w xi0))) / w`` with ``xi0 = (F_s - F_c) / k`` and ends at
 ``x = (2 F_c - F_s) / k`` (``|k x| <= F_s`` always holds there), so the limit cycle
-sticks for ``2 (F_s - F_c) / (k v_b)``.  The helper below evaluates these formulas phase
-by phase; nothing in it integrates.
+sticks for ``2 (F_s - F_c) / (k v_b)``.  ``hybrid_references.stick_slip_phases`` evaluates these
+formulas phase by phase; nothing in it integrates.
 """
 
 import math
 
 import numpy as np
 import pytest
+from hybrid_references import ball_impacts, stick_slip_phases
 
 from mbd.catalog import load
 from mbd.event_simulation import ChatteringError
 from mbd.models.hybrid import bouncing_ball, stick_slip
 from mbd.simulation import simulate
-
-
-def ball_impacts(h0, e, g, n):
-    t1 = math.sqrt(2 * h0 / g)
-    v1 = g * t1
-    times = [t1 + 2 * v1 / g * sum(e**j for j in range(1, k)) for k in range(1, n + 1)]
-    speeds = [e ** (k - 1) * v1 for k in range(1, n + 1)]
-    return np.array(times), np.array(speeds), t1 * (1 + 2 * e / (1 - e))
 
 
 @pytest.mark.parametrize("h0,e", [(1.0, 0.8), (2.5, 0.6)])
@@ -89,31 +82,6 @@ def test_bouncing_ball_zeno_point_is_reported_as_chattering():
         simulate(load("bouncing_ball"), 5.0)
     t_stop = float(str(info.value).split("t = ")[1].split(" s")[0])
     assert t_stop == pytest.approx(t_inf, abs=1e-5)
-
-
-def stick_slip_phases(m, k, F_s, F_c, v_b, x, v, mode, stop):
-    """[(t_start, t_end, mode, x_start, v_start)] of the analytic solution (see above)."""
-    w = math.sqrt(k / m)
-    phases, t = [], 0.0
-    while t < stop:
-        if mode == 0:
-            tau = (F_s / k - x) / v_b
-            phases.append((t, t + tau, 0, x, v))
-            t, x, v, mode = t + tau, F_s / k, v_b, -1
-            continue
-        assert mode == -1, "the chosen parameters never slide forward"
-        xc = F_c / k
-        xi0, v0 = x - xc, v
-        amp, delta = math.hypot(v0, xi0 * w), math.atan2(-xi0 * w, v0)
-        base = math.acos(v_b / amp)
-        roots = [(delta + s * base + 2 * math.pi * n) / w for s in (1, -1) for n in range(-2, 3)]
-        tau = min(r for r in roots if r > 1e-12 / w)
-        phases.append((t, t + tau, -1, x, v))
-        x = xc + xi0 * math.cos(w * tau) + v0 / w * math.sin(w * tau)
-        t, v = t + tau, v_b
-        assert abs(k * x) <= F_s
-        mode = 0
-    return phases
 
 
 def slip_state(m, k, F_c, phase, t):

@@ -105,7 +105,7 @@ class SpringDamper(_Compliant):
 
 class ElastoBacklash(_Compliant):
     """Spring-damper in series with a backlash gap of total width ``b`` (MSL
-    ``Rotational.Components.ElastoBacklash``; docs/THEORY.md §1.3).
+    ``Rotational.Components.ElastoBacklash``; docs/THEORY.md §8.5).
 
     With ``phi = phi_rel - phi_rel0``: no torque inside the gap ``|phi| <= b/2``; in
     contact ``tau = c (phi -+ b/2) + d w_rel``, never pulling the sides together (clipped

@@ -26,7 +26,16 @@ from mbd.models.robots.arm import RobotArm
 from mbd.models.robots.dh import DHLink
 from mbd.system import System
 
-__all__ = ["puma560", "puma560_plant", "scara", "scara_plant", "stanford", "stanford_plant"]
+__all__ = [
+    "puma560",
+    "puma560_plant",
+    "puma560_stiction_plant",
+    "scara",
+    "scara_plant",
+    "scara_stiction_plant",
+    "stanford",
+    "stanford_plant",
+]
 
 DEG = pi / 180
 INCH = 0.0254
@@ -161,3 +170,17 @@ def stanford_plant(armature: bool = True, friction: bool = True) -> System:
 def scara_plant(armature: bool = True, friction: bool = True) -> System:
     """The SCARA plant System."""
     return scara(armature, friction).plant()
+
+
+def scara_stiction_plant(armature: bool = True) -> System:
+    """The SCARA plant with stiction in every joint (:mod:`~mbd.models.robots.stiction`)."""
+    from mbd.models.robots.stiction import stiction_plant
+
+    return stiction_plant(scara(armature, friction=True))
+
+
+def puma560_stiction_plant(armature: bool = True) -> System:
+    """The Puma 560 plant with stiction in every joint."""
+    from mbd.models.robots.stiction import stiction_plant
+
+    return stiction_plant(puma560(armature, friction=True))
