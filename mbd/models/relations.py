@@ -11,7 +11,10 @@ Theory and sources: docs/THEORY.md §1.7.  A component author writes, inside
   right-hand side is smooth between events and the switching instant is located, as in
   Modelica (Modelica Language Specification 3.6, Sec. 8.5, "Events and synchronization").
   Relations on parameters and modes only are constant between events and stay as they are;
-  ``==`` and ``!=`` on real variables are refused (Sec. 3.5);
+  ``==`` and ``!=`` on real variables are refused (Sec. 3.5).  Modelica 3 expands ``abs``
+  and ``sign`` into ``noEvent`` (Sec. 3.7.1); these versions generate events like MSL's
+  ``Blocks.Math.Abs(generateEvent=true)``, and ``ca.fabs``/``ca.sign`` are the Modelica 3
+  ones;
 - :func:`no_event` (Modelica ``noEvent``): the same expression with its relations taken
   literally, no crossing, no mode;
 - modes (``Component.mode``), whole-number variables that change only at events, with an
