@@ -11,6 +11,11 @@ Public API:
   :class:`RealOutput`;
 - :func:`flatten` (:mod:`~mbd.models.flatten`), which turns a component tree into a
   :class:`mbd.system.System`, and :func:`ir_name`, the IR name of a dotted path;
+- events in equations (:mod:`~mbd.models.relations`): held relations (``if_else``,
+  ``abs_``, ``sign``, ``min_``, ``max_``), ``no_event``, ``pre``, and the actions
+  ``reinit``/``assign`` of ``Component.when``, with ``Component.mode`` and
+  ``Component.mode_equation``; flattening emits the event partition of
+  :mod:`mbd.events` (:mod:`~mbd.models.event_flattening`);
 - the errors (:mod:`~mbd.models.errors`), all :class:`ModelingError`:
   :class:`DeclarationError`, :class:`IncompatibleConnectors`, :class:`UnitMismatch`,
   :class:`UnknownModifier`, :class:`UnconnectedInput`, :class:`UnbalancedModel`,
@@ -19,7 +24,9 @@ Public API:
 
 The standard library lives in :mod:`mbd.models.library` (rotational, translational,
 electrical, blocks, friction), the robot arms in :mod:`mbd.models.robots` and the
-vehicles in :mod:`mbd.models.vehicles`.
+vehicles in :mod:`mbd.models.vehicles`; library models with events in
+:mod:`mbd.models.hybrid` (written in the event IR) and :mod:`mbd.models.hybrid_components`
+(written as components).
 
 Example: a voltage-driven DC motor with its speed as the output.
 

@@ -13,7 +13,9 @@ are documented estimates (slender-link inertias, 100:1 harmonic drives on J1/J2,
 20 mm-lead ball screw spline on J3).
 
 Every factory takes ``armature=True, friction=True``; ``*_plant`` functions return the
-plant :class:`~mbd.system.System` for the catalog.
+plant :class:`~mbd.system.System` for the catalog, ``*_stiction_plant`` the same plant
+whose joints stick (:mod:`~mbd.models.robots.stiction`; catalog variants beside the
+Coulomb plants, which stay the default).
 """
 
 from __future__ import annotations
