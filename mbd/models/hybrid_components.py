@@ -165,10 +165,12 @@ def backlash_drive(
     c: float = 1e4,
     d: float = 0.0,
     J_load: float = 0.05,
-    w_motor0: float = 0.0,
+    w_motor0: float = 10.0,
 ) -> System:
     """:class:`BacklashDrive` with its parts' parameters; the motor starts at ``w_motor0``
-    [rad/s], the load at rest, the backlash in the middle of its gap."""
+    [rad/s], the load at rest, the backlash in the middle of its gap: with no torques the
+    gear output crosses half the gap and strikes the load, which takes most of the
+    momentum; metadata duration 50 ms, four impacts back and forth)."""
     drive = BacklashDrive(
         **{
             "motor.J": J_motor,
@@ -188,4 +190,4 @@ def backlash_drive(
         "backlash_drive",
         outputs=["backlash.phi_rel", "backlash.tau"],
         description="motor, gear and load with an elastic backlash: contact as state events",
-    )
+    ).with_metadata(duration=0.05)
