@@ -13,7 +13,7 @@ Public API:
   :class:`mbd.system.System`, and :func:`ir_name`, the IR name of a dotted path;
 - events in equations (:mod:`~mbd.models.relations`): held relations (``if_else``,
   ``abs_``, ``sign``, ``min_``, ``max_``), ``no_event``, ``pre``, and the actions
-  ``reinit``/``assign`` of ``Component.when``, with ``Component.mode`` and
+  ``reinit``/``assign`` of ``Component.when``, with ``Component.mode_variable`` and
   ``Component.mode_equation``; flattening emits the event partition of
   :mod:`mbd.events` (:mod:`~mbd.models.event_flattening`);
 - the errors (:mod:`~mbd.models.errors`), all :class:`ModelingError`:

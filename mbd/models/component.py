@@ -161,7 +161,9 @@ class ParameterDecl:
 class ModeDecl:
     """A declared mode: a whole number that changes only at events (Modelica's discrete
     Integer or Boolean), defined by a :meth:`Component.mode_equation` or by when-clause
-    assignments (:mod:`mbd.models.relations`); ``pre`` is its ``pre()`` marker, if used."""
+    assignments (:mod:`mbd.models.relations`); ``pre`` is its ``pre()`` marker, if used;
+    ``values``, if given, the values it takes (a linear loop whose matrix depends on the
+    mode is then solved for each of them)."""
 
     name: str
     owner: Component
@@ -170,6 +172,7 @@ class ModeDecl:
     unit: str = "1"
     description: str = ""
     pre: Any = None
+    values: tuple[float, ...] | None = None
 
     @property
     def path(self) -> str:
@@ -494,21 +497,40 @@ class Component:
                 )
         self._requirements.append((cond, reason))
 
-    def mode(self, name: str, start: float = 0.0, unit: str = "1", description: str = "") -> ca.SX:
+    def mode_variable(
+        self,
+        name: str,
+        start: float = 0.0,
+        unit: str = "1",
+        description: str = "",
+        *,
+        values: tuple[int, ...] | None = None,
+    ) -> ca.SX:
         """Declare a mode (a whole number changed only at events); return its symbol.
 
         Give it a :meth:`mode_equation` or assign it in :meth:`when` clauses; equations
-        may use it like a parameter (it is constant between events).
+        may use it like a parameter (it is constant between events).  ``values``: the
+        values it can take, needed where it changes which unknown an equation solves for
+        (see :class:`ModeDecl`).
         """
         self._check_free(name)
         start = self._number(name, "start", start)
         if start != round(start):
             raise DeclarationError(f"{self._where()}: mode '{name}' starts at {start}; "
                                    "modes are whole numbers")  # fmt: skip
-        decl = ModeDecl(name, self, ca.SX.sym(name), float(start), unit, description)
+        if values is not None:
+            values = tuple(float(v) for v in values)
+            if start not in values or any(v != round(v) for v in values):
+                raise DeclarationError(
+                    f"{self._where()}: mode '{name}' takes the whole numbers {values}, "
+                    f"which must include its start {start}"
+                )
+        decl = ModeDecl(name, self, ca.SX.sym(name), float(start), unit, description, None, values)
         _REGISTRY[decl.sym.element_hash()] = decl
         self._modes[name] = decl
         object.__setattr__(self, name, decl.sym)
+        if name in self._mods:
+            self._modify_one(name, self._mods.pop(name))
         return decl.sym
 
     def mode_equation(self, m: Any, expr: Any) -> None:
@@ -656,7 +678,17 @@ class Component:
             else:
                 var.start, var.fixed = self._number(name, "", value), True
             return
-        known = ", ".join(list(self._params) + [v for v in self._vars if v]) or "none"
+        if name in self._modes:
+            decl = self._modes[name]
+            start = self._number(name, "", value)
+            if start != round(start) or (decl.values and start not in decl.values):
+                raise DeclarationError(
+                    f"modifier {name}={value!r} of {self._where()}: a mode starts at a whole "
+                    f"number{f' of {decl.values}' if decl.values else ''}"
+                )
+            decl.start = start
+            return
+        known = ", ".join([*self._params, *(v for v in self._vars if v), *self._modes]) or "none"
         raise UnknownModifier(
             f"modifier '{name}': {self._where()} has no parameter or variable '{name}' "
             f"(it has: {known})"

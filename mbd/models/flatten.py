@@ -246,6 +246,11 @@ class _Flattener:
         self.initial_eqs: list[_Eq] = []
         self.wire_sources: dict[str, Variable] = {}  # inter-partition wire -> its output
         self.events = declares_events([c for c in self.comps if c.sample_period is None])
+        # modes with known values: linear loops that depend on them are solved per mode
+        self.mode_values = [(r.sym, (0.0, 1.0)) for c in self.comps for r in c._relations]
+        self.mode_values += [
+            (d.sym, d.values) for c in self.comps for d in c._modes.values() if d.values
+        ]
 
     # -- helpers
     def where(self, comp: Component) -> str:
@@ -861,7 +866,9 @@ class _Flattener:
                 for b in loops
             )
         try:
-            return solve_linear_blocks([e.residual for e in eqs], unknowns, blocks, e2v)
+            return solve_linear_blocks(
+                [e.residual for e in eqs], unknowns, blocks, e2v, self.mode_values
+            )
         except LinearityError as exc:
             block = blocks[exc.block]
             lines = [self.pr.eq(eqs[e]) + f"   [{eqs[e].origin}]" for e in block]

@@ -22,6 +22,7 @@ import casadi as ca
 from mbd.models.component import Component, der
 from mbd.models.connectors import RealInput, RealOutput
 from mbd.models.flatten import flatten
+from mbd.models.library.friction import Stiction
 from mbd.models.library.rotational import (
     ElastoBacklash,
     IdealGear,
@@ -29,6 +30,7 @@ from mbd.models.library.rotational import (
     SpeedSensor,
     TorqueSource,
 )
+from mbd.models.library.translational import ConstantSpeed, Fixed, Mass, Spring
 from mbd.models.relations import assign, if_else, pre, reinit
 from mbd.system import System
 
@@ -36,9 +38,11 @@ __all__ = [
     "BacklashDrive",
     "BeltStickSlip",
     "BouncingBall",
+    "StickSlipParts",
     "backlash_drive",
     "bouncing_ball_when",
     "stick_slip_modes",
+    "stick_slip_parts",
 ]
 
 
@@ -50,7 +54,7 @@ class BouncingBall(Component):
         e = self.parameter("e", 0.8, "1", "coefficient of restitution", min=0.0, max=1.0)
         h = self.variable("h", "m", "height above the floor", start=1.0, fixed=True)
         v = self.variable("v", "m/s", "upward velocity", fixed=True)
-        impacts = self.mode("impacts", 0, "1", "impacts so far")
+        impacts = self.mode_variable("impacts", 0, "1", "impacts so far")
         self.equation(der(h) == v)
         self.equation(der(v) == -g)
         self.when(h < 0, reinit(v, -e * pre(v)), assign(impacts, pre(impacts) + 1))
@@ -88,7 +92,9 @@ class BeltStickSlip(Component):
         v = self.variable("v", "m/s", "mass velocity", fixed=True)
         self.v_rel = self.variable("v_rel", "m/s", "velocity relative to the belt")
         self.friction = self.variable("friction", "N", "friction force on the mass")
-        mode = self.mode("friction_mode", -1, "1", "+1 sliding forward, 0 stuck, -1 backward")
+        mode = self.mode_variable(
+            "friction_mode", -1, "1", "+1 sliding forward, 0 stuck, -1 backward"
+        )
         stuck = mode == 0  # a relation on a mode: constant between events, no crossing
         needed = k * x  # the friction force that keeps the mass moving with the belt
         self.equation(self.v_rel == v - v_belt)
@@ -122,6 +128,44 @@ def stick_slip_modes(
         "stick_slip_modes",
         outputs=["x", "v", "v_rel", "friction"],
         description="stick-slip on a belt written with modes and held relations",
+    )
+
+
+class StickSlipParts(Component):
+    """The belt of :class:`BeltStickSlip` built from library parts: a wall, a spring, a
+    mass, a :class:`~mbd.models.library.friction.Stiction` element and a
+    :class:`~mbd.models.library.translational.ConstantSpeed` belt; the flattener solves the
+    element's loop (mass, friction force, acceleration) for each of its modes."""
+
+    def build(self) -> None:
+        self.wall = Fixed()
+        self.spring = Spring(c=100.0)
+        self.mass = Mass(m=1.0, s={"start": 0.0, "fixed": True}, v={"start": 0.0, "fixed": True})
+        self.friction = Stiction(F_C=2.0, F_S=3.0, stick_mode=-1)  # the belt pulls away
+        self.belt = ConstantSpeed(v_fixed=0.1)
+        self.connect(self.wall.flange, self.spring.flange_a)
+        self.connect(self.spring.flange_b, self.mass.flange_a)
+        self.connect(self.mass.flange_b, self.friction.flange_b)
+        self.connect(self.belt.flange, self.friction.flange_a)
+
+
+def stick_slip_parts(
+    m: float = 1.0,
+    k: float = 100.0,
+    F_s: float = 3.0,
+    F_c: float = 2.0,
+    v_belt: float = 0.1,
+) -> System:
+    """:class:`StickSlipParts`, flattened (parameters as :func:`mbd.models.hybrid.stick_slip`)."""
+    parts = StickSlipParts(
+        **{"mass.m": m, "spring.c": k, "friction.F_S": F_s, "friction.F_C": F_c,
+           "belt.v_fixed": v_belt}
+    )  # fmt: skip
+    return flatten(
+        parts,
+        "stick_slip_parts",
+        outputs=["mass.s", "mass.v", "friction.v", "friction.f"],
+        description="stick-slip on a belt from library parts with a Stiction element",
     )
 
 

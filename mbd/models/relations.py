@@ -17,7 +17,7 @@ Theory and sources: docs/THEORY.md §1.7.  A component author writes, inside
   ones;
 - :func:`no_event` (Modelica ``noEvent``): the same expression with its relations taken
   literally, no crossing, no mode;
-- modes (``Component.mode``), whole-number variables that change only at events, with an
+- modes (``Component.mode_variable``), whole-number variables that change only at events, with an
   event equation ``Component.mode_equation(m, expr)`` evaluated at every event, or
   assignments in when-clauses;
 - ``Component.when(condition, *actions)`` with :func:`reinit` (a state's new value) and
@@ -252,7 +252,7 @@ def pre(x: Any) -> ca.SX:
         return hit.sym
     if not isinstance(hit, ModeDecl):
         raise DeclarationError(
-            f"pre({x}): takes a mode (Component.mode) or a variable, got an expression"
+            f"pre({x}): takes a mode (Component.mode_variable) or a variable, got an expression"
         )
     if hit.pre is None:
         hit.pre = PreValue(ca.SX.sym(f"pre({hit.name})"), hit)

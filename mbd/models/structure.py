@@ -17,6 +17,7 @@ selection (which ranks numeric Jacobians given by a callback) and
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 
 import casadi as ca
@@ -274,19 +275,29 @@ def dummy_derivatives(
     return dummies
 
 
+#: Most mode combinations a linear block is solved for, one by one.
+MAX_MODE_COMBINATIONS = 64
+
+
 def solve_linear_blocks(
     residuals: Sequence[ca.SX],
     unknowns: Sequence[ca.SX],
     blocks: Sequence[Sequence[int]],
     eq_to_var: Sequence[int],
+    modes: Sequence[tuple[ca.SX, Sequence[float]]] = (),
 ) -> list[ca.SX]:
     """Solve the BLT blocks in order; return the explicit solution of every unknown.
 
     Each block's equations are linear in its own unknowns (else :class:`LinearityError`);
     scalar blocks are divided out, larger ones solved by symbolic Gaussian elimination
     (:func:`_gauss`).  Results are expressed in the knowns only (earlier blocks
-    substituted).
+    substituted).  ``modes`` are symbols with their finite sets of values (the modes of a
+    hybrid model): a block whose matrix depends on some of them is solved for each
+    combination of their values and the solutions selected by ``if_else``, since which
+    unknown an equation determines may change with the mode (a stuck friction element
+    fixes an acceleration, a sliding one a force) and no single pivot order fits all.
     """
+    by_hash = {sym.element_hash(): (sym, tuple(values)) for sym, values in modes}
     sol: list[ca.SX | None] = [None] * len(unknowns)
     known_syms: list[ca.SX] = []
     known_vals: list[ca.SX] = []
@@ -300,12 +311,47 @@ def solve_linear_blocks(
         if ca.depends_on(A, x):
             raise LinearityError("nonlinear in its unknowns", b)
         rhs = -ca.substitute(res, x, ca.DM.zeros(x.shape))
-        val = rhs / A if len(vs) == 1 else _gauss(A, rhs, b)
+        switching = [by_hash[s.element_hash()] for s in ca.symvar(A) if s.element_hash() in by_hash]
+        if switching:
+            val = _per_mode(A, rhs, b, switching)
+        else:
+            val = rhs / A if len(vs) == 1 else _gauss(A, rhs, b)
         for k, v in enumerate(vs):
             sol[v] = val[k]
             known_syms.append(unknowns[v])
             known_vals.append(val[k])
     return sol  # type: ignore[return-value]
+
+
+def _per_mode(
+    A: ca.SX, rhs: ca.SX, block: int, switching: Sequence[tuple[ca.SX, tuple[float, ...]]]
+) -> ca.SX:
+    """``A x = rhs`` solved for each combination of the modes in ``A``, selected by them."""
+    syms = [sym for sym, _ in switching]
+    combos = list(itertools.islice(itertools.product(*(v for _, v in switching)),
+                                   MAX_MODE_COMBINATIONS + 1))  # fmt: skip
+    if len(combos) > MAX_MODE_COMBINATIONS:
+        raise LinearityError(
+            f"a linear loop depends on modes {', '.join(map(str, syms))} with more than "
+            f"{MAX_MODE_COMBINATIONS} combinations of values",
+            block,
+        )
+    out = None
+    for combo in reversed(combos):
+        vals = [ca.SX(v) for v in combo]
+        A_c = ca.substitute(A, ca.vertcat(*syms), ca.vertcat(*vals))
+        rhs_c = ca.substitute(rhs, ca.vertcat(*syms), ca.vertcat(*vals))
+        if A_c.numel() == 1 and A_c.is_zero():
+            raise LinearityError(f"singular where {syms} = {list(combo)}", block, singular=True)
+        x_c = rhs_c / A_c if A_c.numel() == 1 else _gauss(A_c, rhs_c, block)
+        if out is None:  # the last combination: what every other one falls through to
+            out = x_c
+            continue
+        here = ca.SX(1)
+        for sym, v in zip(syms, vals):
+            here = ca.logic_and(here, sym == v)
+        out = ca.if_else(here, x_c, out)
+    return out
 
 
 def _gauss(A: ca.SX, b: ca.SX, block: int) -> ca.SX:

@@ -20,7 +20,7 @@ from mbd.catalog import load
 from mbd.models import DeclarationError, RealInput, RealOutput, flatten
 from mbd.models.component import Component, der
 from mbd.models.hybrid import bouncing_ball, stick_slip
-from mbd.models.hybrid_components import bouncing_ball_when, stick_slip_modes
+from mbd.models.hybrid_components import bouncing_ball_when, stick_slip_modes, stick_slip_parts
 from mbd.models.relations import abs_, assign, if_else, max_, min_, no_event, pre, reinit, sign
 from mbd.simulation import simulate
 
@@ -174,7 +174,7 @@ def test_when_fires_once_per_rising_edge_and_pre_reads_the_mode_before():
             self.equation(der(t) == 1)
             phase = self.variable("phase", "1", fixed=True)
             self.equation(der(phase) == ca.cos(2 * ca.pi * t))  # sin(2 pi t) / (2 pi)
-            n = self.mode("n", 0)
+            n = self.mode_variable("n", 0)
             self.when(phase > 0.1 / (2 * math.pi), assign(n, pre(n) + 1))
             self.y = RealOutput()
             self.equation(self.y.s == n)
@@ -212,7 +212,7 @@ def test_the_event_surface_refuses_what_has_no_meaning():
             self.u = RealInput()
             z = self.discrete_state("z")
             self.update(z, z + 1)
-            self.mode("m", 0)
+            self.mode_variable("m", 0)
 
     class Top(Component):
         def build(self):
@@ -222,3 +222,92 @@ def test_the_event_surface_refuses_what_has_no_meaning():
 
     with pytest.raises(DeclarationError, match="modes and when-clauses belong to continuous"):
         flatten(Top())
+
+
+def _sliding_sign_changes(res, mode):
+    """Events where the element's sliding direction (sign of its mode) changed."""
+    return [
+        ev for ev in res.events if np.sign(ev.modes_after[mode]) != np.sign(ev.modes_before[mode])
+    ]
+
+
+@pytest.mark.parametrize(
+    "params",
+    [{}, {"m": 2.0, "k": 50.0, "F_s": 2.5, "F_c": 1.5, "v_belt": 0.1}],
+    ids=["default", "heavier"],
+)
+def test_stick_slip_from_library_parts_with_a_stiction_element_equals_the_analytic_solution(
+    params,
+):
+    model = stick_slip_parts(**params)
+    values = {"m": 1.0, "k": 100.0, "F_s": 3.0, "F_c": 2.0, "v_belt": 0.1} | params
+    m, k, F_s, F_c, v_b = (values[n] for n in ("m", "k", "F_s", "F_c", "v_belt"))
+    stop = 5.0
+    phases = stick_slip_phases(m, k, F_s, F_c, v_b, 0.0, 0.0, -1, stop)
+    res = simulate(model, stop, dt=1e-3)
+    switches = _sliding_sign_changes(res, "friction_stick_mode")
+    ends = [p[1] for p in phases if p[1] < stop]
+    assert len(switches) == len(ends) >= 7
+    np.testing.assert_allclose([ev.t for ev in switches], ends, rtol=1e-6)
+    hand = simulate(stick_slip(**params), stop, dt=1e-3)
+    hand_t = [ev.t for ev in hand.events if ev.modes_after != ev.modes_before]
+    np.testing.assert_allclose([ev.t for ev in switches], hand_t, rtol=1e-9)
+    t = res.t
+    for t0, t1, mode, x0, _ in phases:
+        inside = (t > t0 + 1e-6) & (t < min(t1, stop) - 1e-6)
+        assert np.all(np.sign(res["friction_stick_mode"][inside]) == mode)
+        if mode == 0:  # stuck: with the belt, to 1e-9
+            assert np.max(np.abs(res["mass_v"][inside] - v_b)) <= 1e-9
+            np.testing.assert_allclose(
+                res["mass_s"][inside], x0 + v_b * (t[inside] - t0), atol=1e-9
+            )
+        else:
+            np.testing.assert_allclose(res["friction_f"][inside], mode * F_c, rtol=1e-12)
+
+
+class _Flywheel(Component):
+    """A flywheel coasting on a RotationalStiction bearing, or pushed by a ramp torque."""
+
+    def build(self):
+        from mbd.models.library.friction import RotationalStiction
+        from mbd.models.library.rotational import Fixed, Inertia, TorqueSource
+
+        self.tau = RealInput("N.m")
+        self.w = RealOutput("rad/s")
+        self.housing, self.drive = Fixed(), TorqueSource()
+        self.wheel = Inertia(J=0.5)
+        self.bearing = RotationalStiction(F_C=0.2, F_S=0.3, F_v=0.0)
+        self.connect(self.housing.flange, self.bearing.flange_a)
+        self.connect(self.bearing.flange_b, self.wheel.flange_a)
+        self.connect(self.tau, self.drive.tau)
+        self.connect(self.drive.flange, self.wheel.flange_b)
+        self.equation(self.w.s == self.wheel.w)
+
+
+def test_a_flywheel_on_a_stiction_bearing_coasts_to_the_analytic_stop_and_stays_stuck():
+    J, F_C = 0.5, 0.2
+    w0 = 1.0
+    model = flatten(_Flywheel(**{"wheel.w": w0, "wheel.phi": 0.0, "bearing.stick_mode": 1}))
+    res = simulate(model, 5.0, dt=1e-3, inputs={"tau": 0.0})
+    t_stop = J * w0 / F_C  # Coulomb deceleration F_C / J
+    stops = _sliding_sign_changes(res, "bearing_stick_mode")
+    assert len(stops) == 1 and stops[0].t == pytest.approx(t_stop, rel=1e-9)
+    assert stops[0].modes_after["bearing_stick_mode"] == 0
+    t = res.t
+    np.testing.assert_allclose(res["w"][t < t_stop], w0 - F_C / J * t[t < t_stop], atol=1e-10)
+    assert np.max(np.abs(res["w"][t > t_stop])) <= 1e-9  # stuck, no torque: stays
+
+
+def test_a_ramp_torque_breaks_the_stiction_bearing_away_at_the_analytic_time():
+    J, F_C, F_S, k = 0.5, 0.2, 0.3, 0.5
+    model = flatten(_Flywheel(**{"wheel.w": 0.0, "wheel.phi": 0.0}))
+    res = simulate(model, 2.0, dt=1e-3, inputs={"tau": lambda t: k * t})
+    t_b = F_S / k
+    starts = _sliding_sign_changes(res, "bearing_stick_mode")
+    assert starts[0].t == pytest.approx(t_b, rel=1e-9)
+    assert starts[0].modes_after["bearing_stick_mode"] == 2  # starting forward
+    t = res.t
+    assert np.max(np.abs(res["w"][t < t_b])) <= 1e-12
+    after = t > t_b + 1e-6
+    exact = (k / 2 * (t[after] ** 2 - t_b**2) - F_C * (t[after] - t_b)) / J
+    np.testing.assert_allclose(res["w"][after], exact, rtol=1e-8, atol=1e-10)

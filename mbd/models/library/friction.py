@@ -49,6 +49,7 @@ import numpy as np
 from mbd.models.component import Component, der
 from mbd.models.connectors import RotationalFlange, TranslationalFlange
 from mbd.models.errors import DeclarationError
+from mbd.models.relations import if_else, pre
 
 __all__ = [
     "CoulombFriction",
@@ -57,8 +58,10 @@ __all__ = [
     "RotationalCoulombFriction",
     "RotationalDahlFriction",
     "RotationalLuGreFriction",
+    "RotationalStiction",
     "RotationalStribeckFriction",
     "RotationalViscousFriction",
+    "Stiction",
     "StribeckFriction",
     "ViscousFriction",
     "stribeck",
@@ -264,6 +267,76 @@ class LuGreFriction(_Friction):
         F_v = self.parameter("F_v", 0.4, f"{fu}.s/{xu}", "viscous friction")
         self._stribeck_requirements(F_C, F_S, v_S, delta, F_v)
         self._bristles(stribeck_level(self.v, F_C, F_S, v_S, delta), F_v)
+
+
+class Stiction(_Friction):
+    """Coulomb and viscous friction that sticks: the modes of the MSL ``BearingFriction``
+    (docs/THEORY.md §8.4; Otter, Elmqvist and Mattsson, CACSD 1999).
+
+    ``mode``: ``+1`` sliding forward, ``0`` stuck, ``-1`` sliding backward, and ``+2``,
+    ``-2`` starting to slide (MSL's ``startForward``/``startBackward``: the force is that
+    of sliding while the relative velocity, a rounding error at the breakaway, passes
+    zero).  Sliding, ``f = +-F_C + F_v v``; stuck, the relative acceleration is zero and
+    ``f`` is whatever that takes.  The unknown ``sa`` is that force while stuck and the
+    relative acceleration otherwise (MSL's curve parameter), so every mode has as many
+    equations as unknowns; the flattener solves the loop through ``sa`` for each mode.
+
+    Events (held relations): a slide ends where ``v`` crosses zero against it, the element
+    is then stuck and tested; a stuck element starts to slide where ``|f|`` rises past
+    ``F_S``, in the direction of ``f``; a start becomes a slide where ``v`` passes zero
+    (and falls back to stuck if its acceleration reverses first).  ``mode`` starts at
+    ``0``; start it at ``+-1`` (a modifier) where the flanges start sliding.
+    """
+
+    _MODES = ("modes",)
+
+    def build(self) -> None:
+        super().build()
+        fu, vu = self.fu, self.vu
+        F_C = self.parameter("F_C", 1.0, fu, "Coulomb friction (sliding)")
+        F_S = self.parameter("F_S", 1.5, fu, "static friction limit (break-away)")
+        F_v = self.parameter("F_v", 0.0, f"{fu}.s/{vu[:-2]}", "viscous friction")
+        self.require(F_C >= 0, "the Coulomb friction level is not negative")
+        self.require(F_S >= F_C, "the static limit is at least the Coulomb level")
+        self.require(F_v >= 0, "a viscous friction coefficient is not negative")
+        mode = self.mode_variable(
+            "stick_mode", 0, "1", "+1 forward, 0 stuck, -1 backward, +-2 starting",
+            values=(-2, -1, 0, 1, 2),
+        )  # fmt: skip
+        sa = self.variable("sa", "", "stuck: the friction force; else the acceleration")
+        stuck = mode == 0  # relations on the mode alone: constant between events
+        direction = ca.if_else(mode > 0, 1, -1)
+        self.equation(der(self.v) == ca.if_else(stuck, 0, sa))
+        self.equation(self.f == ca.if_else(stuck, sa, direction * F_C + F_v * self.v))
+        forward, backward = self.v > 0, self.v < 0
+        held = ca.if_else(stuck, sa, 0)
+        m = pre(mode)
+        self.mode_equation(
+            mode,
+            ca.if_else(
+                m == 0,
+                if_else(held > F_S, 2, if_else(held < -F_S, -2, 0)),
+                ca.if_else(
+                    m == 1,
+                    if_else(backward, 0, 1),
+                    ca.if_else(
+                        m == -1,
+                        if_else(forward, 0, -1),
+                        ca.if_else(
+                            m == 2,
+                            if_else(forward, 1, if_else(ca.if_else(m == 2, sa, 1) < 0, 0, 2)),
+                            if_else(backward, -1, if_else(ca.if_else(m == -2, sa, -1) > 0, 0, -2)),
+                        ),
+                    ),
+                ),
+            ),
+        )
+
+
+class RotationalStiction(Stiction):
+    """:class:`Stiction` between rotational flanges."""
+
+    rotational = True
 
 
 class RotationalViscousFriction(ViscousFriction):
