@@ -49,8 +49,11 @@ class FlatEvents:
     x_next: list[ca.SX] = field(default_factory=list)
     lines: list[str] = field(default_factory=list)
 
-    def expressions(self) -> list[ca.SX]:
-        return self.zc + self.m_next + self.x_next
+    def expressions(self, x: Sequence[ca.SX]) -> list[ca.SX]:
+        """The indicators, mode updates and the re-initialisations that change a state of
+        ``x`` (the others are the state itself): what a live state may be needed by."""
+        moved = [e for e, s in zip(self.x_next, x) if not ca.is_equal(e, s)]
+        return self.zc + self.m_next + moved
 
 
 def declares_events(comps: Sequence[Component]) -> bool:

@@ -658,7 +658,7 @@ class _Flattener:
             if not events.modes:  # every relation taken literally (no_event)
                 events = None
         if self.prune and y:
-            keep = self._live_states(x, xdot, y + (events.expressions() if events else []))
+            keep = self._live_states(x, xdot, y + (events.expressions(x) if events else []))
             self.sections["states"] = [
                 line for k, line in enumerate(self.sections["states"]) if k in keep
             ]
