@@ -18,6 +18,10 @@ machinery of :mod:`mbd.events` and :mod:`mbd.event_simulation`.
   relative velocity at zero is at most the static limit ``F_s``, sliding with
   ``F_c`` against the relative velocity otherwise.  ``stiction=False`` drops the stuck
   mode: the Coulomb law alone, which chatters where it should stick.
+
+Both are written directly in the event IR; :mod:`mbd.models.hybrid_components` writes
+the same physics as components (held relations, when/reinit, the ``Stiction`` element),
+and the tests compare the two.
 """
 
 from __future__ import annotations
