@@ -1,22 +1,41 @@
-"""The library catalog: every named model that ``mbd models`` lists.
+"""The library catalog: every named model that ``mbd models`` lists, and the one loader of
+a command's MODEL.
 
 Each entry maps a model name to the factory that builds its :class:`~mbd.system.System`
 (``"module:function"``, imported only when that model is asked for) and one line of
-description.  Library packages add their models here.
+description.  Library packages add their models here.  :func:`load_model` is what every
+command that takes a MODEL calls: a library name, a Modelica class, or a System IR JSON
+file (:meth:`~mbd.system.System.to_json`, ``mbd import``), read as hostile input.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
-from mbd.system import ModelError, System
+from mbd.system import ModelError, Parameter, Signal, System
 
-__all__ = ["CATALOG", "Entry", "UnknownModel", "load"]
+__all__ = ["CATALOG", "Entry", "ModelFileError", "UnknownModel", "load", "load_ir", "load_model"]
+
+#: Bytes a System read from JSON holds at its peak per byte of the file: the text, the
+#: parsed document and the CasADi functions (about 2.6 measured on scara_pick_place, the
+#: largest library model, 1.8 MB of JSON; with room for the allocator).
+IR_BYTES_PER_JSON_BYTE = 8
 
 
 class UnknownModel(ModelError):
     """A model name that the catalog does not have."""
+
+
+class ModelFileError(ModelError):
+    """A System JSON file that cannot be read as a System; the message names the file."""
 
 
 @dataclass(frozen=True)
@@ -161,3 +180,114 @@ def load(name: str, **kwargs) -> System:
         ) from None
     module, func = entry.factory.split(":")
     return getattr(importlib.import_module(module), func)(**kwargs)
+
+
+def load_model(spec: str, *, modelica_path: Sequence[str] | None = None) -> System:
+    """The MODEL of a command: an IR JSON file (a name ending in ``.json``, see
+    :func:`load_ir`), else a library model or a Modelica class (:func:`load`;
+    ``modelica_path`` adds Modelica path entries)."""
+    if spec.lower().endswith(".json"):
+        return load_ir(spec)
+    if modelica_path:
+        return load(spec, modelica_path=modelica_path)
+    return load(spec)
+
+
+def load_ir(path: str | Path) -> System:
+    """The System written to ``path`` by :meth:`~mbd.system.System.to_json`.
+
+    The file is hostile input: its size is checked against the memory budget before it
+    is read (:func:`mbd.budget.check_memory`), non-finite numbers, nesting beyond Python's
+    parser and fields of the wrong type are refused, and every failure is one
+    :class:`ModelFileError` (or :class:`~mbd.user_paths.PathError`,
+    :class:`~mbd.budget.TooLarge`) that names the file and what to do.
+    """
+    from mbd.budget import check_memory
+    from mbd.user_paths import PathError, input_file, read_text
+
+    try:
+        size = os.stat(input_file(path, "model file")).st_size
+        check_memory(
+            IR_BYTES_PER_JSON_BYTE * size,
+            f"reading model file '{path}' ({size} bytes of JSON)",
+            "is this the right file? A System JSON of a library model is a few MB at most",
+        )
+        text = read_text(path, "model file")
+    except PathError as exc:
+        raise ModelFileError(f"cannot read {exc}") from None
+    try:
+        doc = json.loads(text, parse_float=_finite, parse_constant=_refuse_constant)
+    except RecursionError:
+        raise ModelFileError(
+            f"model file '{path}' nests its JSON too deeply to be a System JSON; write it "
+            "again with System.to_json()"
+        ) from None
+    except ValueError as exc:
+        raise ModelFileError(f"model file '{path}' is not valid JSON: {exc}") from None
+    if not isinstance(doc, dict) or "ir_version" not in doc:
+        raise ModelFileError(
+            f"model file '{path}' is not a System JSON (an object with 'ir_version', "
+            "'name', 'parameters', ...); write one with System.to_json()"
+        )
+    try:
+        _check_fields(doc)
+        return System.from_dict(doc)
+    # a damaged file fails anywhere in the IR's constructors, CasADi's deserializer
+    # included (which raises RuntimeError); the IR's own errors say what is wrong
+    except (ModelError, ValueError, KeyError, TypeError, AttributeError, RuntimeError) as exc:
+        raise ModelFileError(
+            f"model file '{path}' is not a valid System JSON ({type(exc).__name__}: {exc}); "
+            "write it again with System.to_json()"
+        ) from None
+
+
+def _finite(text: str) -> float:
+    """A JSON number as a float; one beyond the double range (``1e999``) is refused."""
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"the number {text} is not finite")
+    return value
+
+
+def _refuse_constant(text: str) -> float:
+    """``NaN``, ``Infinity``: not JSON, and no value a System holds."""
+    raise ValueError(f"{text} is not a finite number")
+
+
+#: JSON types of the fields of Parameter and Signal, by their annotation.
+_FIELD_TYPES: dict[str, tuple[type, ...]] = {
+    "str": (str,),
+    "float": (int, float),
+    "float | None": (int, float, type(None)),
+    "bool": (bool,),
+}
+
+
+def _check_fields(doc: Mapping[str, Any]) -> None:
+    """Each parameter and signal of ``doc`` has the JSON type of its field (a string where
+    a number belongs would reach the numerics, far from the file)."""
+
+    def records(kind: type, items: Any, where: str) -> None:
+        if not isinstance(items, list):
+            raise TypeError(f"{where} is a {type(items).__name__}, not a list")
+        for i, item in enumerate(items):
+            if not isinstance(item, dict):
+                raise TypeError(f"{where}[{i}] is a {type(item).__name__}, not an object")
+            for f in dataclasses.fields(kind):
+                value = item.get(f.name)
+                allowed = _FIELD_TYPES[str(f.type)]
+                wrong_bool = isinstance(value, bool) and bool not in allowed
+                if f.name in item and (wrong_bool or not isinstance(value, allowed)):
+                    raise TypeError(
+                        f"{where}[{i}].{f.name} is {json.dumps(value)[:40]}, not a {f.type}"
+                    )
+
+    records(Parameter, doc.get("parameters"), "parameters")
+    for part in ("continuous", "discrete"):
+        section = doc.get(part)
+        if section is None:
+            continue
+        if not isinstance(section, dict):
+            raise TypeError(f"{part} is a {type(section).__name__}, not an object")
+        for group in ("states", "inputs", "outputs"):
+            records(Signal, section.get(group), f"{part}.{group}")

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 # only light modules here: a Ctrl-C while the numerical libraries load (a second) must
 # reach main() as an interrupt, so mbd.system and the commands are imported there
 from mbd import __version__
+from mbd.arguments import UsageError, add_force_option, parameter_overrides, positive_float
 from mbd.errors import ModelError
 from mbd.interrupts import Terminated
 
@@ -44,19 +45,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = [
-    "INTERNAL_ERROR",
-    "ParameterValueError",
-    "UsageError",
-    "add_force_option",
-    "finite_float",
-    "main",
-    "non_negative_int",
-    "parameter_overrides",
-    "parse_assignments",
-    "positive_float",
-    "warn",
-]
+__all__ = ["INTERNAL_ERROR", "build_parser", "main"]
 
 #: Exit status of an exception no check expected, that is a bug (sysexits' EX_SOFTWARE).
 INTERNAL_ERROR = 70
@@ -67,19 +56,11 @@ COMMAND_MODULES: list[str] = [
     "mbd.targets.posix.cli",
     "mbd.sil.cli",
     "mbd.demo.cli",
-    "mbd.analysis.gamma_cli",
+    "mbd.gamma_cli",
     "mbd.hil.cli",
     "mbd.planning.cli",
     "mbd.models.modelica.cli",
 ]
-
-
-class UsageError(ModelError):
-    """A command-line argument that cannot be used as given."""
-
-
-class ParameterValueError(UsageError):
-    """A parameter value that no physical system has, or one outside its declared range."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -88,99 +69,6 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]
         sys.stderr.write(f"{self.prog}: error: {message}; see `{self.prog} --help`\n")
         raise SystemExit(2)
-
-
-def finite_float(text: str) -> float:
-    """argparse type: a finite number (``nan`` and ``inf`` are refused)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
-
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0 (a time, a step, a duration)."""
-    value = finite_float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
-    return value
-
-
-def non_negative_int(text: str) -> int:
-    """argparse type: an integer >= 0 (a seed, a count)."""
-    try:
-        value = int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return value
-
-
-def warn(args: argparse.Namespace, message: str) -> None:
-    """One warning line on stderr: ``mbd COMMAND: warning: MESSAGE``."""
-    print(f"mbd {getattr(args, 'command', '')}: warning: {message}", file=sys.stderr)
-
-
-def parameter_overrides(
-    system: System,
-    args: argparse.Namespace,
-    values: dict[str, float] | None = None,
-    *,
-    source: str = "--set",
-) -> dict[str, float]:
-    """Parameter values from ``--set`` (or ``values`` from ``source``), checked on ``system``.
-
-    Values no physical system has (not finite, breaking one of the model's
-    :class:`~mbd.system.Requirements`) are an error; values outside a parameter's declared
-    range ``[min, max]`` are an error unless ``args.force``, then a warning.
-    """
-    if values is None:
-        values = parse_assignments(getattr(args, "set", None), source)
-    impossible, outside = system.parameter_problems(values)
-    if impossible:
-        raise ParameterValueError(
-            f"{source}: {'; '.join(impossible)}; model '{system.name}' cannot have these values"
-        )
-    if outside and not getattr(args, "force", False):
-        raise ParameterValueError(
-            f"{source}: {'; '.join(outside)}; give --force to run with it anyway"
-        )
-    for message in outside:
-        warn(args, f"{source}: {message} (accepted with --force)")
-    return values
-
-
-def add_force_option(p: argparse.ArgumentParser, extra: str = "") -> None:
-    """``--force``: accept parameter values outside their declared range (with a warning)."""
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="accept --set values outside a parameter's declared range, with a warning" + extra,
-    )
-
-
-def parse_assignments(items: list[str] | None, what: str = "--set") -> dict[str, float]:
-    """Parse ``NAME=VALUE`` pairs into a dict of floats, naming the bad one on error.
-
-    ``VALUE`` is a number or a constant expression (``2*pi``, ``1/3``, ``sqrt(2)``) read
-    by :func:`mbd.expressions.parse_number`, never by Python.
-    """
-    from mbd.expressions import ExpressionError, parse_number
-
-    out: dict[str, float] = {}
-    for item in items or []:
-        name, sep, value = item.partition("=")
-        if not sep or not name:
-            raise UsageError(f"{what} {item!r}: expected NAME=VALUE")
-        try:
-            out[name.strip()] = parse_number(value)
-        except ExpressionError as exc:
-            raise UsageError(f"{what} {name.strip()}: {exc}") from None
-    return out
 
 
 def _cmd_models(args: argparse.Namespace) -> int:
@@ -199,11 +87,9 @@ def _fmt_range(lo, hi) -> str:
 
 
 def _load(args: argparse.Namespace):
-    from mbd.catalog import load
+    from mbd.catalog import load_model
 
-    if getattr(args, "modelica_path", None):
-        return load(args.model, modelica_path=args.modelica_path)
-    return load(args.model)
+    return load_model(args.model, modelica_path=getattr(args, "modelica_path", None))
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
@@ -387,12 +273,12 @@ def build_parser() -> argparse.ArgumentParser:
     from mbd.models.modelica.cli import add_modelica_path
 
     p = sub.add_parser("info", help="show a model's variables, parameters and equations")
-    p.add_argument("model", help="library model, or Modelica class (Package.Class, File.mo:Class)")
+    p.add_argument("model", help=_MODEL_HELP)
     p.add_argument("--equations", action="store_true", help="print the equations")
     add_modelica_path(p)
     p.set_defaults(func=_cmd_info)
-    p = sub.add_parser("simulate", help="simulate a library model or a Modelica class (MIL)")
-    p.add_argument("model", help="library model, or Modelica class (Package.Class, File.mo:Class)")
+    p = sub.add_parser("simulate", help="simulate a model (MIL)")
+    p.add_argument("model", help=_MODEL_HELP)
     p.add_argument(
         "--stop",
         type=positive_float,
@@ -445,6 +331,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 _DEBUG_HELP = "show the traceback of an error instead of one line"
+_MODEL_HELP = (
+    "library model, Modelica class (Package.Class, File.mo:Class) or System JSON file (.json)"
+)
 
 
 def _describe(exc: BaseException) -> tuple[int, str]:

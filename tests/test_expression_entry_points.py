@@ -23,7 +23,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mbd.analysis.polynomial import PolynomialError, from_expression, from_transfer_function
-from mbd.cli import UsageError, main, parse_assignments
+from mbd.arguments import UsageError, parse_assignments
+from mbd.cli import main
 from mbd.hil.tuning import LiveTuningError, Tune, parse_tune
 from mbd.planning import arps
 from mbd.sil.scenario import ScenarioError, load_scenario

@@ -1,8 +1,9 @@
 """Analysis on the IR: robust Gamma-stability of uncertain loops.
 
 The theory and its sources are in docs/THEORY.md §13 (robust stability); ``mbd gamma`` is
-:mod:`mbd.analysis.gamma_cli`.  The servo cascade's design is part of the robot models
-(:mod:`mbd.models.robots.servo_tuning`), since a library model is built with it; the
+:mod:`mbd.gamma_cli`, above the catalog that loads its MODEL.  The servo cascade's design
+is part of the robot models (:mod:`mbd.models.robots.servo_tuning`), since a library model
+is built with it; the
 Gamma examples are library models too (:mod:`mbd.models.gamma_examples`).
 
 Public API (each name is imported on first use):

@@ -1,10 +1,11 @@
 """``mbd codegen MODEL [--part controller] -o DIR``: write a buildable C99 controller tree.
 
 ``MODEL`` is a library model name (``mbd models``) or a System JSON file
-(:meth:`mbd.system.System.to_json`); ``--tunable PATTERN`` and ``--constant PATTERN``
-choose per parameter whether the code keeps it by name or folds it
-(:meth:`~mbd.system.System.with_tunable`).  The command prints the files, whether the tree
-was already current, and the controller's static and work memory in bytes.
+(:meth:`mbd.system.System.to_json`), loaded by :func:`mbd.catalog.load_model`;
+``--tunable PATTERN`` and ``--constant PATTERN`` choose per parameter whether the code keeps
+it by name or folds it (:meth:`~mbd.system.System.with_tunable`).  The command prints the
+files, whether the tree was already current, and the controller's static and work memory
+in bytes.
 """
 
 from __future__ import annotations
@@ -12,53 +13,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mbd.system import ModelError, System
-
-__all__ = ["load_model", "register"]
-
-
-class ModelFileError(ModelError):
-    """A System JSON file that cannot be read."""
-
-
-def load_model(spec: str, params: dict[str, float] | None = None) -> System:
-    """A library model by name, or a System from a ``.json`` file; ``params`` override values."""
-    if spec.endswith(".json"):
-        import json
-
-        from mbd.user_paths import PathError, read_text
-
-        try:
-            text = read_text(spec, "model file")
-        except PathError as exc:
-            raise ModelFileError(f"cannot read {exc}") from None
-        try:
-            doc = json.loads(text)
-        except ValueError as exc:
-            raise ModelFileError(f"model file '{spec}' is not valid JSON: {exc}") from None
-        if not isinstance(doc, dict) or "ir_version" not in doc:
-            raise ModelFileError(
-                f"model file '{spec}' is not a System JSON (an object with 'ir_version', "
-                "'name', 'parameters', ...); write one with System.to_json()"
-            )
-        try:
-            system = System.from_dict(doc)
-        # a damaged file fails anywhere in the IR's constructors, CasADi's deserializer
-        # included (which raises RuntimeError)
-        except (ValueError, KeyError, TypeError, AttributeError, RuntimeError) as exc:
-            raise ModelFileError(
-                f"model file '{spec}' is not a valid System JSON ({type(exc).__name__}: {exc}); "
-                "write it again with System.to_json()"
-            ) from None
-    else:
-        from mbd.catalog import load
-
-        system = load(spec)
-    return system.with_parameters(**params) if params else system
+__all__ = ["register"]
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
-    from mbd.cli import parameter_overrides
+    from mbd.arguments import parameter_overrides
+    from mbd.catalog import load_model
     from mbd.codegen import generate
     from mbd.user_paths import output_dir
 

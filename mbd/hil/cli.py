@@ -90,7 +90,7 @@ def _limits(items: list[str] | None) -> dict[str, tuple[float, float]]:
 
 def _priority(text: str) -> int:
     """argparse type: a SCHED_FIFO priority, 0 (normal scheduling) to 99 (Linux's range)."""
-    from mbd.cli import non_negative_int
+    from mbd.arguments import non_negative_int
 
     value = non_negative_int(text)
     if value > 99:
@@ -102,7 +102,7 @@ def _check_tuning(system, args: argparse.Namespace, tuning) -> None:
     """Each ``--tune`` in time order, with the changes before it, meets the checks of
     ``--set``: a step that raises ``pi_u_max`` first lets a later one raise ``pi_u_min``.
     A change after the end of the session would never be made: refused."""
-    from mbd.cli import parameter_overrides
+    from mbd.arguments import parameter_overrides
 
     current = system  # the parameters as the session has them at each change
     for tune in sorted(tuning, key=lambda t: t.at):
@@ -251,8 +251,8 @@ def _check_paths(args: argparse.Namespace) -> None:
 
 
 def _cmd_hil(args: argparse.Namespace) -> int:
-    from mbd.cli import parameter_overrides
-    from mbd.codegen.cli import load_model
+    from mbd.arguments import parameter_overrides
+    from mbd.catalog import load_model
     from mbd.hil.bus import in_private_netns, parse_bus
     from mbd.hil.faults import parse_fault
     from mbd.hil.lifecycle import watch_parent
@@ -327,7 +327,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mbd hil`` to the command line."""
-    from mbd.cli import add_force_option, non_negative_int, positive_float
+    from mbd.arguments import add_force_option, non_negative_int, positive_float
 
     p = subparsers.add_parser(
         "hil",

@@ -47,7 +47,7 @@ PLANNERS = (
 
 def register(subparsers: Any) -> None:
     """Add the ``arps`` and ``plan`` sub-commands."""
-    from mbd.cli import non_negative_int, positive_float
+    from mbd.arguments import non_negative_int, positive_float
 
     p = subparsers.add_parser(
         "arps",

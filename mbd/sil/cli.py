@@ -84,7 +84,7 @@ def _check_duration(system: System, scenario) -> None:
 def _check_sweep_values(system: System, args, scenario, name: str, values) -> None:
     """Every sweep value through the same checks as --set (impossible: error, out of
     range: error unless --force)."""
-    from mbd.cli import ParameterValueError, warn
+    from mbd.arguments import ParameterValueError, warn
 
     system.parameter(name)  # unknown names raise, listing the parameters
     impossible, outside = [], []
@@ -117,8 +117,8 @@ def _check_scheduler(args) -> None:
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
-    from mbd.catalog import load
-    from mbd.cli import parameter_overrides, parse_assignments
+    from mbd.arguments import parameter_overrides, parse_assignments
+    from mbd.catalog import load_model
     from mbd.sil.native import open_tree
     from mbd.sil.report import write_report
     from mbd.sil.runner import run_sil
@@ -127,7 +127,7 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     from mbd.user_paths import output_dir
 
     _check_scheduler(args)
-    system = load(args.model)
+    system = load_model(args.model)
     if args.scenario:
         scenario = load_scenario(args.scenario)
         if args.duration is not None:
@@ -226,10 +226,10 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
-    from mbd.cli import add_force_option, positive_float
+    from mbd.arguments import add_force_option, positive_float
 
     p = sub.add_parser("sil", help="check generated controller code against the model (SIL)")
-    p.add_argument("model")
+    p.add_argument("model", help="library model name or System JSON file")
     p.add_argument("--scenario", type=Path, help="scenario TOML file")
     p.add_argument(
         "--duration",

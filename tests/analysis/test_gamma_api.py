@@ -24,7 +24,7 @@ MODULES = [
     "mbd.analysis.gamma",
     "mbd.analysis.gamma_plots",
     "mbd.models.gamma_examples",
-    "mbd.analysis.gamma_cli",
+    "mbd.gamma_cli",
 ]
 
 

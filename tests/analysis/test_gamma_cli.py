@@ -62,7 +62,7 @@ def test_degree_drop_is_a_verdict_with_its_witness(capsys):
 
 def test_printed_bracket_is_rounded_outwards():
     # 10 significant digits, down for the proved bound and up for the witnessed one
-    from mbd.analysis.gamma_cli import _rounded
+    from mbd.gamma_cli import _rounded
 
     assert _rounded(2.17341234567891, "ROUND_FLOOR") == "2.173412345"
     assert _rounded(2.17341234567891, "ROUND_CEILING") == "2.173412346"

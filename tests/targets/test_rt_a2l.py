@@ -219,12 +219,12 @@ def test_a_pie_executable_is_refused(pi_target, tmp_path):
 
 @pytest.mark.slow
 def test_mbd_build_reports_the_a2l(tmp_path, capsys):
+    from mbd.catalog import load_model
     from mbd.cli import main
-    from mbd.codegen.cli import load_model
 
     assert main(["build", "dc_motor_speed_pi", "-o", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert f"a2l: {tmp_path / 'dc_motor_speed_pi.a2l'}" in out
     text = (tmp_path / "dc_motor_speed_pi.a2l").read_text(encoding="latin-1")
-    tunable = [p for p in load_model("dc_motor_speed_pi", {}).parameters if p.tunable]
+    tunable = [p for p in load_model("dc_motor_speed_pi").parameters if p.tunable]
     assert text.count("/begin CHARACTERISTIC") == len(tunable) > 0

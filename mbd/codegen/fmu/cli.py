@@ -1,4 +1,5 @@
-"""The ``mbd fmu`` command: export a library model as a validated FMU."""
+"""The ``mbd fmu`` command: export a model (a library name or a System JSON file) as a
+validated FMU."""
 
 from __future__ import annotations
 
@@ -9,13 +10,13 @@ __all__ = ["register"]
 
 
 def _cmd_fmu(args: argparse.Namespace) -> int:
-    from mbd.catalog import load
-    from mbd.cli import parameter_overrides
+    from mbd.arguments import parameter_overrides
+    from mbd.catalog import load_model
     from mbd.codegen.fmu.export import export_fmu
     from mbd.codegen.fmu.variables import variable_table
     from mbd.user_paths import output_file
 
-    system = load(args.model)
+    system = load_model(args.model)
     system = system.with_parameters(**parameter_overrides(system, args))
     table = variable_table(system, args.part, step=args.step)
     out = output_file(
@@ -31,17 +32,17 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mbd fmu`` to the ``mbd`` command line."""
-    from mbd.cli import add_force_option, positive_float
+    from mbd.arguments import add_force_option, positive_float
 
     p = subparsers.add_parser(
         "fmu",
         help="export a model as an FMU (FMI 2/3, Model Exchange + Co-Simulation)",
-        description="Export a library model as one FMU archive with Model Exchange and "
-        "Co-Simulation, the binary for this platform and its sources, validated with fmpy. "
-        "A controller (discrete partition) is exported for Co-Simulation at its sample period, "
-        "the closed loop (--part loop) for Co-Simulation only.",
+        description="Export a model (library name or System JSON file) as one FMU archive with "
+        "Model Exchange and Co-Simulation, the binary for this platform and its sources, "
+        "validated with fmpy. A controller (discrete partition) is exported for Co-Simulation "
+        "at its sample period, the closed loop (--part loop) for Co-Simulation only.",
     )
-    p.add_argument("model", help="library model name (see `mbd models`)")
+    p.add_argument("model", help="library model name (see `mbd models`) or System JSON file")
     p.add_argument("--fmi", type=int, choices=[2, 3], default=2, help="FMI version (default 2)")
     p.add_argument(
         "--part",

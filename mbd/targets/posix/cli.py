@@ -14,8 +14,8 @@ __all__ = ["register"]
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from mbd.cli import parameter_overrides
-    from mbd.codegen.cli import load_model
+    from mbd.arguments import parameter_overrides
+    from mbd.catalog import load_model
     from mbd.targets.posix.build import build
     from mbd.user_paths import input_file, output_dir
 
@@ -51,7 +51,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mbd build`` to the command line."""
-    from mbd.cli import add_force_option
+    from mbd.arguments import add_force_option
 
     p = subparsers.add_parser(
         "build",

@@ -1,4 +1,4 @@
-"""``mbd gamma``: robust Gamma-stability of a polynomial family or a library model.
+"""``mbd gamma``: robust Gamma-stability of a polynomial family or a model.
 
 ::
 
@@ -41,7 +41,7 @@ class GammaUsageError(ModelError):
 
 def register(subparsers: Any) -> None:
     """Add the ``gamma`` sub-command."""
-    from mbd.cli import finite_float
+    from mbd.arguments import finite_float
 
     p = subparsers.add_parser(
         "gamma",
@@ -52,7 +52,9 @@ def register(subparsers: Any) -> None:
         "proved Gamma-stable on the box, 3 a witness inside the box, 4 unknown, 1 an error "
         "in the input.",
     )
-    p.add_argument("model", nargs="?", help="library model (closed loop); see `mbd models`")
+    p.add_argument(
+        "model", nargs="?", help="library model (closed loop; see `mbd models`) or System JSON file"
+    )
     src = p.add_argument_group("polynomial")
     src.add_argument("--poly", metavar="EXPR", help="characteristic polynomial in s")
     src.add_argument("--tf", metavar="EXPR", help="transfer function in s (its denominator)")
@@ -124,7 +126,7 @@ def _region(args: argparse.Namespace, default: Mapping[str, Any] | None):
 
     hyper = None
     if args.hyperbola is not None:
-        from mbd.cli import finite_float
+        from mbd.arguments import finite_float
 
         try:
             sigma, zeta = (finite_float(x) for x in args.hyperbola.split(","))
@@ -167,11 +169,11 @@ def _problem(args: argparse.Namespace):
         else:
             poly = from_transfer_function(args.tf, list(box.names), discrete=args.discrete)
         return poly, box, None
-    from mbd.catalog import load
+    from mbd.catalog import load_model
 
     if args.param:
         raise GammaUsageError("--param is for --poly/--tf; use --uncertain NAME[=LO:HI]")
-    system = load(args.model)
+    system = load_model(args.model)
     overrides: dict[str, tuple[float, float]] = {}
     plain: list[str] = []
     for item in args.uncertain:
@@ -242,7 +244,7 @@ def run_gamma(args: argparse.Namespace) -> int:
 
 def _plane_and_slice(args: argparse.Namespace, box) -> tuple[tuple[str, ...], dict[str, float]]:
     """``--plane`` and ``--slice``, checked against the uncertain parameters."""
-    from mbd.cli import parse_assignments
+    from mbd.arguments import parse_assignments
 
     names = tuple(box.names[:2])
     known = ", ".join(box.names)
