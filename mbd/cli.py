@@ -93,6 +93,9 @@ def _load(args: argparse.Namespace):
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
+    from mbd.user_paths import output_file
+
+    ir = output_file(args.ir, "--ir", suffixes=(".json",)) if args.ir else None
     sys_ = _load(args)
     print(f"{sys_.name}: {sys_.description}")
     print(f"hash {sys_.hash[:16]}")
@@ -133,17 +136,22 @@ def _cmd_info(args: argparse.Namespace) -> int:
     req = sys_.requirements
     if req is not None:
         table("requirements", [[c, f"({why})"] for c, why in zip(req.conditions, req.reasons)])
+    # sorted: the System JSON sorts its keys, so a model read from its file lists them in
+    # that order, and the listing must not depend on where the model came from
     eqs = sys_.metadata.equations
     counts = sys_.metadata.equation_counts
     if counts:
-        print("\nequations: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+        print("\nequations: " + ", ".join(f"{k} {counts[k]}" for k in sorted(counts)))
     if args.equations:
-        for section, lines in eqs.items():
+        for section, lines in sorted(eqs.items()):
             print(f"\n{section}:")
             for line in lines:
                 print(f"  {line}")
         if not eqs:
             print("\n(this model carries no printable equations)")
+    if ir is not None:
+        ir.write_text(sys_.to_json() + "\n")
+        print(f"\nwrote {ir} (System JSON, hash {sys_.hash[:16]}; every command takes it as MODEL)")
     return 0
 
 
@@ -275,6 +283,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="show a model's variables, parameters and equations")
     p.add_argument("model", help=_MODEL_HELP)
     p.add_argument("--equations", action="store_true", help="print the equations")
+    p.add_argument(
+        "--ir",
+        type=Path,
+        metavar="FILE.json",
+        help="write the model's System JSON (the IR), which every command takes as MODEL",
+    )
     add_modelica_path(p)
     p.set_defaults(func=_cmd_info)
     p = sub.add_parser("simulate", help="simulate a model (MIL)")

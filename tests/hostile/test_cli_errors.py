@@ -78,6 +78,7 @@ WRITERS = [
     (["hil", "dc_motor_speed_pi", "--bus", "virtual"], "--record", "dir"),
     (["hil", "dc_motor_speed_pi", "--bus", "virtual"], "--workdir", "dir"),
     (["arps", "palletizing"], "--stimuli", "json"),
+    (["info", "dc_motor"], "--ir", "json"),
     (["arps", "palletizing"], "--plot", "plot"),
     (["plan", "box"], "--plot", "plot"),
     (["gamma", "--poly", "s + 1 + q", "--param", "q=0:1"], "--plot", "plot"),

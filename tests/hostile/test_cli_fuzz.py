@@ -283,6 +283,7 @@ GOOD_OUTPUTS = {
     "out": ["out/run.csv", "out/d1", "fresh.csv"],
     "plot": ["out/p.png", "out/p.svg"],
     "stimuli": ["out/s.json"],
+    "ir": ["out/model.json"],
     "output": ["out/m.fmu"],
     "report": ["out/report"],
     "record": ["out/rec"],
