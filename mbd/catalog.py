@@ -217,6 +217,11 @@ def load_ir(path: str | Path) -> System:
         raise ModelFileError(f"cannot read {exc}") from None
     try:
         doc = json.loads(text, parse_float=_finite, parse_constant=_refuse_constant)
+    except _NonFinite as exc:
+        raise ModelFileError(
+            f"model file '{path}' holds {exc}, which is not a finite number; a System holds "
+            "finite numbers only: write it again with System.to_json()"
+        ) from None
     except RecursionError:
         raise ModelFileError(
             f"model file '{path}' nests its JSON too deeply to be a System JSON; write it "
@@ -235,23 +240,30 @@ def load_ir(path: str | Path) -> System:
     # a damaged file fails anywhere in the IR's constructors, CasADi's deserializer
     # included (which raises RuntimeError); the IR's own errors say what is wrong
     except (ModelError, ValueError, KeyError, TypeError, AttributeError, RuntimeError) as exc:
+        detail = " ".join(str(exc).split())  # CasADi's messages run over several lines
+        if len(detail) > 200:
+            detail = detail[:200] + "..."
         raise ModelFileError(
-            f"model file '{path}' is not a valid System JSON ({type(exc).__name__}: {exc}); "
+            f"model file '{path}' is not a valid System JSON ({type(exc).__name__}: {detail}); "
             "write it again with System.to_json()"
         ) from None
+
+
+class _NonFinite(ValueError):
+    """A number of a JSON file that is no finite double; the message is the number."""
 
 
 def _finite(text: str) -> float:
     """A JSON number as a float; one beyond the double range (``1e999``) is refused."""
     value = float(text)
     if not math.isfinite(value):
-        raise ValueError(f"the number {text} is not finite")
+        raise _NonFinite(text)
     return value
 
 
 def _refuse_constant(text: str) -> float:
     """``NaN``, ``Infinity``: not JSON, and no value a System holds."""
-    raise ValueError(f"{text} is not a finite number")
+    raise _NonFinite(text)
 
 
 #: JSON types of the fields of Parameter and Signal, by their annotation.
@@ -269,10 +281,10 @@ def _check_fields(doc: Mapping[str, Any]) -> None:
 
     def records(kind: type, items: Any, where: str) -> None:
         if not isinstance(items, list):
-            raise TypeError(f"{where} is a {type(items).__name__}, not a list")
+            raise TypeError(f"{where} is {json.dumps(items)[:40]}, not a list")
         for i, item in enumerate(items):
             if not isinstance(item, dict):
-                raise TypeError(f"{where}[{i}] is a {type(item).__name__}, not an object")
+                raise TypeError(f"{where}[{i}] is {json.dumps(item)[:40]}, not an object")
             for f in dataclasses.fields(kind):
                 value = item.get(f.name)
                 allowed = _FIELD_TYPES[str(f.type)]
@@ -282,12 +294,18 @@ def _check_fields(doc: Mapping[str, Any]) -> None:
                         f"{where}[{i}].{f.name} is {json.dumps(value)[:40]}, not a {f.type}"
                     )
 
+    def check(value: Any, kinds: tuple[type, ...], what: str, where: str) -> None:
+        if isinstance(value, bool) or not isinstance(value, kinds):
+            raise TypeError(f"{where} is {json.dumps(value)[:40]}, not {what}")
+
     records(Parameter, doc.get("parameters"), "parameters")
+    check(doc.get("metadata", {}), (dict,), "an object", "metadata")
     for part in ("continuous", "discrete"):
         section = doc.get(part)
         if section is None:
             continue
-        if not isinstance(section, dict):
-            raise TypeError(f"{part} is a {type(section).__name__}, not an object")
+        check(section, (dict,), "an object", part)
         for group in ("states", "inputs", "outputs"):
             records(Signal, section.get(group), f"{part}.{group}")
+        if part == "discrete":
+            check(section.get("Ts"), (int, float), "a number", "discrete.Ts")

@@ -136,14 +136,16 @@ def _cmd_info(args: argparse.Namespace) -> int:
     req = sys_.requirements
     if req is not None:
         table("requirements", [[c, f"({why})"] for c, why in zip(req.conditions, req.reasons)])
-    # sorted: the System JSON sorts its keys, so a model read from its file lists them in
-    # that order, and the listing must not depend on where the model came from
+    # the largest section first (ties by name): the System JSON sorts its keys, so the
+    # order the model was built in is lost in its file, and the listing must not depend
+    # on where the model came from
     eqs = sys_.metadata.equations
     counts = sys_.metadata.equation_counts
     if counts:
-        print("\nequations: " + ", ".join(f"{k} {counts[k]}" for k in sorted(counts)))
+        order = sorted(counts, key=lambda k: (-counts[k], k))
+        print("\nequations: " + ", ".join(f"{k} {counts[k]}" for k in order))
     if args.equations:
-        for section, lines in sorted(eqs.items()):
+        for section, lines in sorted(eqs.items(), key=lambda kv: (-len(kv[1]), kv[0])):
             print(f"\n{section}:")
             for line in lines:
                 print(f"  {line}")

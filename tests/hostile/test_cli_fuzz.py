@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import os
 import signal
 import tempfile
@@ -122,6 +123,11 @@ def ws():
     (root / "latin1.toml").write_bytes("duration = 1 # ü\n".encode("latin-1"))
     (root / "list.json").write_text("[1, 2]\n")
     (root / "model.json").write_text(load("gamma_seed").to_json())
+    (root / "servo.json").write_text(load("dc_motor_speed_pi").to_json())
+    (root / "cut.json").write_text(load("gamma_seed").to_json()[:2000])
+    typed = load("gamma_seed").to_dict()
+    typed["parameters"][0]["value"] = "1"  # a number as text
+    (root / "typed.json").write_text(json.dumps(typed))
     (root / "rec.csv").write_text("time,w_ref\n0,1\n0.01,2\n")
     (root / "ragged.csv").write_text("time,w_ref\n0,1\n0.01\n")
     (root / "scenario.toml").write_text("duration = 0.01\n[parameters]\npi_k = 0.7\n")
@@ -267,6 +273,7 @@ FAULTS = st.sampled_from(["drop:2", "bus-off:nan", "lose:1", "x", "delay:-1ms"])
 )
 MODELS = st.sampled_from(
     ["nosuch", "", "-", "list.json", "model.json", "dir", "file.txt", "absent.json", "ü"]
+    + ["servo.json", "cut.json", "typed.json"]
 )
 #: Usable models per command: cheap to build, and each with what the command needs.
 GOOD_MODELS = {
