@@ -80,6 +80,14 @@ CROSSINGS = [
     ("codegen/names.py", "import mbd.models.dc_motor", {"system"}, "mbd.codegen.names ->"),
     # a stage uses the API of mbd.codegen, not its modules
     ("sil/runner.py", "import mbd.codegen.kernels", {"generated-code"}, "mbd.codegen.kernels"),
+    # a stage's command parses its arguments with mbd.arguments, not with the `mbd` command
+    ("sil/cli.py", "import mbd.cli", {"layers"}, "mbd.sil.cli -> mbd.cli"),
+    ("codegen/cli.py", "import mbd.cli", {"layers"}, "mbd.codegen.cli -> mbd.cli"),
+    # the analysis lies below the catalog; only the command of `mbd gamma` loads models
+    ("analysis/gamma.py", "import mbd.catalog", {"layers"}, "mbd.analysis.gamma -> mbd.catalog"),
+    ("gamma_cli.py", "import mbd.codegen", {"layers"}, "mbd.gamma_cli -> mbd.codegen"),
+    # the argument parsers lie below every stage
+    ("arguments.py", "import mbd.simulation", {"layers"}, "mbd.arguments -> mbd.simulation"),
 ]
 
 
@@ -95,6 +103,18 @@ def test_a_crossing_breaks_the_contract(copy, module, line, contracts, report):
     assert done.returncode == 1, done.stdout + done.stderr
     assert broken(done) == contracts, done.stdout
     assert report in done.stdout, done.stdout
+
+
+def test_no_contract_lists_exceptions():
+    """Model loading (mbd.catalog.load_model) and the shared arguments (mbd.arguments) lie
+    below every stage's command, so no contract needs ``ignore_imports`` (issue 16)."""
+    for contract in CONFIG["contracts"]:
+        assert not contract.get("ignore_imports"), (contract["id"], contract["ignore_imports"])
+    layers = next(c for c in CONFIG["contracts"] if c["type"] == "layers")
+    assert layer_of("mbd.catalog") > layer_of("mbd.gamma_cli")
+    assert layer_of("mbd.arguments") > max(
+        layer_of(m) for m in ("mbd.analysis", "mbd.planning", "mbd.models", "mbd.simulation")
+    ), layers["layers"]
 
 
 def test_a_module_without_a_layer_breaks_the_contract(copy):
