@@ -10,13 +10,12 @@ file (:meth:`~mbd.system.System.to_json`, ``mbd import``), read as hostile input
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 import json
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -276,8 +275,9 @@ _FIELD_TYPES: dict[str, tuple[type, ...]] = {
 
 
 def _check_fields(doc: Mapping[str, Any]) -> None:
-    """Each parameter and signal of ``doc`` has the JSON type of its field (a string where
-    a number belongs would reach the numerics, far from the file)."""
+    """Each parameter and signal of ``doc`` has the JSON type of its field, the sample
+    period is a number and the metadata an object (a string where a number belongs would
+    reach the numerics, far from the file)."""
 
     def records(kind: type, items: Any, where: str) -> None:
         if not isinstance(items, list):
@@ -285,7 +285,7 @@ def _check_fields(doc: Mapping[str, Any]) -> None:
         for i, item in enumerate(items):
             if not isinstance(item, dict):
                 raise TypeError(f"{where}[{i}] is {json.dumps(item)[:40]}, not an object")
-            for f in dataclasses.fields(kind):
+            for f in fields(kind):
                 value = item.get(f.name)
                 allowed = _FIELD_TYPES[str(f.type)]
                 wrong_bool = isinstance(value, bool) and bool not in allowed
@@ -298,7 +298,7 @@ def _check_fields(doc: Mapping[str, Any]) -> None:
         if isinstance(value, bool) or not isinstance(value, kinds):
             raise TypeError(f"{where} is {json.dumps(value)[:40]}, not {what}")
 
-    records(Parameter, doc.get("parameters"), "parameters")
+    records(Parameter, doc["parameters"], "parameters")  # a missing key: KeyError
     check(doc.get("metadata", {}), (dict,), "an object", "metadata")
     for part in ("continuous", "discrete"):
         section = doc.get(part)
@@ -306,6 +306,9 @@ def _check_fields(doc: Mapping[str, Any]) -> None:
             continue
         check(section, (dict,), "an object", part)
         for group in ("states", "inputs", "outputs"):
-            records(Signal, section.get(group), f"{part}.{group}")
+            records(Signal, section[group], f"{part}.{group}")
+        events = section.get("events")
+        if isinstance(events, dict) and "modes" in events:  # the modes are Signals too
+            records(Signal, events["modes"], f"{part}.events.modes")
         if part == "discrete":
             check(section.get("Ts"), (int, float), "a number", "discrete.Ts")

@@ -47,9 +47,10 @@ def _set(path: str, value):
     return edit
 
 
-def _cases(text: str) -> dict[str, tuple[str, tuple[str, ...]]]:
-    """(file text, fragments of the error line) by file name, from one good IR ``text``."""
-    doc = json.loads(text)
+def _cases(text: str, with_events: str) -> dict[str, tuple[str, tuple[str, ...]]]:
+    """(file text, fragments of the error line) by file name, from one good IR ``text``
+    and one of a model with events."""
+    doc, events = json.loads(text), json.loads(with_events)
     marked = _edited(doc, _set("parameters.0.value", 0.123456789))  # a number to replace
     return {
         "truncated.json": (text[: len(text) // 2], ("is not valid JSON",)),
@@ -88,6 +89,10 @@ def _cases(text: str) -> dict[str, tuple[str, tuple[str, ...]]]:
             ("holds NaN, which is not a finite number",),
         ),
         "nested.json": ("[" * 100_000, ("nests its JSON too deeply",)),
+        "mode_type.json": (
+            _edited(events, _set("continuous.events.modes.0.start", "0")),
+            ('continuous.events.modes[0].start is "0", not a float',),
+        ),
         "absent.json": (None, ("no such file",)),
     }
 
@@ -96,7 +101,8 @@ def _cases(text: str) -> dict[str, tuple[str, tuple[str, ...]]]:
 def model_files(tmp_path_factory) -> dict[str, tuple[Path, tuple[str, ...]]]:
     root = tmp_path_factory.mktemp("models")
     out = {}
-    for name, (text, fragments) in _cases(load("dc_motor_speed_pi").to_json()).items():
+    cases = _cases(load("dc_motor_speed_pi").to_json(), load("bouncing_ball").to_json())
+    for name, (text, fragments) in cases.items():
         if text is not None:
             (root / name).write_text(text)
         out[name] = (root / name, fragments)
