@@ -152,9 +152,25 @@ def _cmd_info(args: argparse.Namespace) -> int:
         if not eqs:
             print("\n(this model carries no printable equations)")
     if ir is not None:
-        ir.write_text(sys_.to_json() + "\n")
+        _write_ir(sys_, ir)
         print(f"\nwrote {ir} (System JSON, hash {sys_.hash[:16]}; every command takes it as MODEL)")
     return 0
+
+
+def _write_ir(system: System, path: Path) -> None:
+    """``system`` as System JSON: through a temporary file and a rename, so that a run
+    stopped while writing leaves the old file or the new one, never half of it (a device
+    such as ``/dev/null`` is written directly)."""
+    text = system.to_json() + "\n"
+    if path.exists() and not path.is_file():
+        path.write_text(text)
+        return
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
