@@ -8,8 +8,9 @@ metadata holds what later stages need:
 - ``paths``: IR name -> Modelica name (``inertia3_w`` -> ``inertia3.w``);
 - ``duration``: the ``experiment`` annotation's stop time, when it has one;
 - ``modelica``: the class, the ``experiment`` annotation, the parameters evaluated
-  before simulation (constants of the model), the relations decided before simulation
-  and the asserts that the IR does not check.
+  before simulation (constants of the model), the relations decided before simulation,
+  the time events (relations of ``time``, modes of the System) and the asserts that the
+  IR does not check.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from collections.abc import Sequence
 from mbd.models.component import Component
 from mbd.models.flatten import flatten
 from mbd.models.modelica.dae import DaeDocument
-from mbd.models.modelica.errors import ModelicaError
+from mbd.models.modelica.errors import ModelicaError, UnsupportedConstruct
+from mbd.models.modelica.events import with_time_events
 from mbd.models.modelica.library import experiment, load_dae_json, parse_class_spec
 from mbd.models.modelica.translate import TIME_STATE, modelica_ir_name, translate
 from mbd.system import System
@@ -56,7 +58,17 @@ def import_component(spec: str, *, modelica_path: Sequence[str | os.PathLike] = 
     ``modelica_path`` are as for :func:`import_class`, which raises the same errors.
     """
     cls = parse_class_spec(spec, modelica_path)
-    return translate(DaeDocument(load_dae_json(cls), cls.name)).component
+    tr = translate(DaeDocument(load_dae_json(cls), cls.name))
+    if tr.time_relations:
+        # the component stands each relation for a parameter; only import_class turns
+        # them back into events, as mbd's components have no events of their own yet
+        first = tr.time_relations[0]
+        raise UnsupportedConstruct(
+            f"{first.where}: class {cls.name} has the time event {first.text}, and an "
+            f"imported component cannot carry events into an mbd model yet; import the "
+            f"whole model with import_class (mbd import / mbd simulate {cls.name})"
+        )
+    return tr.component
 
 
 def import_class(
@@ -112,6 +124,8 @@ def import_class(
         description=f"Modelica class {cls.name}",
         prune_states=False,
     )
+    if tr.time_relations:
+        system = with_time_events(system, tr.time_relations)
     paths = dict(system.metadata.get("paths", {}))
     paths.update({ir: tr.names[ir] for ir in observed if ir in tr.names})
     paths[TIME_STATE] = "time"
@@ -126,6 +140,9 @@ def import_class(
         "experiment": exp,
         "constants": tr.constants,
         "decided": tr.decided,
+        "time_events": [
+            f"{r.name}: {r.text} at t = {r.instant} ({r.where})" for r in tr.time_relations
+        ],
         "unchecked_asserts": tr.unchecked_asserts,
     }
     if exp.get("StartTime", 0.0) != 0.0:

@@ -9,18 +9,25 @@ Pantelides index reduction with dummy derivatives, BLT and state selection.  Top
 ``time`` becomes the state ``modelica_time`` with ``der(modelica_time) = 1`` (the IR's
 functions have no time argument), present only when an equation uses it.
 
-The import does not translate events into mbd's event IR (:mod:`mbd.events`) yet, so
-relations are decided here (:class:`_EventPolicy`):
+What a relation becomes is decided here (:class:`_EventPolicy`):
 
 - a relation of parameters is evaluated before simulation, and the parameters it reads
   become constants of the model (Modelica's ``Evaluate = true``): changing them later
   could not change the decision, so they are no IR parameters;
 - a relation ``time < p`` (or ``>=``, ``>``, ``<=``) whose outcome is the same for every
   ``t >= 0`` is decided the same way (a source whose ``startTime`` is 0);
+- any other relation of ``time`` and parameters (a Step, Ramp or TorqueStep source's
+  ``time < startTime``) is a time event: a :class:`TimeRelation`, a mode of
+  :mod:`mbd.events` that keeps its value between events and takes its value after the
+  instant ``p`` there (Modelica spec 3.6, section 8.5: a relation of ``time`` is a time
+  event, and its value changes only at events).  While flattening, the mode is a
+  parameter of the component (piecewise constant is what a parameter is to the structural
+  analysis); :func:`mbd.models.modelica.events.with_time_events` turns it into a mode;
 - a relation inside ``noEvent()`` or ``smooth()`` is kept as written (Modelica evaluates it
   literally there);
-- any other relation, ``when`` clauses, discrete variables and time events are refused
-  with the construct, the file and the line: they need events.
+- any other relation (of states: a state event), ``when`` clauses and discrete variables
+  are refused with the construct, the file and the line: they need state events, which
+  this import does not translate yet.
 """
 
 from __future__ import annotations
@@ -40,10 +47,12 @@ from mbd.models.modelica.dae import DaeDocument
 from mbd.models.modelica.errors import UnsupportedConstruct
 from mbd.models.modelica.expressions import ExpressionBuilder, Scope, scalar
 
-__all__ = ["TIME_STATE", "Translation", "modelica_ir_name", "translate"]
+__all__ = ["TIME_STATE", "TimeRelation", "Translation", "modelica_ir_name", "translate"]
 
 #: The IR state that carries Modelica's ``time`` (``der = 1``, starting at 0).
 TIME_STATE = "modelica_time"
+#: The IR names of the modes of time relations start with this (``modelica_relation_1``).
+RELATION_PREFIX = "modelica_relation_"
 
 _STATE_SELECT = {"Never": "avoid", "Avoid": "avoid", "Default": "default",
                  "Prefer": "prefer", "Always": "prefer"}  # fmt: skip
@@ -59,9 +68,11 @@ _EVENT_PARTS = {
     "clock_ownerships": "a clocked partition",
     "previous_values": "pre()/previous()",
     "delays": "delay()",
-    "time_events": "a time event",
     "structured_roots": "a zero-crossing",
 }
+# rumoca's own "time_events" table is not read: it lists some of the time relations only
+# (the first relation of a Ramp, not its `time < startTime + duration`); every relation
+# of time is found in the equations instead, where it is used.
 
 
 def modelica_ir_name(name: str) -> str:
@@ -84,6 +95,31 @@ class ModelicaClass(Component):
 
 
 @dataclass
+class TimeRelation:
+    """A relation ``time < T`` (``<=``, ``>``, ``>=``) of parameters ``T``: one mode.
+
+    ``value`` is the mode's value at ``t = 0`` (1 true, 0 false); ``threshold`` is ``T``
+    in the component's parameter symbols, resolved after translation into ``instant``:
+    the IR name of a free parameter when ``T`` is one (it stays tunable), else seconds.
+    """
+
+    name: str
+    op: str  # with time on the left: less, less_equal, greater, greater_equal
+    threshold: ca.SX = field(repr=False)
+    value: float
+    text: str
+    where: str
+    instant: float | str = 0.0
+
+    def after(self, t: ca.SX, threshold: ca.SX) -> ca.SX:
+        """The relation's value just after ``t`` (its right limit): what it holds from an
+        event at ``t`` on, so ``time <= T`` is false after the event at ``T``."""
+        if self.op in ("less", "less_equal"):
+            return ca.if_else(t < threshold, 1.0, 0.0)
+        return ca.if_else(t >= threshold, 1.0, 0.0)
+
+
+@dataclass
 class Translation:
     """The translated component and what the System's metadata needs about it."""
 
@@ -94,6 +130,7 @@ class Translation:
     decided: list[str] = field(default_factory=list)  # relations decided before simulation
     unchecked_asserts: list[str] = field(default_factory=list)
     uses_time: bool = False
+    time_relations: list[TimeRelation] = field(default_factory=list)
 
 
 class _EventPolicy:
@@ -115,19 +152,23 @@ class _EventPolicy:
             value = _RELATIONS[op](self.fold(lhs, node, text), self.fold(rhs, node, text))
             self.tr.decided.append(f"{text} = {str(bool(value)).lower()} (parameters)")
             return ca.SX(float(bool(value)))
-        decided = self._time_relation(op, lhs, rhs, node, text)
+        decided = self._time_relation(op, lhs, rhs, node, text, literal)
         if decided is not None:
-            return ca.SX(decided)
+            return decided
         if literal:
             return ca.SX(_RELATIONS[op](lhs, rhs))
         raise UnsupportedConstruct(
             f"{self.tr.dae.node_where(node)}: the relation {text} in class "
-            f"{self.tr.dae.class_name} changes during simulation and needs events, which mbd "
-            f"does not translate into its event IR yet; refused rather than integrated blindly"
+            f"{self.tr.dae.class_name} changes during simulation and needs a state event, "
+            f"which mbd's Modelica import does not translate yet; refused rather than "
+            f"integrated blindly"
         )
 
-    def _time_relation(self, op: str, lhs: ca.SX, rhs: ca.SX, node: int, text: str):
-        """``time op p`` (or ``p op time``) with the same outcome for all t >= 0, else None."""
+    def _time_relation(
+        self, op: str, lhs: ca.SX, rhs: ca.SX, node: int, text: str, literal: bool
+    ) -> ca.SX | None:
+        """``time op p`` (or ``p op time``): its value when it is the same for all t >= 0,
+        else (outside noEvent) the mode of a time event; None for any other relation."""
         t = self.tr.time
         if ca.is_equal(lhs, t) and self.tr.parameter_only(rhs):
             threshold, op_t = rhs, op
@@ -148,18 +189,20 @@ class _EventPolicy:
             "less_equal": False if p < 0 else None,
         }.get(op_t)
         if outcome is None:
-            return None
+            if literal or op_t not in ("less", "greater_equal", "greater", "less_equal"):
+                return None  # time == p: Modelica allows it inside noEvent only (spec 3.5)
+            return self.tr.time_relation(op_t, threshold, p, node, text)
         self.tr.make_structural(threshold)
         self.tr.decided.append(f"{text} = {str(outcome).lower()} for every t >= 0")
-        return float(outcome)
+        return ca.SX(float(outcome))
 
     def condition(self, cond: ca.SX, node: int, literal: bool) -> float | None:
         if cond.is_constant():
             return float(float(ca.evalf(cond)) != 0.0)
         if self.tr.parameter_only(cond):
             return float(self.fold(cond, node, self.tr.describe(node)) != 0.0)
-        if literal:
-            return None
+        if literal or self.tr.parameter_only(cond, modes=True):
+            return None  # kept as an if_else: of modes, it changes at their events only
         raise UnsupportedConstruct(
             f"{self.tr.dae.node_where(node)}: the condition {self.tr.describe(node)} in class "
             f"{self.tr.dae.class_name} changes during simulation and needs events (not "
@@ -181,6 +224,7 @@ class _Translator:
         self.values: dict[int, float] = {}  # SX hash -> numeric value of a parameter
         self.bindings: dict[int, ca.SX] = {}  # SX hash -> binding of a parameter
         self.structural: set[int] = set()
+        self.mode_syms: set[int] = set()  # SX hashes of the modes of time relations
         self.decls: dict[int, Any] = {}  # SX hash -> ParameterDecl
         self._evaluating: set[int] = set()
         self.scope = Scope(self.symbols, self.derivatives, self.time)
@@ -202,8 +246,21 @@ class _Translator:
             out[idx] = der(base[idx])
         return out
 
-    def parameter_only(self, expr: ca.SX) -> bool:
-        return all(s.element_hash() in self.param_syms for s in ca.symvar(expr))
+    def parameter_only(self, expr: ca.SX, modes: bool = False) -> bool:
+        """Whether ``expr`` reads parameters only (and, with ``modes``, modes of time
+        relations, which are constant between events)."""
+        known = self.param_syms.keys() | (self.mode_syms if modes else set())
+        return all(s.element_hash() in known for s in ca.symvar(expr))
+
+    def time_relation(self, op: str, threshold: ca.SX, p: float, node: int, text: str) -> ca.SX:
+        """The mode standing for ``time op threshold`` (``p``: the threshold's value)."""
+        name = f"{RELATION_PREFIX}{len(self.out.time_relations) + 1}"
+        where = self.dae.node_where(node)
+        value = 1.0 if (0.0 < p if op in ("less", "less_equal") else 0.0 >= p) else 0.0
+        sym = self.comp.parameter(name, value, "1", f"{text} at {where}", tunable=False)
+        self.mode_syms.add(sym.element_hash())
+        self.out.time_relations.append(TimeRelation(name, op, threshold, value, text, where))
+        return sym
 
     def numeric(self, expr: ca.SX, node: int, what: str) -> float:
         """The value of a parameter expression at the parameters' values."""
@@ -266,7 +323,7 @@ class _Translator:
 
     def _ir_name(self, name: str) -> str:
         ir = modelica_ir_name(name)
-        if hasattr(Component, ir) or ir == TIME_STATE:
+        if hasattr(Component, ir) or ir == TIME_STATE or ir.startswith(RELATION_PREFIX):
             ir += "_"
         if ir in self.out.names:
             raise UnsupportedConstruct(
@@ -444,6 +501,14 @@ class _Translator:
         self.variables()
         eqs, init = self.equations()
         self.asserts()
+        for rel in self.out.time_relations:  # a tunable instant, or seconds
+            syms = ca.symvar(rel.threshold)
+            h = syms[0].element_hash() if len(syms) == 1 else None
+            if h is not None and ca.is_equal(syms[0], rel.threshold) and h not in self.structural:
+                rel.instant = self.decls[h].name
+            else:
+                rel.instant = self.numeric(rel.threshold, -1, rel.text)
+                self.make_structural(rel.threshold)
         for h in self.structural:  # evaluated parameters: constants of the model
             decl = self.decls[h]
             decl.binding = ca.SX(decl.value)
