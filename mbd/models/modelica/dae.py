@@ -15,6 +15,7 @@ spans into ``file:line``.  Nothing here interprets text: the expressions are JSO
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -28,6 +29,9 @@ SCHEMA_VERSION = 43
 
 #: Largest DAE document read (bytes of JSON): the MSL's biggest examples stay far below.
 MAX_DOCUMENT_BYTES = 512 * 1024 * 1024
+#: Most bytes of source read after a declaration for its annotation.
+MAX_DECLARATION_TAIL = 8192
+_EVALUATE = re.compile(rb"\bEvaluate\s*=\s*true\b")
 
 
 @dataclass(frozen=True)
@@ -164,6 +168,38 @@ class DaeDocument:
             else:
                 hi = mid
         return Location(path, lo + 1)
+
+    def declaration_tail(self, provenance: Any) -> bytes:
+        """The source from the end of a declaration's span to its ``;`` (outside string
+        literals): where its modifiers' rest, description and annotation are."""
+        span = provenance.get("span", provenance) if isinstance(provenance, Mapping) else None
+        if not isinstance(span, Mapping) or "source" not in span:
+            return b""
+        entry = self._files.get(int(span["source"]))
+        if entry is None:
+            return b""
+        data = (entry[1] or "").encode()
+        start = int(span.get("end", 0))
+        in_string = escaped = False
+        for k in range(start, min(len(data), start + MAX_DECLARATION_TAIL)):
+            c = data[k]
+            if in_string:
+                if escaped:
+                    escaped = False
+                elif c == 0x5C:  # backslash
+                    escaped = True
+                elif c == 0x22:
+                    in_string = False
+            elif c == 0x22:
+                in_string = True
+            elif c == 0x3B:  # ';' ends the declaration
+                return data[start:k]
+        return b""
+
+    def annotated_evaluate(self, variable: Mapping[str, Any]) -> bool:
+        """Whether a parameter's declaration has ``annotation(Evaluate = true)`` (Modelica
+        spec 3.6, section 18.3), which rumoca 0.10.2 does not carry into the DAE."""
+        return bool(_EVALUATE.search(self.declaration_tail(variable.get("declaration"))))
 
     def where(self, provenance: Any) -> str:
         """``file:line`` of a provenance, or the class name when it has none."""

@@ -225,8 +225,10 @@ class _Translator:
         self.bindings: dict[int, ca.SX] = {}  # SX hash -> binding of a parameter
         self.structural: set[int] = set()
         self.mode_syms: set[int] = set()  # SX hashes of the modes of time relations
+        self.evaluated: set[int] = set()  # parameters annotated Evaluate = true, and more
         self.decls: dict[int, Any] = {}  # SX hash -> ParameterDecl
         self._evaluating: set[int] = set()
+        self._building: set[int] = set()  # parameters whose bindings are being built
         self.scope = Scope(self.symbols, self.derivatives, self.time)
 
     # ------------------------------------------------------------ helpers
@@ -284,6 +286,7 @@ class _Translator:
                 f"class {self.dae.class_name}: the binding of parameter '{sym}' depends on itself"
             )
         self._evaluating.add(h)
+        self.binding(self.param_syms[h])
         value = self.numeric(self.bindings[h], node, f"parameter '{sym}'")
         self._evaluating.discard(h)
         self.values[h] = value
@@ -345,6 +348,8 @@ class _Translator:
             self.decls[decl_sym.element_hash()] = self.comp._params[ir]
             if role == "constant" or attrs.get("evaluable"):
                 self.structural.add(decl_sym.element_hash())
+            elif self.dae.annotated_evaluate(var):
+                self.evaluated.add(decl_sym.element_hash())
             return decl_sym
         self.out.observed.append(ir)
         causality = attrs.get("causality")
@@ -372,17 +377,59 @@ class _Translator:
             )
         return ca.SX(value.reshape(-1)[k])
 
+    def binding(self, index: int) -> None:
+        """Build the bindings of parameter ``index`` (all its elements), once: a binding
+        that folds a relation of another parameter (inside a function) needs that
+        parameter's binding first, so they are built on demand."""
+        syms = self.symbols[index]
+        if syms.reshape(-1)[0].element_hash() in self.bindings:
+            return
+        var = self.dae.variables[index]
+        if index in self._building:
+            raise UnsupportedConstruct(
+                f"{self.dae.where(var.get('declaration'))}: the binding of parameter "
+                f"'{var['name']}' depends on itself (class {self.dae.class_name})"
+            )
+        self._building.add(index)
+        attrs = var["attributes"]
+        node = attrs.get("binding") if attrs.get("binding") is not None else attrs.get("start")
+        values = [self.element(index, node, k, f"the binding of '{var['name']}'")
+                  for k in range(syms.size)]  # fmt: skip
+        self._building.discard(index)
+        for sym, e in zip(syms.reshape(-1), values):
+            self.bindings[sym.element_hash()] = ca.SX(0.0) if e is None else e
+
+    def evaluate_annotated(self) -> None:
+        """Parameters annotated ``Evaluate = true`` become constants of the model, with the
+        parameters their bindings read, and so does a non-tunable (``final``) parameter
+        bound to such constants only: a ``final L = Lesigma`` of a stray inductance that
+        evaluates to 0 must vanish from ``L der(i) = v`` before the structural analysis
+        (Modelica spec 3.6, section 18.3: an evaluated parameter's value may be used in
+        the symbolic processing; Dymola, whose results are the reference, does so)."""
+        reads = {h: [s.element_hash() for s in ca.symvar(self.bindings[h])]
+                 for h in self.param_syms}  # fmt: skip
+        readers: dict[int, list[int]] = {}
+        for h, read in reads.items():
+            for r in read:
+                readers.setdefault(r, []).append(h)
+        todo = list(self.evaluated)
+        while todo:  # each parameter enters the worklist once
+            for h in readers.get(todo.pop(), []):
+                if h in self.evaluated or self.decls[h].tunable or not reads[h]:
+                    continue
+                if all(r in self.evaluated or r in self.structural for r in reads[h]):
+                    self.evaluated.add(h)
+                    todo.append(h)
+        for h in self.evaluated:
+            self.structural.add(h)
+            self.make_structural(self.bindings[h])
+
     def parameters(self) -> None:
         """Bindings (as SX of other parameters) and values of every parameter."""
-        for index, syms in self.symbols.items():
-            var = self.dae.variables[index]
-            if var["role"] not in _PARAMETER_ROLES:
-                continue
-            attrs = var["attributes"]
-            node = attrs.get("binding") if attrs.get("binding") is not None else attrs.get("start")
-            for k, sym in enumerate(syms.reshape(-1)):
-                e = self.element(index, node, k, f"the binding of '{var['name']}'")
-                self.bindings[sym.element_hash()] = ca.SX(0.0) if e is None else e
+        for index in self.symbols:
+            if self.dae.variables[index]["role"] in _PARAMETER_ROLES:
+                self.binding(index)
+        self.evaluate_annotated()
         for index, syms in self.symbols.items():
             var = self.dae.variables[index]
             if var["role"] not in _PARAMETER_ROLES:
@@ -493,6 +540,25 @@ class _Translator:
             f"event action '{name}', which needs events (not imported yet)"
         )
 
+    def instants(self) -> None:
+        """Each time relation's instant: the name of the free parameter it is (tunable),
+        else seconds, the parameters of the expression becoming constants (first, so that
+        no relation names a parameter that another one turns into a constant)."""
+
+        def single(rel: TimeRelation) -> ca.SX | None:
+            syms = ca.symvar(rel.threshold)
+            return syms[0] if len(syms) == 1 and ca.is_equal(syms[0], rel.threshold) else None
+
+        for rel in self.out.time_relations:
+            if single(rel) is None:
+                self.make_structural(rel.threshold)
+        for rel in self.out.time_relations:
+            sym = single(rel)
+            if sym is not None and sym.element_hash() not in self.structural:
+                rel.instant = self.decls[sym.element_hash()].name
+            else:
+                rel.instant = self.numeric(rel.threshold, -1, rel.text)
+
     # ------------------------------------------------------------ main
     def run(self) -> Translation:
         self.refuse_events()
@@ -501,14 +567,7 @@ class _Translator:
         self.variables()
         eqs, init = self.equations()
         self.asserts()
-        for rel in self.out.time_relations:  # a tunable instant, or seconds
-            syms = ca.symvar(rel.threshold)
-            h = syms[0].element_hash() if len(syms) == 1 else None
-            if h is not None and ca.is_equal(syms[0], rel.threshold) and h not in self.structural:
-                rel.instant = self.decls[h].name
-            else:
-                rel.instant = self.numeric(rel.threshold, -1, rel.text)
-                self.make_structural(rel.threshold)
+        self.instants()
         for h in self.structural:  # evaluated parameters: constants of the model
             decl = self.decls[h]
             decl.binding = ca.SX(decl.value)
