@@ -170,18 +170,7 @@ REFUSED = {
           der(x) = if x > 0.5 then -1 else -2;
         end M;
         """,
-        r"M\.mo:4: the relation `x > 0\.5` .*needs events",
-    ),
-    "time event": (
-        """\
-        model M
-          parameter Real t0 = 0.5;
-          Real x(start = 1, fixed = true);
-        equation
-          der(x) = if time < t0 then 1 else 0;
-        end M;
-        """,
-        r"M\.mo:\d+: .*(time event at t = 0\.5|`time < t0`).*needs events",
+        r"M\.mo:4: the relation `x > 0\.5` .*needs a state event",
     ),
     "external C": (
         """\
@@ -232,6 +221,58 @@ def test_no_event_and_start_time_zero_are_taken_as_written(tmp_path):
     t_cross = 0.5  # x = 1 - t until x = 0.5, then x = 0.5 - 2 (t - 0.5)
     expected = np.where(res.t < t_cross, 1 - res.t, 0.5 - 2 * (res.t - t_cross))
     np.testing.assert_allclose(res["x"], expected, atol=1e-8)
+
+
+TIME_EVENTS = """\
+model TimeEvents
+  parameter Real t0 = 0.5 "tunable instant";
+  parameter Real t1 = 0.25;
+  parameter Real t2 = 0.5;
+  Real x(start = 0, fixed = true);
+  Real y(start = 0, fixed = true);
+  Real z(start = 0, fixed = true);
+equation
+  der(x) = if time < t0 then 1 else -2;
+  der(y) = if time >= t1 + t2 then 1 else 0;
+  der(z) = if time <= t0 then 0 else 1;
+  annotation(experiment(StopTime = 1, Interval = 0.01));
+end TimeEvents;
+"""
+
+
+def _ramps(t: np.ndarray, t0: float, t12: float) -> dict[str, np.ndarray]:
+    """The analytic solution of TIME_EVENTS."""
+    return {
+        "x": np.where(t < t0, t, t0 - 2 * (t - t0)),
+        "y": np.maximum(0.0, t - t12),
+        "z": np.maximum(0.0, t - t0),
+    }
+
+
+def test_relations_of_time_are_time_events_with_their_right_limit(tmp_path):
+    """Each relation of time is a mode switched by a time event at its instant; after the
+    event it holds its right limit (`time <= t0` is false from t0 on, else z stays 0).
+    A lone parameter stays a tunable instant; an expression's parameters become constants."""
+    spec, _ = _mo(tmp_path, TIME_EVENTS, "TimeEvents")
+    sys_ = import_class(spec)
+    assert list(sys_.parameter_names) == ["t0"]
+    assert sys_.metadata["modelica"]["constants"] == {"t1": 0.25, "t2": 0.5}
+    events = sys_.continuous.events
+    assert [te.start for te in events.time_events] == ["t0", 0.75, "t0"]
+    assert events.m0 == [1.0, 0.0, 1.0]  # the relations' values at t = 0
+    for t0 in (0.5, 0.3):
+        res = simulate(sys_, 1.0, dt=0.01, params={"t0": t0}, rtol=1e-10, atol=1e-12)
+        assert sorted({e.t for e in res.events if e.kind == "time"}) == sorted({t0, 0.75})
+        for name, expected in _ramps(res.t, t0, 0.75).items():
+            np.testing.assert_allclose(res[name], expected, atol=1e-9, err_msg=name)
+
+
+def test_a_component_with_time_events_is_refused_where_events_cannot_go(tmp_path):
+    from mbd.models.modelica import import_component
+
+    spec, _ = _mo(tmp_path, TIME_EVENTS, "TimeEvents")
+    with pytest.raises(UnsupportedConstruct, match=r"TimeEvents\.mo:9: .*time event `time < t0`"):
+        import_component(spec)
 
 
 @pytest.mark.parametrize(
