@@ -23,7 +23,7 @@ from mbd.models.component import Component
 from mbd.models.flatten import flatten
 from mbd.models.modelica.dae import DaeDocument
 from mbd.models.modelica.errors import ModelicaError, UnsupportedConstruct
-from mbd.models.modelica.events import with_time_events
+from mbd.models.modelica.events import with_events
 from mbd.models.modelica.library import experiment, load_dae_json, parse_class_spec
 from mbd.models.modelica.translate import TIME_STATE, modelica_ir_name, translate
 from mbd.system import System
@@ -59,12 +59,13 @@ def import_component(spec: str, *, modelica_path: Sequence[str | os.PathLike] = 
     """
     cls = parse_class_spec(spec, modelica_path)
     tr = translate(DaeDocument(load_dae_json(cls), cls.name))
-    if tr.time_relations:
+    if tr.time_relations or tr.state_relations:
         # the component stands each relation for a parameter; only import_class turns
         # them back into events, as mbd's components have no events of their own yet
-        first = tr.time_relations[0]
+        first = (tr.time_relations or tr.state_relations)[0]
+        what = "time event" if tr.time_relations else "state event"
         raise UnsupportedConstruct(
-            f"{first.where}: class {cls.name} has the time event {first.text}, and an "
+            f"{first.where}: class {cls.name} has the {what} {first.text}, and an "
             f"imported component cannot carry events into an mbd model yet; import the "
             f"whole model with import_class (mbd import / mbd simulate {cls.name})"
         )
@@ -120,12 +121,13 @@ def import_class(
     system = flatten(
         tr.component,
         name or modelica_ir_name(cls.name.rsplit(".", 1)[-1]),
-        observe=[ir for ir in observed if ir not in ports],
+        observe=[ir for ir in observed if ir not in ports]
+        + [r.indicator for r in tr.state_relations],
         description=f"Modelica class {cls.name}",
         prune_states=False,
     )
-    if tr.time_relations:
-        system = with_time_events(system, tr.time_relations)
+    if tr.time_relations or tr.state_relations:
+        system = with_events(system, tr.time_relations, tr.state_relations)
     paths = dict(system.metadata.get("paths", {}))
     paths.update({ir: tr.names[ir] for ir in observed if ir in tr.names})
     paths[TIME_STATE] = "time"
@@ -143,6 +145,7 @@ def import_class(
         "time_events": [
             f"{r.name}: {r.text} at t = {r.instant} ({r.where})" for r in tr.time_relations
         ],
+        "state_events": [f"{r.name}: {r.text} ({r.where})" for r in tr.state_relations],
         "unchecked_asserts": tr.unchecked_asserts,
     }
     if exp.get("StartTime", 0.0) != 0.0:

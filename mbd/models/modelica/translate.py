@@ -47,12 +47,21 @@ from mbd.models.modelica.dae import DaeDocument
 from mbd.models.modelica.errors import UnsupportedConstruct
 from mbd.models.modelica.expressions import ExpressionBuilder, Scope, scalar
 
-__all__ = ["TIME_STATE", "TimeRelation", "Translation", "modelica_ir_name", "translate"]
+__all__ = [
+    "TIME_STATE",
+    "StateRelation",
+    "TimeRelation",
+    "Translation",
+    "modelica_ir_name",
+    "translate",
+]
 
 #: The IR state that carries Modelica's ``time`` (``der = 1``, starting at 0).
 TIME_STATE = "modelica_time"
-#: The IR names of the modes of time relations start with this (``modelica_relation_1``).
+#: The IR names of the modes of relations start with this (``modelica_relation_1``).
 RELATION_PREFIX = "modelica_relation_"
+#: The IR names of the indicators of state relations start with this.
+INDICATOR_PREFIX = "modelica_indicator_"
 
 _STATE_SELECT = {"Never": "avoid", "Avoid": "avoid", "Default": "default",
                  "Prefer": "prefer", "Always": "prefer"}  # fmt: skip
@@ -120,6 +129,30 @@ class TimeRelation:
 
 
 @dataclass
+class StateRelation:
+    """A relation ``a op b`` of variables: one mode, with the indicator ``a - b``.
+
+    ``indicator`` names the variable ``a - b`` added to the component (an output of the
+    flattened partition, so that it is a function of the states, inputs, parameters and
+    modes).  ``value`` is a guess for ``t = 0``; the initial event iteration decides it.
+    """
+
+    name: str
+    op: str
+    indicator: str
+    value: float
+    text: str
+    where: str
+
+    def after(self, z: ca.SX) -> ca.SX:
+        """The relation's value where its indicator is ``z`` (at an event the located
+        crossing lies past zero, so this is its value after the event)."""
+        from mbd.models.modelica.expressions import _RELATIONS
+
+        return ca.if_else(_RELATIONS[self.op](z, 0.0), 1.0, 0.0)
+
+
+@dataclass
 class Translation:
     """The translated component and what the System's metadata needs about it."""
 
@@ -131,6 +164,7 @@ class Translation:
     unchecked_asserts: list[str] = field(default_factory=list)
     uses_time: bool = False
     time_relations: list[TimeRelation] = field(default_factory=list)
+    state_relations: list[StateRelation] = field(default_factory=list)
 
 
 class _EventPolicy:
@@ -157,12 +191,13 @@ class _EventPolicy:
             return decided
         if literal:
             return ca.SX(_RELATIONS[op](lhs, rhs))
-        raise UnsupportedConstruct(
-            f"{self.tr.dae.node_where(node)}: the relation {text} in class "
-            f"{self.tr.dae.class_name} changes during simulation and needs a state event, "
-            f"which mbd's Modelica import does not translate yet; refused rather than "
-            f"integrated blindly"
-        )
+        if op not in ("less", "less_equal", "greater", "greater_equal"):
+            raise UnsupportedConstruct(
+                f"{self.tr.dae.node_where(node)}: the relation {text} in class "
+                f"{self.tr.dae.class_name} compares Reals for equality outside noEvent, "
+                f"which Modelica does not allow (spec 3.6, section 3.5)"
+            )
+        return self.tr.state_relation(op, lhs, rhs, node, text)
 
     def _time_relation(
         self, op: str, lhs: ca.SX, rhs: ca.SX, node: int, text: str, literal: bool
@@ -224,7 +259,8 @@ class _Translator:
         self.values: dict[int, float] = {}  # SX hash -> numeric value of a parameter
         self.bindings: dict[int, ca.SX] = {}  # SX hash -> binding of a parameter
         self.structural: set[int] = set()
-        self.mode_syms: set[int] = set()  # SX hashes of the modes of time relations
+        self.mode_syms: set[int] = set()  # SX hashes of the modes of relations
+        self.indicator_equations: list[tuple[ca.SX, str]] = []  # z_k = lhs - rhs
         self.evaluated: set[int] = set()  # parameters annotated Evaluate = true, and more
         self.decls: dict[int, Any] = {}  # SX hash -> ParameterDecl
         self._evaluating: set[int] = set()
@@ -254,11 +290,28 @@ class _Translator:
         known = self.param_syms.keys() | (self.mode_syms if modes else set())
         return all(s.element_hash() in known for s in ca.symvar(expr))
 
+    def _relation_name(self) -> str:
+        count = len(self.out.time_relations) + len(self.out.state_relations)
+        return f"{RELATION_PREFIX}{count + 1}"
+
+    def state_relation(self, op: str, lhs: ca.SX, rhs: ca.SX, node: int, text: str) -> ca.SX:
+        """The mode standing for ``lhs op rhs``, with the indicator variable ``lhs - rhs``."""
+        name = self._relation_name()
+        indicator = INDICATOR_PREFIX + name[len(RELATION_PREFIX) :]
+        where = self.dae.node_where(node)
+        z = self.comp.variable(indicator, "", f"indicator of {text} at {where}")
+        self.indicator_equations.append((z - (lhs - rhs), where))
+        sym = self.comp.parameter(name, 0.0, "1", f"{text} at {where}", tunable=False)
+        self.mode_syms.add(sym.element_hash())
+        self.out.state_relations.append(StateRelation(name, op, indicator, 0.0, text, where))
+        return sym
+
     def time_relation(self, op: str, threshold: ca.SX, p: float, node: int, text: str) -> ca.SX:
         """The mode standing for ``time op threshold`` (``p``: the threshold's value)."""
-        name = f"{RELATION_PREFIX}{len(self.out.time_relations) + 1}"
+        name = self._relation_name()
         where = self.dae.node_where(node)
-        value = 1.0 if (0.0 < p if op in ("less", "less_equal") else 0.0 >= p) else 0.0
+        # its value from t = 0 on (the right limit, as after every event)
+        value = float(p > 0.0) if op in ("less", "less_equal") else float(p <= 0.0)
         sym = self.comp.parameter(name, value, "1", f"{text} at {where}", tunable=False)
         self.mode_syms.add(sym.element_hash())
         self.out.time_relations.append(TimeRelation(name, op, threshold, value, text, where))
@@ -326,7 +379,8 @@ class _Translator:
 
     def _ir_name(self, name: str) -> str:
         ir = modelica_ir_name(name)
-        if hasattr(Component, ir) or ir == TIME_STATE or ir.startswith(RELATION_PREFIX):
+        reserved = ir == TIME_STATE or ir.startswith((RELATION_PREFIX, INDICATOR_PREFIX))
+        if hasattr(Component, ir) or reserved:
             ir += "_"
         if ir in self.out.names:
             raise UnsupportedConstruct(
@@ -566,6 +620,7 @@ class _Translator:
         self.parameters()
         self.variables()
         eqs, init = self.equations()
+        eqs += self.indicator_equations
         self.asserts()
         self.instants()
         for h in self.structural:  # evaluated parameters: constants of the model

@@ -5,8 +5,9 @@ signal inside CSV Compare's tube of relative width 2e-3.
 Each example is one test (its id is the class).  The examples that mbd cannot import
 yet are expected failures with their reason, checked: the import must fail with the
 exception and the construct named in :data:`EXPECTED`, so one that starts passing (or
-fails for another reason) fails the suite until the table is updated.  "Not imported yet":
-mbd has an event IR (:mod:`mbd.events`), but the Modelica import does not target it yet.
+fails for another reason) fails the suite until the table is updated.  The import turns
+relations of time into time events of :mod:`mbd.events` (:data:`TIME_EVENTS`); state
+events, ``when`` clauses and discrete variables are "not imported yet".
 rumoca parses the library once per process (its session is cached), so the examples
 share that cost.
 """
@@ -27,33 +28,7 @@ from mbd.simulation import simulate
 #: naming the construct).  Each is checked: the import must fail with that exception and
 #: that construct, so a changed reason fails the suite as a passing example does.
 Expected = tuple[str, type[Exception], str]
-TIME_EVENT = "needs time events (not imported yet): the {} at {}"
 EXPECTED: dict[str, Expected] = {
-    "Modelica.Electrical.Analog.Examples.CauerLowPassAnalog": (
-        TIME_EVENT.format("Step source's `time < startTime`", "t = 1 s"),
-        UnsupportedConstruct,
-        r"Blocks/Sources.mo:210: .* a time event at t = 1 s",
-    ),
-    "Modelica.Electrical.Analog.Examples.SeriesResonance": (
-        TIME_EVENT.format("Ramp source's `time < startTime`", "t = 1 s"),
-        UnsupportedConstruct,
-        r"Blocks/Sources.mo:252: .* a time event at t = 1 s",
-    ),
-    "Modelica.Mechanics.Rotational.Examples.ElasticBearing": (
-        TIME_EVENT.format("Ramp source's `time < startTime`", "t = 5 s"),
-        UnsupportedConstruct,
-        r"Blocks/Sources.mo:252: .* a time event at t = 5 s",
-    ),
-    "Modelica.Electrical.Machines.Examples.DCMachines.DCEE_Start": (
-        TIME_EVENT.format("Ramp voltage and the TorqueStep load", "t = 0.2 s and later"),
-        UnsupportedConstruct,
-        r"Blocks/Sources.mo:252: .* a time event at t = 0.2 s",
-    ),
-    "Modelica.Electrical.Machines.Examples.DCMachines.DCPM_Start": (
-        TIME_EVENT.format("Ramp voltage and the TorqueStep load", "t = 0.2 s and later"),
-        UnsupportedConstruct,
-        r"Blocks/Sources.mo:252: .* a time event at t = 0.2 s",
-    ),
     "Modelica.Blocks.Examples.PID_Controller": (
         "needs events (not imported yet): the Integrator's Boolean local_reset (Continuous.mo:58) "
         "and the KinematicPTP source's time events",
@@ -108,7 +83,18 @@ EXPECTED: dict[str, Expected] = {
         r"reference to non-constant variable 's' from a lexically nested class",
     ),
 }
+#: The examples with time events (relations of time in their sources): the instants
+#: at which the run must log one, from the examples' own parameters.
+TIME_EVENTS: dict[str, tuple[float, ...]] = {
+    "Modelica.Electrical.Analog.Examples.CauerLowPassAnalog": (1.0,),  # Step startTime
+    "Modelica.Electrical.Analog.Examples.SeriesResonance": (1.0,),  # Ramp duration
+    "Modelica.Mechanics.Rotational.Examples.ElasticBearing": (5.0,),  # Ramp duration
+    # Ramp voltage from 0.2 s for 0.8 s, TorqueStep load at tStep = 1.5 s
+    "Modelica.Electrical.Machines.Examples.DCMachines.DCEE_Start": (0.2, 1.0, 1.5),
+    "Modelica.Electrical.Machines.Examples.DCMachines.DCPM_Start": (0.2, 1.0, 1.5),
+}
 PASSING = (
+    *TIME_EVENTS,
     "Modelica.Mechanics.Rotational.Examples.First",
     "Modelica.Mechanics.Rotational.Examples.FirstGrounded",
     "Modelica.Mechanics.Translational.Examples.Accelerate",
@@ -146,14 +132,20 @@ def test_example_inside_the_reference_tube(name, msl_path, msl_reference):
         pytest.xfail(reason)
     system = import_class(name, modelica_path=[msl_path])
     assert system.metadata["modelica"]["experiment"].get("StopTime") == settings["StopTime"]
+    events = system.continuous.events
+    assert (events is not None) == (name in TIME_EVENTS)
     res = simulate(
         system,
         settings["StopTime"],
         dt=settings["Interval"],
-        method="cvodes",
+        # CVODES through CasADi reports no events: an error-controlled step-by-step solver
+        method="dop853" if events else "cvodes",
         rtol=1e-8,
         atol=1e-10,
     )
+    if events:
+        logged = sorted({e.t for e in res.events if e.kind == "time"})
+        assert logged == pytest.approx(TIME_EVENTS[name], abs=1e-12)
     ir = {modelica: ir for ir, modelica in system.metadata["paths"].items()}
     t_ref, ref = read_result_csv(folder / f"{name.rsplit('.', 1)[-1]}.csv")
     signals = read_signal_list(folder / "comparisonSignals.txt")

@@ -162,16 +162,6 @@ REFUSED = {
         """,
         r"M\.mo:\d+: .*(when|discrete).*needs events",
     ),
-    "state relation": (
-        """\
-        model M
-          Real x(start = 1, fixed = true);
-        equation
-          der(x) = if x > 0.5 then -1 else -2;
-        end M;
-        """,
-        r"M\.mo:4: the relation `x > 0\.5` .*needs a state event",
-    ),
     "external C": (
         """\
         model M
@@ -265,6 +255,34 @@ def test_relations_of_time_are_time_events_with_their_right_limit(tmp_path):
         assert sorted({e.t for e in res.events if e.kind == "time"}) == sorted({t0, 0.75})
         for name, expected in _ramps(res.t, t0, 0.75).items():
             np.testing.assert_allclose(res[name], expected, atol=1e-9, err_msg=name)
+
+
+STATE_EVENT = """\
+model StateEvent
+  Real x(start = 1, fixed = true);
+  Real y "a ramp of x once x is below 0.5";
+equation
+  der(x) = if x > 0.5 then -1 else -2;
+  y = if x < 0.5 then 0.5 - x else 0;
+end StateEvent;
+"""
+
+
+def test_relations_of_states_are_state_events_located_on_their_indicator(tmp_path):
+    """x = 1 - t until it crosses 0.5 at t = 0.5, then x = 0.5 - 2 (t - 0.5): each
+    relation is a mode with the indicator x - 0.5, its crossing located in time."""
+    spec, _ = _mo(tmp_path, STATE_EVENT, "StateEvent")
+    sys_ = import_class(spec)
+    events = sys_.continuous.events
+    assert events.indicator_names == ["modelica_indicator_1", "modelica_indicator_2"]
+    assert "modelica_indicator_1" not in sys_.continuous.output_names
+    res = simulate(sys_, 1.0, dt=0.01, rtol=1e-10, atol=1e-12)
+    (crossing,) = [e for e in res.events if e.kind == "state"]
+    assert crossing.t == pytest.approx(0.5, abs=1e-9)
+    assert set(crossing.causes) == {"modelica_indicator_1", "modelica_indicator_2"}
+    x = np.where(res.t < 0.5, 1 - res.t, 0.5 - 2 * (res.t - 0.5))
+    np.testing.assert_allclose(res["x"], x, atol=1e-9)
+    np.testing.assert_allclose(res["y"], np.maximum(0.0, 0.5 - x), atol=1e-9)
 
 
 def test_a_component_with_time_events_is_refused_where_events_cannot_go(tmp_path):
