@@ -15,8 +15,9 @@ makes them its modes ``m``: ``f(x, u, p, m)``, ``g(x, u, p, m)``, and
 - for a relation ``a < b`` of variables (a
   :class:`~mbd.models.modelica.translate.StateRelation`), the indicator ``a - b`` (an
   output of the flattened partition, so a function of ``x, u, p, m``), crossings in either
-  direction, and ``h`` giving the relation its value at the located crossing, which lies
-  past zero.
+  direction, and ``h`` giving the relation its value at the located crossing (with a
+  hysteresis of :data:`~mbd.models.modelica.translate.HYSTERESIS`, so that the value
+  holds when the indicator is re-evaluated in the new mode).
 
 This is the Modelica semantics of relations outside ``noEvent``: their value changes at
 events only (Modelica Language Specification 3.6, section 8.5, "Events and
@@ -75,10 +76,10 @@ def with_events(
         time_events.append(
             TimeEvent(f"{r.name}_event", r.instant, None, f"{r.text} changes ({r.where})")
         )
-    for r in state_relations:
+    for k, r in enumerate(state_relations, start=len(time_relations)):
         z = y_all[out_index[r.indicator]]
-        zc.append(z)
-        m_next.append(r.after(z))
+        zc.append(r.crossing(z, m[k]))
+        m_next.append(r.after(z, m[k]))
         indicators.append(Indicator(r.indicator, 0, f"{r.text} ({r.where})"))
     modes = [Signal(r.name, "1", r.value, f"{r.text} ({r.where})") for r in relations]
     hybrid = hybrid_continuous(

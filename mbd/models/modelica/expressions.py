@@ -131,6 +131,9 @@ class Scope:
     function_values: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
     literal: bool = False  # inside noEvent()/smooth(): relations are evaluated as written
     depth: int = 0
+    #: The value of a discrete-valued variable (by index) that the translator defines by
+    #: an expression; None where there is none.
+    discrete: Callable[[int], np.ndarray | None] | None = None
 
     def child(self, **changes: Any) -> Scope:
         fields = dict(self.__dict__)
@@ -212,6 +215,10 @@ class ExpressionBuilder:
             return scope.arguments[(int(ref["function"]), int(ref["ordinal"]))]
         if kind == "condition":
             self.unsupported(node, "an event condition (a relation that needs events)")
+        if kind == "discrete_value" and scope.discrete is not None:
+            value = scope.discrete(int(ref))
+            if value is not None:
+                return value
         if kind in ("discrete_value", "discrete_real", "pre_discrete_value"):
             name = self.dae.variables[int(ref)]["name"]
             self.unsupported(node, f"the discrete-time variable '{name}' (needs events)")
@@ -456,6 +463,7 @@ class ExpressionBuilder:
             variables=scope.variables,
             derivatives=scope.derivatives,
             time=scope.time,
+            discrete=scope.discrete,
             arguments={(index, k): a for k, a in enumerate(args)},
             # a function's relations generate no events unless it is annotated
             # GenerateEvents = true (Modelica spec 3.6, section 12.7.3): taken literally

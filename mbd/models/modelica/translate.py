@@ -62,6 +62,11 @@ TIME_STATE = "modelica_time"
 RELATION_PREFIX = "modelica_relation_"
 #: The IR names of the indicators of state relations start with this.
 INDICATOR_PREFIX = "modelica_indicator_"
+#: The hysteresis of a state relation, in its indicator's unit: ``a < b`` turns true
+#: where ``a - b`` crosses ``-HYSTERESIS`` and false where it crosses ``+HYSTERESIS``.
+#: Without it, a relation whose indicator jumps with the mode (the ideal diode's curve
+#: parameter ``s``) can land on the other side after the event and flip back forever.
+HYSTERESIS = 1e-10
 
 _STATE_SELECT = {"Never": "avoid", "Avoid": "avoid", "Default": "default",
                  "Prefer": "prefer", "Always": "prefer"}  # fmt: skip
@@ -135,6 +140,7 @@ class StateRelation:
     ``indicator`` names the variable ``a - b`` added to the component (an output of the
     flattened partition, so that it is a function of the states, inputs, parameters and
     modes).  ``value`` is a guess for ``t = 0``; the initial event iteration decides it.
+    The relation changes at ``a - b = -+HYSTERESIS`` (:data:`HYSTERESIS`), not at zero.
     """
 
     name: str
@@ -144,12 +150,22 @@ class StateRelation:
     text: str
     where: str
 
-    def after(self, z: ca.SX) -> ca.SX:
-        """The relation's value where its indicator is ``z`` (at an event the located
-        crossing lies past zero, so this is its value after the event)."""
-        from mbd.models.modelica.expressions import _RELATIONS
+    def _sign(self) -> float:
+        """+1 for ``a < b`` and ``a <= b`` (true below zero), -1 for ``>`` and ``>=``."""
+        return 1.0 if self.op in ("less", "less_equal") else -1.0
 
-        return ca.if_else(_RELATIONS[self.op](z, 0.0), 1.0, 0.0)
+    def crossing(self, z: ca.SX, m: ca.SX) -> ca.SX:
+        """The zero-crossing function: ``z`` moved by the hysteresis away from the side the
+        relation holds (``m``), so that it crosses zero where the relation must change."""
+        return z + self._sign() * HYSTERESIS * (1.0 - 2.0 * m)
+
+    def after(self, z: ca.SX, m: ca.SX) -> ca.SX:
+        """The relation's value where its indicator is ``z`` and its mode ``m``: it changes
+        only beyond half the hysteresis, so that re-evaluated in the new mode (an ideal
+        diode's ``s`` jumps there) it keeps the value the crossing gave it."""
+        w = self._sign() * z  # the relation holds where w < 0
+        return ca.if_else(m > 0.5, ca.if_else(w > HYSTERESIS / 2, 0.0, 1.0),
+                          ca.if_else(w < -HYSTERESIS / 2, 1.0, 0.0))  # fmt: skip
 
 
 @dataclass
@@ -265,7 +281,9 @@ class _Translator:
         self.decls: dict[int, Any] = {}  # SX hash -> ParameterDecl
         self._evaluating: set[int] = set()
         self._building: set[int] = set()  # parameters whose bindings are being built
-        self.scope = Scope(self.symbols, self.derivatives, self.time)
+        self.scope = Scope(self.symbols, self.derivatives, self.time, discrete=self.discrete)
+        self.discrete_values: dict[int, int] = {}  # variable index -> its value's node
+        self._discrete_built: dict[int, np.ndarray] = {}
 
     # ------------------------------------------------------------ helpers
     def describe(self, node: int) -> str:
@@ -526,8 +544,40 @@ class _Translator:
                         setattr(v, bound, self.numeric(e, int(attrs[bound]), bound))
 
     # ------------------------------------------------------------ equations
+    def discrete(self, index: int) -> np.ndarray | None:
+        """The value of a discrete-valued variable defined by one expression at all times
+        (``off = s < 0``: its relation becomes a mode), built once; None for others."""
+        node = self.discrete_values.get(index)
+        if node is None:
+            return None
+        if index not in self._discrete_built:
+            self._discrete_built[index] = self.builder.build(node, self.scope)
+        return self._discrete_built[index]
+
+    def _always_defined(self, owner: Mapping[str, Any]) -> tuple[int, int] | None:
+        """``(variable, value node)`` of a discrete-value owner that assigns one scalar the
+        same expression at all times (no when, no pre), else None."""
+        targets, branches = owner.get("targets") or [], owner.get("branches") or []
+        if len(targets) != 1 or len(branches) != 1 or owner.get("structure") is not None:
+            return None
+        branch = branches[0]
+        values = branch.get("values") or []
+        if branch.get("activation") != "always" or len(values) != 1:
+            return None
+        index = int(targets[0])
+        if self.dae.dimensions(self.dae.variables[index]):
+            return None
+        return index, int(values[0]["value"])
+
     def refuse_events(self) -> None:
         storage = self.dae.storage
+        for owner in storage.get("discrete_value_owners") or []:
+            defined = self._always_defined(owner)
+            if defined is None:
+                break  # refused below, with its file and line
+            self.discrete_values[defined[0]] = defined[1]
+        else:
+            storage = {k: v for k, v in storage.items() if k != "discrete_value_owners"}
         for key, what in _EVENT_PARTS.items():
             items = storage.get(key) or []
             if items:

@@ -6,8 +6,10 @@ Each example is one test (its id is the class).  The examples that mbd cannot im
 yet are expected failures with their reason, checked: the import must fail with the
 exception and the construct named in :data:`EXPECTED`, so one that starts passing (or
 fails for another reason) fails the suite until the table is updated.  The import turns
-relations of time into time events of :mod:`mbd.events` (:data:`TIME_EVENTS`); state
-events, ``when`` clauses and discrete variables are "not imported yet".
+relations of time into time events of :mod:`mbd.events` (:data:`TIME_EVENTS`) and
+relations of variables into state events; ``when`` clauses, ``pre`` and discrete variables
+other than ``b = relation`` are "not imported yet".  An expected failure may come from the
+import or from the run (:func:`_reproduce` is checked as a whole).
 rumoca parses the library once per process (its session is cached), so the examples
 share that cost.
 """
@@ -22,7 +24,7 @@ import pytest
 from mbd.models.errors import NonlinearLoop
 from mbd.models.modelica import ModelicaSourceError, UnsupportedConstruct, import_class
 from mbd.models.modelica.compare import read_result_csv, read_signal_list, tube_check
-from mbd.simulation import simulate
+from mbd.simulation import SimulationError, simulate
 
 #: The examples mbd cannot reproduce yet: (reason, exception type, a pattern of its message
 #: naming the construct).  Each is checked: the import must fail with that exception and
@@ -42,9 +44,12 @@ EXPECTED: dict[str, Expected] = {
         r"Blocks/Sources.mo:923: .* a discrete-time \(when\) equation",
     ),
     "Modelica.Electrical.Analog.Examples.Rectifier": (
-        "needs state events (not imported yet): the ideal diodes' Boolean `off = s < 0`",
-        UnsupportedConstruct,
-        r"Ideal/IdealDiode.mo:5: .* a discrete-valued variable",
+        "its ideal diodes (`off = s < 0`, s depending on off) are state events now, but the "
+        "event iteration finds no consistent set of diode modes at t = 41.8 ms: a mixed "
+        "system of Booleans and Reals, which needs a combinatorial mode search, not the "
+        "fixed point of mbd.events",
+        SimulationError,
+        r"event iteration at t = 0\.0418\d* s \(modelica_indicator_1\) did not settle",
     ),
     "Modelica.Mechanics.Rotational.Examples.Backlash": (
         "needs state events (not imported yet): ElastoBacklash's `if initial()` and its "
@@ -104,6 +109,8 @@ PASSING = (
 )
 EXAMPLES = (*PASSING, *EXPECTED)
 TUBE = 2e-3
+#: The step-by-step solver of an example with events, where not DOP853 (stiff circuits).
+SOLVER = {"Modelica.Electrical.Analog.Examples.Rectifier": "radau"}
 
 
 def _creation(folder: Path) -> dict[str, float]:
@@ -120,30 +127,23 @@ def test_the_reference_set_is_the_twenty_examples(msl_reference):
     assert found == set(EXAMPLES)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", EXAMPLES)
-def test_example_inside_the_reference_tube(name, msl_path, msl_reference):
-    folder = msl_reference.joinpath(*name.split("."))
+def _reproduce(name: str, msl_path: Path, folder: Path) -> None:
+    """Import, simulate and compare one example; raise where it fails."""
     settings = _creation(folder)
-    if name in EXPECTED:
-        reason, raises, pattern = EXPECTED[name]
-        with pytest.raises(raises, match=pattern):
-            import_class(name, modelica_path=[msl_path])
-        pytest.xfail(reason)
     system = import_class(name, modelica_path=[msl_path])
     assert system.metadata["modelica"]["experiment"].get("StopTime") == settings["StopTime"]
     events = system.continuous.events
-    assert (events is not None) == (name in TIME_EVENTS)
     res = simulate(
         system,
         settings["StopTime"],
         dt=settings["Interval"],
         # CVODES through CasADi reports no events: an error-controlled step-by-step solver
-        method="dop853" if events else "cvodes",
+        method=SOLVER.get(name, "dop853") if events else "cvodes",
         rtol=1e-8,
         atol=1e-10,
     )
-    if events:
+    assert (events is not None and bool(events.time_events)) == (name in TIME_EVENTS)
+    if name in TIME_EVENTS:
         logged = sorted({e.t for e in res.events if e.kind == "time"})
         assert logged == pytest.approx(TIME_EVENTS[name], abs=1e-12)
     ir = {modelica: ir for ir, modelica in system.metadata["paths"].items()}
@@ -152,3 +152,15 @@ def test_example_inside_the_reference_tube(name, msl_path, msl_reference):
     verdicts = [tube_check(s, t_ref, ref[s], res.t, res[ir[s]], TUBE) for s in signals]
     failed = "\n".join(v.line() for v in verdicts if not v.passed)
     assert not failed, f"{name}: signals outside the tube:\n{failed}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_inside_the_reference_tube(name, msl_path, msl_reference):
+    folder = msl_reference.joinpath(*name.split("."))
+    if name in EXPECTED:
+        reason, raises, pattern = EXPECTED[name]
+        with pytest.raises(raises, match=pattern):
+            _reproduce(name, msl_path, folder)
+        pytest.xfail(reason)
+    _reproduce(name, msl_path, folder)
