@@ -189,6 +189,10 @@ class ExpressionBuilder:
             return value_of(float(value))
         if kind == "boolean":
             return value_of(1.0 if value else 0.0)
+        if kind == "enumeration" and isinstance(value, int):
+            # the literal's ordinal (Integer(E.first) = 1, spec 3.6, section 4.9.5.2): an
+            # enumeration parameter is bound to one, so relations of the two fold
+            return value_of(float(value))
         self.unsupported(node, f"a {kind} literal")
         raise AssertionError  # unreachable
 
@@ -415,8 +419,14 @@ class ExpressionBuilder:
             return _from_list([value_of(float(n)) for n in args[0].shape])
         if name in ("promoted_cat1", "cat") and all(a.ndim >= 1 for a in args):
             return np.concatenate(args, axis=0)
-        if name == "promoted_cat2" and all(a.ndim == 2 for a in args):
-            return np.concatenate(args, axis=1)
+        if name == "promoted_cat2" and all(a.ndim <= 2 for a in args):
+            # [a, b]: each argument promoted to a matrix first (a scalar is 1x1, a vector
+            # a column), then concatenated along the rows (spec 3.6, section 10.4.2)
+            cols = [a.reshape(1, 1) if a.ndim == 0 else a.reshape(-1, 1) if a.ndim == 1 else a
+                    for a in args]  # fmt: skip
+            if any(c.shape[0] != cols[0].shape[0] for c in cols):
+                self.unsupported(node, "[a, b] of arguments with different row counts")
+            return np.concatenate(cols, axis=1)
         if name in ("scalar", "vector") and len(args) == 1:
             return value_of(args[0].ravel()[0]) if name == "scalar" else args[0].reshape(-1)
         if name == "transpose" and len(args) == 1 and args[0].ndim == 2:

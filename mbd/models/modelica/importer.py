@@ -166,14 +166,17 @@ def import_class(
 
 def modelica_result(system: System, result, variables: Sequence[str] | None = None):
     """``result`` (a :class:`~mbd.simulation.SimulationResult` of an imported class) with
-    every signal under its Modelica name (``inertia3.w``), Modelica's time state left out
-    (it is the time column); ``variables`` (Modelica names or patterns) chooses columns."""
+    every signal under its Modelica name (``inertia3.w``), Modelica's time state (the time
+    column) and the modes of its relations left out; ``variables`` (Modelica names or
+    patterns) chooses columns."""
     from mbd.simulation import SimulationResult
 
     paths = system.metadata.get("paths", {})
+    events = system.continuous.events if system.continuous is not None else None
+    internal = {TIME_STATE, *(events.mode_names if events is not None else ())}
     signals, units = {}, {}
     for ir, values in result.signals.items():
-        if ir == TIME_STATE:
+        if ir in internal:
             continue
         name = paths.get(ir, ir)
         if variables is not None and not any(name_matches(name, p) for p in variables):
@@ -195,14 +198,17 @@ def experiment_settings(
 ) -> tuple[float | None, dict]:
     """``(stop, simulate options)`` of an imported class: what is given, else its
     ``experiment`` annotation (StopTime, Interval, Tolerance), else the Modelica defaults
-    (StopTime 1 s, 500 intervals, Tolerance 1e-6), integrated by CVODES at that tolerance."""
+    (StopTime 1 s, 500 intervals, Tolerance 1e-6), integrated by CVODES at that tolerance
+    (DOP853 for a model with events, which CVODES cannot locate here)."""
     exp = system.metadata.get("modelica", {}).get("experiment", {})
     stop = stop if stop is not None else float(exp.get("StopTime", 1.0))
     if dt is None:
         dt = float(exp.get("Interval", stop / 500))
-    method = method or "cvodes"
+    # CVODES through CasADi reports no roots: a model with events takes DOP853
+    has_events = system.continuous is not None and system.continuous.has_events
+    method = method or ("dop853" if has_events else "cvodes")
     options: dict = {"dt": dt, "method": method}
-    if method == "cvodes":
+    if method in ("cvodes", "dop853", "rk45", "radau", "bdf", "lsoda"):
         tol = float(exp.get("Tolerance", 1e-6))
         options.update(rtol=tol, atol=tol * 1e-3)
     return stop, options

@@ -22,12 +22,16 @@ What a relation becomes is decided here (:class:`_EventPolicy`):
   instant ``p`` there (Modelica spec 3.6, section 8.5: a relation of ``time`` is a time
   event, and its value changes only at events).  While flattening, the mode is a
   parameter of the component (piecewise constant is what a parameter is to the structural
-  analysis); :func:`mbd.models.modelica.events.with_time_events` turns it into a mode;
+  analysis); :func:`mbd.models.modelica.events.with_events` turns it into a mode;
 - a relation inside ``noEvent()`` or ``smooth()`` is kept as written (Modelica evaluates it
   literally there);
-- any other relation (of states: a state event), ``when`` clauses and discrete variables
-  are refused with the construct, the file and the line: they need state events, which
-  this import does not translate yet.
+- any other relation ``a < b`` (of states or algebraic variables) is a state event: a
+  :class:`StateRelation`, a mode in the same way, with the variable ``a - b`` added as its
+  indicator and a small hysteresis (:data:`HYSTERESIS`);
+- a discrete-valued variable that one expression defines at all times (``off = s < 0``)
+  is that expression; ``when`` clauses, ``pre``, other discrete variables and clocks are
+  refused with the construct, the file and the line: this import does not translate them
+  yet.
 """
 
 from __future__ import annotations
@@ -184,7 +188,8 @@ class Translation:
 
 
 class _EventPolicy:
-    """What relations become without events (see the module docs)."""
+    """What relations become: constants, modes of time or state events (see the module
+    docs)."""
 
     def __init__(self, tr: _Translator) -> None:
         self.tr = tr

@@ -31,12 +31,6 @@ from mbd.simulation import SimulationError, simulate
 #: that construct, so a changed reason fails the suite as a passing example does.
 Expected = tuple[str, type[Exception], str]
 EXPECTED: dict[str, Expected] = {
-    "Modelica.Blocks.Examples.PID_Controller": (
-        "needs events (not imported yet): the Integrator's Boolean local_reset (Continuous.mo:58) "
-        "and the KinematicPTP source's time events",
-        UnsupportedConstruct,
-        r"Blocks/Continuous.mo:58: .* a discrete-valued variable",
-    ),
     "Modelica.Electrical.Analog.Examples.OpAmps.Integrator": (
         "needs events (not imported yet): the Trapezoid source counts its periods in a "
         "when-equation",
@@ -88,8 +82,8 @@ EXPECTED: dict[str, Expected] = {
         r"reference to non-constant variable 's' from a lexically nested class",
     ),
 }
-#: The examples with time events (relations of time in their sources): the instants
-#: at which the run must log one, from the examples' own parameters.
+#: The examples with time events (relations of time and parameters in their sources):
+#: the instants at which the run must log one, from the examples' own parameters.
 TIME_EVENTS: dict[str, tuple[float, ...]] = {
     "Modelica.Electrical.Analog.Examples.CauerLowPassAnalog": (1.0,),  # Step startTime
     "Modelica.Electrical.Analog.Examples.SeriesResonance": (1.0,),  # Ramp duration
@@ -97,6 +91,9 @@ TIME_EVENTS: dict[str, tuple[float, ...]] = {
     # Ramp voltage from 0.2 s for 0.8 s, TorqueStep load at tStep = 1.5 s
     "Modelica.Electrical.Machines.Examples.DCMachines.DCEE_Start": (0.2, 1.0, 1.5),
     "Modelica.Electrical.Machines.Examples.DCMachines.DCPM_Start": (0.2, 1.0, 1.5),
+    # KinematicPTP's startTime; its later switching instants are computed variables in
+    # rumoca's DAE (Ta1, Ta2, Tv, Te), so they are state events, located in time
+    "Modelica.Blocks.Examples.PID_Controller": (0.5,),
 }
 PASSING = (
     *TIME_EVENTS,

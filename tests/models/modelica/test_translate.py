@@ -285,6 +285,17 @@ def test_relations_of_states_are_state_events_located_on_their_indicator(tmp_pat
     np.testing.assert_allclose(res["y"], np.maximum(0.0, 0.5 - x), atol=1e-9)
 
 
+def test_simulate_of_a_class_with_time_events_takes_an_event_solver(tmp_path, capsys):
+    spec, _ = _mo(tmp_path, TIME_EVENTS, "TimeEvents")
+    out = tmp_path / "events.csv"
+    assert main(["simulate", spec, "--out", str(out)]) == 0, capsys.readouterr().err
+    header, units, *rows = out.read_text().splitlines()
+    assert header == "time,x,y,z"  # the relations' modes are no Modelica variables
+    table = np.array([[float(v) for v in r.split(",")] for r in rows])
+    for k, (name, expected) in enumerate(_ramps(table[:, 0], 0.5, 0.75).items(), start=1):
+        np.testing.assert_allclose(table[:, k], expected, atol=1e-5, err_msg=name)  # 1e-6
+
+
 def test_a_component_with_time_events_is_refused_where_events_cannot_go(tmp_path):
     from mbd.models.modelica import import_component
 
