@@ -117,6 +117,9 @@ class RelationPolicy(Protocol):
     def fold(self, expr: ca.SX, node: int, what: str) -> float:
         """The number a parameter expression stands for (its parameters become constants)."""
 
+    def initial(self, node: int) -> ca.SX:
+        """The value of ``initial()``: true while initialising, false after."""
+
 
 @dataclass
 class Scope:
@@ -218,6 +221,10 @@ class ExpressionBuilder:
         if kind == "function_parameter":
             return scope.arguments[(int(ref["function"]), int(ref["ordinal"]))]
         if kind == "condition":
+            conditions = self.dae.storage.get("conditions") or []
+            entry = conditions[int(ref)] if 0 <= int(ref) < len(conditions) else None
+            if isinstance(entry, Mapping) and entry.get("node") == "initial":
+                return value_of(self.policy.initial(node))
             self.unsupported(node, "an event condition (a relation that needs events)")
         if kind == "discrete_value" and scope.discrete is not None:
             value = scope.discrete(int(ref))

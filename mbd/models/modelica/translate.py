@@ -252,6 +252,9 @@ class _EventPolicy:
         self.tr.decided.append(f"{text} = {str(outcome).lower()} for every t >= 0")
         return ca.SX(float(outcome))
 
+    def initial(self, node: int) -> ca.SX:
+        return self.tr.initial_mode(node)
+
     def condition(self, cond: ca.SX, node: int, literal: bool) -> float | None:
         if cond.is_constant():
             return float(float(ca.evalf(cond)) != 0.0)
@@ -282,6 +285,7 @@ class _Translator:
         self.structural: set[int] = set()
         self.mode_syms: set[int] = set()  # SX hashes of the modes of relations
         self.indicator_equations: list[tuple[ca.SX, str]] = []  # z_k = lhs - rhs
+        self._initial: ca.SX | None = None  # the mode of initial(), once used
         self.evaluated: set[int] = set()  # parameters annotated Evaluate = true, and more
         self.decls: dict[int, Any] = {}  # SX hash -> ParameterDecl
         self._evaluating: set[int] = set()
@@ -328,6 +332,20 @@ class _Translator:
         self.mode_syms.add(sym.element_hash())
         self.out.state_relations.append(StateRelation(name, op, indicator, 0.0, text, where))
         return sym
+
+    def initial_mode(self, node: int) -> ca.SX:
+        """``initial()`` as the mode of the relation ``time < 0``: 1 while
+        :func:`mbd.models.flatten` initialises (its parameter value), 0 from the event at
+        ``t = 0`` on (Modelica spec 3.6, section 3.7.4: true during initialisation only)."""
+        if self._initial is None:
+            name = self._relation_name()
+            where = self.dae.node_where(node)
+            self._initial = self.comp.parameter(name, 1.0, "1", f"initial() at {where}",
+                                                tunable=False)  # fmt: skip
+            self.mode_syms.add(self._initial.element_hash())
+            rel = TimeRelation(name, "less", ca.SX(0.0), 1.0, "`initial()`", where, 0.0)
+            self.out.time_relations.append(rel)
+        return self._initial
 
     def time_relation(self, op: str, threshold: ca.SX, p: float, node: int, text: str) -> ca.SX:
         """The mode standing for ``time op threshold`` (``p``: the threshold's value)."""

@@ -32,8 +32,8 @@ from mbd.simulation import SimulationError, simulate
 Expected = tuple[str, type[Exception], str]
 EXPECTED: dict[str, Expected] = {
     "Modelica.Electrical.Analog.Examples.OpAmps.Integrator": (
-        "needs events (not imported yet): the Trapezoid source counts its periods in a "
-        "when-equation",
+        "the Trapezoid source counts its periods in a when-equation with pre() (Sources.mo:921) "
+        "from an initial algorithm; when clauses and pre() are not imported yet",
         UnsupportedConstruct,
         r"Blocks/Sources.mo:923: .* a discrete-time \(when\) equation",
     ),
@@ -44,12 +44,6 @@ EXPECTED: dict[str, Expected] = {
         "fixed point of mbd.events",
         SimulationError,
         r"event iteration at t = 0\.0418\d* s \(modelica_indicator_1\) did not settle",
-    ),
-    "Modelica.Mechanics.Rotational.Examples.Backlash": (
-        "needs state events (not imported yet): ElastoBacklash's `if initial()` and its "
-        "contact relations",
-        UnsupportedConstruct,
-        r"ElastoBacklash.mo:30: an event condition",
     ),
     "Modelica.Electrical.Analog.Examples.Resistor": (
         "a nonlinear algebraic loop (the heated resistor's R_actual(T) i with T from its "
@@ -65,19 +59,20 @@ EXPECTED: dict[str, Expected] = {
     ),
     "Modelica.Mechanics.Rotational.Examples.CoupledClutches": (
         "rumoca 0.10.2 finds it unbalanced after its when-equations (115 equations, 112 "
-        "unknowns); it needs events (not imported yet) as well",
+        "unknowns); its friction elements' when/pre() mode logic is not imported yet either",
         ModelicaSourceError,
         r"unbalanced model: 115 equations, 112 unknowns",
     ),
     "Modelica.Mechanics.Rotational.Examples.Friction": (
         "rumoca 0.10.2 finds it unbalanced after its when-equations (104 equations, 102 "
-        "unknowns); it needs events (not imported yet) as well",
+        "unknowns); its friction elements' when/pre() mode logic is not imported yet either",
         ModelicaSourceError,
         r"unbalanced model: 104 equations, 102 unknowns",
     ),
     "Modelica.Mechanics.Translational.Examples.Friction": (
         "rumoca 0.10.2 refuses a reference to a non-constant variable from a nested class "
-        "(its reading of MLS 5.3.1); it needs events (not imported yet) as well",
+        "(its reading of MLS 5.3.1); its friction's when/pre() mode logic is not imported "
+        "yet either",
         ModelicaSourceError,
         r"reference to non-constant variable 's' from a lexically nested class",
     ),
@@ -95,8 +90,15 @@ TIME_EVENTS: dict[str, tuple[float, ...]] = {
     # rumoca's DAE (Ta1, Ta2, Tv, Te), so they are state events, located in time
     "Modelica.Blocks.Examples.PID_Controller": (0.5,),
 }
+#: The examples with state events (relations of variables, initial()): the fewest state
+#: events their runs log (the first contact of the backlash, PTP's switching instants).
+STATE_EVENTS: dict[str, int] = {
+    "Modelica.Mechanics.Rotational.Examples.Backlash": 1,
+    "Modelica.Blocks.Examples.PID_Controller": 4,
+}
 PASSING = (
     *TIME_EVENTS,
+    "Modelica.Mechanics.Rotational.Examples.Backlash",
     "Modelica.Mechanics.Rotational.Examples.First",
     "Modelica.Mechanics.Rotational.Examples.FirstGrounded",
     "Modelica.Mechanics.Translational.Examples.Accelerate",
@@ -139,10 +141,11 @@ def _reproduce(name: str, msl_path: Path, folder: Path) -> None:
         rtol=1e-8,
         atol=1e-10,
     )
-    assert (events is not None and bool(events.time_events)) == (name in TIME_EVENTS)
-    if name in TIME_EVENTS:
-        logged = sorted({e.t for e in res.events if e.kind == "time"})
-        assert logged == pytest.approx(TIME_EVENTS[name], abs=1e-12)
+    assert events is not None or name not in (*TIME_EVENTS, *STATE_EVENTS)
+    logged = sorted({e.t for e in res.events if e.kind == "time"})
+    assert logged == pytest.approx(TIME_EVENTS.get(name, ()), abs=1e-12)
+    if name in STATE_EVENTS:
+        assert sum(e.kind == "state" for e in res.events) >= STATE_EVENTS[name]
     ir = {modelica: ir for ir, modelica in system.metadata["paths"].items()}
     t_ref, ref = read_result_csv(folder / f"{name.rsplit('.', 1)[-1]}.csv")
     signals = read_signal_list(folder / "comparisonSignals.txt")

@@ -285,6 +285,29 @@ def test_relations_of_states_are_state_events_located_on_their_indicator(tmp_pat
     np.testing.assert_allclose(res["y"], np.maximum(0.0, 0.5 - x), atol=1e-9)
 
 
+INITIAL = """\
+model Initial
+  Real x;
+  Real y;
+initial equation
+  y = 3;
+equation
+  y = if initial() then x else 2 * x;
+  der(x) = -y;
+end Initial;
+"""
+
+
+def test_initial_is_true_while_initialising_and_false_after(tmp_path):
+    """Initialised with y = x (x(0) = 3; 1.5 if initial() were false), then der(x) = -2 x."""
+    spec, _ = _mo(tmp_path, INITIAL, "Initial")
+    sys_ = import_class(spec)
+    assert sys_.continuous.x0[0] == pytest.approx(3.0, rel=1e-12)
+    res = simulate(sys_, 1.0, dt=0.01, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(res["x"], 3.0 * np.exp(-2.0 * res.t), rtol=1e-8)
+    assert res["y"][1:] == pytest.approx(2 * res["x"][1:], rel=1e-12)
+
+
 def test_simulate_of_a_class_with_time_events_takes_an_event_solver(tmp_path, capsys):
     spec, _ = _mo(tmp_path, TIME_EVENTS, "TimeEvents")
     out = tmp_path / "events.csv"
