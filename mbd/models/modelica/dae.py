@@ -179,7 +179,9 @@ class DaeDocument:
         if entry is None:
             return b""
         data = (entry[1] or "").encode()
-        start = int(span.get("end", 0))
+        start = span.get("end")
+        if not isinstance(start, int) or start < 0:
+            return b""
         in_string = escaped = False
         for k in range(start, min(len(data), start + MAX_DECLARATION_TAIL)):
             c = data[k]

@@ -580,17 +580,22 @@ class _Translator:
     def _always_defined(self, owner: Mapping[str, Any]) -> tuple[int, int] | None:
         """``(variable, value node)`` of a discrete-value owner that assigns one scalar the
         same expression at all times (no when, no pre), else None."""
+        if not isinstance(owner, Mapping):
+            return None
         targets, branches = owner.get("targets") or [], owner.get("branches") or []
         if len(targets) != 1 or len(branches) != 1 or owner.get("structure") is not None:
             return None
-        branch = branches[0]
+        branch = branches[0] if isinstance(branches[0], Mapping) else {}
         values = branch.get("values") or []
         if branch.get("activation") != "always" or len(values) != 1:
             return None
-        index = int(targets[0])
-        if self.dae.dimensions(self.dae.variables[index]):
+        index = targets[0]
+        value = values[0].get("value") if isinstance(values[0], Mapping) else None
+        if not (isinstance(index, int) and 0 <= index < len(self.dae.variables)):
             return None
-        return index, int(values[0]["value"])
+        if not isinstance(value, int) or self.dae.dimensions(self.dae.variables[index]):
+            return None
+        return index, value
 
     def refuse_events(self) -> None:
         storage = self.dae.storage

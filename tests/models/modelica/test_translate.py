@@ -285,6 +285,33 @@ def test_relations_of_states_are_state_events_located_on_their_indicator(tmp_pat
     np.testing.assert_allclose(res["y"], np.maximum(0.0, 0.5 - x), atol=1e-9)
 
 
+STRAY = """\
+model Stray
+  model Coil
+    parameter Real sigma = 0 "stray fraction";
+    final parameter Real Ls = sigma "stray inductance" annotation(Evaluate = true);
+    Real i(start = 1, fixed = true);
+    Real w;
+  equation
+    Ls * der(w) + w = i;
+    der(i) = -i;
+  end Coil;
+  Coil coil;
+end Stray;
+"""
+
+
+def test_an_evaluated_zero_removes_its_derivative_before_the_structural_analysis(tmp_path):
+    """rumoca drops `annotation(Evaluate = true)`; read from the source, Ls = 0 (and sigma,
+    which it reads) become constants, so `0 der(w) + w = i` makes w algebraic: w = i."""
+    spec, _ = _mo(tmp_path, STRAY, "Stray")
+    sys_ = import_class(spec)
+    assert list(sys_.continuous.state_names) == ["coil_i"]
+    assert sys_.metadata["modelica"]["constants"] == {"coil.Ls": 0.0, "coil.sigma": 0.0}
+    res = simulate(sys_, 1.0, dt=0.01, method="cvodes", rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(res["coil_w"], np.exp(-res.t), rtol=1e-7)
+
+
 INITIAL = """\
 model Initial
   Real x;
