@@ -215,8 +215,9 @@ class _EventPolicy:
         if op not in ("less", "less_equal", "greater", "greater_equal"):
             raise UnsupportedConstruct(
                 f"{self.tr.dae.node_where(node)}: the relation {text} in class "
-                f"{self.tr.dae.class_name} compares Reals for equality outside noEvent, "
-                f"which Modelica does not allow (spec 3.6, section 3.5)"
+                f"{self.tr.dae.class_name} tests variables for (in)equality, which has no "
+                f"zero crossing to locate as a state event; mbd's Modelica import refuses it "
+                f"(Modelica allows it on Reals inside noEvent only, spec 3.6, section 3.5)"
             )
         return self.tr.state_relation(op, lhs, rhs, node, text)
 
