@@ -12,9 +12,11 @@ Two integrators for the continuous partition:
 The discrete partition (if any) is updated every ``Ts``; its outputs are held between
 samples.  At a sample instant ``t_k`` the plant outputs are evaluated with the previously
 held controller outputs, then ``y_k = G(z_k, u_k)`` and ``z_(k+1) = F(z_k, u_k)``; the
-recorded ``z`` at ``t_k`` is ``z_k`` (the state that produced ``y_k``).  The controller
-step is guarded as the generated code's is (:mod:`mbd.guard`): non-finite inputs are
-replaced, out-of-range ones clamped, non-finite outputs and updates not used.
+recorded ``z`` at ``t_k`` is ``z_k`` (the state that produced ``y_k``).  A multi-rate
+partition (:class:`~mbd.system.RateGroup`) is stepped every base period ``Ts``, and at each
+tick only the groups due take their rows of ``G`` and ``F``.  The controller step is
+guarded as the generated code's is (:mod:`mbd.guard`): non-finite inputs are replaced,
+out-of-range ones clamped, non-finite outputs and updates not used.
 
 Inputs are given by name as a number, a callable ``u(t)`` (scalar), or a time series
 ``(t_array, value_array)`` (linear interpolation, held beyond its ends).  An input not
@@ -141,14 +143,31 @@ class ModelController:
     def reset(self, z0: np.ndarray, p: np.ndarray) -> None:
         self.z, self.p = np.asarray(z0, dtype=float), np.asarray(p, dtype=float)
         self.guard = StepGuard.of(self.disc)
+        self.tick = 0
+        self.y = np.array([s.start for s in self.disc.outputs], dtype=float)
+        self.ran: tuple[str, ...] = ()  # the rate groups of the last step
 
     def step(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z_k = self.z
         u = self.guard.inputs(u)
         y = np.asarray(self.disc.G(z_k, u, self.p), dtype=float).ravel()
         z_next = np.asarray(self.disc.F(z_k, u, self.p), dtype=float).ravel()
-        self.z = self.guard.state(z_k, z_next)
-        return z_k, self.guard.outputs(y)
+        if not self.disc.multirate:
+            self.z = self.guard.state(z_k, z_next)
+            return z_k, self.guard.outputs(y)
+        # the full G and F are the reference; each due group takes its rows, the others
+        # hold theirs (mbd.system.RateGroup); the guard judges each group's update alone
+        due = [g for g in self.disc.groups if g.due(self.tick)]
+        held, z = self.y.copy(), z_k.copy()
+        for g in due:
+            rows = self.disc.output_rows(g)
+            held[rows] = y[rows]
+            rows = self.disc.state_rows(g)
+            z[rows] = self.guard.state(z_k[rows], z_next[rows])
+        self.y = self.guard.outputs(held)
+        self.z, self.ran = z, tuple(g.name for g in due)
+        self.tick = (self.tick + 1) % self.disc.hyperperiod
+        return z_k, self.y
 
 
 def input_function(name: str, spec: InputSpec) -> Callable[[float], float]:

@@ -4,7 +4,9 @@ A :class:`System` has up to two partitions that exchange signals by name:
 
 - :class:`Continuous` (the plant): ``x' = f(x, u, p)``, ``y = g(x, u, p)``;
 - :class:`Discrete` (the controller), sampled every ``Ts`` seconds:
-  ``z+ = F(z, u, p)``, ``y = G(z, u, p)``.
+  ``z+ = F(z, u, p)``, ``y = G(z, u, p)``; a multi-rate controller splits its states and
+  outputs into :class:`RateGroup` s, each due every ``every`` base ticks from tick
+  ``offset``.
 
 Every partition input names either an external input of the system or an output of the
 other partition; that name is the wire.  Discrete outputs are held between samples
@@ -48,6 +50,7 @@ __all__ = [
     "Discrete",
     "ModelError",
     "Parameter",
+    "RateGroup",
     "Requirements",
     "Signal",
     "System",
@@ -294,13 +297,169 @@ class Continuous(_Partition):
         return cls(_signals(states), _signals(inputs), _signals(outputs), f, g)
 
 
+#: Largest hyperperiod (least common multiple of the groups' ``every``) in base ticks: the
+#: generated C counts ticks modulo it in an ``unsigned long``, 32 bits on some targets.
+MAX_HYPERPERIOD = 2**31 - 1
+
+
+@dataclass(frozen=True)
+class RateGroup:
+    """One rate group of a multi-rate :class:`Discrete` partition.
+
+    The group is due at base tick ``k`` (time ``k Ts``) when ``k mod every == offset``:
+    its period is ``every * Ts``, its first run at ``offset * Ts``.  At a tick the outputs
+    it lists take their rows of ``G(z_k, u_k, p)`` and the states it lists their rows of
+    ``F(z_k, u_k, p)``; the rows of groups not due are held.  Every due group reads the
+    same ``z_k`` and ``u_k`` (all outputs are computed before any state is updated, as in
+    Simulink's single-tasking mode), so a signal passes from one group to another through
+    a state, one period of the writing group late: a deterministic rate transition.
+    """
+
+    name: str
+    every: int = 1
+    offset: int = 0
+    states: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise InconsistentSystem(f"rate group {self.name!r}: the name must be a C identifier")
+        where = f"rate group '{self.name}'"
+        for key in ("every", "offset"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise InconsistentSystem(f"{where}: {key} = {v!r} is not a whole number of ticks")
+        if not 1 <= self.every <= MAX_HYPERPERIOD:
+            raise InconsistentSystem(
+                f"{where}: every = {self.every} base ticks; a period is 1 to "
+                f"{MAX_HYPERPERIOD} base periods Ts"
+            )
+        if not 0 <= self.offset < self.every:
+            raise InconsistentSystem(
+                f"{where}: offset = {self.offset} ticks must lie in [0, every = {self.every})"
+            )
+        for key in ("states", "outputs"):
+            items = getattr(self, key)
+            if isinstance(items, str) or not all(isinstance(n, str) for n in items):
+                raise InconsistentSystem(f"{where}: {key} must be a list of signal names")
+            object.__setattr__(self, key, tuple(items))
+
+    def due(self, tick: int) -> bool:
+        """Whether the group runs at base tick ``tick``."""
+        return tick % self.every == self.offset
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "every": self.every,
+            "offset": self.offset,
+            "states": list(self.states),
+            "outputs": list(self.outputs),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> RateGroup:
+        if not isinstance(d, Mapping):
+            raise InconsistentSystem(f"rate group {d!r} is not an object")
+        unknown = set(d) - {"name", "every", "offset", "states", "outputs"}
+        if unknown:
+            raise InconsistentSystem(
+                f"rate group {d.get('name')!r}: unknown keys {sorted(unknown)}"
+            )
+        return cls(**d)
+
+
 @dataclass(frozen=True)
 class Discrete(_Partition):
-    """The discrete partition, period ``Ts``: ``F(z, u, p) -> z+`` and ``G(z, u, p) -> y``."""
+    """The discrete partition, period ``Ts``: ``F(z, u, p) -> z+`` and ``G(z, u, p) -> y``.
+
+    ``rates`` (:class:`RateGroup`) make it multi-rate: ``Ts`` is then the base period and
+    every state and output belongs to exactly one group.  Without ``rates`` every state
+    and output is updated at every tick (one implicit group).
+    """
 
     Ts: float = 0.0
     F: ca.Function = field(repr=False, default=None)
     G: ca.Function = field(repr=False, default=None)
+    rates: tuple[RateGroup, ...] = ()
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if isinstance(self.rates, (str, RateGroup)):
+            raise InconsistentSystem("discrete partition: rates must be a list of RateGroup")
+        object.__setattr__(self, "rates", tuple(self.rates))
+        for g in self.rates:
+            if not isinstance(g, RateGroup):
+                raise InconsistentSystem(f"discrete partition: {g!r} is not a RateGroup")
+
+    @property
+    def multirate(self) -> bool:
+        """Whether the partition has rate groups."""
+        return bool(self.rates)
+
+    @property
+    def groups(self) -> tuple[RateGroup, ...]:
+        """The rate groups, rate-monotonic: shortest period first, then declaration order.
+
+        A single-rate partition has one group ``base`` that owns every state and output.
+        """
+        if not self.rates:
+            return (RateGroup("base", 1, 0, self.state_names, self.output_names),)
+        return tuple(sorted(self.rates, key=lambda g: g.every))  # sorted() is stable
+
+    @property
+    def hyperperiod(self) -> int:
+        """The least common multiple of the groups' ``every``: the schedule's repeat, in ticks."""
+        return math.lcm(*(g.every for g in self.groups))
+
+    def state_rows(self, group: RateGroup) -> list[int]:
+        """Indices of ``group``'s states in the state vector."""
+        return [self.state_names.index(n) for n in group.states]
+
+    def output_rows(self, group: RateGroup) -> list[int]:
+        """Indices of ``group``'s outputs in the output vector."""
+        return [self.output_names.index(n) for n in group.outputs]
+
+    def check_rates(self, where: str) -> None:
+        """Each state and output in exactly one group; names and hyperperiod in range."""
+        if not self.rates:
+            return
+        names = [g.name for g in self.rates]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise InconsistentSystem(f"{where}: rate group '{dup[0]}' is declared twice")
+        for g in self.rates:
+            if not g.states and not g.outputs:
+                raise InconsistentSystem(
+                    f"{where}: rate group '{g.name}' updates no state and produces no output"
+                )
+        for kind, declared in (("state", self.state_names), ("output", self.output_names)):
+            owner: dict[str, str] = {}
+            for g in self.rates:
+                for n in getattr(g, kind + "s"):
+                    if n not in declared:
+                        raise InconsistentSystem(
+                            f"{where}: rate group '{g.name}' lists {kind} '{n}', which the "
+                            f"discrete partition does not have; its {kind}s are: "
+                            f"{', '.join(declared) or '(none)'}"
+                        )
+                    if n in owner:
+                        raise InconsistentSystem(
+                            f"{where}: {kind} '{n}' belongs to rate groups '{owner[n]}' and "
+                            f"'{g.name}'; give it to one"
+                        )
+                    owner[n] = g.name
+            missing = [n for n in declared if n not in owner]
+            if missing:
+                raise InconsistentSystem(
+                    f"{where}: {kind} '{missing[0]}' belongs to no rate group; every {kind} "
+                    "of a multi-rate controller is updated by exactly one group"
+                )
+        if self.hyperperiod > MAX_HYPERPERIOD:
+            raise InconsistentSystem(
+                f"{where}: the rate groups repeat every {self.hyperperiod} ticks, more than "
+                f"{MAX_HYPERPERIOD}; choose periods with a smaller common multiple"
+            )
 
     @classmethod
     def from_sx(
@@ -315,18 +474,29 @@ class Discrete(_Partition):
         p: Any,
         z_next: Any,
         y: Any,
+        rates: Sequence[RateGroup] = (),
     ) -> Discrete:
-        """Build from CasADi SX symbols ``z, u, p`` and expressions ``z_next, y``."""
+        """Build from CasADi SX symbols ``z, u, p`` and expressions ``z_next, y``.
+
+        ``rates`` make the partition multi-rate (``Ts`` is the base period); each group's
+        ``z_next`` rows are its states' values after one of its own periods.
+        """
         z, u, p, z_next, y = map(_vec, (z, u, p, z_next, y))
         F = ca.Function("F", [z, u, p], [z_next], ["z", "u", "p"], ["z_next"], {"cse": True})
         G = ca.Function("G", [z, u, p], [y], ["z", "u", "p"], ["y"], {"cse": True})
-        return cls(_signals(states), _signals(inputs), _signals(outputs), Ts, F, G)
+        return cls(_signals(states), _signals(inputs), _signals(outputs), Ts, F, G, tuple(rates))
 
 
 def _events_from_dict(d: Mapping[str, Any]) -> Any:
     from mbd.events import Events  # mbd.events builds on this module
 
     return Events.from_dict(d)
+
+
+def _rates_from_json(items: Any) -> tuple[RateGroup, ...]:
+    if not isinstance(items, list):
+        raise InconsistentSystem("discrete partition: 'rates' must be a list of rate groups")
+    return tuple(RateGroup.from_dict(g) for g in items)
 
 
 def _rebuild(fields: dict[str, Any]) -> System:
@@ -652,6 +822,8 @@ class System:
                 events.check(part, [p.name for p in self.parameters], where)
         if self.discrete is not None and not self.discrete.Ts > 0:
             raise InconsistentSystem(f"{where}: discrete sample period Ts must be > 0")
+        if self.discrete is not None:
+            self.discrete.check_rates(where)
         external = [s.name for s in self.inputs]
         for name in self.metadata.stimuli:
             if name not in external:
@@ -754,6 +926,8 @@ class System:
             }
             if isinstance(part, Discrete):
                 d["Ts"] = part.Ts
+                if part.rates:  # absent when single-rate: same JSON, same hash
+                    d["rates"] = [g.to_dict() for g in part.rates]
             for fn in funcs:
                 d[fn] = getattr(part, fn).serialize()
             if getattr(part, "events", None) is not None:  # absent without events: same hash
@@ -805,6 +979,7 @@ class System:
                 float(c["Ts"]),
                 ca.Function.deserialize(c["F"]),
                 ca.Function.deserialize(c["G"]),
+                _rates_from_json(c.get("rates", [])),
             )
         return cls(
             d["name"],
@@ -834,6 +1009,10 @@ class System:
             parts.append(f"{len(self.continuous.states)} states")
         if self.discrete:
             parts.append(f"{len(self.discrete.states)} discrete states @ Ts={self.discrete.Ts}")
+            if self.discrete.rates:
+                parts.append(
+                    "rate groups " + ", ".join(f"{g.name}/{g.every}" for g in self.discrete.groups)
+                )
         return (
             f"System({self.name!r}: {', '.join(parts)}, {len(self.inputs)} inputs, "
             f"{len(self.outputs)} outputs, {len(self.parameters)} parameters)"

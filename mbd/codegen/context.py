@@ -62,6 +62,8 @@ def controller_partition(system: System, part: str = "controller") -> Discrete:
         check_unique([s.name for s in sigs], f"controller {label}", owner)
     for s in disc.states:
         check_printable(s.name, "discrete state", owner)
+    for g in disc.rates:  # they name the kernels and step functions of the groups
+        check_c_identifier(g.name, "rate group", owner, reserved=macros)
     for p in system.parameters:
         if p.tunable:
             check_c_identifier(p.name, "tunable parameter", owner, reserved=macros)
@@ -96,12 +98,27 @@ def controller_functions(system: System, part: str = "controller") -> dict[str, 
     index = {p.name: i for i, p in enumerate(tunable)}
     full = [pt[index[p.name]] if p.tunable else ca.SX(p.value) for p in system.parameters]
     p_full = ca.vertcat(*full) if full else ca.SX(0, 1)
-    outs, names = [disc.G(z, u, p_full)], ["y"]
+    y, z_next = disc.G(z, u, p_full), disc.F(z, u, p_full)
+    if disc.multirate:
+        # one kernel per rate group: its output and state rows of G and F, nothing else
+        # (CasADi keeps only the operations those rows depend on)
+        kernels = {}
+        for g in disc.groups:
+            name = f"{system.name}_GF_{g.name}"
+            outs = [_rows(y, disc.output_rows(g)), _rows(z_next, disc.state_rows(g))]
+            kernels[name] = ca.Function(name, [z, u, pt], outs, ["z", "u", "p"], ["y", "z_next"])
+        return kernels
+    outs, names = [y], ["y"]
     if disc.states:
-        outs.append(disc.F(z, u, p_full))
+        outs.append(z_next)
         names.append("z_next")
     name = f"{system.name}_GF"
     return {name: ca.Function(name, [z, u, pt], outs, ["z", "u", "p"], names)}
+
+
+def _rows(v: ca.SX, rows: list[int]) -> ca.SX:
+    """The entries ``rows`` of the column ``v`` (an empty column for no rows)."""
+    return ca.vertcat(*[v[i] for i in rows]) if rows else ca.SX(0, 1)
 
 
 _SZ = re.compile(r"#define (\w+)_SZ_(ARG|RES|IW|W) (\d+)")
@@ -145,8 +162,13 @@ def controller_context(
     disc = controller_partition(system, part)
     name = system.name
     sizes = kernel_sizes(kernels_header)
-    kern = {"GF": f"{name}_GF", "outputs": ["y", "z_next"] if disc.states else ["y"]}
-    work = {k: sizes[kern["GF"]][k] for k in ("arg", "res", "iw", "w")}
+    rates = _rate_groups(system, disc)
+    if rates:
+        kern = {"GF": None, "outputs": ["y", "z_next"]}
+        work = {k: max(sizes[g["kernel"]][k] for g in rates) for k in ("arg", "res", "iw", "w")}
+    else:
+        kern = {"GF": f"{name}_GF", "outputs": ["y", "z_next"] if disc.states else ["y"]}
+        work = {k: sizes[kern["GF"]][k] for k in ("arg", "res", "iw", "w")}
     every = [
         {
             "p_index": j,
@@ -189,24 +211,52 @@ def controller_context(
         "params": params,
         "constants": constants,
         "kernels": {"basename": f"{name}_kernels", **kern, "work": work},
-        "memory": _memory(n, work),
+        "rates": rates,
+        "hyperperiod": disc.hyperperiod,
+        "memory": _memory(n, work, rates),
     }
 
 
-def _memory(n: dict[str, int], work: dict[str, int]) -> dict[str, Any]:
+def _rate_groups(system: System, disc: Discrete) -> list[dict[str, Any]]:
+    """The rate groups of a multi-rate controller, rate-monotonic (none when single-rate):
+    name, index, period in ticks and seconds, offset, kernel, and the rows it owns as
+    ``(row in the partition, row in the kernel's result)``."""
+    if not disc.multirate:
+        return []
+    return [
+        {
+            "index": i,
+            "name": g.name,
+            "every": g.every,
+            "offset": g.offset,
+            "period": _num(g.every * disc.Ts),
+            "kernel": f"{system.name}_GF_{g.name}",
+            "outputs": [{"index": r, "row": j} for j, r in enumerate(disc.output_rows(g))],
+            "states": [{"index": r, "row": j} for j, r in enumerate(disc.state_rows(g))],
+        }
+        for i, g in enumerate(disc.groups)
+    ]
+
+
+def _memory(
+    n: dict[str, int], work: dict[str, int], rates: list[dict[str, Any]] | None = None
+) -> dict[str, Any]:
     """Bytes of ``<model>_t`` on an LP64 target with ``casadi_real = double``.
 
     Every array has at least one element (C99 has no empty arrays or structs); the layout
     is that of ``model.in.h``: parameters, states, the guard's counters, then the kernel
-    work struct.
+    work struct; a multi-rate controller adds its held outputs and tick counter, and the
+    kernels' group-sized results.
     """
     r, ptr, i = _LP64["real"], _LP64["pointer"], _LP64["int"]
     params = r * max(1, n["params"])
     states = r * max(1, n["states"])
     guard = _LP64["long"] * _GUARD_COUNTERS
-    buffers = r * sum(
-        max(1, k) for k in (n["states"], n["inputs"], n["params"], n["outputs"], n["states"])
-    )
+    counts = [n["states"], n["inputs"], n["params"], n["outputs"], n["states"]]
+    if rates:
+        states += r * max(1, n["outputs"]) + _LP64["long"]  # held outputs, tick
+        counts += [max(len(g["outputs"]) for g in rates), max(len(g["states"]) for g in rates)]
+    buffers = r * sum(max(1, k) for k in counts)
     tables = ptr * (max(1, work["arg"]) + max(1, work["res"]))
     kernel = r * max(1, work["w"]) + i * max(1, work["iw"])
     work_bytes = -(-(buffers + tables + kernel) // r) * r  # the struct is padded to doubles

@@ -35,6 +35,11 @@ const char *const {{ M }}_{{ kind }}_names[] = {
 {% for s in states %}
     m->z[{{ s.index }}] = {{ s.start | c_double }}; /* {{ s.name | c_comment }} */
 {% endfor %}
+{% if rates %}
+{% for s in outputs %}
+    m->y[{{ s.index }}] = {{ s.start | c_double }}; /* {{ s.name | c_comment }}, until its group runs */
+{% endfor %}
+{% endif %}
 }
 
 {% if inputs %}
@@ -50,6 +55,106 @@ const char *const {{ M }}_{{ kind }}_names[] = {
 
 {% endif %}
 {% macro bound(x, missing) %}{{ missing if x is none else x | c_double }}{% endmacro %}
+{% if rates %}
+const {{ M }}_rate_group_t {{ M }}_rate_groups[] = {
+{% for g in rates %}
+    { {{ g.name | c_string }}, {{ g.every }}ul, {{ g.offset }}ul, {{ g.period | c_double }} },
+{% endfor %}
+};
+
+{{ c_prototype("void " ~ M ~ "_step_begin", [M ~ "_t *m", "const " ~ M ~ "_inputs_t *u"], "") }}
+{
+    {{ M }}_work_t *k = &m->work;
+
+{% for s in states %}
+    k->z[{{ s.index }}] = (casadi_real)m->z[{{ s.index }}]; /* {{ s.name | c_comment }} */
+{% endfor %}
+{% for s in inputs %}
+{% set call = "guard_input(u->" ~ s.name ~ ", " ~ bound(s.min, "-HUGE_VAL") ~ ", " ~ bound(s.max, "HUGE_VAL") ~ ", " ~ (s.fallback | c_double) ~ ", &m->guard);" %}
+{% set head = "    k->u[" ~ s.index ~ "] = (casadi_real)" %}
+{% if (head ~ call) | length <= 96 %}
+{{ head ~ call }}
+{% else %}
+{{ head }}
+        {{ call }}
+{% endif %}
+{% else %}
+    (void)u;
+{% endfor %}
+{% for p in params %}
+    k->p[{{ p.index }}] = (casadi_real)m->params.{{ p.name }};
+{% endfor %}
+    k->arg[0] = k->z;
+    k->arg[1] = k->u;
+    k->arg[2] = k->p;
+    k->res[0] = k->yg;
+    k->res[1] = k->zg;
+}
+
+{{ c_prototype("int " ~ M ~ "_group_due", ["const " ~ M ~ "_t *m", "int group"], "") }}
+{
+    const {{ M }}_rate_group_t *g;
+
+    if (group < 0 || group >= {{ U }}_N_GROUPS) {
+        return 0;
+    }
+    g = &{{ M }}_rate_groups[group];
+    return m->tick % g->every == g->offset;
+}
+
+{{ c_prototype("void " ~ M ~ "_step_group", [M ~ "_t *m", "int group"], "") }}
+{
+    {{ M }}_work_t *k = &m->work;
+
+    /* Each kernel reads k->z and k->u, taken at the tick's start, and writes only its
+     * group's rows: the groups of one tick may run in any order. */
+    switch (group) {
+{% for g in rates %}
+    case {{ U }}_GROUP_{{ g.name | upper }}: /* every {{ g.every }} tick{{ "s" if g.every > 1 }} from tick {{ g.offset }} */
+        (void){{ g.kernel }}(k->arg, k->res, k->iw, k->w, 0);
+{% for o in g.outputs %}
+{% set s = outputs[o.index] %}
+        m->y[{{ s.index }}] = guard_output((double)k->yg[{{ o.row }}], {{ ((s.safe if s.safe is not none else 0.0) | c_double) }}, &m->guard); /* {{ s.name | c_comment }} */
+{% endfor %}
+{% if g.states %}
+        if (all_finite(k->zg, {{ g.states | length }})) {
+{% for r in g.states %}
+            m->z[{{ r.index }}] = (double)k->zg[{{ r.row }}]; /* {{ states[r.index].name | c_comment }} */
+{% endfor %}
+        } else {
+            m->guard.states_held++; /* a non-finite update never becomes the state */
+        }
+{% endif %}
+        break;
+{% endfor %}
+    default:
+        break;
+    }
+}
+
+{{ c_prototype("void " ~ M ~ "_step_end", [M ~ "_t *m", M ~ "_outputs_t *y"], "") }}
+{
+{% for s in outputs %}
+    y->{{ s.name }} = m->y[{{ s.index }}];
+{% else %}
+    (void)y;
+{% endfor %}
+    m->tick = (m->tick + 1ul) % {{ U }}_HYPERPERIOD;
+}
+
+{{ c_prototype("void " ~ M ~ "_step", [M ~ "_t *m", "const " ~ M ~ "_inputs_t *u", M ~ "_outputs_t *y"], "") }}
+{
+    int group;
+
+    {{ M }}_step_begin(m, u);
+    for (group = 0; group < {{ U }}_N_GROUPS; ++group) {
+        if ({{ M }}_group_due(m, group)) {
+            {{ M }}_step_group(m, group);
+        }
+    }
+    {{ M }}_step_end(m, y);
+}
+{% else %}
 {{ c_prototype("void " ~ M ~ "_step", [M ~ "_t *m", "const " ~ M ~ "_inputs_t *u", M ~ "_outputs_t *y"], "") }}
 {
     {{ M }}_work_t *k = &m->work;
@@ -105,6 +210,7 @@ const char *const {{ M }}_{{ kind }}_names[] = {
     }
 {% endif %}
 }
+{% endif %}
 
 {{ c_prototype("void " ~ M ~ "_terminate", [M ~ "_t *m"], "") }}
 {

@@ -24,6 +24,21 @@
  * keeps its value).  So no non-finite value reaches the state, nor an input outside
  * its declared range; each replacement is counted in the instance's guard counters.
  * With finite inputs inside their ranges the guard changes nothing.
+{% if rates %}
+ *
+ * The controller is multi-rate: {{ U }}_TS is its base period, and each step (one
+ * base tick) runs the rate groups due at that tick, rate-monotonic (shortest period
+ * first).  A group is due when tick mod every == offset; it writes its outputs and
+ * states only, the others hold theirs.  Every group of a tick reads the states and
+ * inputs as they were at the tick's start, so the order of the groups changes no
+ * value (mbd.system.RateGroup):
+{% for g in rates %}
+ *   {{ g.index }} {{ g.name }}: every {{ g.every }} tick{{ "s" if g.every > 1 }} ({{ g.period | c_double }} s) from tick {{ g.offset }}
+{% endfor %}
+ * A caller that times the groups (the real-time target) steps them one by one:
+ * _step_begin(), then _step_group() for each group that _group_due(), then
+ * _step_end(); {{ M }}_step() is that sequence.
+{% endif %}
  *
  * Nothing reachable from the step function allocates, frees or prints: all memory
  * is inside {{ M }}_t.
@@ -52,6 +67,21 @@ extern "C" {
 #define {{ U }}_N_OUTPUTS {{ n.outputs }}
 #define {{ U }}_N_STATES {{ n.states }}
 #define {{ U }}_N_PARAMS {{ n.params }}
+{% if rates %}
+#define {{ U }}_N_GROUPS {{ rates | length }} /* rate groups, rate-monotonic */
+#define {{ U }}_HYPERPERIOD {{ hyperperiod }}ul /* ticks after which the schedule repeats */
+{% for g in rates %}
+#define {{ U }}_GROUP_{{ g.name | upper }} {{ g.index }}
+{% endfor %}
+
+/* One rate group: due at the ticks where tick mod every == offset. */
+typedef struct {
+    const char *name;
+    unsigned long every;  /* period in base ticks */
+    unsigned long offset; /* first tick */
+    double period;        /* every * {{ U }}_TS [s] */
+} {{ M }}_rate_group_t;
+{% endif %}
 
 {% macro members(items, empty, with_value=false) %}
 {% for s in items %}
@@ -90,6 +120,10 @@ typedef struct {
     casadi_real p[{{ [n.params, 1] | max }}]; /* tunable parameters */
     casadi_real y[{{ [n.outputs, 1] | max }}]; /* outputs */
     casadi_real z_next[{{ [n.states, 1] | max }}]; /* updated states */
+{% if rates %}
+    casadi_real yg[{{ [rates | map(attribute="outputs") | map("length") | max, 1] | max }}]; /* a group's outputs */
+    casadi_real zg[{{ [rates | map(attribute="states") | map("length") | max, 1] | max }}]; /* a group's updated states */
+{% endif %}
     casadi_real w[{{ [kernels.work.w, 1] | max }}]; /* kernel scratch */
     const casadi_real *arg[{{ [kernels.work.arg, 1] | max }}]; /* kernel arguments */
     casadi_real *res[{{ [kernels.work.res, 1] | max }}]; /* kernel results */
@@ -116,6 +150,10 @@ typedef struct {
     double z[1]; /* no states: C99 needs one element */
 {% endif %}
     {{ M }}_guard_t guard;
+{% if rates %}
+    double y[{{ [n.outputs, 1] | max }}]; /* outputs, held between their group's ticks */
+    unsigned long tick; /* base ticks since init, modulo {{ U }}_HYPERPERIOD */
+{% endif %}
     {{ M }}_work_t work;
 } {{ M }}_t;
 
@@ -123,6 +161,18 @@ typedef struct {
 {{ c_prototype("void " ~ M ~ "_init", [M ~ "_t *m"]) }}
 /* One sample: y = G(z, u, p), then z = F(z, u, p), behind the guard (see above). */
 {{ c_prototype("void " ~ M ~ "_step", [M ~ "_t *m", "const " ~ M ~ "_inputs_t *u", M ~ "_outputs_t *y"]) }}
+{% if rates %}
+/* The tick's start: inputs taken (guarded), states and parameters read for the groups. */
+{{ c_prototype("void " ~ M ~ "_step_begin", [M ~ "_t *m", "const " ~ M ~ "_inputs_t *u"]) }}
+/* 1 if rate group `group` ({{ U }}_GROUP_*) is due at this tick, else 0. */
+{{ c_prototype("int " ~ M ~ "_group_due", ["const " ~ M ~ "_t *m", "int group"]) }}
+/* Run rate group `group`: its outputs and its state update, behind the guard. */
+{{ c_prototype("void " ~ M ~ "_step_group", [M ~ "_t *m", "int group"]) }}
+/* The tick's end: all outputs (held ones too) into *y; the tick advances. */
+{{ c_prototype("void " ~ M ~ "_step_end", [M ~ "_t *m", M ~ "_outputs_t *y"]) }}
+/* The rate groups, rate-monotonic; index {{ U }}_GROUP_*. */
+extern const {{ M }}_rate_group_t {{ M }}_rate_groups[];
+{% endif %}
 /* End of use; the instance holds no resources outside itself. */
 {{ c_prototype("void " ~ M ~ "_terminate", [M ~ "_t *m"]) }}
 /* The outputs a watchdog applies (each output's declared safe value, 0 when unset). */

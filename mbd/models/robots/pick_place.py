@@ -37,7 +37,9 @@ Theory and sources: docs/THEORY.md §9.3.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from math import pi
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -60,10 +62,13 @@ __all__ = [
     "PUMA560_TAU_MAX",
     "SCARA_DRIVES",
     "SCARA_TRACKING_BOUND",
+    "ScaraCell",
     "puma560_computed_torque",
     "puma560_input_ranges",
     "scara_input_ranges",
     "scara_pick_place",
+    "scara_cell",
+    "scara_feed_forward",
     "scara_pick_place_plan",
 ]
 
@@ -149,8 +154,38 @@ def scara_pick_place_plan(Ts: float = TS):
     )
 
 
-def scara_pick_place() -> System:
-    """The SCARA pick-and-place cell (see the module docstring)."""
+@dataclass(frozen=True)
+class ScaraCell:
+    """What every SCARA pick-and-place controller shares: the plant, the plan, the
+    parameter table and the controller-side symbols and signals (:func:`scara_cell`)."""
+
+    arm: Any
+    plan: Any
+    tab: ParameterTable
+    drives: list[dict[str, Any]]
+    gains: list[dict[str, Any]]
+    fc_hat: list[Any]
+    fv_hat: list[Any]
+    payload_hat: Any
+    plant: Continuous
+    refs: list[Signal]
+    measured: list[Signal]
+    volts: list[Signal]
+    i0: list[float]
+    q0: np.ndarray
+
+    def metadata(self, name: str, doc: str) -> dict[str, Any]:
+        """The cell's metadata: the plan as stimuli, its duration, the tracking bound."""
+        return {
+            "stimuli": self.plan.joints.stimuli(),
+            "duration": float(self.plan.joints.t[-1]),
+            "tracking_error_bound": dict(zip(self.arm.joint_names, SCARA_TRACKING_BOUND)),
+            "equations": {name: [doc]},
+        }
+
+
+def scara_cell() -> ScaraCell:
+    """The SCARA cell's plant, plan and controller-side data (see the module docstring)."""
     arm = scara(armature=False, friction=False)
     n, names = arm.n, arm.joint_names
     plan = scara_pick_place_plan()
@@ -198,31 +233,13 @@ def scara_pick_place() -> System:
     qdd = spd_solve(H + ca.diag(ca.vertcat(*J_r)), ca.vertcat(*tau) - h)
     units = [link.unit for link in arm.links]
 
-    # ---------------------------------------------------------------- controller
-    q_ref, qd_ref, qdd_ref = (ca.SX.sym(s, n) for s in ("q_ref", "qd_ref", "qdd_ref"))
-    qm, qdm, im = (ca.SX.sym(s, n) for s in ("q_meas", "qd_meas", "i_meas"))
-    I_v, I_i = ca.SX.sym("I_v", n), ca.SX.sym("I_i", n)
-    H_hat, h_hat = rigid_body_terms(arm, q_ref, qd_ref, payload_hat)
-    tau_rb = ca.mtimes(H_hat, qdd_ref) + h_hat
-    u_out, z_next = [], []
-    for j, d in enumerate(drives):
-        nominal = {**d, "F_c": fc_hat[j], "F_s": fc_hat[j], "F_v": fv_hat[j]}
-        tau_ff = (
-            tau_rb[j]
-            + d["N"] ** 2 * (d["J_m"] * qdd_ref[j] + d["b_m"] * qd_ref[j])
-            + friction_torque(qd_ref[j], nominal)
-        )
-        u_j, rates, _ = cascade_law(
-            q_ref=q_ref[j], qd_ref=qd_ref[j], tau_ff=tau_ff, q=qm[j], qd=qdm[j], i=im[j],
-            integrators=(I_v[j], I_i[j]), gains=gains[j], drive=d,
-        )  # fmt: skip
-        u_out.append(u_j)
-        z_next.append((I_v[j] + TS * rates[0], I_i[j] + TS * rates[1]))
-
     # ---------------------------------------------------------------- start at rest on the plan
     q0 = tr.q[0]
     p0 = np.array([par.value for par in tab.parameters])
-    hold = ca.Function("hold", [q_ref, qd_ref, qdd_ref, p], [tau_rb])(q0, 0, 0, p0)
+    q_s, qd_s, qdd_s = (ca.SX.sym(s, n) for s in ("q_ref", "qd_ref", "qdd_ref"))
+    H_hat, h_hat = rigid_body_terms(arm, q_s, qd_s, payload_hat)
+    tau_rb = ca.mtimes(H_hat, qdd_s) + h_hat
+    hold = ca.Function("hold", [q_s, qd_s, qdd_s, p], [tau_rb])(q0, 0, 0, p0)
     i0 = [float(hold[j]) / (d.N * d.k_t) for j, d in enumerate(SCARA_DRIVES)]
     states = (
         [Signal(k, units[j], q0[j], f"joint {k} position") for j, k in enumerate(names)]
@@ -252,11 +269,6 @@ def scara_pick_place() -> System:
             refs.append(
                 Signal(name, f"{units[j]}{suffix}", start, f"joint {k} {what}", **ranged(name))
             )
-    integ = [Signal(f"I_v{j + 1}", arm.links[j].effort_unit,
-                    description=f"joint {k} velocity-loop integrator")
-             for j, k in enumerate(names)]  # fmt: skip
-    integ += [Signal(f"I_i{j + 1}", "V", d.R * i0[j], f"joint {k} current-loop integrator")
-              for j, (d, k) in enumerate(zip(SCARA_DRIVES, names))]  # fmt: skip
     plant = Continuous.from_sx(
         states=states,
         inputs=volts,
@@ -267,30 +279,66 @@ def scara_pick_place() -> System:
         xdot=ca.vertcat(qd, qdd, *di),
         y=ca.vertcat(q, qd, i),
     )
+    return ScaraCell(arm, plan, tab, drives, gains, fc_hat, fv_hat, payload_hat, plant, refs,
+                     measured, volts, i0, q0)  # fmt: skip
+
+
+def scara_feed_forward(cell: ScaraCell, q_ref: Any, qd_ref: Any, qdd_ref: Any) -> list[Any]:
+    """Each joint's computed-torque feed-forward on the references, with the nominal model:
+    rigid body (payload estimate), reflected rotor inertia and damping, nominal friction."""
+    H_hat, h_hat = rigid_body_terms(cell.arm, q_ref, qd_ref, cell.payload_hat)
+    tau_rb = ca.mtimes(H_hat, qdd_ref) + h_hat
+    out = []
+    for j, d in enumerate(cell.drives):
+        nominal = {**d, "F_c": cell.fc_hat[j], "F_s": cell.fc_hat[j], "F_v": cell.fv_hat[j]}
+        out.append(
+            tau_rb[j]
+            + d["N"] ** 2 * (d["J_m"] * qdd_ref[j] + d["b_m"] * qd_ref[j])
+            + friction_torque(qd_ref[j], nominal)
+        )
+    return out
+
+
+def scara_pick_place() -> System:
+    """The SCARA pick-and-place cell (see the module docstring)."""
+    cell = scara_cell()
+    arm, n, names = cell.arm, cell.arm.n, cell.arm.joint_names
+    q_ref, qd_ref, qdd_ref = (ca.SX.sym(s, n) for s in ("q_ref", "qd_ref", "qdd_ref"))
+    qm, qdm, im = (ca.SX.sym(s, n) for s in ("q_meas", "qd_meas", "i_meas"))
+    I_v, I_i = ca.SX.sym("I_v", n), ca.SX.sym("I_i", n)
+    tau_ff = scara_feed_forward(cell, q_ref, qd_ref, qdd_ref)
+    u_out, z_next = [], []
+    for j, d in enumerate(cell.drives):
+        u_j, rates, _ = cascade_law(
+            q_ref=q_ref[j], qd_ref=qd_ref[j], tau_ff=tau_ff[j], q=qm[j], qd=qdm[j], i=im[j],
+            integrators=(I_v[j], I_i[j]), gains=cell.gains[j], drive=d,
+        )  # fmt: skip
+        u_out.append(u_j)
+        z_next.append((I_v[j] + TS * rates[0], I_i[j] + TS * rates[1]))
+    integ = [Signal(f"I_v{j + 1}", arm.links[j].effort_unit,
+                    description=f"joint {k} velocity-loop integrator")
+             for j, k in enumerate(names)]  # fmt: skip
+    integ += [Signal(f"I_i{j + 1}", "V", d.R * cell.i0[j], f"joint {k} current-loop integrator")
+              for j, (d, k) in enumerate(zip(SCARA_DRIVES, names))]  # fmt: skip
     ctrl = Discrete.from_sx(
         Ts=TS,
         states=integ,
-        inputs=refs + measured,
-        outputs=volts,
+        inputs=cell.refs + cell.measured,
+        outputs=cell.volts,
         z=ca.vertcat(I_v, I_i),
         u=ca.vertcat(q_ref, qd_ref, qdd_ref, qm, qdm, im),
-        p=p,
+        p=cell.tab.vector,
         z_next=ca.vertcat(*[z[0] for z in z_next], *[z[1] for z in z_next]),
         y=ca.vertcat(*u_out),
     )
     return System(
         "scara_pick_place",
-        parameters=tab.parameters,
-        continuous=plant,
+        parameters=cell.tab.parameters,
+        continuous=cell.plant,
         discrete=ctrl,
         description="SCARA pick-and-place: DC drives + arm, discrete computed-torque "
         "feed-forward with per-joint cascades (1 ms)",
-        metadata={
-            "stimuli": tr.stimuli(),
-            "duration": float(tr.t[-1]),
-            "tracking_error_bound": dict(zip(names, SCARA_TRACKING_BOUND)),
-            "equations": {"scara_pick_place": [__doc__.split("\n\n")[1].strip()]},
-        },
+        metadata=cell.metadata("scara_pick_place", __doc__.split("\n\n")[1].strip()),
     )
 
 

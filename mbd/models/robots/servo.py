@@ -43,10 +43,13 @@ __all__ = [
     "DCDrive",
     "ParameterTable",
     "cascade_law",
+    "current_law",
     "drive_dynamics",
     "drive_plant",
     "friction_torque",
+    "position_law",
     "servo_loop",
+    "velocity_law",
 ]
 
 
@@ -211,6 +214,44 @@ def _tracking_gain(K_i: Any, K_p: Any) -> Any:
     return ca.if_else(K_p > 0, K_i / ca.fmax(K_p, 1e-300), 0)
 
 
+def position_law(*, q_ref: Any, qd_ref: Any, q: Any, I_p: Any, gains: Mapping[str, Any]) -> Any:
+    """The position loop's speed reference ``v_ref = q'_ref + K_pp (q_ref - q) (+ I_p)``."""
+    return qd_ref + gains["K_pp"] * (q_ref - q) + (0 if I_p is None else I_p)
+
+
+def velocity_law(
+    *,
+    v_ref: Any,
+    qd_ref: Any,
+    tau_ff: Any,
+    qd: Any,
+    I_v: Any,
+    gains: Mapping[str, Any],
+    drive: Mapping[str, Any],
+) -> tuple[Any, Any, Any]:
+    """The velocity I-P loop: the current reference ``i_ref``, ``I_v'`` (anti-windup) and
+    the torque demand ``tau``."""
+    g, d = gains, drive
+    tau = tau_ff + g["K_pv"] * (qd_ref - qd) + I_v
+    i_lin = tau / (d["N"] * d["k_t"])
+    i_ref = ca.fmin(ca.fmax(i_lin, -d["i_max"]), d["i_max"])
+    rate = (
+        g["K_iv"] * (v_ref - qd)
+        + _tracking_gain(g["K_iv"], g["K_pv"]) * (i_ref - i_lin) * d["N"] * d["k_t"]
+    )
+    return i_ref, rate, tau
+
+
+def current_law(
+    *, i_ref: Any, i: Any, qd: Any, I_i: Any, gains: Mapping[str, Any], drive: Mapping[str, Any]
+) -> tuple[Any, Any]:
+    """The current PI loop: the saturated voltage ``u`` and ``I_i'`` (anti-windup)."""
+    g, d = gains, drive
+    u_lin = g["K_pi"] * (i_ref - i) + I_i + d["k_e"] * d["N"] * qd
+    u = ca.fmin(ca.fmax(u_lin, -d["u_max"]), d["u_max"])
+    return u, g["K_ii"] * (i_ref - i) + _tracking_gain(g["K_ii"], g["K_pi"]) * (u - u_lin)
+
+
 def cascade_law(
     *,
     q_ref: Any,
@@ -223,28 +264,23 @@ def cascade_law(
     gains: Mapping[str, Any],
     drive: Mapping[str, Any],
 ) -> tuple[Any, list[Any], dict[str, Any]]:
-    """One joint's cascade as expressions.
+    """One joint's cascade as expressions, all three loops at one rate.
 
     ``integrators`` is ``(I_v, I_i)`` or ``(I_v, I_i, I_p)`` (position PI).  Returns the
     saturated voltage ``u``, the integrators' time derivatives (anti-windup included) and
     the intermediate signals ``{"i_ref", "tau", "v_ref"}``.
     """
-    g, d = gains, drive
+    g = gains
     I_v, I_i = integrators[0], integrators[1]
-    e = q_ref - q
-    v_ref = qd_ref + g["K_pp"] * e + (integrators[2] if len(integrators) > 2 else 0)
-    tau = tau_ff + g["K_pv"] * (qd_ref - qd) + I_v
-    i_lin = tau / (d["N"] * d["k_t"])
-    i_ref = ca.fmin(ca.fmax(i_lin, -d["i_max"]), d["i_max"])
-    u_lin = g["K_pi"] * (i_ref - i) + I_i + d["k_e"] * d["N"] * qd
-    u = ca.fmin(ca.fmax(u_lin, -d["u_max"]), d["u_max"])
-    rates = [
-        g["K_iv"] * (v_ref - qd)
-        + _tracking_gain(g["K_iv"], g["K_pv"]) * (i_ref - i_lin) * d["N"] * d["k_t"],
-        g["K_ii"] * (i_ref - i) + _tracking_gain(g["K_ii"], g["K_pi"]) * (u - u_lin),
-    ]
-    if len(integrators) > 2:
-        rates.append(g["K_ip"] * e)
+    I_p = integrators[2] if len(integrators) > 2 else None
+    v_ref = position_law(q_ref=q_ref, qd_ref=qd_ref, q=q, I_p=I_p, gains=g)
+    i_ref, rate_v, tau = velocity_law(
+        v_ref=v_ref, qd_ref=qd_ref, tau_ff=tau_ff, qd=qd, I_v=I_v, gains=g, drive=drive
+    )
+    u, rate_i = current_law(i_ref=i_ref, i=i, qd=qd, I_i=I_i, gains=g, drive=drive)
+    rates = [rate_v, rate_i]
+    if I_p is not None:
+        rates.append(g["K_ip"] * (q_ref - q))
     return u, rates, {"i_ref": i_ref, "tau": tau, "v_ref": v_ref}
 
 
