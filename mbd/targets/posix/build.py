@@ -47,7 +47,14 @@ from mbd import __version__
 from mbd.codegen import toolchain
 from mbd.system import ModelError, System
 from mbd.targets.posix.backends import BUS_BACKENDS
-from mbd.targets.posix.dbc import BusLayout, bus_layout, controller_of, generate_dbc, load_dbc
+from mbd.targets.posix.dbc import (
+    BusLayout,
+    DbcError,
+    bus_layout,
+    controller_of,
+    generate_dbc,
+    load_dbc,
+)
 
 __all__ = [
     "RUNTIME_DIR",
@@ -138,6 +145,10 @@ def _calibration(layout: BusLayout, model: str) -> dict[str, Any] | None:
     }
 
 
+#: The most rate groups the runtime schedules (``RT_MAX_GROUPS`` of rt_model.h).
+RT_MAX_GROUPS = 8
+
+
 def glue_context(system: System, layout: BusLayout, dbc_name: str) -> dict[str, Any]:
     """The plain dict the glue template sees (dumped beside the glue)."""
     ctrl = controller_of(system)
@@ -165,6 +176,7 @@ def glue_context(system: System, layout: BusLayout, dbc_name: str) -> dict[str, 
             "length": f.length,
             "flags": flags or "0",
             "signals": [{"name": s.name, "c_name": s.c_name, "index": s.index} for s in f.signals],
+            "group": max(f.group, 0),  # single-rate: the one group
         }
 
     return {
@@ -177,6 +189,11 @@ def glue_context(system: System, layout: BusLayout, dbc_name: str) -> dict[str, 
         "outputs": [sig(s, i, bounds_out) for i, s in enumerate(ctrl.outputs)],
         "rx": [frame(f) for f in layout.rx],
         "tx": [frame(f) for f in layout.tx],
+        "groups": [
+            {"index": i, "name": g.name, "every": g.every, "offset": g.offset}
+            for i, g in enumerate(ctrl.groups)
+        ],
+        "multirate": ctrl.multirate,
         "bus_backends": [backend.symbol for backend in BUS_BACKENDS],
     }
 
@@ -194,7 +211,12 @@ def generate_target(
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     name = system.name
-    controller_of(system)
+    ctrl = controller_of(system)
+    if len(ctrl.groups) > RT_MAX_GROUPS:
+        raise DbcError(
+            f"model '{name}' has {len(ctrl.groups)} rate groups; the POSIX runtime schedules "
+            f"at most {RT_MAX_GROUPS} (RT_MAX_GROUPS in rt_model.h)"
+        )
     if dbc is None:
         text, source = generate_dbc(system), "generated DBC"
     else:

@@ -37,12 +37,52 @@ static int get_param(int index, double *value)
     return {{ model }}_get_param(&instance, index, value);
 }
 
-static void step(const double *u, double *y)
+static void step_begin(const double *u)
 {
 {% for s in inputs %}    step_inputs.{{ s.name }} = u[{{ loop.index0 }}];
-{% endfor %}    {{ model }}_step(&instance, &step_inputs, &step_outputs);
+{% endfor %}{% if multirate %}    {{ model }}_step_begin(&instance, &step_inputs);
+{% endif %}}
+
+{% if multirate %}
+static int group_due(int group) { return {{ model }}_group_due(&instance, group); }
+
+static void step_group(int group) { {{ model }}_step_group(&instance, group); }
+
+static void step_end(double *y)
+{
+    {{ model }}_step_end(&instance, &step_outputs);
+{% else %}
+/* A single-rate controller is one rate group, due at every tick. */
+static int group_due(int group) { return group == 0; }
+
+static void step_group(int group)
+{
+    (void)group;
+    {{ model }}_step(&instance, &step_inputs, &step_outputs);
+}
+
+static void step_end(double *y)
+{
+{% endif %}
 {% for s in outputs %}    y[{{ loop.index0 }}] = step_outputs.{{ s.name }};
 {% endfor %}}
+
+static void step(const double *u, double *y)
+{
+    int g;
+    step_begin(u);
+    for (g = 0; g < {{ groups | length }}; g++)
+        if (group_due(g))
+            step_group(g);
+    step_end(y);
+}
+
+/* The rate groups, rate-monotonic (the order the runtime runs them in). */
+static const rt_group_t groups[{{ groups | length }}] = {
+{% for g in groups %}    { {{ g.name | c_string }}, {{ g.every }}ul, {{ g.offset }}ul },
+{% endfor %}};
+/* The rate group of each command frame; -1: sent every cycle (calibration status). */
+static const int tx_group[{{ tx | length + (1 if cal else 0) }}] = { {% for f in tx %}{{ f.group }}, {% endfor %}{% if cal %}-1{% endif %} };
 
 static void guard_counts(unsigned long counts[RT_GUARD_COUNTERS])
 {
@@ -147,6 +187,13 @@ const rt_model_t rt_model = {
     .model_bytes = sizeof(instance),
     .init = init,
     .step = step,
+    .n_groups = {{ groups | length }},
+    .groups = groups,
+    .step_begin = step_begin,
+    .group_due = group_due,
+    .step_group = step_group,
+    .step_end = step_end,
+    .tx_group = tx_group,
     .terminate = terminate,
     .safe_outputs = safe_outputs,
     .decode = decode,

@@ -21,6 +21,17 @@
 #define RT_GUARD_OUTPUTS_REPLACED 3 /* non-finite outputs replaced by their safe value */
 #define RT_GUARD_COUNTERS 4
 
+/* The most rate groups a controller may have on this runtime (each has its statistics). */
+#define RT_MAX_GROUPS 8
+
+/* One rate group of the controller: due at the ticks where tick mod every == offset
+ * (tick: the steps taken since init).  A single-rate controller is one group, every 1. */
+typedef struct {
+    const char *name;
+    unsigned long every;  /* period in base periods (ts) */
+    unsigned long offset; /* first tick */
+} rt_group_t;
+
 typedef struct {
     const char *name;  /* model name */
     double ts;         /* sample period of the controller [s] */
@@ -35,7 +46,18 @@ typedef struct {
     int n_tx;          /* output frames sent every step */
     size_t model_bytes; /* sizeof the controller instance (parameters, states, work) */
     void (*init)(void);
-    void (*step)(const double *u, double *y);
+    void (*step)(const double *u, double *y); /* one tick: the sequence below */
+    int n_groups;      /* rate groups, 1 .. RT_MAX_GROUPS */
+    const rt_group_t *groups; /* rate-monotonic: shortest period first */
+    /* One tick step by step, so that each group can be timed: step_begin(u), then
+     * step_group(g) for each g that group_due(g), then step_end(y). */
+    void (*step_begin)(const double *u);
+    int (*group_due)(int group);
+    void (*step_group)(int group);
+    void (*step_end)(double *y);
+    /* per command frame (n_tx): the group whose outputs it carries, sent in the cycles
+     * that group ran; -1 for a frame sent every cycle */
+    const int *tx_group;
     void (*terminate)(void);
     void (*safe_outputs)(double *y);
     /* Decode a received frame into u (only the signals it carries); finite out-of-range

@@ -285,6 +285,12 @@ typedef struct {
     rt_bus_t bus;
     rt_log_t log;
     rt_hist_t latency, exec;
+    /* per rate group: execution time, runs, overruns (the group finished later than its
+     * period after the tick's release), the longest response, whether it ran this tick */
+    rt_hist_t group_exec[RT_MAX_GROUPS];
+    unsigned long group_runs[RT_MAX_GROUPS], group_overruns[RT_MAX_GROUPS];
+    long long group_response_max[RT_MAX_GROUPS];
+    int ran[RT_MAX_GROUPS];
     double u[MAX_IO], y[MAX_IO];
     rt_frame_t tx[MAX_FRAMES];
     int seen[MAX_FRAMES];
@@ -351,12 +357,17 @@ static int receive_all(void)
     return got;
 }
 
+/* Send the command frames: those of the rate groups that ran this cycle (every frame
+ * with safe outputs, when the watchdog has tripped). */
 static void send_outputs(void)
 {
     int i;
     S.m->encode(S.y, S.tx, &S.sat_out);
-    for (i = 0; i < S.m->n_tx; i++)
-        rt_bus_send(&S.bus, &S.tx[i]);
+    for (i = 0; i < S.m->n_tx; i++) {
+        int g = S.m->tx_group[i];
+        if (S.tripped || g < 0 || S.ran[g])
+            rt_bus_send(&S.bus, &S.tx[i]);
+    }
 }
 
 static void log_cycle(int rx)
@@ -388,12 +399,35 @@ static void recover(void)
     event("watchdog: sensor frames are back; control resumes");
 }
 
-/* One controller step with the current inputs, then send. */
-static void control_step(void)
+/* One controller step (one tick) with the current inputs: the rate groups due, in
+ * rate-monotonic order, each timed; `release` is the tick's instant, from which a group
+ * must be done within its own period. */
+static void control_step(long long release)
 {
-    S.m->step(S.u, S.y);
+    const rt_model_t *m = S.m;
+    int g;
+    m->step_begin(S.u);
+    for (g = 0; g < m->n_groups; g++) {
+        long long begin, end;
+        S.ran[g] = m->group_due(g);
+        if (!S.ran[g])
+            continue;
+        begin = now_ns();
+        m->step_group(g);
+        end = now_ns();
+        rt_hist_add(&S.group_exec[g], end - begin);
+        S.group_runs[g]++;
+        if (end - release > S.group_response_max[g])
+            S.group_response_max[g] = end - release;
+        if ((double)(end - release) > 1e9 * S.o->period * (double)m->groups[g].every)
+            S.group_overruns[g]++;
+    }
+    m->step_end(S.y);
     S.steps++;
 }
+
+/* No step this cycle: no group ran. */
+static void no_step(void) { memset(S.ran, 0, sizeof S.ran); }
 
 /* Touch the stack the loop may use, so that no page fault happens in the loop. */
 static void prefault_stack(void)
@@ -480,7 +514,9 @@ static void run_periodic(void)
             trip();
         }
         if (!S.tripped)
-            control_step();
+            control_step(next);
+        else
+            no_step();
         send_outputs();
         log_cycle(got);
         S.cycle++;
@@ -522,7 +558,7 @@ static void run_lockstep(void)
         }
         if (S.n_seen == S.m->n_rx && S.m->n_rx > 0) {
             long long begin = now_ns();
-            control_step();
+            control_step(begin);
             send_outputs();
             log_cycle(S.m->n_rx);
             S.cycle++;
@@ -573,7 +609,18 @@ static int write_stats(const char *path, double elapsed)
     rt_hist_write_json(&S.latency, f);
     fputs(",\n  \"exec_time_us\": ", f);
     rt_hist_write_json(&S.exec, f);
-    fputs(",\n  \"frames\": {\n", f);
+    fputs(",\n  \"groups\": [", f);
+    for (i = 0; i < (unsigned long)S.m->n_groups; i++) {
+        const rt_group_t *g = &S.m->groups[i];
+        fprintf(f, "%s\n    {\"name\": \"%s\", \"every\": %lu, \"offset\": %lu, "
+                "\"period_s\": %.9g, \"runs\": %lu, \"overruns\": %lu, "
+                "\"response_max_us\": %.3f, \"exec_time_us\": ",
+                i ? "," : "", g->name, g->every, g->offset, S.o->period * (double)g->every,
+                S.group_runs[i], S.group_overruns[i], 1e-3 * (double)S.group_response_max[i]);
+        rt_hist_write_json(&S.group_exec[i], f);
+        fputc('}', f);
+    }
+    fputs("\n  ],\n  \"frames\": {\n", f);
     write_counter(f, "rx", S.bus.counters.rx_frames, 0);
     write_counter(f, "tx", S.bus.counters.tx_frames, 0);
     write_counter(f, "tx_errors", S.bus.counters.tx_errors, 0);
@@ -623,8 +670,9 @@ int rt_run(const rt_model_t *m, const rt_options_t *o)
     long long end;
 
     if (m->n_inputs > MAX_IO || m->n_outputs > MAX_IO || m->n_rx > MAX_FRAMES ||
-        m->n_tx > MAX_FRAMES) {
-        fprintf(stderr, "%s_rt: too many signals or frames for this runtime\n", m->name);
+        m->n_tx > MAX_FRAMES || m->n_groups < 1 || m->n_groups > RT_MAX_GROUPS) {
+        fprintf(stderr, "%s_rt: too many signals, frames or rate groups for this runtime\n",
+                m->name);
         return 1;
     }
     memset(&S, 0, sizeof S);
@@ -633,6 +681,8 @@ int rt_run(const rt_model_t *m, const rt_options_t *o)
     S.exit_reason = "duration";
     rt_hist_init(&S.latency);
     rt_hist_init(&S.exec);
+    for (i = 0; i < m->n_groups; i++)
+        rt_hist_init(&S.group_exec[i]);
     for (i = 0; i < m->n_inputs; i++)
         S.u[i] = m->input_start[i];
     clock_gettime(CLOCK_MONOTONIC, &S.t0);
