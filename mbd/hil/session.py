@@ -163,10 +163,21 @@ class HilResult:
 
 
 class FrameCodec:
-    """Sensor frames out, command frames in, through the cantools database of the DBC."""
+    """Sensor frames out, command frames in, through the cantools database of the DBC.
 
-    def __init__(self, layout, input_names: Sequence[str], output_names: Sequence[str]) -> None:
+    ``groups`` are the controller's rate groups (:attr:`mbd.system.Discrete.groups`): a
+    multi-rate target sends a command frame in the steps its group runs.
+    """
+
+    def __init__(
+        self,
+        layout,
+        input_names: Sequence[str],
+        output_names: Sequence[str],
+        groups: Sequence[Any] = (),
+    ) -> None:
         db = layout.database
+        self._frame_groups = [groups[f.group] for f in layout.tx if f.group >= 0 and groups]
         self._rx = [
             (db.get_message_by_frame_id(f.frame_id), f, [(s.name, s.index) for s in f.signals])
             for f in layout.rx
@@ -181,6 +192,12 @@ class FrameCodec:
         self.sensor_ids = {f.frame_id for f in layout.rx}
         self.command_ids = set(self._tx)
         self.n_outputs = len(output_names)
+
+    def commands_due(self, tick: int) -> int:
+        """How many command frames the target sends in step ``tick`` (0 is the first)."""
+        if not self._frame_groups:
+            return len(self._tx)
+        return sum(1 for g in self._frame_groups if g.due(tick))
 
     def sensor_messages(self, u: np.ndarray) -> list:
         import can
@@ -404,6 +421,20 @@ def _check_config(cfg: HilConfig) -> None:
         raise SessionError(f"plant {cfg.plant!r} is not 'casadi' or 'fmu'")
 
 
+def _check_lockstep_groups(system: System, cfg: HilConfig) -> None:
+    """A lock-step plant knows a step is done when its command frames came, so some rate
+    group with outputs must run at every tick (a sufficient condition, checked cheaply)."""
+    disc = system.discrete
+    if not (cfg.lockstep and disc is not None and disc.multirate):
+        return
+    if not any(g.every == 1 and g.outputs for g in disc.groups):
+        raise SessionError(
+            f"model '{system.name}': a lock-step session needs a command frame in every "
+            "step to know the step is done, and no rate group with outputs runs at every "
+            "tick; run in real time (--realtime) or give the base rate an output"
+        )
+
+
 def _read_target_stats(path: Path) -> dict[str, Any]:
     """The target's statistics JSON; empty when it wrote none (killed, never started)."""
     with contextlib.suppress(OSError, ValueError):
@@ -433,6 +464,7 @@ class Session:
 
     def __init__(self, system: System, cfg: HilConfig) -> None:
         _check_config(cfg)
+        _check_lockstep_groups(system, cfg)
         self.system, self.cfg = system, cfg
         self.workdir = Path(cfg.workdir or Path("out") / f"hil_{system.name}")
         self.record_dir = Path(cfg.record_dir or self.workdir / "recording")
@@ -494,7 +526,11 @@ class Session:
         system, cfg, plant = self.system, self.cfg, self.plant
         self.target = prepare_target(system, self.workdir / "target")
         self.tuner = Tuner(system, self.target, cfg.tuning)
-        self.codec = FrameCodec(self.target.layout, plant.input_names, plant.command_names)
+        disc = self.system.discrete
+        self.codec = FrameCodec(
+            self.target.layout, plant.input_names, plant.command_names, disc.groups
+        )
+
         self.injector = FaultInjector(cfg.faults, cfg.seed)
         self.watchdog = cfg.watchdog or (
             10 if not cfg.lockstep else max(10, round(2.0 / self.period))
@@ -743,8 +779,8 @@ class Session:
 
     def run_lockstep(self) -> str:
         n = int(round(self.cfg.duration / self.period))
-        tx = len(self.codec.command_ids)
         for k in range(n):
+            tx = self.codec.commands_due(k)  # the frames of the rate groups due at step k
             if self.stop_signal:
                 return "interrupted"
             if time.monotonic() >= self.deadline:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from mbd.system import Discrete, RateGroup, Signal, System
+from mbd.system import Continuous, Discrete, RateGroup, Signal, System
 
-__all__ = ["HAND", "TS", "check_schedule", "counting_controller"]
+__all__ = ["HAND", "TS", "check_schedule", "counting_controller", "counting_loop"]
 
 TS = 1e-3
 
@@ -65,3 +65,16 @@ HAND = {
 def check_schedule(res) -> None:
     for name, want in HAND.items():
         np.testing.assert_array_equal(res[name], np.asarray(want, dtype=float), err_msg=name)
+
+
+def counting_loop(rates=None) -> System:
+    """:func:`counting_controller` in a closed loop, for sessions that need a plant: the
+    plant takes the three outputs and measures a constant ``u = 0.5``."""
+    ctrl = counting_controller(rates).discrete
+    x = ca.SX.sym("x")
+    y = [ca.SX.sym(n) for n in ("y_fast", "y_a", "y_b")]
+    plant = Continuous.from_sx(
+        states=[Signal("x", start=0.5)], inputs=["y_fast", "y_a", "y_b"], outputs=["u"],
+        x=x, u=y, p=[], xdot=0 * (y[0] + y[1] + y[2]), y=x,
+    )  # fmt: skip
+    return System("counting_loop", continuous=plant, discrete=ctrl)
