@@ -862,6 +862,13 @@ class System:
             from mbd.events import require_no_events
 
             require_no_events(self, "linearisation")
+        if isinstance(part, Discrete) and part.multirate:
+            raise InconsistentSystem(
+                f"model '{self.name}': a multi-rate controller has no single sample period "
+                "to linearise at (its rate groups: "
+                + ", ".join(f"{g.name} every {g.every} Ts" for g in part.groups)
+                + "); linearise a single-rate model"
+            )
         fa, fb = (part.f, part.g) if self.continuous else (part.F, part.G)
         x = np.asarray(part.x0 if x0 is None else x0, dtype=float)
         if isinstance(u0, Mapping):

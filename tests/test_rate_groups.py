@@ -96,3 +96,8 @@ def test_a_hyperperiod_beyond_the_tick_counter_is_refused():
     ]
     with pytest.raises(InconsistentSystem, match="repeat every"):
         counting_controller(rates)
+
+
+def test_linearising_a_multirate_controller_is_refused_by_name():
+    with pytest.raises(InconsistentSystem, match="'counting': a multi-rate controller"):
+        counting_controller().linearize()

@@ -198,6 +198,13 @@ def select_part(system: System, part: str | None) -> str:
         raise UnsupportedFeature(f"model '{system.name}' has no continuous partition (plant)")
     if part == "controller" and system.discrete is None:
         raise UnsupportedFeature(f"model '{system.name}' has no discrete partition (controller)")
+    if part in ("controller", "loop") and system.discrete.multirate:
+        raise UnsupportedFeature(
+            f"model '{system.name}' has a multi-rate controller (rate groups "
+            f"{', '.join(g.name for g in system.discrete.groups)}), which the FMU runtime "
+            "does not schedule; export the plant with --part plant, and run the controller "
+            "as generated C (mbd codegen, mbd build)"
+        )
     return part
 
 
