@@ -133,3 +133,34 @@ def test_lockstep_sends_each_group_at_its_ticks(counting_target, counting_peer, 
     for g in s["groups"]:  # jitter statistics are reported, never asserted
         assert g["exec_time_us"]["count"] == g["runs"] and g["overruns"] >= 0
     assert np.isfinite(groups["b"]["response_max_us"])
+
+
+@pytest.mark.netns
+def test_realtime_runs_the_groups_from_one_timer_with_their_statistics(
+    counting_target, counting_peer, tmp_path
+):
+    """Real time, single-tasking: over N steps the groups ran N, floor(N / 2) and
+    #{k < N : k mod 5 = 2} times (the tick counts steps); the timing is reported, never
+    asserted."""
+    import time
+
+    stats = tmp_path / "stats.json"
+    proc = start_target(counting_target.executable, "--stats", str(stats), "--watchdog", "1000000")
+    try:
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            counting_peer.send("counting_in0", u=0.5)
+            time.sleep(0.002)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) == 0
+    s = json.loads(stats.read_text())
+    n = s["steps"]
+    assert n > 20
+    runs = {g["name"]: g["runs"] for g in s["groups"]}
+    assert runs == {"fast": n, "a": n // 2, "b": sum(1 for k in range(n) if k % 5 == 2)}
+    for g in s["groups"]:
+        h = g["exec_time_us"]
+        assert h["count"] == g["runs"] and sum(c for _, c in h["histogram"]) == h["count"]
+        assert 0 <= g["overruns"] <= g["runs"]
+        assert g["period_s"] == pytest.approx(g["every"] * s["period_s"])
