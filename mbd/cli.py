@@ -117,6 +117,13 @@ def _cmd_info(args: argparse.Namespace) -> int:
     if sys_.discrete:
         d = sys_.discrete
         table(f"discrete states (Ts = {d.Ts:g} s)", sig_rows(d.states))
+        if d.multirate:
+            rows = [
+                [f"{g.name:<14}", f"every {g.every} Ts = {g.every * d.Ts:g} s",
+                 f"from tick {g.offset}", f"{len(g.states)} states, {len(g.outputs)} outputs"]
+                for g in d.groups
+            ]  # fmt: skip
+            table("rate groups (rate-monotonic)", rows)
     table("inputs", sig_rows(sys_.inputs, start=False))
     table("outputs", sig_rows(sys_.outputs, start=False))
     table(

@@ -93,3 +93,12 @@ def test_a_multirate_controller_fmu_is_refused_by_name(cascade, tmp_path):
     for part in ("controller", "loop"):
         with pytest.raises(UnsupportedFeature, match="rate groups current, speed, position"):
             export_fmu(cascade, tmp_path / part, part=part)
+
+
+def test_info_lists_the_rate_groups(capsys):
+    from mbd.cli import main
+
+    assert main(["info", "scara_cascade_multirate"]) == 0
+    text = capsys.readouterr().out
+    assert "rate groups (rate-monotonic) (3)" in text
+    assert re.search(r"position +every 20 Ts = 0\.002 s +from tick 5 +8 states, 0 outputs", text)
