@@ -145,7 +145,9 @@ class ModelController:
         self.guard = StepGuard.of(self.disc)
         self.tick = 0
         self.y = np.array([s.start for s in self.disc.outputs], dtype=float)
-        self.ran: tuple[str, ...] = ()  # the rate groups of the last step
+        self._rows = [(g, self.disc.output_rows(g), self.disc.state_rows(g))
+                      for g in self.disc.groups]  # fmt: skip
+        self._hyperperiod = self.disc.hyperperiod
 
     def step(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z_k = self.z
@@ -157,16 +159,13 @@ class ModelController:
             return z_k, self.guard.outputs(y)
         # the full G and F are the reference; each due group takes its rows, the others
         # hold theirs (mbd.system.RateGroup); the guard judges each group's update alone
-        due = [g for g in self.disc.groups if g.due(self.tick)]
         held, z = self.y.copy(), z_k.copy()
-        for g in due:
-            rows = self.disc.output_rows(g)
-            held[rows] = y[rows]
-            rows = self.disc.state_rows(g)
-            z[rows] = self.guard.state(z_k[rows], z_next[rows])
-        self.y = self.guard.outputs(held)
-        self.z, self.ran = z, tuple(g.name for g in due)
-        self.tick = (self.tick + 1) % self.disc.hyperperiod
+        for g, out_rows, state_rows in self._rows:
+            if g.due(self.tick):
+                held[out_rows] = y[out_rows]
+                z[state_rows] = self.guard.state(z_k[state_rows], z_next[state_rows])
+        self.y, self.z = self.guard.outputs(held), z
+        self.tick = (self.tick + 1) % self._hyperperiod
         return z_k, self.y
 
 
