@@ -102,3 +102,33 @@ def test_info_lists_the_rate_groups(capsys):
     text = capsys.readouterr().out
     assert "rate groups (rate-monotonic) (3)" in text
     assert re.search(r"position +every 20 Ts = 0\.002 s +from tick 5 +8 states, 0 outputs", text)
+
+
+def test_the_guard_judges_each_group_alone_in_mil_and_in_c(tmp_path):
+    """u = 0: group a's update 1/u and output 1/u are not finite at its ticks 0, 2, 4, 6;
+    its state is held and its output safe there, while the fast group counts on."""
+    import casadi as ca
+
+    from mbd.guard import GuardCounts
+    from mbd.simulation import ModelController
+    from mbd.system import Discrete, RateGroup, Signal, System
+
+    n, za, u = ca.SX.sym("n"), ca.SX.sym("za"), ca.SX.sym("u")
+    disc = Discrete.from_sx(
+        Ts=TS, states=["n", "za"], inputs=[Signal("u", start=1.0)],
+        outputs=[Signal("y_fast"), Signal("y_a", safe=9.0)], z=[n, za], u=u, p=[],
+        z_next=[n + 1, za + 1 / u], y=[n, 1 / u],
+        rates=[RateGroup("fast", 1, 0, ["n"], ["y_fast"]), RateGroup("a", 2, 0, ["za"], ["y_a"])],
+    )  # fmt: skip
+    system = System("guarded", discrete=disc)
+    gen = generate(system, tmp_path / "guarded")
+    code = CompiledController(gen, build_shared(gen))
+    model = ModelController(disc)
+    want = GuardCounts(states_held=4, outputs_replaced=4)
+    for ctrl in (model, code):
+        res = simulate(system, 6 * TS, inputs={"u": 0.0}, controller=ctrl)
+        np.testing.assert_array_equal(res["n"], np.arange(7.0))
+        np.testing.assert_array_equal(res["za"], np.zeros(7))
+        np.testing.assert_array_equal(res["y_a"], np.full(7, 9.0))
+        counts = ctrl.guard.counts if ctrl is model else ctrl.guard
+        assert counts == want, type(ctrl).__name__
