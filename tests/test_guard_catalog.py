@@ -38,6 +38,7 @@ LOOPS = (
     "eps_lane_keeping",
     "ackermann_bus_eps",
     "scara_pick_place",
+    "scara_cascade_multirate",
     "puma560_computed_torque",
 )
 #: Catalog models built from the Modelica Standard Library, which the repository does not
@@ -101,6 +102,19 @@ def compiled(tmp_path_factory):
     return get
 
 
+def _first_tick(disc, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of ``y = G`` and ``z+ = F`` that tick 0 changes: a multi-rate controller's
+    groups not due at tick 0 keep their start values."""
+    y, z = y.copy(), z.copy()
+    for g in disc.groups:
+        if not g.due(0):
+            rows = disc.state_rows(g)
+            z[rows] = disc.x0[rows]
+            rows = disc.output_rows(g)
+            y[rows] = [disc.outputs[i].start for i in rows]
+    return y, z
+
+
 def _one_step(ctrl, system, u) -> tuple[np.ndarray, np.ndarray]:
     """(y, z+) of one step from the start state."""
     ctrl.reset(system.discrete.x0, system.p0)
@@ -125,6 +139,7 @@ def test_an_absurd_sample_on_any_input_acts_as_its_bound_in_mil_and_c(name, comp
             # the reference: the model's own G and F at the equivalent, in-range value
             y_ref = np.asarray(disc.G(disc.x0, u_eq, system.p0), dtype=float).ravel()
             z_ref = np.asarray(disc.F(disc.x0, u_eq, system.p0), dtype=float).ravel()
+            y_ref, z_ref = _first_tick(disc, y_ref, z_ref)
             assert np.all(np.isfinite(y_ref)) and np.all(np.isfinite(z_ref)), (s.name, bad)
             y, z = _one_step(mil, system, u)
             assert np.array_equal(y, y_ref) and np.array_equal(z, z_ref), (s.name, bad)
