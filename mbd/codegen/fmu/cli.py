@@ -18,11 +18,13 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
 
     system = load_model(args.model)
     system = system.with_parameters(**parameter_overrides(system, args))
-    table = variable_table(system, args.part, step=args.step)
+    table = variable_table(system, args.part, step=args.step, integrator=args.integrator)
     out = output_file(
         args.output or Path(f"{table.model_identifier}.fmu"), "-o", suffixes=(".fmu",)
     )
-    path = export_fmu(system, out, fmi=args.fmi, part=args.part, step=args.step)
+    path = export_fmu(
+        system, out, fmi=args.fmi, part=args.part, step=args.step, integrator=args.integrator
+    )
     kinds = "Co-Simulation" if table.me_refusal else "Model Exchange and Co-Simulation"
     print(f"wrote {path} (FMI {args.fmi}.0, {kinds}, validated)")
     if table.me_refusal:
@@ -52,7 +54,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--step",
         type=positive_float,
-        help="Co-Simulation RK4 sub-step of a plant [s] (default 0.001)",
+        help="Co-Simulation RK4 sub-step, or largest adaptive step, of a plant [s] (default 0.001)",
+    )
+    p.add_argument(
+        "--integrator",
+        choices=["rk4", "dopri5"],
+        help="a plant's Co-Simulation integrator: fixed-step RK4 or error-controlled "
+        "Dormand-Prince 5(4) with event location (default: dopri5 for a plant with state "
+        "events, else rk4)",
     )
     p.add_argument("-o", "--output", type=Path, help="the .fmu to write (default MODEL.fmu)")
     p.add_argument(

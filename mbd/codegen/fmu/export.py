@@ -2,8 +2,11 @@
 
 The pipeline: variable table -> C sources (shared runtime + generated part) -> binary
 for this platform -> archive with ``modelDescription.xml``, ``binaries/`` and ``sources/``
--> validation.  A plant FMU carries Model Exchange and Co-Simulation (fixed-step RK4),
-or Co-Simulation only if its derivatives switch (events); a controller FMU (discrete
+-> validation.  A plant FMU carries Model Exchange and Co-Simulation (fixed-step RK4, or
+the error-controlled Dormand-Prince 5(4) integrator); a plant with state events carries
+its event indicators, modes and event update in both (Co-Simulation locates the events
+inside a step), and a plant whose derivatives switch without declared events carries
+Co-Simulation only; a controller FMU (discrete
 partition) carries Co-Simulation only, stepping at its sample period; the closed loop
 (``part="loop"``) carries Co-Simulation only and runs as the MIL simulation does.
 Sampling inside Model Exchange would need time events, which the runtime does not do.
@@ -32,6 +35,7 @@ def export_fmu(
     fmi: int = 2,
     part: str | None = None,
     step: float | None = None,
+    integrator: str | None = None,
     validate: bool = True,
 ) -> Path:
     """Write the FMU of ``system`` to ``path`` and return the path.
@@ -49,7 +53,12 @@ def export_fmu(
         default: the only partition the system has (a system with both must name one).
     step:
         Default Co-Simulation RK4 sub-step of a plant or loop [s] (default 1 ms);
-        importers may change it through the ``rk4_step`` parameter before initialization.
+        importers may change it through the ``rk4_step`` parameter before initialization
+        (with ``integrator="dopri5"``: the largest step, ``cs_max_step``).
+    integrator:
+        A plant's Co-Simulation integrator, ``"rk4"`` or ``"dopri5"`` (error-controlled,
+        tolerance ``cs_tolerance``); default ``"dopri5"`` for a plant with state events,
+        else ``"rk4"``.
     validate:
         Run :func:`mbd.codegen.fmu.validation.check_fmu` on the result (default), with
         the model's parameter values: the start values and an instance's parameters must
@@ -71,7 +80,7 @@ def export_fmu(
     """
     if fmi not in (2, 3):
         raise UnsupportedFeature(f"FMI version must be 2 or 3, got {fmi!r}")
-    table = variable_table(system, part, step=step)
+    table = variable_table(system, part, step=step, integrator=integrator)
     path = Path(path)
     with tempfile.TemporaryDirectory(prefix="mbd-fmu-") as tmp:
         written = write_sources(table, fmi, Path(tmp) / "sources")

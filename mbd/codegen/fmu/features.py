@@ -1,9 +1,11 @@
 """Model features that decide which FMI interfaces an FMU can honestly provide.
 
 Model Exchange hands the right-hand side to the importer's variable-step integrator, so
-it must be smooth between events.  The runtime has no event indicators, so a plant whose
-derivatives switch (comparisons, ``if_else``, ``sign``, ``floor``, ...) is exported for
-Co-Simulation only (fixed-step RK4, like mbd's MIL reference), and the reason is named.
+it must be smooth between events.  A plant with state events (:mod:`mbd.events`) switches
+only through its modes, which change at events, and exports its indicators; a plant whose
+derivatives switch without declared events (comparisons, ``if_else``, ``sign``,
+``floor``, ...) is exported for Co-Simulation only (fixed-step RK4, like mbd's MIL
+reference), and the reason is named.
 """
 
 from __future__ import annotations

@@ -47,13 +47,14 @@ def _root(table: VariableTable, fmi: int) -> ET.Element:
         "variableNamingConvention": _naming(table),
     }
     if fmi == 2:
-        attrs["numberOfEventIndicators"] = "0"
+        attrs["numberOfEventIndicators"] = str(table.sizes.get("ni", 0))
     return ET.Element("fmiModelDescription", attrs)
 
 
 def _interfaces(root: ET.Element, table: VariableTable, fmi: int) -> None:
     mid = table.model_identifier
     variable = table.part != "controller"  # a controller steps at its sample period
+    adaptive = table.integrator == "dopri5"  # error-controlled: no fixed internal step
     files = source_files(fmi)
     dd = "true" if table.part == "plant" else "false"  # CasADi sensitivities of f and g
     if fmi == 2:
@@ -103,7 +104,11 @@ def _interfaces(root: ET.Element, table: VariableTable, fmi: int) -> None:
         {
             **common,
             "canHandleVariableCommunicationStepSize": "true" if variable else "false",
-            "fixedInternalStepSize": _num(table.step if variable else table.period),
+            **(
+                {}
+                if adaptive
+                else {"fixedInternalStepSize": _num(table.step if variable else table.period)}
+            ),
             "maxOutputDerivativeOrder": "0",
             "hasEventMode": "false",
             "providesIntermediateUpdate": "false",
@@ -199,6 +204,9 @@ def _structure(root: ET.Element, table: VariableTable, fmi: int, position: dict[
         else:
             for u in unknowns:
                 entry(ms, tag3, u)
+    if fmi == 3:  # FMI 2 counts them in numberOfEventIndicators
+        for u in table.event_indicators:
+            entry(ms, "EventIndicator", u)
 
 
 def model_description(table: VariableTable, fmi: int) -> str:

@@ -57,8 +57,14 @@ def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dic
     ]
     plant = table.part == "plant"
     loop = table.part == "loop"
+    adaptive = table.integrator == "dopri5"
+    # Dormand-Prince: the trial state, 7 stages, a spare, the state and mode updates and
+    # the indicators at both ends of a step and of a trial (not in use with the seeds)
+    dopri = 11 * sizes["nx"] + sizes.get("nm", 0) + 3 * sizes.get("ni", 0)
     nscratch = {
-        "plant": 7 * sizes["nx"] + sizes["nu"] + sizes["ny"],  # RK4, then the seeds
+        "plant": max(  # RK4, then the seeds
+            7 * sizes["nx"] + sizes["nu"] + sizes["ny"], dopri if adaptive else 0
+        ),
         "controller": sizes["nz"] + sizes["nu"] + sizes["ny"],  # z_next, guarded u, y
         "loop": 5 * sizes["nx"] + sizes.get("nuc", 0) + sizes.get("nud", 0) + sizes["nz"],
     }[table.part]
@@ -72,7 +78,12 @@ def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dic
         "guid": table.guid,
         "nv": len(table.variables),
         **sizes,
-        "layout": {"yd": 0, **table.layout},
+        "layout": {"yd": 0, "m": 0, "zi": 0, "tol": 0, **table.layout},
+        "nm": sizes.get("nm", 0),
+        "ni": sizes.get("ni", 0),
+        "adaptive": int(adaptive),
+        "events": int(f"{table.model_identifier}_zc" in table.functions),
+        "directions": list(table.directions),
         "vr_step": table.layout["step"] if plant or loop else len(table.variables),
         "period": float(table.period) if table.period is not None else 0.0,
         "nscratch": nscratch + 1,

@@ -11,7 +11,11 @@ closed loop of both) into a :class:`VariableTable`.  Value references index one
     y            outputs
     p            every parameter of the System (those the partition does not use stay
                  undeclared slots, folded at their nominal value)
-    rk4_step     Co-Simulation sub-step       (plant)
+    modes        discrete states              (plant with events: right after p, so
+                                              the kernels read q = [p; m] as one slice)
+    indicator.*  event indicators, calculated (plant with events)
+    rk4_step     Co-Simulation sub-step       (plant; cs_max_step and cs_tolerance with
+                                              the error-controlled integrator)
     guard.*      the guard's counters         (controller)
 
 (the closed loop: time, x, z, external inputs, plant outputs, controller outputs, p,
@@ -45,6 +49,7 @@ from typing import Any
 import casadi as ca
 
 from mbd.codegen.fmu.errors import UnsupportedFeature
+from mbd.codegen.fmu.events import event_kernel_functions
 from mbd.codegen.fmu.features import discontinuities
 from mbd.codegen.fmu.sensitivities import sensitivity_functions
 from mbd.events import require_no_events
@@ -61,6 +66,13 @@ __all__ = [
 ]
 
 STEP_NAME = "rk4_step"
+#: The error-controlled Co-Simulation integrator's largest step and tolerance.
+MAX_STEP_NAME = "cs_max_step"
+TOLERANCE_NAME = "cs_tolerance"
+DEFAULT_TOLERANCE = 1e-8
+#: Event indicators are the FMU variables INDICATOR_PREFIX + the indicator's name.
+INDICATOR_PREFIX = "indicator."
+INTEGRATORS = ("rk4", "dopri5")
 #: The guard's counters are the FMU variables GUARD_PREFIX + field of GuardCounts.
 GUARD_PREFIX = "guard."
 DEFAULT_STEP = 1e-3
@@ -141,10 +153,15 @@ class VariableTable:
     period: float | None  # sample period of a controller
     step: float | None  # default Co-Simulation sub-step of a plant
     me_refusal: str | None  # why Model Exchange is not provided (None: it is)
+    integrator: str  # Co-Simulation of a plant: "rk4" (fixed step) or "dopri5" (adaptive)
     functions: dict[str, ca.Function] = field(repr=False, compare=False)
     wiring: dict[str, tuple[int, ...]] = field(default_factory=dict)  # loop: input slots
     # controller, loop: what the controller's guard applies (see _guard), else None
     guard: dict[str, Any] | None = None
+    # hybrid plant: each event indicator's direction (-1 falling, +1 rising, 0 either)
+    directions: tuple[int, ...] = ()
+    # hybrid plant: the indicator variables and what they depend on (FMI 3 EventIndicator)
+    event_indicators: tuple[Unknown, ...] = ()
 
     @property
     def declared(self) -> list[FmuVariable]:
@@ -169,6 +186,7 @@ class VariableTable:
             "variables": [asdict(v) for v in self.variables],
             "period": self.period,
             "step": self.step,
+            "integrator": self.integrator,
         }
         digest = hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
         return "{" + str(uuid.uuid5(_GUID_NAMESPACE, digest)) + "}"
@@ -244,8 +262,9 @@ def _me_refusal(system: System, f: ca.Function) -> str | None:
         return None
     return (
         f"model '{system.name}': the state derivatives switch discontinuously "
-        f"({', '.join(found)}), which Model Exchange needs state events for; the FMU runtime "
-        "has no event indicators, so this FMU provides Co-Simulation (fixed-step RK4) only"
+        f"({', '.join(found)}) without declared state events, which Model Exchange needs; "
+        "this FMU provides Co-Simulation (fixed-step RK4) only (declare the switching as "
+        "indicators and modes, mbd.events, to get Model Exchange)"
     )
 
 
@@ -314,14 +333,49 @@ class _Slots:
                 **_range(prm.min, prm.max, prm.value),
             )
 
-    def sub_step(self, step: float) -> None:
+    def sub_step(self, step: float, integrator: str) -> None:
+        """The Co-Simulation integrator's parameters: the RK4 sub-step, or the largest
+        step and the tolerance of the error-controlled Dormand-Prince integrator."""
+        if integrator == "rk4":
+            self.add(
+                name=STEP_NAME,
+                kind="fixed",
+                start=step,
+                unit="s",
+                description="Co-Simulation: largest fixed RK4 sub-step",
+            )
+            return
         self.add(
-            name=STEP_NAME,
+            name=MAX_STEP_NAME,
             kind="fixed",
             start=step,
             unit="s",
-            description="Co-Simulation: largest fixed RK4 sub-step",
+            description="Co-Simulation: largest step of the error-controlled integrator",
         )
+        self.mark("tol")
+        self.add(
+            name=TOLERANCE_NAME,
+            kind="fixed",
+            start=DEFAULT_TOLERANCE,
+            unit="1",
+            description="Co-Simulation: relative and absolute tolerance of the "
+            "error-controlled integrator (Dormand-Prince 5(4))",
+            min=1e-14,
+            max=1e-2,
+        )
+
+    def events(self, events) -> None:
+        """A hybrid plant's modes (discrete states) and event indicators (calculated)."""
+        self.mark("m")
+        for s in events.modes:
+            self.signal(s, "discrete_state", discrete=True)
+        self.mark("zi")
+        for ind in events.indicators:
+            self.add(
+                name=INDICATOR_PREFIX + ind.name,
+                kind="local",
+                description=ind.description or f"event indicator '{ind.name}'",
+            )
 
     def guard_counters(self) -> None:
         """The counters of the controller's guard (Float64 locals, calculated, discrete)."""
@@ -413,8 +467,27 @@ def _guard(disc: Discrete, first_counter: int) -> dict[str, Any]:
     }
 
 
+def _integrator(system: System, integrator: str | None, hybrid: bool) -> str:
+    if integrator is None:
+        return "dopri5" if hybrid else "rk4"
+    if integrator not in INTEGRATORS:
+        raise UnsupportedFeature(
+            f"Co-Simulation integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}"
+        )
+    if hybrid and integrator == "rk4":
+        raise UnsupportedFeature(
+            f"model '{system.name}' has state events, which the fixed-step RK4 integrator "
+            "cannot locate; use integrator 'dopri5'"
+        )
+    return integrator
+
+
 def variable_table(
-    system: System, part: str | None = None, *, step: float | None = None
+    system: System,
+    part: str | None = None,
+    *,
+    step: float | None = None,
+    integrator: str | None = None,
 ) -> VariableTable:
     """Build the variable table of ``system``'s plant or controller partition.
 
@@ -429,22 +502,41 @@ def variable_table(
         default: the only partition the system has.
     step:
         Default of the Co-Simulation RK4 sub-step [s] of a plant (``rk4_step``,
-        FMI 3 ``fixedInternalStepSize``); default 1 ms.
+        FMI 3 ``fixedInternalStepSize``), or the largest step of the error-controlled
+        integrator (``cs_max_step``); default 1 ms.
+    integrator:
+        A plant's Co-Simulation integrator: ``"rk4"`` (fixed step, the default of a
+        smooth plant) or ``"dopri5"`` (Dormand-Prince 5(4) with error control and event
+        location; the default and the only choice of a plant with state events).
     """
     part = select_part(system, part)
-    if part in ("plant", "loop"):
-        require_no_events(system, "FMU export")
+    hybrid = part in ("plant", "loop") and system.continuous.has_events
     if part == "loop":
+        require_no_events(system, "closed-loop FMU export")
+        if integrator not in (None, "rk4"):
+            raise UnsupportedFeature("a closed-loop FMU integrates with fixed-step RK4 only")
         return _loop_table(system, step)
     plant = part == "plant"
     partition = system.continuous if plant else system.discrete
-    fa, fb = (partition.f, partition.g) if plant else (partition.F, partition.G)
+    events = partition.events if hybrid else None
+    if events is not None and events.time_events:
+        raise UnsupportedFeature(
+            f"model '{system.name}' has time events "
+            f"({', '.join(e.name for e in events.time_events)}), which the FMU runtime "
+            "does not schedule yet (issue 17); simulate it with `mbd simulate`"
+        )
+    if events is not None:
+        kernels = event_kernel_functions(partition, len(system.parameters))
+        fa, fb = kernels["f"], kernels["g"]
+    else:
+        fa, fb = (partition.f, partition.g) if plant else (partition.F, partition.G)
     if plant:
         step = _sub_step(step)
-    elif step is not None:
+        integrator = _integrator(system, integrator, hybrid)
+    elif step is not None or integrator is not None:
         raise UnsupportedFeature(
             f"model '{system.name}': a controller FMU steps at its sample period "
-            f"Ts = {partition.Ts} s; it takes no sub-step"
+            f"Ts = {partition.Ts} s; it takes no sub-step or integrator"
         )
     both = system.continuous is not None and system.discrete is not None
     identifier = f"{system.name}_{part}" if both else system.name
@@ -473,9 +565,11 @@ def variable_table(
         slots.signal(s, "none" if i in merged else "output", discrete=not plant, start=False)
     slots.mark("p")
     slots.parameters(_used_parameters(fa, fb), discrete=not plant)
+    if events is not None:
+        slots.events(events)
     slots.mark("step")
     if plant:
-        slots.sub_step(step)
+        slots.sub_step(step, integrator)
     else:
         slots.guard_counters()
     variables = slots.checked()
@@ -503,6 +597,8 @@ def variable_table(
     )
     if plant:
         funcs.update({f"{identifier}_{n}": fn for n, fn in sensitivity_functions(fa, fb).items()})
+    if events is not None:
+        funcs.update({f"{identifier}_{n}": kernels[n] for n in ("zc", "h", "r")})
     nx = len(partition.states)
     return VariableTable(
         model_name=system.name,
@@ -518,20 +614,27 @@ def variable_table(
             "nu": len(partition.inputs),
             "ny": len(partition.outputs),
             "np": len(system.parameters),
+            "nm": len(events.modes) if events is not None else 0,
+            "ni": len(events.indicators) if events is not None else 0,
         },
         outputs=tuple(outputs),
         derivatives=tuple(derivatives),
         initial_unknowns=tuple(initial),
         period=None if plant else float(partition.Ts),
         step=step if plant else None,
-        me_refusal=_me_refusal(system, fa)
+        me_refusal=(None if hybrid else _me_refusal(system, fa))
         if plant
         else (
             f"model '{system.name}' is a sampled controller (Ts = {partition.Ts:g} s); its FMU "
             "provides Co-Simulation only, stepping at the sample period"
         ),
+        integrator=integrator if plant else "none",
         functions=funcs,
         guard=None if plant else _guard(partition, layout["guard"]),
+        directions=tuple(i.direction for i in events.indicators) if events is not None else (),
+        event_indicators=tuple(unknowns(kernels["zc"], layout["zi"], initial=False))
+        if events is not None
+        else (),
     )
 
 
@@ -571,7 +674,7 @@ def _loop_table(system: System, step: float | None) -> VariableTable:
     slots.mark("p")
     slots.parameters(_used_parameters(cont.f, cont.g, disc.F, disc.G), discrete=False)
     slots.mark("step")
-    slots.sub_step(step)
+    slots.sub_step(step, "rk4")
     slots.guard_counters()
     variables = slots.checked()
     layout = slots.layout
@@ -627,6 +730,7 @@ def _loop_table(system: System, step: float | None) -> VariableTable:
             f"{disc.Ts:g} s; Model Exchange would need time events, so its FMU provides "
             "Co-Simulation only"
         ),
+        integrator="rk4",
         functions=funcs,
         wiring={"plant": wiring(cont, disc, "yd"), "controller": wiring(disc, cont, "y")},
         guard=_guard(disc, layout["guard"]),

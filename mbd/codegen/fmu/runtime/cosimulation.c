@@ -2,7 +2,19 @@
  *
  * Part of mbd's FMU runtime.  Plants integrate with the classical fixed-step RK4 (the
  * same scheme as mbd's MIL reference), using n = ceil(h / step) equal sub-steps of at
- * most the sub-step parameter, inputs held over the communication step.  Controllers
+ * most the sub-step parameter, inputs held over the communication step; or (MODEL_ADAPTIVE)
+ * with the embedded Runge-Kutta pair of Dormand and Prince, 5th order with a 4th-order
+ * error estimate (J. R. Dormand, P. J. Prince, "A family of embedded Runge-Kutta
+ * formulae", J. Comput. Appl. Math. 6(1), 1980, 19-26; the coefficients and the step-size
+ * control of E. Hairer, S. P. Norsett, G. Wanner, "Solving Ordinary Differential
+ * Equations I", 2nd ed., Springer 1993, Sec. II.4 and II.5, Table 5.2), local
+ * extrapolation, steps of at most the parameter cs_max_step, error per step within
+ * cs_tolerance (relative and absolute).  A hybrid plant's event indicators are
+ * evaluated at the end of every accepted step; a sign change in an indicator's direction
+ * is located by the Illinois variant of regula falsi on the step length (each trial a
+ * Dormand-Prince step from the step's start), the state is advanced to the crossed end
+ * of the bracket and the event iteration (model_event_update) runs there, as mbd's MIL
+ * simulation handles events.  Controllers
  * run h / Ts samples, so a master stepping at the sample period gets one update per
  * step.  Closed loops integrate the plant between the controller's sample instants
  * (equal RK4 sub-steps per segment) and take the sample at each instant, so that with
@@ -107,6 +119,9 @@ int model_check_step(ModelData *m, double t, double h) {
         return -1;
     }
 #endif
+#if MODEL_ADAPTIVE
+    if (model_check_tolerance(m) != 0) return -1;
+#endif
     return 0;
 }
 
@@ -129,7 +144,7 @@ double model_step_reach(const ModelData *m, double t, double h) {
 #endif
 }
 
-#if !MODEL_SAMPLED || MODEL_HYBRID
+#if (!MODEL_SAMPLED || MODEL_HYBRID) && !MODEL_ADAPTIVE
 static int rk4_substep(ModelData *m, double hs) {
     double *x = m->v + MODEL_VR_X;
     double *xt = m->scratch;
@@ -164,6 +179,207 @@ static int integrate(ModelData *m, double len, double n) {
 }
 #endif
 
+#if MODEL_ADAPTIVE
+int model_check_tolerance(ModelData *m) {
+    double tol = m->v[MODEL_VR_TOL];
+    if (!(tol >= 1e-14 && tol <= 1e-2)) {
+        snprintf(m->message, sizeof m->message,
+                 "the integrator tolerance '%s' = %g must lie in [1e-14, 1e-2]",
+                 model_name[MODEL_VR_TOL], tol);
+        return -1;
+    }
+    return 0;
+}
+
+/* Scratch: the trial state, the seven stages, (model.c) the event update, then the
+ * indicators at both ends of the step and of a trial. */
+#define XS (m->scratch)
+#define STAGE(i) (m->scratch + (1 + (i)) * MODEL_NX)
+#define ZA (m->scratch + 11 * MODEL_NX + MODEL_NM)
+#define ZB (ZA + MODEL_NI)
+#define ZC (ZB + MODEL_NI)
+
+/* Dormand-Prince 5(4), Hairer-Norsett-Wanner Table 5.2: a (lower triangle, by row), the
+ * 5th-order weights b (= the last row of a: first same as last) and e = b - b*. */
+static const double DP_A[6][6] = {
+    {1.0 / 5.0, 0, 0, 0, 0, 0},
+    {3.0 / 40.0, 9.0 / 40.0, 0, 0, 0, 0},
+    {44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0, 0, 0},
+    {19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0, 0},
+    {9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0},
+    {35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0}};
+static const double DP_E[7] = {71.0 / 57600.0,   0.0,          -71.0 / 16695.0, 71.0 / 1920.0,
+                               -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0};
+
+/* One step of length hs from x (v's state, unchanged) into XS; returns the error norm
+ * (Hairer's root mean square of err_i / (tol (1 + max(|x_i|, |xs_i|)))), or -1. */
+static double dopri_step(ModelData *m, double hs) {
+    const double *x = m->v + MODEL_VR_X;
+    double tol = m->v[MODEL_VR_TOL], sum = 0.0;
+    int s, j, i;
+    if (model_derivatives(m, x, STAGE(0)) != 0) return -1.0;
+    for (s = 1; s < 7; s++) {
+        for (i = 0; i < MODEL_NX; i++) {
+            double acc = 0.0;
+            for (j = 0; j < s; j++) acc += DP_A[s - 1][j] * STAGE(j)[i];
+            XS[i] = x[i] + hs * acc;
+        }
+        /* the 7th stage is f at the 5th-order solution (first same as last) */
+        if (model_derivatives(m, XS, STAGE(s)) != 0) return -1.0;
+    }
+    for (i = 0; i < MODEL_NX; i++) {
+        double err = 0.0, scale;
+        for (s = 0; s < 7; s++) err += DP_E[s] * STAGE(s)[i];
+        err *= hs;
+        if (!isfinite(XS[i])) {
+            snprintf(m->message, sizeof m->message,
+                     "state '%s' became non-finite at t = %g s", model_name[MODEL_VR_X + i],
+                     m->v[0]);
+            return -1.0;
+        }
+        scale = tol * (1.0 + (fabs(x[i]) > fabs(XS[i]) ? fabs(x[i]) : fabs(XS[i])));
+        sum += (err / scale) * (err / scale);
+    }
+    return MODEL_NX > 0 ? sqrt(sum / (double)(MODEL_NX > 0 ? MODEL_NX : 1)) : 0.0;
+}
+
+#if MODEL_EVENTS
+static const int indicator_direction[MODEL_NI + 1] = MODEL_INDICATOR_DIRECTIONS;
+
+/* Indicator i crossed zero from za to zb in its direction: strictly past zero, as mbd's
+ * MIL simulation judges it (one that lands on zero has not crossed yet). */
+static int crossed(int i, double za, double zb) {
+    int d = indicator_direction[i];
+    return (d <= 0 && za >= 0.0 && zb < 0.0) || (d >= 0 && za <= 0.0 && zb > 0.0);
+}
+
+/* The earliest crossing within the accepted step hs from the current point (ZA: the
+ * indicators at its start, ZB at its end): 1 and *reach, the crossed end of a bracket
+ * narrowed to about 1e-15 of the time, with XS the state there; 0 if nothing crossed
+ * (XS untouched); -1 on failure. */
+static int locate(ModelData *m, double hs, double *reach, long *work) {
+    double t0 = m->v[0], best = hs, ttol = 4e-16 * (fabs(t0) + hs);
+    int i, found = 0;
+    for (i = 0; i < MODEL_NI; i++) {
+        double a = 0.0, b = best, fa = ZA[i], fb = ZB[i], c, fc;
+        int it, side = 0;
+        if (!crossed(i, ZA[i], ZB[i])) continue;
+        if (found) { /* an earlier crossing shortened the bracket: is this one inside? */
+            if (dopri_step(m, b) < 0.0 || model_indicators(m, XS, t0 + b, ZC) != 0) return -1;
+            fb = ZC[i];
+            if (!crossed(i, fa, fb)) continue;
+        }
+        for (it = 0; it < 200 && b - a > ttol; it++) {
+            if (it % 5 == 4 || fb == fa)
+                c = 0.5 * (a + b); /* a bisection every fifth step guarantees progress */
+            else {
+                c = b - fb * (b - a) / (fb - fa);
+                if (c < a + 0.25 * ttol) c = a + 0.25 * ttol;
+                if (c > b - 0.25 * ttol) c = b - 0.25 * ttol;
+            }
+            if (++*work > MODEL_STEP_BUDGET) {
+                snprintf(m->message, sizeof m->message,
+                         "locating an event took more than %ld integrator steps at t = %g s",
+                         MODEL_STEP_BUDGET, t0);
+                return -1;
+            }
+            if (dopri_step(m, c) < 0.0 || model_indicators(m, XS, t0 + c, ZC) != 0) return -1;
+            fc = ZC[i];
+            if (crossed(i, ZA[i], fc)) {
+                b = c;
+                fb = fc;
+                if (side == 1) fa *= 0.5; /* Illinois: the retained end's value is halved */
+                side = 1;
+            } else {
+                a = c;
+                fa = fc;
+                if (side == -1) fb *= 0.5;
+                side = -1;
+            }
+        }
+        best = b;
+        found = 1;
+    }
+    if (!found) return 0;
+    if (dopri_step(m, best) < 0.0) return -1; /* XS: the state at the event */
+    *reach = best;
+    return 1;
+}
+#endif
+
+/* Integrate from v[0] to t_end with error control, handling the events on the way. */
+static int integrate_adaptive(ModelData *m, double t_end) {
+    double *x = m->v + MODEL_VR_X, hmax = m->v[MODEL_VR_STEP];
+    double hs = m->cs_step > 0.0 && m->cs_step < hmax ? m->cs_step : hmax;
+    long work = 0, events = 0;
+    if (model_check_tolerance(m) != 0) return -1;
+#if MODEL_EVENTS
+    if (model_indicators(m, x, m->v[0], ZA) != 0) return -1;
+#endif
+    while (m->v[0] < t_end && !time_matches(m->v[0], t_end)) {
+        double t = m->v[0], left = t_end - t, s = hs < left ? hs : left, err, grow;
+        int truncated = hs >= left;
+        if (time_matches(t + s, t_end)) s = left;
+        if (++work > MODEL_STEP_BUDGET) {
+            snprintf(m->message, sizeof m->message,
+                     "the integrator took more than %ld steps in one communication step at "
+                     "t = %g s (a stiff model, or a tolerance too tight)",
+                     MODEL_STEP_BUDGET, t);
+            return -1;
+        }
+        err = dopri_step(m, s);
+        if (err < 0.0) return -1;
+        grow = err > 0.0 ? 0.9 * pow(err, -0.2) : 5.0;
+        grow = grow < 0.2 ? 0.2 : (grow > 5.0 ? 5.0 : grow);
+        if (err > 1.0) {
+            hs = s * grow;
+            if (hs <= 1e-14 * (fabs(t) > 1.0 ? fabs(t) : 1.0)) {
+                snprintf(m->message, sizeof m->message,
+                         "the integrator's step fell below %g s at t = %.17g s: the model is "
+                         "singular there or the tolerance too tight",
+                         hs, t);
+                return -1;
+            }
+            continue;
+        }
+        if (!truncated || s * grow > hs) hs = s * grow;
+        if (hs > hmax) hs = hmax;
+#if MODEL_EVENTS
+        if (model_indicators(m, XS, t + s, ZB) != 0) return -1;
+        {
+            double reach = s;
+            int found = locate(m, s, &reach, &work), x_changed;
+            if (found < 0) return -1;
+            memcpy(x, XS, MODEL_NX * sizeof(double));
+            m->v[0] = found ? t + reach : (s == left ? t_end : t + s);
+            if (!found) {
+                memcpy(ZA, ZB, MODEL_NI * sizeof(double));
+                continue;
+            }
+            if (++events > MODEL_EVENTS_PER_STEP) {
+                snprintf(m->message, sizeof m->message,
+                         "model '%s' chatters: more than %ld events in one communication step "
+                         "up to t = %.17g s (Zeno behaviour, or a switching law without a "
+                         "consistent mode)",
+                         MODEL_IDENTIFIER_STRING, MODEL_EVENTS_PER_STEP, m->v[0]);
+                return -1;
+            }
+            if (model_event_update(m, &x_changed) != 0) return -1;
+            if (model_indicators(m, x, m->v[0], ZA) != 0) return -1;
+        }
+#else
+        memcpy(x, XS, MODEL_NX * sizeof(double));
+        m->v[0] = s == left ? t_end : t + s;
+#endif
+    }
+    m->cs_step = hs;
+#if !MODEL_EVENTS
+    (void)events;
+#endif
+    return 0;
+}
+#endif
+
 int model_do_step(ModelData *m, double t, double h) {
     if (model_check_step(m, t, h) != 0) return -1;
     if (!(work(m, h) <= (double)MODEL_STEP_BUDGET)) {
@@ -190,6 +406,8 @@ int model_do_step(ModelData *m, double t, double h) {
             }
         }
     }
+#elif MODEL_ADAPTIVE
+    if (integrate_adaptive(m, t + h) != 0) return -1;
 #elif !MODEL_SAMPLED
     if (integrate(m, h, substeps(m, h)) != 0) return -1;
 #else

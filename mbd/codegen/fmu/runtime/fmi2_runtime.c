@@ -181,7 +181,10 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     ENTER("fmi2ExitInitializationMode", S_INIT, IF_ANY);
-    if (model_refresh(inst->base.m) != 0 ||
+    /* Co-Simulation has no event mode: the initial event iteration runs here (Model
+     * Exchange: in the fmi2NewDiscreteStates that the importer calls next) */
+    if ((inst->base.type == IF_CS && model_initial_events(inst->base.m) != 0) ||
+        model_refresh(inst->base.m) != 0 ||
         model_check_finite(inst->base.m, 0, MODEL_NV, inst->base.m->v) != 0)
         return model_failed(inst, fn);
     inst->base.state = inst->base.type == IF_ME ? S_EVENT : S_STEP;
@@ -347,13 +350,19 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
     return fmi2OK;
 }
 
+/* The event iteration runs to its end in one call (model_event_update), so a second
+ * call is never needed; a chattering model fails here with the reason. */
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    int x_changed = 0;
     ENTER("fmi2NewDiscreteStates", S_EVENT, IF_ME);
     ARG(info != NULL, "fmi2eventInfo");
+#if MODEL_EVENTS
+    if (model_event_update(inst->base.m, &x_changed) != 0) return model_failed(inst, fn);
+#endif
     info->newDiscreteStatesNeeded = fmi2False;
     info->terminateSimulation = fmi2False;
     info->nominalsOfContinuousStatesChanged = fmi2False;
-    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = x_changed ? fmi2True : fmi2False;
     info->nextEventTimeDefined = fmi2False;
     info->nextEventTime = 0.0;
     return fmi2OK;
@@ -402,8 +411,18 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
     ENTER("fmi2GetEventIndicators", CAN_GET, IF_ME);
+    if (ni != (size_t)MODEL_NI) {
+        char text[96];
+        snprintf(text, sizeof text, "this FMU has %d event indicators, the call passed ni = %lu",
+                 MODEL_NI, (unsigned long)ni);
+        return fail(inst, fn, text);
+    }
+#if MODEL_EVENTS
+    ARG(eventIndicators != NULL, "eventIndicators");
+    if (model_get_indicators(inst->base.m, eventIndicators) != 0) return model_failed(inst, fn);
+#else
     (void)eventIndicators;
-    if (ni != 0) return fail(inst, fn, "this FMU has no event indicators (ni must be 0)");
+#endif
     return fmi2OK;
 }
 

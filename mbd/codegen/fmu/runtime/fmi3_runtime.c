@@ -231,7 +231,10 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     ENTER("fmi3ExitInitializationMode", S_INIT, IF_ANY);
-    if (model_refresh(inst->base.m) != 0 ||
+    /* Co-Simulation has no event mode: the initial event iteration runs here (Model
+     * Exchange: in the fmi3UpdateDiscreteStates that the importer calls next) */
+    if ((inst->base.type == IF_CS && model_initial_events(inst->base.m) != 0) ||
+        model_refresh(inst->base.m) != 0 ||
         model_check_finite(inst->base.m, 0, MODEL_NV, inst->base.m->v) != 0)
         return model_failed(inst, fn);
     inst->base.state = inst->base.type == IF_ME ? S_EVENT : S_STEP;
@@ -607,7 +610,7 @@ fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueRefere
     return fail(inst, fn, "not supported (maxOutputDerivativeOrder=\"0\")");
 }
 
-/* ---------------------------------------------------------------- events (none) */
+/* ---------------------------------------------------------------- events */
 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
     ENTER("fmi3EvaluateDiscreteStates", S_EVENT, IF_ANY);
@@ -620,16 +623,21 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *valuesOfContinuousStatesChanged,
                                     fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
+    int x_changed = 0;
     ENTER("fmi3UpdateDiscreteStates", S_EVENT, IF_ANY);
     ARG(discreteStatesNeedUpdate != NULL && terminateSimulation != NULL &&
             nominalsOfContinuousStatesChanged != NULL &&
             valuesOfContinuousStatesChanged != NULL && nextEventTimeDefined != NULL &&
             nextEventTime != NULL,
         "discreteStatesNeedUpdate' or another output");
+#if MODEL_EVENTS
+    /* the event iteration runs to its end in one call: no second call is needed */
+    if (model_event_update(inst->base.m, &x_changed) != 0) return model_failed(inst, fn);
+#endif
     *discreteStatesNeedUpdate = fmi3False;
     *terminateSimulation = fmi3False;
     *nominalsOfContinuousStatesChanged = fmi3False;
-    *valuesOfContinuousStatesChanged = fmi3False;
+    *valuesOfContinuousStatesChanged = x_changed ? fmi3True : fmi3False;
     *nextEventTimeDefined = fmi3False;
     *nextEventTime = 0.0;
     return fmi3OK;
@@ -685,9 +693,19 @@ fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[],
                                   size_t nEventIndicators) {
     ENTER("fmi3GetEventIndicators", CAN_GET_ME, IF_ME);
+    if (nEventIndicators != (size_t)MODEL_NI) {
+        char text[112];
+        snprintf(text, sizeof text,
+                 "this FMU has %d event indicators, the call passed nEventIndicators = %lu",
+                 MODEL_NI, (unsigned long)nEventIndicators);
+        return fail(inst, fn, text);
+    }
+#if MODEL_EVENTS
+    ARG(eventIndicators != NULL, "eventIndicators");
+    if (model_get_indicators(inst->base.m, eventIndicators) != 0) return model_failed(inst, fn);
+#else
     UNUSED(eventIndicators);
-    if (nEventIndicators != 0)
-        return fail(inst, fn, "this FMU has no event indicators (nEventIndicators must be 0)");
+#endif
     return fmi3OK;
 }
 
@@ -715,7 +733,7 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
     ENTER("fmi3GetNumberOfEventIndicators", S_ANY, IF_ME);
     ARG(nEventIndicators != NULL, "nEventIndicators");
-    *nEventIndicators = 0;
+    *nEventIndicators = (size_t)MODEL_NI;
     return fmi3OK;
 }
 

@@ -46,6 +46,17 @@ enum {
 
 #define MODEL_MESSAGE_SIZE 256
 
+/* The most passes of the event iteration (mode update, then re-initialisation, until
+ * neither changes) and the most events one Co-Simulation step locates: more means the
+ * model chatters, which is an error, not hours of event handling. */
+#define MODEL_EVENT_ITERATIONS 50
+#define MODEL_EVENTS_PER_STEP 10000L
+/* MODEL_CHATTER_EVENTS events in a row, each within MODEL_CHATTER_WINDOW seconds of the
+ * one before, are chattering (a switching law without a consistent mode, or Zeno
+ * behaviour): an error, with the bounds of mbd's MIL simulation. */
+#define MODEL_CHATTER_EVENTS 50L
+#define MODEL_CHATTER_WINDOW 1e-6
+
 typedef struct {
     double v[MODEL_NV];
     double scratch[MODEL_NSCRATCH];
@@ -58,6 +69,10 @@ typedef struct {
     int sample_due;                      /* closed loop: the sample at v[0] is pending */
     double start_time;                   /* of the experiment (setup / initialization) */
     double stop_time;                    /* HUGE_VAL when the importer defined none */
+    double cs_step;                      /* adaptive: the next trial step (0: none yet) */
+    long events;                         /* hybrid plants: events handled so far */
+    long chatter;                        /* events in a row, each close to the one before */
+    double last_event;                   /* time of the latest event */
     char message[MODEL_MESSAGE_SIZE];    /* reason of the last failure */
 } ModelData;
 
@@ -80,6 +95,12 @@ int model_update(ModelData *m);
  * (d[xdot; y]/d(x, u))^T w into out = [wx; wu]. */
 int model_jvp(ModelData *m, const double *sx, const double *su, double *out);
 int model_vjp(ModelData *m, const double *w, double *out);
+/* Hybrid plants: the event indicators z = zc(x, u, q, t) at the state x and time t (the
+ * modes and inputs of v), and the event iteration at the current point: m <- h(x, u, q,
+ * t), x <- r(x, u, q, t) until neither changes (*x_changed: 1 if x did), at most
+ * MODEL_EVENT_ITERATIONS passes, else -1 naming the chattering. */
+int model_indicators(ModelData *m, const double *x, double t, double *z);
+int model_event_update(ModelData *m, int *x_changed);
 /* Closed loops: one controller sample at v[0] (plant outputs with the held controller
  * outputs, then y_d = G(z, u_d), z <- F(z, u_d)), as mbd's MIL simulation orders it. */
 int model_sample(ModelData *m);
@@ -115,6 +136,11 @@ int model_get_states(ModelData *m, double *x, size_t nx);
 int model_set_states(ModelData *m, const double *x, size_t nx);
 int model_get_derivatives(ModelData *m, double *dx, size_t nx);
 
+/* The initial event iteration of a Co-Simulation instance (0 without events). */
+int model_initial_events(ModelData *m);
+/* Hybrid plants: the MODEL_NI event indicators at the current point into z. */
+int model_get_indicators(ModelData *m, double *z);
+
 /* Shared (cosimulation.c) --------------------------------------------------------- */
 
 /* 0 if the communication step (t, h) is one this FMU can take: t matches the model's
@@ -130,6 +156,8 @@ double model_step_reach(const ModelData *m, double t, double h);
  * (a sample at the step's end waits for the master's inputs, until the next read or
  * step).  A state or output that becomes non-finite fails the step. */
 int model_do_step(ModelData *m, double t, double h);
+/* Adaptive integrator: 0 if its tolerance lies in [1e-14, 1e-2], else -1 with the reason. */
+int model_check_tolerance(ModelData *m);
 /* 0 if t is a time the model may be set to (Model Exchange fmi*SetTime): finite and not
  * before the start time; else -1 with the reason. */
 int model_check_time(ModelData *m, double t);

@@ -7,6 +7,7 @@
  * never enter: a NaN or infinite input, parameter or state is refused with its name and
  * the old value kept, and a calculated value that overflowed is reported, not returned.
  */
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -34,6 +35,10 @@ void model_reset(ModelData *m) {
     m->sample_due = MODEL_HYBRID;
     m->start_time = 0.0;
     m->stop_time = HUGE_VAL;
+    m->cs_step = 0.0;
+    m->events = 0;
+    m->chatter = 0;
+    m->last_event = 0.0;
     m->message[0] = '\0';
 }
 
@@ -103,6 +108,37 @@ int model_set(ModelData *m, unsigned int vr, double value, unsigned int settable
     return 0;
 }
 
+int model_initial_events(ModelData *m) {
+#if MODEL_EVENTS
+    int x_changed;
+    return model_event_update(m, &x_changed);
+#else
+    (void)m;
+    return 0;
+#endif
+}
+
+#if MODEL_EVENTS
+static const int indicator_direction[MODEL_NI + 1] = MODEL_INDICATOR_DIRECTIONS;
+
+/* FMI counts an indicator that reaches zero as crossed (its domains are z > 0 and
+ * z <= 0), mbd's relations only one strictly past zero (a falling z is crossed when
+ * z < 0).  A falling indicator at exactly zero is therefore handed to the importer as
+ * the smallest positive double, so that the importer's event is where the mode logic
+ * sees the crossing; rising indicators agree as they are, those of either direction
+ * keep an exact zero. */
+int model_get_indicators(ModelData *m, double *z) {
+    int i;
+    if (m->dirty && model_refresh(m) != 0) return -1;
+    if (model_check_finite(m, MODEL_VR_ZI, MODEL_NI, m->v + MODEL_VR_ZI) != 0) return -1;
+    for (i = 0; i < MODEL_NI; i++) {
+        double zi = m->v[MODEL_VR_ZI + i];
+        z[i] = indicator_direction[i] < 0 && zi == 0.0 ? DBL_MIN : zi;
+    }
+    return 0;
+}
+#endif
+
 int model_validate(ModelData *m) {
     unsigned int vr;
     for (vr = 0; vr < MODEL_NV; vr++) {
@@ -118,9 +154,13 @@ int model_validate(ModelData *m) {
         return -1;
     }
 #endif
+#if MODEL_ADAPTIVE
+    if (model_check_tolerance(m) != 0) return -1;
+#endif
     if ((m->dirty != 0 && m->dirty != 1) || (m->sample_due != 0 && m->sample_due != 1) ||
         m->samples < 0 || !isfinite(m->start_time) || isnan(m->stop_time) ||
-        m->stop_time < m->start_time) {
+        m->stop_time < m->start_time || !(m->cs_step >= 0.0) || !isfinite(m->cs_step) ||
+        m->events < 0 || m->chatter < 0 || !isfinite(m->last_event)) {
         snprintf(m->message, sizeof m->message,
                  "holds bookkeeping no FMU state of this runtime has (flags, sample count or "
                  "experiment times out of range)");

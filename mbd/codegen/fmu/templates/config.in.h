@@ -18,6 +18,11 @@
 #define MODEL_NU {{ nu }}  /* inputs */
 #define MODEL_NY {{ ny }}  /* outputs */
 #define MODEL_NP {{ np }}  /* parameters (the kernels' p vector) */
+#define MODEL_NM {{ nm }}  /* modes of a hybrid plant (after the parameters: q = [p; m]) */
+#define MODEL_NI {{ ni }}  /* event indicators of a hybrid plant */
+#define MODEL_EVENTS {{ events }}  /* 1: a hybrid plant (indicators, mode update, reinit) */
+/* each indicator's direction: -1 falling, +1 rising, 0 either */
+#define MODEL_INDICATOR_DIRECTIONS {% raw %}{{% endraw %}{% for d in directions %}{{ d }}, {% endfor %}0}
 
 #define MODEL_VR_X {{ layout.x }}
 #define MODEL_VR_DX {{ layout.dx }}
@@ -25,7 +30,11 @@
 #define MODEL_VR_U {{ layout.u }}
 #define MODEL_VR_Y {{ layout.y }}
 #define MODEL_VR_P {{ layout.p }}
+#define MODEL_VR_M {{ layout.m }}  /* modes (hybrid plants) */
+#define MODEL_VR_ZI {{ layout.zi }}  /* event indicators (hybrid plants) */
 #define MODEL_VR_STEP {{ vr_step }}  /* Co-Simulation sub-step (MODEL_NV: none) */
+#define MODEL_ADAPTIVE {{ adaptive }}  /* 1: Dormand-Prince 5(4) with event location, not RK4 */
+#define MODEL_VR_TOL {{ layout.tol }}  /* adaptive: the integrator's tolerance */
 #define MODEL_SAMPLED {{ sampled }}  /* 1: a controller stepping at MODEL_PERIOD */
 #define MODEL_HYBRID {{ hybrid }}  /* 1: a closed loop, plant and controller sampled at MODEL_PERIOD */
 #define MODEL_VR_YD {{ layout.yd }}  /* closed loop: controller outputs */

@@ -129,6 +129,77 @@ int model_derivatives(ModelData *m, const double *x, double *xdot) {
                 m->v + MODEL_VR_U, xdot);
 }
 
+{% if events %}
+/* The event functions take (x, u, q, t), q = [p; m] the parameters and the modes that
+ * follow them in v (MODEL_VR_M == MODEL_VR_P + MODEL_NP). */
+static int call_event(ModelData *m, Kernel fn, const char *label, const double *x, double t,
+                      double *r) {
+    m->arg[3] = &t;
+    return call(m, fn, label, x, m->v + MODEL_VR_U, r);
+}
+
+int model_indicators(ModelData *m, const double *x, double t, double *z) {
+    return call_event(m, {{ identifier }}_zc, "the event indicators zc(x, u, p, m, t)", x, t, z);
+}
+
+/* Replaces dst by src if they differ (then 1, else 0); -1 if src is not finite. */
+static int adopt(ModelData *m, double *dst, const double *src, int n, unsigned int vr0) {
+    int i, differ = 0;
+    if (model_check_finite(m, vr0, n, src) != 0) return -1;
+    for (i = 0; i < n; i++) differ |= dst[i] != src[i];
+    if (differ) memcpy(dst, src, (size_t)n * sizeof(double));
+    return differ;
+}
+
+/* The scratch of the event update lies after the integrator's stages (cosimulation.c). */
+#define NEXT_X (m->scratch + 10 * MODEL_NX)
+#define NEXT_M (NEXT_X + MODEL_NX)
+
+/* Counts an event that changed something; -1 once they chatter (see model.h). */
+static int chattering(ModelData *m) {
+    double t = m->v[0];
+    m->chatter = m->chatter > 0 && t - m->last_event <= MODEL_CHATTER_WINDOW ? m->chatter + 1 : 1;
+    m->last_event = t;
+    if (m->chatter < MODEL_CHATTER_EVENTS) return 0;
+    snprintf(m->message, sizeof m->message,
+             "model '%s' chatters at t = %.17g s: %ld events in a row, each within %g s of "
+             "the one before (a switching law without a consistent mode, or Zeno behaviour)",
+             MODEL_IDENTIFIER_STRING, t, m->chatter, MODEL_CHATTER_WINDOW);
+    return -1;
+}
+
+int model_event_update(ModelData *m, int *x_changed) {
+    double *x = m->v + MODEL_VR_X, *mode = m->v + MODEL_VR_M;
+    int pass, modes, states, any = 0;
+    *x_changed = 0;
+    for (pass = 0; pass < MODEL_EVENT_ITERATIONS; pass++) {
+        if (call_event(m, {{ identifier }}_h, "the mode update h(x, u, p, m, t)", x, m->v[0],
+                       NEXT_M) != 0)
+            return -1;
+        if ((modes = adopt(m, mode, NEXT_M, MODEL_NM, MODEL_VR_M)) < 0) return -1;
+        if (call_event(m, {{ identifier }}_r, "the re-initialisation r(x, u, p, m, t)", x,
+                       m->v[0], NEXT_X) != 0)
+            return -1;
+        if ((states = adopt(m, x, NEXT_X, MODEL_NX, MODEL_VR_X)) < 0) return -1;
+        *x_changed |= states;
+        if (!modes && !states) {
+            if (any) {
+                m->events++;
+                m->dirty = 1;
+                return chattering(m);
+            }
+            return 0;
+        }
+        any = 1;
+    }
+    snprintf(m->message, sizeof m->message,
+             "model '%s' chatters at t = %.17g s: the event iteration (mode update, then "
+             "re-initialisation) found no consistent modes in %d passes",
+             MODEL_IDENTIFIER_STRING, m->v[0], MODEL_EVENT_ITERATIONS);
+    return -1;
+}
+{% endif %}
+
 int model_refresh(ModelData *m) {
     if (call(m, {{ identifier }}_f, "the state derivatives f(x, u, p)", m->v + MODEL_VR_X,
              m->v + MODEL_VR_U, m->v + MODEL_VR_DX) != 0)
@@ -136,6 +207,9 @@ int model_refresh(ModelData *m) {
     if (call(m, {{ identifier }}_g, "the outputs g(x, u, p)", m->v + MODEL_VR_X,
              m->v + MODEL_VR_U, m->v + MODEL_VR_Y) != 0)
         return -1;
+{% if events %}
+    if (model_indicators(m, m->v + MODEL_VR_X, m->v[0], m->v + MODEL_VR_ZI) != 0) return -1;
+{% endif %}
     m->dirty = 0;
     return 0;
 }
