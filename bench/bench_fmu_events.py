@@ -3,14 +3,17 @@
 Run:  .venv/bin/python bench/bench_fmu_events.py [--repeats N]
 
 1. Events per second: ``stick_slip`` over 60 s (about 180 stick/slip switches), driven
-   through the raw FMI 2 Co-Simulation interface (fmpy's ``FMU2Slave``) in 10 ms
-   communication steps, and under fmpy's CVode in Model Exchange (where fmpy's Python
-   loop dominates).
+   through the raw FMI 2 Co-Simulation interface (fmpy's ``FMU2Slave``), and under
+   fmpy's CVode in Model Exchange (where fmpy's Python loop dominates).
+   Co-Simulation is timed with 10 ms and with 1 s communication steps (the latter is
+   the C code's own rate; the event count comes from the 10 ms run, which sees every
+   switch).
 2. The cost of the event-aware Co-Simulation step against the fixed RK4 step, same run:
    the smooth ``dc_motor`` plant exported with ``integrator="rk4"`` (1 ms sub-step) and
-   ``"dopri5"`` (tolerance 1e-8, largest step 1 ms), 1 ms communication steps over
-   10 s; CPU time per communication step and the ratio; with the error of each against
-   fmpy's CVode at 1e-12.
+   ``"dopri5"`` (tolerance 1e-8, largest step 1 ms), over 10 s in 1 ms communication
+   steps (one RK4 sub-step each, the ctypes call included) and in 1 s steps (the
+   integration alone); CPU time per communication step and the ratio; with the error of
+   each against fmpy's CVode at 1e-12.
 3. The EPS plant (``eps``, plant part; current loop time constant about 1 ms) under
    constant inputs: the largest difference CS - ME (CVode at 1e-10) over 0.5 s relative
    to each output's range, for RK4 at the 1 ms sub-step and for Dormand-Prince at
@@ -79,13 +82,14 @@ def run_cs(path: Path, stop: float, h: float, watch: str, start: dict[str, float
 
 def events_per_second(tmp: Path, repeats: int) -> None:
     path = export_fmu(load("stick_slip"), tmp / "stick_slip.fmu", fmi=2)
-    cpus = [run_cs(path, 60.0, 0.01, "friction_mode", {}) for _ in range(repeats)]
-    cpu, events, steps = min(cpus)
-    print(
-        f"stick_slip CS (Dormand-Prince, tol 1e-8): {events} events in 60 s, "
-        f"{cpu * 1e3:.1f} ms CPU, {events / cpu:,.0f} events/s "
-        f"({steps} communication steps of 10 ms)"
-    )
+    # 10 ms steps see every switch (each phase lasts > 0.2 s); 1 s steps time the C code
+    _, events, _ = run_cs(path, 60.0, 0.01, "friction_mode", {})
+    for h in (0.01, 1.0):
+        cpu = min(run_cs(path, 60.0, h, "friction_mode", {})[0] for _ in range(repeats))
+        print(
+            f"stick_slip CS (Dormand-Prince, tol 1e-8), communication step {h:g} s: "
+            f"{events} events in 60 s, {cpu * 1e3:.1f} ms CPU, {events / cpu:,.0f} events/s"
+        )
     t_me, res = best(
         lambda: fmpy.simulate_fmu(
             str(path),
@@ -142,16 +146,23 @@ def step_cost(tmp: Path, repeats: int) -> None:
     rk4 = export_fmu(system, tmp / "dc_rk4.fmu", integrator="rk4")
     dp = export_fmu(system, tmp / "dc_dopri5.fmu", integrator="dopri5")
     watch = outputs[0]
-    t_rk4 = min(run_cs(rk4, 10.0, 1e-3, watch, inputs)[0] for _ in range(repeats))
-    t_dp = min(run_cs(dp, 10.0, 1e-3, watch, inputs)[0] for _ in range(repeats))
     ref = _me_reference(rk4, 1.0, outputs, inputs, 1e-3)
     e_rk4 = _rel_diff(ref, _cs(rk4, 1.0, outputs, inputs, 1e-3), outputs)
     e_dp = _rel_diff(ref, _cs(dp, 1.0, outputs, inputs, 1e-3), outputs)
+    # 1 ms steps: one RK4 sub-step per call (fmpy's ctypes call included); 1 s steps: the
+    # integration alone (1000 RK4 sub-steps, or as many steps as the tolerance needs)
+    for h in (1e-3, 1.0):
+        n = round(10.0 / h)
+        t_rk4 = min(run_cs(rk4, 10.0, h, watch, inputs)[0] for _ in range(repeats))
+        t_dp = min(run_cs(dp, 10.0, h, watch, inputs)[0] for _ in range(repeats))
+        print(
+            f"dc_motor CS, {n} steps of {h:g} s: RK4 {t_rk4 / n * 1e6:.2f} us/step, "
+            f"Dormand-Prince (event-aware, tol 1e-8) {t_dp / n * 1e6:.2f} us/step, "
+            f"ratio {t_dp / t_rk4:.2f}"
+        )
     print(
-        f"dc_motor CS, 10000 steps of 1 ms: RK4 {t_rk4 / 1e4 * 1e6:.2f} us/step, "
-        f"Dormand-Prince (event-aware, tol 1e-8) {t_dp / 1e4 * 1e6:.2f} us/step, "
-        f"ratio {t_dp / t_rk4:.2f}; error vs CVode 1e-12 (of the range): "
-        f"RK4 {e_rk4:.1e}, Dormand-Prince {e_dp:.1e}"
+        f"dc_motor CS error vs CVode 1e-12 over 1 s (of the range): RK4 (1 ms) {e_rk4:.1e}, "
+        f"Dormand-Prince (tol 1e-8) {e_dp:.1e}"
     )
 
 

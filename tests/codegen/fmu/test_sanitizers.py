@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from fmu_helpers import oscillator, servo_loop
 
+from mbd.catalog import load
 from mbd.codegen import toolchain
 from mbd.simulation import simulate
 
@@ -75,7 +76,9 @@ int main(void) {
         CHECK(fmi2GetReal(c, &out, 1, &y));
     }
     {
-        fmi2ValueReference kx[2] = {MODEL_VR_X, MODEL_VR_U}, uk[2] = {MODEL_VR_DX, out};
+        /* the last known: an input, or the last state of a model without inputs */
+        fmi2ValueReference last = MODEL_NU > 0 ? MODEL_VR_U : MODEL_VR_X + MODEL_NX - 1;
+        fmi2ValueReference kx[2] = {MODEL_VR_X, last}, uk[2] = {MODEL_VR_DX, out};
         fmi2Real seed[2] = {1.0, 0.5}, d[2];
         CHECK(fmi2GetDirectionalDerivative(c, uk, 2, kx, 2, seed, d));
         FAILS(fmi2GetDirectionalDerivative(c, uk, 2, &step_vr, 1, seed, d));
@@ -212,7 +215,9 @@ int main(void) {
         CHECK(fmi3GetFloat64(c, &out, 1, &y, 1));
     }
     {
-        fmi3ValueReference kx[2] = {MODEL_VR_X, MODEL_VR_U}, uk[2] = {MODEL_VR_DX, out};
+        /* the last known: an input, or the last state of a model without inputs */
+        fmi3ValueReference last = MODEL_NU > 0 ? MODEL_VR_U : MODEL_VR_X + MODEL_NX - 1;
+        fmi3ValueReference kx[2] = {MODEL_VR_X, last}, uk[2] = {MODEL_VR_DX, out};
         fmi3Float64 seed[2] = {1.0, 0.5}, d[2];
         CHECK(fmi3GetDirectionalDerivative(c, uk, 2, kx, 2, seed, 2, d, 2));
         CHECK(fmi3GetAdjointDerivative(c, uk, 2, kx, 2, seed, 2, d, 2));
@@ -288,9 +293,11 @@ int main(void) {
 """
 
 
-CASES = {
-    "oscillator": (oscillator, {}, {"force": 1.0}),  # ME and CS
-    "servo_loop": (servo_loop, {"part": "loop"}, {"ref": 1.0}),  # CS only, sampled
+CASES = {  # factory, export options, inputs, rtol against MIL at t = 1 s
+    "oscillator": (oscillator, {}, {"force": 1.0}, 1e-12),  # ME and CS, RK4 as MIL
+    "servo_loop": (servo_loop, {"part": "loop"}, {"ref": 1.0}, 1e-12),  # CS only, sampled
+    # ME with event indicators, CS by Dormand-Prince (tolerance 1e-8) through 4 switches
+    "stick_slip": (lambda: load("stick_slip"), {}, {}, 1e-6),
 }
 
 
@@ -300,7 +307,7 @@ CASES = {
 def test_runtime_is_clean_under_sanitizers(exported, fmi, name, tmp_path):
     import fmpy
 
-    factory, kw, inputs = CASES[name]
+    factory, kw, inputs, rtol = CASES[name]
     path = exported(name, factory, fmi, **kw)
     with zipfile.ZipFile(path) as zf:
         for name in zf.namelist():
@@ -324,5 +331,5 @@ def test_runtime_is_clean_under_sanitizers(exported, fmi, name, tmp_path):
     x = np.array([float(v) for v in run.stdout.split()])
     sys_ = factory()
     mil = simulate(sys_, 1.0, dt=1e-3, inputs=inputs)
-    np.testing.assert_allclose(x, [mil[s.name][-1] for s in sys_.states], rtol=1e-12)
+    np.testing.assert_allclose(x, [mil[s.name][-1] for s in sys_.states], rtol=rtol)
     assert np.all(np.abs(x) > 1e-3)  # the input drove the states away from zero
