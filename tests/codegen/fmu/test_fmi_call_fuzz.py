@@ -33,6 +33,8 @@ from fmu_helpers import oscillator, pi_controller, servo_loop
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from mbd.catalog import load
+
 pytestmark = pytest.mark.hostile
 
 OK, DISCARD, FAIL = 0, 2, 3
@@ -47,11 +49,14 @@ TARGETS = {
     ("pi", 3, "CS"),
     ("servo_loop", 2, "CS"),
     ("servo_loop", 3, "CS"),
+    ("stick_slip", 2, "ME"),
+    ("stick_slip", 3, "CS"),
 }
 PARTS = {
     "oscillator": (oscillator, {}),
     "pi": (pi_controller, {}),
     "servo_loop": (servo_loop, {"part": "loop"}),
+    "stick_slip": (lambda: load("stick_slip"), {}),  # event indicators, Dormand-Prince CS
 }
 
 HOSTILE = [
@@ -130,11 +135,14 @@ def _ordinary_calls(fmi: int, kind: str, md):
     nx = len(md.derivatives)
     calls = [
         st.tuples(st.just("get"), st.lists(st.sampled_from(readable), min_size=1, max_size=3)),
-        st.tuples(st.just("set"), st.sampled_from(writable), ordinary).map(
-            lambda t: (t[0], [t[1]], [t[2]])
-        ),
-        st.tuples(st.just("saveState"), slots),
     ]
+    if writable:  # a plant without inputs has nothing to set in continuous-time mode
+        calls.append(
+            st.tuples(st.just("set"), st.sampled_from(writable), ordinary).map(
+                lambda t: (t[0], [t[1]], [t[2]])
+            )
+        )
+    calls.append(st.tuples(st.just("saveState"), slots))
     if kind == "CS":
         calls.append(st.tuples(st.just("doStep"), st.just("now"), st.sampled_from([0.01, 0.02])))
     else:
