@@ -212,12 +212,15 @@ static const double DP_E[7] = {71.0 / 57600.0,   0.0,          -71.0 / 16695.0, 
                                -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0};
 
 /* One step of length hs from x (v's state, unchanged) into XS; returns the error norm
- * (Hairer's root mean square of err_i / (tol (1 + max(|x_i|, |xs_i|)))), or -1. */
-static double dopri_step(ModelData *m, double hs) {
+ * (Hairer's root mean square of err_i / (tol (1 + max(|x_i|, |xs_i|)))), or -1.  The
+ * first stage f(x) is computed unless have_k1 says it is in place (a rejected step, a
+ * trial of the event location, or the last stage of the step before: first same as
+ * last). */
+static double dopri_step(ModelData *m, double hs, int have_k1) {
     const double *x = m->v + MODEL_VR_X;
     double tol = m->v[MODEL_VR_TOL], sum = 0.0;
     int s, j, i;
-    if (model_derivatives(m, x, STAGE(0)) != 0) return -1.0;
+    if (!have_k1 && model_derivatives(m, x, STAGE(0)) != 0) return -1.0;
     for (s = 1; s < 7; s++) {
         for (i = 0; i < MODEL_NX; i++) {
             double acc = 0.0;
@@ -265,7 +268,7 @@ static int locate(ModelData *m, double hs, double *reach, long *work) {
         int it, side = 0;
         if (!crossed(i, ZA[i], ZB[i])) continue;
         if (found) { /* an earlier crossing shortened the bracket: is this one inside? */
-            if (dopri_step(m, b) < 0.0 || model_indicators(m, XS, t0 + b, ZC) != 0) return -1;
+            if (dopri_step(m, b, 1) < 0.0 || model_indicators(m, XS, t0 + b, ZC) != 0) return -1;
             fb = ZC[i];
             if (!crossed(i, fa, fb)) continue;
         }
@@ -283,7 +286,7 @@ static int locate(ModelData *m, double hs, double *reach, long *work) {
                          MODEL_STEP_BUDGET, t0);
                 return -1;
             }
-            if (dopri_step(m, c) < 0.0 || model_indicators(m, XS, t0 + c, ZC) != 0) return -1;
+            if (dopri_step(m, c, 1) < 0.0 || model_indicators(m, XS, t0 + c, ZC) != 0) return -1;
             fc = ZC[i];
             if (crossed(i, ZA[i], fc)) {
                 b = c;
@@ -301,7 +304,7 @@ static int locate(ModelData *m, double hs, double *reach, long *work) {
         found = 1;
     }
     if (!found) return 0;
-    if (dopri_step(m, best) < 0.0) return -1; /* XS: the state at the event */
+    if (dopri_step(m, best, 1) < 0.0) return -1; /* XS: the state at the event */
     *reach = best;
     return 1;
 }
@@ -312,6 +315,7 @@ static int integrate_adaptive(ModelData *m, double t_end) {
     double *x = m->v + MODEL_VR_X, hmax = m->v[MODEL_VR_STEP];
     double hs = m->cs_step > 0.0 && m->cs_step < hmax ? m->cs_step : hmax;
     long work = 0, events = 0;
+    int have_k1 = 0; /* the inputs may have changed since the last call */
     if (model_check_tolerance(m) != 0) return -1;
 #if MODEL_EVENTS
     if (model_indicators(m, x, m->v[0], ZA) != 0) return -1;
@@ -327,8 +331,9 @@ static int integrate_adaptive(ModelData *m, double t_end) {
                      MODEL_STEP_BUDGET, t);
             return -1;
         }
-        err = dopri_step(m, s);
+        err = dopri_step(m, s, have_k1);
         if (err < 0.0) return -1;
+        have_k1 = 1; /* f(x) stays in place for a retry or an event location */
         grow = err > 0.0 ? 0.9 * pow(err, -0.2) : 5.0;
         grow = grow < 0.2 ? 0.2 : (grow > 5.0 ? 5.0 : grow);
         if (err > 1.0) {
@@ -354,8 +359,10 @@ static int integrate_adaptive(ModelData *m, double t_end) {
             m->v[0] = found ? t + reach : (s == left ? t_end : t + s);
             if (!found) {
                 memcpy(ZA, ZB, MODEL_NI * sizeof(double));
+                memcpy(STAGE(0), STAGE(6), MODEL_NX * sizeof(double));
                 continue;
             }
+            have_k1 = 0; /* the event may change the state, the modes and so f */
             if (++events > MODEL_EVENTS_PER_STEP) {
                 snprintf(m->message, sizeof m->message,
                          "model '%s' chatters: more than %ld events in one communication step "
@@ -369,6 +376,7 @@ static int integrate_adaptive(ModelData *m, double t_end) {
         }
 #else
         memcpy(x, XS, MODEL_NX * sizeof(double));
+        memcpy(STAGE(0), STAGE(6), MODEL_NX * sizeof(double));
         m->v[0] = s == left ? t_end : t + s;
 #endif
     }
