@@ -247,12 +247,10 @@ static double dopri_step(ModelData *m, double hs, int have_k1) {
 }
 
 #if MODEL_EVENTS
-static const int indicator_direction[MODEL_NI + 1] = MODEL_INDICATOR_DIRECTIONS;
-
 /* Indicator i crossed zero from za to zb in its direction: strictly past zero, as mbd's
  * MIL simulation judges it (one that lands on zero has not crossed yet). */
 static int crossed(int i, double za, double zb) {
-    int d = indicator_direction[i];
+    int d = model_indicator_direction[i];
     return (d <= 0 && za >= 0.0 && zb < 0.0) || (d >= 0 && za <= 0.0 && zb > 0.0);
 }
 

@@ -79,6 +79,10 @@ typedef struct {
 extern const unsigned char model_kind[MODEL_NV];
 extern const double model_start[MODEL_NV];
 extern const char *const model_name[MODEL_NV];
+#if MODEL_EVENTS
+/* Each event indicator's direction: -1 falling, +1 rising, 0 either. */
+extern const int model_indicator_direction[MODEL_NI + 1];
+#endif
 
 /* Generated in model.c --------------------------------------------------------- */
 

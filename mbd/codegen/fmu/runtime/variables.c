@@ -119,8 +119,6 @@ int model_initial_events(ModelData *m) {
 }
 
 #if MODEL_EVENTS
-static const int indicator_direction[MODEL_NI + 1] = MODEL_INDICATOR_DIRECTIONS;
-
 /* FMI counts an indicator that reaches zero as crossed (its domains are z > 0 and
  * z <= 0), mbd's relations only one strictly past zero (a falling z is crossed when
  * z < 0).  A falling indicator at exactly zero is therefore handed to the importer as
@@ -133,7 +131,7 @@ int model_get_indicators(ModelData *m, double *z) {
     if (model_check_finite(m, MODEL_VR_ZI, MODEL_NI, m->v + MODEL_VR_ZI) != 0) return -1;
     for (i = 0; i < MODEL_NI; i++) {
         double zi = m->v[MODEL_VR_ZI + i];
-        z[i] = indicator_direction[i] < 0 && zi == 0.0 ? DBL_MIN : zi;
+        z[i] = model_indicator_direction[i] < 0 && zi == 0.0 ? DBL_MIN : zi;
     }
     return 0;
 }

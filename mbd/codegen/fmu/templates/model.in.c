@@ -131,7 +131,11 @@ int model_derivatives(ModelData *m, const double *x, double *xdot) {
 
 {% if events %}
 /* The event functions take (x, u, q, t), q = [p; m] the parameters and the modes that
- * follow them in v (MODEL_VR_M == MODEL_VR_P + MODEL_NP). */
+ * follow them in v (and so do f and g: checked when compiling). */
+typedef char modes_follow_parameters[MODEL_VR_M == MODEL_VR_P + MODEL_NP ? 1 : -1];
+
+const int model_indicator_direction[MODEL_NI + 1] = MODEL_INDICATOR_DIRECTIONS;
+
 static int call_event(ModelData *m, Kernel fn, const char *label, const double *x, double t,
                       double *r) {
     m->arg[3] = &t;
