@@ -91,6 +91,38 @@ def test_bouncing_ball_impacts_under_cvode_equal_the_analytic_ones(exported, fmi
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
+def test_co_simulation_locates_the_impacts_inside_its_steps(exported, opener, fmi):
+    """Communication points 1e-7 relative before and after each analytic impact time: the
+    impact counter changes exactly across each pair (so CS locates every impact to
+    1e-7 relative), with the rebound speed of Newton's law right after it; and steps
+    across the impacts end on the analytic flight after each."""
+    times, speeds, _ = reference.ball_impacts(H0, E, G, 10)
+    o = opener(_ball(exported, fmi), fmi, "CS")
+    o.initialize()
+    t = 0.0
+    for k, tk in enumerate(times):
+        for target, count in ((tk * (1 - 1e-7), k), (tk * (1 + 1e-7), k + 1)):
+            o.do_step(t, target - t)
+            t = target
+            assert o.get("impacts") == [float(count)], (k, target)
+        assert o.get("v")[0] == pytest.approx(E * speeds[k], rel=1e-5)
+    # one communication step across each impact, from mid-flight to mid-flight: the state
+    # at its end is the analytic flight from the located impact
+    o = opener(_ball(exported, fmi), fmi, "CS")
+    o.initialize()
+    t = 0.0
+    for k in range(9):
+        mid = (times[k] + times[k + 1]) / 2
+        o.do_step(t, mid - t)
+        t = mid
+        tau, v0 = mid - times[k], E * speeds[k]
+        h, v = o.get("h", "v")
+        assert h == pytest.approx(v0 * tau - G * tau**2 / 2, rel=1e-6)
+        assert v == pytest.approx(v0 - G * tau, abs=1e-6 * v0)
+        assert o.get("impacts") == [k + 1.0]
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
 def test_stick_slip_switch_times_through_the_fmu_equal_the_analytic_ones(exported, fmi):
     model = load("stick_slip")
     vals = {p.name: p.value for p in model.parameters}
