@@ -5,13 +5,18 @@ The FMI API is written once per version in C (``runtime/``), behind one small
 CasADi kernels of the exported partition (f, g and their forward/reverse
 sensitivities, or F, G), all described by one variable table from which the
 modelDescription.xml is written too.  Entry point: :func:`export_fmu`
-(``mbd fmu MODEL --fmi 2|3 [--part plant|controller|loop] [--step S] -o MODEL.fmu``).
+(``mbd fmu MODEL --fmi 2|3 [--part plant|controller|loop] [--step S] [--integrator
+rk4|dopri5] -o MODEL.fmu``).
 
 What each part provides:
 
-- plant: Model Exchange (unless its derivatives switch: if_else, comparisons, sign...,
-  which would need state events) and Co-Simulation with fixed-step RK4 sub-steps,
-  directional (and FMI 3 adjoint) derivatives, FMU state get/set/serialize;
+- plant: Model Exchange (unless its derivatives switch without declared events:
+  if_else, comparisons, sign...) and Co-Simulation with fixed-step RK4 sub-steps or
+  the error-controlled Dormand-Prince integrator, directional (and FMI 3 adjoint)
+  derivatives, FMU state get/set/serialize; a plant with state events
+  (:mod:`mbd.events`) adds its event indicators, modes and event iteration to Model
+  Exchange, and its Co-Simulation locates the events inside a step
+  (:mod:`~mbd.codegen.fmu.events` has its kernel functions);
 - controller: Co-Simulation stepping whole sample periods;
 - loop: plant and controller as one Co-Simulation FMU, reproducing the MIL simulation.
 
