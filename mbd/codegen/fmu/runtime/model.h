@@ -73,6 +73,7 @@ typedef struct {
     long events;                         /* hybrid plants: events handled so far */
     long chatter;                        /* events in a row, each close to the one before */
     double last_event;                   /* time of the latest event */
+    double zside[MODEL_NI + 1];          /* each indicator's sign after the latest event */
     char message[MODEL_MESSAGE_SIZE];    /* reason of the last failure */
 } ModelData;
 

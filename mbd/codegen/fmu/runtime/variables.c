@@ -39,6 +39,7 @@ void model_reset(ModelData *m) {
     m->events = 0;
     m->chatter = 0;
     m->last_event = 0.0;
+    memset(m->zside, 0, sizeof m->zside);
     m->message[0] = '\0';
 }
 
@@ -120,22 +121,29 @@ int model_initial_events(ModelData *m) {
 
 #if MODEL_EVENTS
 /* FMI counts an indicator that reaches zero as crossed (its domains are z > 0 and
- * z <= 0), mbd's relations only one strictly past zero (a falling z is crossed when
- * z < 0).  A falling indicator at exactly zero is therefore handed to the importer as
- * the smallest positive double, so that the importer's event is where the mode logic
- * sees the crossing; rising indicators agree as they are, those of either direction
- * keep an exact zero. */
+ * z <= 0), mbd's relations only one strictly past zero on either side.  An indicator at
+ * exactly zero is therefore handed to the importer on the side it was on after the
+ * latest event (the smallest positive double if it was positive, else zero), so that
+ * the importer's event is where the mode logic sees the crossing. */
 int model_get_indicators(ModelData *m, double *z) {
     int i;
     if (m->dirty && model_refresh(m) != 0) return -1;
     if (model_check_finite(m, MODEL_VR_ZI, MODEL_NI, m->v + MODEL_VR_ZI) != 0) return -1;
     for (i = 0; i < MODEL_NI; i++) {
         double zi = m->v[MODEL_VR_ZI + i];
-        z[i] = model_indicator_direction[i] < 0 && zi == 0.0 ? DBL_MIN : zi;
+        z[i] = zi == 0.0 && m->zside[i] > 0.0 ? DBL_MIN : zi;
     }
     return 0;
 }
 #endif
+
+static int sides_valid(const ModelData *m) {
+    int i;
+    for (i = 0; i < MODEL_NI; i++) {
+        if (m->zside[i] != -1.0 && m->zside[i] != 0.0 && m->zside[i] != 1.0) return 0;
+    }
+    return 1;
+}
 
 int model_validate(ModelData *m) {
     unsigned int vr;
@@ -158,7 +166,8 @@ int model_validate(ModelData *m) {
     if ((m->dirty != 0 && m->dirty != 1) || (m->sample_due != 0 && m->sample_due != 1) ||
         m->samples < 0 || !isfinite(m->start_time) || isnan(m->stop_time) ||
         m->stop_time < m->start_time || !(m->cs_step >= 0.0) || !isfinite(m->cs_step) ||
-        m->events < 0 || m->chatter < 0 || !isfinite(m->last_event)) {
+        m->events < 0 || m->chatter < 0 || !isfinite(m->last_event) ||
+        !sides_valid(m)) {
         snprintf(m->message, sizeof m->message,
                  "holds bookkeeping no FMU state of this runtime has (flags, sample count or "
                  "experiment times out of range)");

@@ -159,6 +159,18 @@ static int adopt(ModelData *m, double *dst, const double *src, int n, unsigned i
 #define NEXT_X (m->scratch + 10 * MODEL_NX)
 #define NEXT_M (NEXT_X + MODEL_NX)
 
+/* Each indicator's side after the event (one at zero keeps the side it was on): the
+ * reference of model_get_indicators. */
+static int note_sides(ModelData *m) {
+    int i;
+    if (model_indicators(m, m->v + MODEL_VR_X, m->v[0], m->v + MODEL_VR_ZI) != 0) return -1;
+    for (i = 0; i < MODEL_NI; i++) {
+        double zi = m->v[MODEL_VR_ZI + i];
+        if (zi != 0.0) m->zside[i] = zi > 0.0 ? 1.0 : -1.0;
+    }
+    return 0;
+}
+
 /* Counts an event that changed something; -1 once they chatter (see model.h). */
 static int chattering(ModelData *m) {
     double t = m->v[0];
@@ -187,6 +199,7 @@ int model_event_update(ModelData *m, int *x_changed) {
         if ((states = adopt(m, x, NEXT_X, MODEL_NX, MODEL_VR_X)) < 0) return -1;
         *x_changed |= states;
         if (!modes && !states) {
+            if (note_sides(m) != 0) return -1;
             if (any) {
                 m->events++;
                 m->dirty = 1;
