@@ -120,18 +120,19 @@ int model_initial_events(ModelData *m) {
 }
 
 #if MODEL_EVENTS
-/* FMI counts an indicator that reaches zero as crossed (its domains are z > 0 and
- * z <= 0), mbd's relations only one strictly past zero on either side.  An indicator at
- * exactly zero is therefore handed to the importer on the side it was on after the
- * latest event (the smallest positive double if it was positive, else zero), so that
- * the importer's event is where the mode logic sees the crossing. */
+/* mbd's relations count an indicator as crossed only strictly past zero, while an
+ * importer may stop at an exact zero (CVode reports a zero as a root, and FMI's domains
+ * are z > 0 and z <= 0) and then miss the crossing that follows.  An indicator at
+ * exactly zero is therefore handed to the importer as the smallest double on the side
+ * it was on after the latest event, so the importer's event is where the mode logic
+ * sees the crossing. */
 int model_get_indicators(ModelData *m, double *z) {
     int i;
     if (m->dirty && model_refresh(m) != 0) return -1;
     if (model_check_finite(m, MODEL_VR_ZI, MODEL_NI, m->v + MODEL_VR_ZI) != 0) return -1;
     for (i = 0; i < MODEL_NI; i++) {
         double zi = m->v[MODEL_VR_ZI + i];
-        z[i] = zi == 0.0 && m->zside[i] > 0.0 ? DBL_MIN : zi;
+        z[i] = zi == 0.0 ? m->zside[i] * DBL_MIN : zi;
     }
     return 0;
 }
