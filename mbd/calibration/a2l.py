@@ -38,7 +38,7 @@ from pathlib import Path
 from mbd import __version__
 from mbd.calibration.elf import ElfImage, ElfReadError, is_elf
 from mbd.calibration.xcp_aml import XCP_A2ML
-from mbd.system import ModelError, System
+from mbd.system import ModelError, Parameter, System
 from mbd.targets.posix.dbc import (
     FLOAT64_LIMIT,
     XCP_CMD_ID,
@@ -48,7 +48,16 @@ from mbd.targets.posix.dbc import (
     controller_of,
 )
 
-__all__ = ["A2lEntry", "A2lError", "a2l_entries", "a2l_text", "write_a2l", "xcp_can_ids"]
+__all__ = [
+    "A2lEntry",
+    "A2lError",
+    "a2l_entries",
+    "a2l_text",
+    "characteristic_limits",
+    "max_cto",
+    "write_a2l",
+    "xcp_can_ids",
+]
 
 RECORD_LAYOUT = "RL_FLOAT64"
 _TIME_UNITS = ((1e-9, 0), (1e-8, 1), (1e-7, 2), (1e-6, 3), (1e-5, 4), (1e-4, 5), (1e-3, 6))
@@ -105,6 +114,20 @@ def _limit(v: float | None, default: float) -> float:
     return default if v is None else float(v)
 
 
+def characteristic_limits(p: Parameter) -> tuple[float, float]:
+    """The A2L limits of tunable parameter ``p``: its ``min``/``max`` (the float64 range
+    where it has none), widened to hold its default.  The XCP slave refuses a DOWNLOAD
+    outside them (the glue writes the same numbers)."""
+    lo, hi = _limit(p.min, -FLOAT64_LIMIT), _limit(p.max, FLOAT64_LIMIT)
+    return min(lo, p.value), max(hi, p.value)  # the default is always allowed
+
+
+def max_cto(layout: BusLayout) -> int:
+    """XCP MAX_CTO and MAX_DTO of the target's slave: one CAN FD frame (64 bytes) on a
+    CAN FD bus, one classic frame (8) otherwise, as the slave reports at CONNECT."""
+    return 64 if layout.fd else 8
+
+
 def a2l_entries(system: System, layout: BusLayout, image: ElfImage) -> list[A2lEntry]:
     """Every CHARACTERISTIC and MEASUREMENT of the target in ``image``, located in it."""
     ctrl = controller_of(system)
@@ -126,8 +149,7 @@ def a2l_entries(system: System, layout: BusLayout, image: ElfImage) -> list[A2lE
         if name == "unused_":
             continue  # the placeholder of a controller without tunable parameters
         p = params[name]
-        lo, hi = _limit(p.min, -FLOAT64_LIMIT), _limit(p.max, FLOAT64_LIMIT)
-        lo, hi = min(lo, p.value), max(hi, p.value)  # the default is always allowed
+        lo, hi = characteristic_limits(p)
         path = f"params.{name}"
         entries.append(
             A2lEntry(name, "parameter", locate("instance", path), p.unit, lo, hi,
@@ -202,6 +224,7 @@ def a2l_text(system: System, layout: BusLayout, image: ElfImage) -> str:
     compu = _compu_names(e.unit for e in entries)
     cycle, unit = _event_cycle(ctrl.Ts)
     order = "MSB_LAST" if image.little_endian else "MSB_FIRST"
+    cto = max_cto(layout)
     out = [
         "ASAP2_VERSION 1 71",
         f'/begin PROJECT {model} "{_text(system.description or model)}"',
@@ -219,7 +242,8 @@ def a2l_text(system: System, layout: BusLayout, image: ElfImage) -> str:
         "    /end MOD_COMMON",
         "    /begin IF_DATA XCP",
         "      /begin PROTOCOL_LAYER",
-        f"        0x0104 1000 2000 0 0 0 0 0 8 8 BYTE_ORDER_{order} ADDRESS_GRANULARITY_BYTE",
+        f"        0x0104 1000 2000 0 0 0 0 0 {cto} {cto} BYTE_ORDER_{order} "
+        "ADDRESS_GRANULARITY_BYTE",
         "      /end PROTOCOL_LAYER",
         "      /begin DAQ",
         "        DYNAMIC 0 1 0 OPTIMISATION_TYPE_DEFAULT ADDRESS_EXTENSION_FREE",

@@ -77,6 +77,7 @@ RUNTIME_SOURCES = (
     "rt_stats.c",
     "rt_bus.c",
     "rt_msgpack.c",
+    "rt_xcp.c",
     "rt_affinity.c",
     *(backend.source for backend in BUS_BACKENDS),
 )
@@ -149,6 +150,25 @@ def _calibration(layout: BusLayout, model: str) -> dict[str, Any] | None:
 RT_MAX_GROUPS = 8
 
 
+def _xcp_context(system: System, layout: BusLayout) -> dict[str, Any]:
+    """What the glue tells the XCP slave: its CAN identifiers, the tunable parameters
+    (index of ``<model>_set_param``, A2L limits) and the number of states."""
+    from mbd.calibration.a2l import characteristic_limits, xcp_can_ids
+
+    cmd_id, res_id = xcp_can_ids(system, layout)
+    tunable = [p for p in system.parameters if p.tunable]
+    params = []
+    for i, p in enumerate(tunable):
+        lo, hi = characteristic_limits(p)
+        params.append({"name": p.name, "index": i, "lo": lo, "hi": hi})
+    return {
+        "cmd_id_hex": f"0x{cmd_id:x}",
+        "res_id_hex": f"0x{res_id:x}",
+        "params": params,
+        "n_states": len(controller_of(system).states),
+    }
+
+
 def glue_context(system: System, layout: BusLayout, dbc_name: str) -> dict[str, Any]:
     """The plain dict the glue template sees (dumped beside the glue)."""
     ctrl = controller_of(system)
@@ -182,6 +202,7 @@ def glue_context(system: System, layout: BusLayout, dbc_name: str) -> dict[str, 
     return {
         "model": system.name,
         "can": f"{system.name}_can",
+        "xcp": _xcp_context(system, layout),
         "cal": _calibration(layout, system.name),
         "dbc_name": dbc_name,
         "mbd_version": __version__,

@@ -169,6 +169,33 @@ static void encode(const double *y, rt_frame_t *frames, unsigned long *saturated
     }
 {% endif %}}
 
+/* XCP (rt_xcp.h): every CHARACTERISTIC and MEASUREMENT of {{ model }}.a2l, the only memory
+ * a master reaches, with the A2L's limits; one DAQ event per rate group. */
+static int xcp_set_param(int index, double value)
+{
+    return {{ model }}_set_param(&instance, index, value);
+}
+
+static const rt_xcp_region_t xcp_regions[] = {
+{% for p in xcp.params %}    { (const unsigned char *)&instance.params.{{ p.name }}, sizeof(double), {{ p.index }}, {{ p.lo | c_double }}, {{ p.hi | c_double }} },
+{% endfor %}{% for s in inputs %}    { (const unsigned char *)&step_inputs.{{ s.name }}, sizeof(double), -1, 0.0, 0.0 },
+{% endfor %}{% for s in outputs %}    { (const unsigned char *)&step_outputs.{{ s.name }}, sizeof(double), -1, 0.0, 0.0 },
+{% endfor %}{% for i in range(xcp.n_states) %}    { (const unsigned char *)&instance.z[{{ i }}], sizeof(double), -1, 0.0, 0.0 },
+{% endfor %}};
+
+static const rt_xcp_event_t xcp_events[] = { { "step", {{ model | upper }}_TS } };
+
+static const rt_xcp_desc_t xcp = {
+    .cmd_id = {{ xcp.cmd_id_hex }}u,
+    .res_id = {{ xcp.res_id_hex }}u,
+    .id = {{ model | c_string }},
+    .n_regions = (int)(sizeof xcp_regions / sizeof *xcp_regions),
+    .regions = xcp_regions,
+    .n_events = 1,
+    .events = xcp_events,
+    .set_param = xcp_set_param,
+};
+
 const rt_model_t rt_model = {
     .name = {{ model | c_string }},
     .ts = {{ model | upper }}_TS,
@@ -204,6 +231,7 @@ const rt_model_t rt_model = {
     .guard_counts = guard_counts,
     .n_states = {{ model | upper }}_N_STATES,
     .states = states,
+    .xcp = &xcp,
 };
 
 /* The CAN backends of this executable (mbd.targets.posix.backends.BUS_BACKENDS). */

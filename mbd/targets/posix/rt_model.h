@@ -7,6 +7,7 @@
 #include <stddef.h>
 
 #include "rt_bus.h"
+#include "rt_xcp.h"
 
 /* decode() results other than a sensor frame index >= 0 */
 #define RT_RX_UNKNOWN (-1)   /* an identifier the DBC does not give the controller */
@@ -76,6 +77,8 @@ typedef struct {
     void (*guard_counts)(unsigned long counts[RT_GUARD_COUNTERS]);
     int n_states;
     void (*states)(double *z); /* the controller's discrete state (n_states values) */
+    /* The XCP slave's view of the controller (rt_xcp.h): the A2L's memory and events. */
+    const rt_xcp_desc_t *xcp;
 } rt_model_t;
 
 /* Defined by the per-model glue. */

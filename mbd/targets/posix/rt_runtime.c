@@ -14,6 +14,7 @@
 
 #include "rt_log.h"
 #include "rt_stats.h"
+#include "rt_xcp.h"
 
 #define NS_PER_S 1000000000LL
 /* The accepted periods and durations keep every nanosecond count of the loop (instants
@@ -302,6 +303,7 @@ typedef struct {
     int wd_count, tripped, tripped_at_exit;
     int mlocked, fifo, pinned;
     const char *exit_reason;
+    rt_xcp_t xcp; /* the XCP slave: calibration and DAQ (rt_xcp.h) */
 } rt_state_t;
 
 static rt_state_t S; /* static: nothing allocated on the stack of the loop */
@@ -326,6 +328,8 @@ static void ns_to_ts(long long ns, struct timespec *t)
 
 static void event(const char *text) { rt_log_event(&S.log, now_ns(), S.cycle, text); }
 
+static int xcp_send(void *bus, const rt_frame_t *frame) { return rt_bus_send(bus, frame); }
+
 /* Read the pending frames (at most MAX_RX_PER_CYCLE); returns how many were sensor frames. */
 static int receive_all(void)
 {
@@ -336,6 +340,13 @@ static int receive_all(void)
         int k;
         if (rc != 1)
             continue; /* malformed, counted by the backend */
+        if ((k = rt_xcp_owns(&S.xcp, &f)) != 0) {
+            if (k == 1) /* a command: handled here, between two control steps */
+                rt_xcp_command(&S.xcp, &f, now_ns());
+            else
+                S.own_ids++;
+            continue;
+        }
         k = S.m->decode(&f, S.u, &S.sat_in);
         if (k >= 0) {
             got++;
@@ -518,6 +529,8 @@ static void run_periodic(void)
         else
             no_step();
         send_outputs();
+        if (!S.tripped)
+            rt_xcp_event(&S.xcp, 0, now_ns()); /* DAQ after the outputs are on the bus */
         log_cycle(got);
         S.cycle++;
         end = now_ns();
@@ -560,6 +573,7 @@ static void run_lockstep(void)
             long long begin = now_ns();
             control_step(begin);
             send_outputs();
+            rt_xcp_event(&S.xcp, 0, now_ns());
             log_cycle(S.m->n_rx);
             S.cycle++;
             memset(S.seen, 0, sizeof S.seen);
@@ -630,7 +644,11 @@ static int write_stats(const char *path, double elapsed)
     write_counter(f, "unknown_id", S.unknown_ids, 0);
     write_counter(f, "own_id", S.own_ids, 0);
     write_counter(f, "calibration", S.calibrations, 1);
-    fputs("  },\n  \"saturated\": {\"inputs\": ", f);
+    fprintf(f, "  },\n  \"xcp\": {\"commands\": %lu, \"errors\": %lu, \"ignored\": %lu, "
+            "\"writes\": %lu, \"dtos\": %lu, \"dto_lost\": %lu},\n",
+            S.xcp.counters.commands, S.xcp.counters.errors, S.xcp.counters.ignored,
+            S.xcp.counters.writes, S.xcp.counters.dtos, S.xcp.counters.dto_lost);
+    fputs("  \"saturated\": {\"inputs\": ", f);
     fprintf(f, "%lu, \"outputs\": %lu},\n", S.sat_in, S.sat_out);
     S.m->guard_counts(guard);
     fprintf(f, "  \"guard\": {\"inputs_replaced\": %lu, \"inputs_clamped\": %lu, "
@@ -698,6 +716,8 @@ int rt_run(const rt_model_t *m, const rt_options_t *o)
         fprintf(stderr, "%s_rt: %s\n", m->name, err);
         return 1;
     }
+    if (m->xcp != NULL)
+        rt_xcp_init(&S.xcp, m->xcp, S.bus.can_fd, xcp_send, &S.bus);
     {
         unsigned long unused = 0;
         m->safe_outputs(S.y);
