@@ -83,6 +83,31 @@ def pi_controller(Ts: float = 0.01) -> System:
     )
 
 
+def limited_pi() -> System:
+    """The PI controller of rt_support with limits on its gains: Kp in [0, 10], Ki in [0, 5]."""
+    r, y, z, kp, ki = (ca.SX.sym(n) for n in ("r", "y", "z", "Kp", "Ki"))
+    e = r - y
+    ctrl = Discrete.from_sx(
+        Ts=0.01,
+        states=[Signal("integral", unit="rad s")],
+        inputs=[Signal("r", unit="rad"), Signal("y", unit="rad", min=-10.0, max=10.0)],
+        outputs=[Signal("u", unit="N m", min=-50.0, max=50.0, safe=0.25)],
+        z=z,
+        u=[r, y],
+        p=[kp, ki],
+        z_next=z + 0.01 * e,
+        y=kp * e + ki * z,
+    )
+    return System(
+        "pix",
+        parameters=[
+            Parameter("Kp", 2.0, unit="N m/rad", min=0.0, max=10.0),
+            Parameter("Ki", 0.5, min=0.0, max=5.0),
+        ],
+        discrete=ctrl,
+    )
+
+
 class Peer:
     """A python-can peer on the target's bus, encoding and decoding through the DBC."""
 

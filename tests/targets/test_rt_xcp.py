@@ -19,12 +19,11 @@ import time
 import types
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
-from rt_support import Peer, read_log, start_target
+from rt_support import Peer, limited_pi, read_log, start_target
 
-from mbd.system import Discrete, Parameter, Signal, System
+from mbd.system import System
 
 pytestmark = pytest.mark.netns
 pyxcp = pytest.importorskip("pyxcp")
@@ -32,31 +31,6 @@ pya2l = pytest.importorskip("pya2l")
 
 CHANNEL, PORT = "239.74.163.2", 43113
 BUILD_DIR = "MBD_XCP_TEST_BUILD"
-
-
-def limited_pi() -> System:
-    """The PI controller of rt_support with limits on its gains: Kp in [0, 10], Ki in [0, 5]."""
-    r, y, z, kp, ki = (ca.SX.sym(n) for n in ("r", "y", "z", "Kp", "Ki"))
-    e = r - y
-    ctrl = Discrete.from_sx(
-        Ts=0.01,
-        states=[Signal("integral", unit="rad s")],
-        inputs=[Signal("r", unit="rad"), Signal("y", unit="rad", min=-10.0, max=10.0)],
-        outputs=[Signal("u", unit="N m", min=-50.0, max=50.0, safe=0.25)],
-        z=z,
-        u=[r, y],
-        p=[kp, ki],
-        z_next=z + 0.01 * e,
-        y=kp * e + ki * z,
-    )
-    return System(
-        "pix",
-        parameters=[
-            Parameter("Kp", 2.0, unit="N m/rad", min=0.0, max=10.0),
-            Parameter("Ki", 0.5, min=0.0, max=5.0),
-        ],
-        discrete=ctrl,
-    )
 
 
 @pytest.fixture(scope="module")

@@ -62,6 +62,7 @@ __all__ = [
     "TARGET_CFLAGS",
     "ADDRESSABLE_CFLAGS",
     "ADDRESSABLE_LDFLAGS",
+    "FUZZ_HARNESSES",
     "BuildResult",
     "TargetBuildError",
     "build",
@@ -349,16 +350,27 @@ def build(
     )
 
 
-def build_fuzzer(result: BuildResult, *, cc: str | None = None) -> Path:
-    """A libFuzzer executable of the receive path of a built target (``rt_fuzz.c``): the
-    udp_multicast decoder, the DBC unpacking and the controller step with extreme values,
-    with AddressSanitizer and UBSan; it aborts when the controller's state or outputs
-    stop being finite.  libFuzzer is clang's: ``cc`` defaults to
-    :data:`mbd.codegen.toolchain.FUZZER_CC`, not ``$CC``."""
+FUZZ_HARNESSES = ("rt_fuzz.c", "rt_xcp_fuzz.c")
+
+
+def build_fuzzer(result: BuildResult, *, cc: str | None = None, harness: str = "rt_fuzz.c") -> Path:
+    """A libFuzzer executable of a built target, with AddressSanitizer and UBSan.
+
+    ``harness`` is one of :data:`FUZZ_HARNESSES`: ``rt_fuzz.c``, the receive path (the
+    udp_multicast decoder, the DBC unpacking and the controller step with extreme values;
+    it aborts when the controller's state or outputs stop being finite), or
+    ``rt_xcp_fuzz.c``, the XCP slave's command decoder (it aborts on a packet outside the
+    standard or a parameter outside its A2L limits).  libFuzzer is clang's: ``cc``
+    defaults to :data:`mbd.codegen.toolchain.FUZZER_CC`, not ``$CC``."""
+    if harness not in FUZZ_HARNESSES:
+        raise TargetBuildError(
+            f"no fuzz harness '{harness}'; the target has {', '.join(FUZZ_HARNESSES)}"
+        )
     runtime = result.outdir / "runtime"
+    stem = "fuzz" if harness == "rt_fuzz.c" else harness.removeprefix("rt_").removesuffix(".c")
     return toolchain.compile(
-        [*_runtime_sources(runtime, main=False), runtime / "rt_fuzz.c", *result.sources],
-        result.outdir / f"{result.name}_fuzz",
+        [*_runtime_sources(runtime, main=False), runtime / harness, *result.sources],
+        result.outdir / f"{result.name}_{stem}",
         kind="executable",
         flags=[*TARGET_CFLAGS, *toolchain.FUZZER_CFLAGS],
         include_dirs=result.include_dirs,
