@@ -60,6 +60,7 @@ COMMAND_MODULES: list[str] = [
     "mbd.hil.cli",
     "mbd.planning.cli",
     "mbd.models.modelica.cli",
+    "mbd.hil.xcp_cli",
 ]
 
 

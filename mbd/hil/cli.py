@@ -308,6 +308,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
         cpu=args.cpu,
         pacing=args.pacing,
         tuning=tuning,
+        calibration=args.calibration,
         seed=args.seed,
         plant=args.plant,
         fmu=Path(args.fmu) if args.fmu else None,
@@ -389,6 +390,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="append",
         metavar="NAME=VALUE@T",
         help="set tunable controller parameter NAME to VALUE at T s over CAN; repeatable",
+    )
+    p.add_argument(
+        "--calibration",
+        choices=["frames", "xcp"],
+        default="frames",
+        help="how --tune reaches the target: mbd's calibration frames (default) or XCP "
+        "(pyxcp: DOWNLOAD at the A2L's address, read back with SHORT_UPLOAD)",
     )
     p.add_argument(
         "--plant",

@@ -117,6 +117,7 @@ class HilConfig:
     reply_timeout: float = 2.0  # lock-step: seconds to wait for the commands of one step
     silence_timeout: float = 0.5  # real time: seconds without commands => target lost
     tuning: Sequence[Any] = ()  # mbd.hil.tuning.Tune: parameter changes over CAN
+    calibration: str = "frames"  # how tuning reaches the target: mbd's frames, or "xcp"
     seed: int = 0
     keep_trace: bool = True  # False (soaks): rows only in the recording, bounded memory
     plant: str = "casadi"  # or "fmu": the plant FMU through fmpy
@@ -525,7 +526,13 @@ class Session:
 
         system, cfg, plant = self.system, self.cfg, self.plant
         self.target = prepare_target(system, self.workdir / "target")
-        self.tuner = Tuner(system, self.target, cfg.tuning)
+        if cfg.calibration == "xcp":
+            from mbd.hil.xcp_tuning import XcpTuner
+
+            self.tuner = XcpTuner(system, self.target, cfg.tuning, cfg.bus)
+            self._resources.callback(self.tuner.close)
+        else:
+            self.tuner = Tuner(system, self.target, cfg.tuning)
         disc = self.system.discrete
         self.codec = FrameCodec(
             self.target.layout, plant.input_names, plant.command_names, disc.groups

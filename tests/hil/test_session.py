@@ -133,6 +133,32 @@ def test_live_tuning_takes_effect_at_the_next_step(servo, work):
 
 
 @pytest.mark.netns
+def test_live_tuning_over_xcp_takes_effect_at_the_next_step(servo, work):
+    pytest.importorskip("pyxcp")
+    tune = Tune("Kp", 45.0, 0.4)
+    cfg = _config(work, "servo", rec="xcp", duration=0.8, tuning=[tune], calibration="xcp")
+    result = run_session(servo, cfg)
+    assert result.exit_reason == "duration"
+    (entry,) = result.tuning
+    ack = entry["acknowledged"]
+    assert entry["via"] == "xcp" and ack["status"] == 0 and ack["value"] == 45.0  # read back
+    stats = result.target_stats
+    assert stats["frames"]["calibration"] == 0 and stats["xcp"]["writes"] == 1
+    assert stats["xcp"]["errors"] == 0
+    # reference: the model's controller on the inputs the target saw, Kp changed at 0.4 s
+    tr, k_change = result.trace, round(0.4 / 0.001)
+    ctrl = ModelController(servo.discrete)
+    ctrl.reset(servo.discrete.x0, servo.p0)
+    expected = []
+    for k in range(len(tr.t)):
+        if k == k_change:
+            ctrl.p = servo.parameter_vector({"Kp": 45.0})
+        u = np.array([tr["theta_ref"][k], tr["theta_meas"][k], tr["w_meas"][k]])
+        expected.append(ctrl.step(u)[1][0])
+    np.testing.assert_allclose(tr["u"], np.clip(expected, -12, 12), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.netns
 def test_lockstep_session_with_the_plant_fmu_matches_sil(servo, work):
     result = run_session(servo, _config(work, "servo", rec="fmu", duration=0.5, plant="fmu"))
     assert result.exit_reason == "duration" and result.samples == 500
