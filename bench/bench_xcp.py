@@ -211,7 +211,7 @@ def summary(samples: list[float]) -> str:
     return f"min {s[0]:7.1f} us  p50 {statistics.median(s):7.1f} us  p99 {p99:7.1f} us"
 
 
-def round_trips(result, n: int) -> tuple[list[float], list[float]]:
+def round_trips(result, n: int, work: Path) -> tuple[list[float], list[float]]:
     """SHORT_UPLOAD round trips in us: through pyxcp, and with python-can alone."""
     import can
     from rt_support import start_target
@@ -221,7 +221,8 @@ def round_trips(result, n: int) -> tuple[list[float], list[float]]:
     with ElfImage(result.executable) as image:
         address = image.address("instance", f"{result.name}_rt_glue.c", "params.Kp").address
     command = bytes([0xF4, 8, 0, 0]) + struct.pack("<I", address)
-    proc = start_target(result.executable, "--lockstep", "--priority", "0")
+    stats = str(work / "stats.json")
+    proc = start_target(result.executable, "--lockstep", "--priority", "0", "--stats", stats)
     try:
         with master() as x:
             x.connect()
@@ -271,7 +272,7 @@ def main_inside(args: argparse.Namespace) -> None:
         work = Path(tmp)
         result = build(pi_controller(), work / "pi")
         print(f"SHORT_UPLOAD round trip over udp_multicast, {args.round_trips} each")
-        via_pyxcp, raw = round_trips(result, args.round_trips)
+        via_pyxcp, raw = round_trips(result, args.round_trips, work)
         print(f"  pyxcp master:       {summary(via_pyxcp)}")
         print(f"  python-can alone:   {summary(raw)}  (baseline)")
         print(f"  ratio (p50): {statistics.median(via_pyxcp) / statistics.median(raw):.2f}x")

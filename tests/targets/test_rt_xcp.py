@@ -206,10 +206,10 @@ def test_download_outside_the_limits_is_refused_and_changes_nothing(
     assert s["xcp"]["writes"] == 1 and s["xcp"]["errors"] == 6
 
 
-def test_memory_outside_the_a2l_is_denied(xcp_target, a2l, peer):
+def test_memory_outside_the_a2l_is_denied(xcp_target, a2l, peer, tmp_path):
     from pyxcp.types import XcpResponseError
 
-    proc = start_target(xcp_target.executable, "--lockstep")
+    proc = start_target(xcp_target.executable, "--lockstep", "--stats", str(tmp_path / "s.json"))
     kp = a2l.characteristics["Kp"][0]
     u = a2l.measurements["u"]
     described = {a for a, _, _ in a2l.characteristics.values()} | set(a2l.measurements.values())
@@ -235,10 +235,10 @@ def test_memory_outside_the_a2l_is_denied(xcp_target, a2l, peer):
         stop(proc)
 
 
-def test_unknown_and_malformed_commands_get_the_standard_error_packets(xcp_target, peer):
+def test_unknown_and_malformed_commands_get_the_standard_error_packets(xcp_target, peer, tmp_path):
     from pyxcp.types import XcpError
 
-    proc = start_target(xcp_target.executable, "--lockstep")
+    proc = start_target(xcp_target.executable, "--lockstep", "--stats", str(tmp_path / "s.json"))
 
     def ask(data: bytes, timeout: float = 1.0) -> bytes | None:
         peer.send_raw(0x7F0, data, is_fd=True, is_extended_id=False)

@@ -45,7 +45,7 @@ def mbd(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_info_upload_download(target, tmp_path):
-    proc = start_target(target.executable, "--lockstep")
+    proc = start_target(target.executable, "--lockstep", "--stats", str(tmp_path / "s.json"))
     try:
         out = mbd(str(target.outdir), "--bus", "udp_multicast", "info")
         assert out.returncode == 0, out.stderr
@@ -75,7 +75,8 @@ def test_daq_writes_an_mf4_equal_to_the_log(target, tmp_path):
     from asammdf import MDF
 
     log = tmp_path / "log.csv"
-    proc = start_target(target.executable, "--lockstep", "--log", str(log))
+    stats = str(tmp_path / "s.json")
+    proc = start_target(target.executable, "--lockstep", "--log", str(log), "--stats", stats)
     bus = can.Bus(interface="udp_multicast", channel="239.74.163.2", port=43113)
     peer = Peer(bus, cantools.database.load_file(str(target.dbc)))
     mf4 = tmp_path / "daq.mf4"
