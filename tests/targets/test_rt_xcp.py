@@ -311,6 +311,9 @@ def test_daq_of_four_signals_matches_the_log(xcp_target, xcp_system, a2l, peer, 
             collect.start()
             for r, y in inputs:
                 step(peer, r, y)
+                # paced: pyxcp's listener thread shares the GIL, and a udp_multicast socket
+                # that it does not drain drops datagrams on a loaded machine
+                time.sleep(0.003)
             end = time.monotonic() + 10.0  # pyxcp's listener thread catches up
             while len(collect.rows) < n and time.monotonic() < end:
                 time.sleep(0.05)
