@@ -214,16 +214,28 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
         return modelica_result(sys_, res, args.variables)
 
+    engine = _simulation_engine(sys_, args, stop, options, stream)
     try:
-        res = simulate(
-            sys_,
-            stop,
-            params=params,
-            output_step=args.output_step,
-            stream_to=stream,
-            progress=True,
-            **options,
-        )
+        if engine == "compiled":
+            from mbd.codegen.compiled_loop import simulate_compiled
+
+            res = simulate_compiled(
+                sys_, stop, params=params, output_step=args.output_step, progress=True,
+                dt=options["dt"],
+            )  # fmt: skip
+            if out is not None and stream is not None:  # held in memory, then written
+                res.to_csv(out)
+                res.meta["rows"] = len(res.t)
+        else:
+            res = simulate(
+                sys_,
+                stop,
+                params=params,
+                output_step=args.output_step,
+                stream_to=stream,
+                progress=True,
+                **options,
+            )
     except SimulationInterrupted as interrupt:
         res = named(interrupt.result)
         t = interrupt.result.meta["interrupted_at"]
@@ -255,6 +267,35 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         for name in outputs:
             print(f"{name} = {res[name][-1]:.6g} at t = {res.t[-1]:g} s")
     return 0
+
+
+def _simulation_engine(
+    system: System, args: argparse.Namespace, stop: float, options: dict, stream: Path | None
+) -> str:
+    """The engine ``mbd simulate`` runs: ``--engine``, or for ``auto`` the compiled engine
+    where it can take the model (else the Python loop, with a one-line note on stderr)."""
+    asked = args.engine
+    if asked == "python":
+        return "python"
+    from mbd.codegen.compiled_loop import compiled_engine_refusal
+
+    refusal = compiled_engine_refusal(system, method=options["method"])
+    if refusal is None and stream is not None:
+        # the compiled engine holds its result in memory: stream with the Python loop
+        # only where the result would not fit
+        from mbd.budget import memory_budget
+        from mbd.simulation import result_size, step_size
+
+        dt, _ = step_size(system, options["dt"])
+        size = result_size(system, stop, dt, args.output_step)
+        if size.memory_bytes > memory_budget():
+            refusal = "the result is streamed to disk, which the compiled engine does not do"
+    if refusal is None:
+        return "compiled"
+    if asked == "compiled":
+        raise UsageError(f"--engine compiled: {refusal}; use --engine python")
+    print(f"note: {refusal}; simulating with the Python loop", file=sys.stderr)
+    return "python"
 
 
 def _write_result(res, path: Path) -> Path:
@@ -344,6 +385,14 @@ def build_parser() -> argparse.ArgumentParser:
         "there; a Modelica class: cvodes at its Tolerance)",
     )
     p.add_argument("--events", action="store_true", help="print the event log")
+    p.add_argument(
+        "--engine",
+        choices=["auto", "compiled", "python"],
+        default="auto",
+        help="compiled: the model's functions generated to C and looped in C; python: the "
+        "reference loop; auto (default): compiled where the model allows it (no events, "
+        "rk4), else python with a note",
+    )
     p.add_argument(
         "--variables",
         action="append",

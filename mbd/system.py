@@ -543,6 +543,7 @@ class System:
         "description",
         "metadata",
         "requirements",
+        "_hash",  # computed on first use (a System never changes)
     )
 
     def __init__(
@@ -1007,8 +1008,14 @@ class System:
 
     @property
     def hash(self) -> str:
-        """SHA-256 of the canonical JSON: equal content, equal hash."""
-        return hashlib.sha256(self.to_json(indent=None).encode()).hexdigest()
+        """SHA-256 of the canonical JSON: equal content, equal hash (computed once: the
+        JSON of an arm with its planned stimuli takes a second)."""
+        try:
+            return self._hash
+        except AttributeError:
+            digest = hashlib.sha256(self.to_json(indent=None).encode()).hexdigest()
+            object.__setattr__(self, "_hash", digest)
+            return digest
 
     def __repr__(self) -> str:
         parts = []

@@ -1,0 +1,79 @@
+"""MIL speed: the compiled engine against the Python MIL loop and the compiled SIL loop.
+
+    .venv/bin/python bench/bench_mil.py [--duration 10] [--model scara_pick_place]
+
+Same model, same run: wall times of MIL in the Python loop (the reference), MIL on the
+compiled engine (:mod:`mbd.codegen.compiled_loop`, the model's own CasADi functions in C)
+and SIL on the same engine with the generated controller (:mod:`mbd.sil.compiled_loop`),
+each against real time and against the Python loop, and the largest difference of the two
+MIL results (relative to each signal's range).  The compiled runs are timed at their best
+of ``--repeat`` (after a first run that builds or fetches the library from the compile
+cache, timed apart).  The goal of issue 17 for the SCARA cell: compiled MIL >= 300x real time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import numpy as np
+
+from mbd.catalog import load
+from mbd.codegen import generate
+from mbd.codegen.compiled_loop import simulate_compiled
+from mbd.sil.compiled_loop import CompiledLoop
+from mbd.simulation import simulate
+
+
+def _best(fn, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--model", default="scara_pick_place")
+    ap.add_argument("--repeat", type=int, default=10, help="repetitions of the compiled runs")
+    args = ap.parse_args()
+    system, d = load(args.model), args.duration
+    system.hash  # computed once, outside every timing
+    t0 = time.perf_counter()
+    reference = simulate(system, d)
+    python = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    compiled = simulate_compiled(system, d)
+    first = time.perf_counter() - t0
+    mil = _best(lambda: simulate_compiled(system, d), args.repeat)
+    worst = max(
+        float(np.max(np.abs(compiled[n] - reference[n])) / (np.ptp(reference[n]) or 1.0))
+        for n in reference.signals
+    )
+    rows = [
+        ("MIL, Python loop (reference)", python),
+        (f"MIL, compiled (best of {args.repeat})", mil),
+    ]
+    if system.discrete is not None and system.continuous is not None:
+        with tempfile.TemporaryDirectory() as tmp:
+            gen = generate(system, f"{tmp}/code")
+            loop = CompiledLoop(system, gen, f"{tmp}/loop", reference.meta["dt"])
+            rows.append(
+                (f"SIL, compiled (best of {args.repeat})", _best(lambda: loop.run(d), args.repeat))
+            )
+    print(f"{args.model}, {d:g} s simulated, dt = {reference.meta['dt']:g} s")
+    for label, sec in rows:
+        print(
+            f"  {label:<34} {sec:9.4f} s {d / sec:9.1f}x real time  {python / sec:8.1f}x the Python loop"
+        )
+    print(f"  compiled MIL, first run (build or cache hit): {first:.2f} s")
+    print(f"  compiled MIL against the Python loop: max |difference| / range = {worst:.3e}")
+    print("  goal (issue 17): compiled MIL of the SCARA cell >= 300x real time")
+
+
+if __name__ == "__main__":
+    main()

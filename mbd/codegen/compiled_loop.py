@@ -1,0 +1,446 @@
+"""The compiled engine: a System's closed loop generated to C and looped in C.
+
+One engine, three users: MIL (:func:`simulate_compiled`, the model's own ``F`` and ``G``
+as the controller, behind the guard of :mod:`mbd.guard`), the compiled SIL loop
+(:class:`mbd.sil.compiled_loop.CompiledLoop`, the generated controller's ``<model>_step``)
+and the HIL plant simulator (:class:`mbd.hil.plant.PlantSimulator`, the plant part only).
+The C loop (``codegen/templates/closed_loop.in.c``) is the algorithm of
+:func:`mbd.simulation.simulate` step for step: the same classical RK4 step
+(:func:`~mbd.simulation.rk4_step_function`) and output function ``g`` generated through
+:func:`~mbd.codegen.kernels.generate_kernels`, the controller every ``Ts``, the inputs
+sampled at ``t_k``, ``t_k + dt/2`` and ``t_k + dt`` with the Python loop's own
+floating-point times, the same wiring and the same guard.  So its result equals the
+Python loop's to rounding: the kernels evaluate the same expression graph as CasADi's
+virtual machine, only common subexpressions are shared and the C compiler schedules the
+operations (``-O2``, no fast-math, no contraction on x86-64); tests/test_simulation_compiled.py
+holds it to 1e-9 of each signal's range over seconds of closed-loop motion.
+
+The library is built once per model, step and controller (the compile cache of
+:mod:`mbd.codegen.toolchain` serves a rebuild) and kept per process; a run goes in chunks
+of :data:`CHUNK` steps, between which Ctrl-C and the progress line are served.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import fields
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from mbd.codegen import toolchain
+from mbd.codegen.binding import load_library
+from mbd.codegen.kernels import generate_kernels
+from mbd.guard import GuardCounts, StepGuard
+from mbd.simulation import (
+    InputSpec,
+    SimulationError,
+    SimulationInterrupted,
+    SimulationResult,
+    initial_state,
+    input_function,
+    input_sources,
+    input_specs,
+    result_size,
+    rk4_step_function,
+    step_size,
+)
+from mbd.system import ModelError, System
+
+__all__ = [
+    "CHUNK",
+    "INPUT_CACHE_BYTES",
+    "InputSampler",
+    "LoopEngine",
+    "compiled_engine_refusal",
+    "mil_engine",
+    "recorded_units",
+    "sample_inputs",
+    "simulate_compiled",
+]
+
+#: Grid points per call of the C loop: Ctrl-C and the progress line are served between calls.
+CHUNK = 8192
+#: Bytes of sampled default stimuli an engine keeps for its next runs.
+INPUT_CACHE_BYTES = 32 << 20
+
+_KIND = {"ext": 0, "disc": 1, "cont": 2}
+_DP = ctypes.POINTER(ctypes.c_double)
+
+
+class InputSampler:
+    """The external inputs of ``system`` (given by name, else its stimuli, else their
+    start values), checked once and sampled at many times at once with the values
+    :func:`mbd.simulation.input_function` gives."""
+
+    def __init__(self, system: System, inputs: Mapping[str, InputSpec] | None) -> None:
+        self._sources: list[tuple[str, object]] = []
+        for s, spec in zip(system.inputs, input_specs(system, inputs)):
+            fn = input_function(s.name, spec)  # checks the specification
+            if isinstance(spec, tuple) and len(spec) == 2:
+                self._sources.append(("series", tuple(np.asarray(a, float) for a in spec)))
+            elif callable(spec):
+                self._sources.append(("callable", fn))
+            else:
+                self._sources.append(("constant", fn(0.0)))
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        """The inputs at times ``t`` (any shape): ``(*t.shape, n_inputs)``."""
+        t = np.asarray(t, dtype=float)
+        out = np.empty((*t.shape, len(self._sources)))
+        for j, (kind, source) in enumerate(self._sources):
+            if kind == "series":
+                out[..., j] = np.interp(t, *source)
+            elif kind == "callable":
+                out[..., j] = np.array([source(tk) for tk in t.ravel()]).reshape(t.shape)
+            else:
+                out[..., j] = source
+        return out
+
+
+def sample_inputs(system: System, inputs: Mapping[str, InputSpec], t: np.ndarray) -> np.ndarray:
+    """External inputs of ``system`` at times ``t`` (:class:`InputSampler`)."""
+    return InputSampler(system, inputs)(t)
+
+
+def compiled_engine_refusal(system: System, *, method: str = "rk4") -> str | None:
+    """Why the compiled engine cannot simulate ``system`` (``None`` when it can)."""
+    events = getattr(system.continuous, "events", None)
+    if events is not None:
+        return (
+            f"model '{system.name}' has state/time events ({events.summary()}), which the "
+            "compiled engine does not locate yet"
+        )
+    if method != "rk4":
+        return f"the compiled engine integrates by rk4 only, not '{method}'"
+    if system.continuous is None and system.discrete is None:
+        return f"model '{system.name}' has neither a plant nor a controller"
+    return None
+
+
+class LoopEngine:
+    """The C loop of ``system`` at step ``dt``, built and loaded.
+
+    ``generated`` is the generated controller (:class:`~mbd.codegen.GeneratedCode`) for
+    SIL; without it the controller is the model's own ``F`` and ``G`` (MIL).  The build
+    goes to ``build_dir`` (default: a temporary directory, removed once loaded).
+    """
+
+    def __init__(
+        self,
+        system: System,
+        dt: float,
+        *,
+        generated=None,
+        build_dir: str | Path | None = None,
+    ) -> None:
+        refusal = compiled_engine_refusal(system)
+        if refusal:
+            raise SimulationError(refusal)
+        self.system, self.generated = system, generated
+        self.dt, self.sub = step_size(system, dt)
+        self._input_cache: dict[tuple[int, int, bool], np.ndarray] = {}
+        self._input_cache_bytes = 0
+        if build_dir is None:
+            with tempfile.TemporaryDirectory(prefix=f"mbd-loop-{system.name}-") as tmp:
+                self._build(Path(tmp))  # a loaded library outlives its removed file
+        else:
+            self._build(Path(build_dir))
+
+    def _build(self, build: Path) -> None:
+        system, gen = self.system, self.generated
+        cont, disc, name = system.continuous, system.discrete, system.name
+        build.mkdir(parents=True, exist_ok=True)
+        functions = {}
+        if cont is not None:
+            functions[f"{name}_loop_g"] = cont.g
+            functions[f"{name}_loop_rk4"] = rk4_step_function(cont, self.dt)
+        if disc is not None and gen is None:
+            functions[f"{name}_loop_FG"] = _outputs_and_update(disc)
+        # every kernel input is always given (arrays of at least one element)
+        generate_kernels(f"{name}_loop", functions, nonnull_inputs=True).write(build)
+        tables = {}  # the wiring tables of the partitions the model has
+        for key, part in (("c", cont), ("d", disc)):
+            if part is not None:
+                src = input_sources(system, part)
+                tables[f"src_{key}_kind"] = [_KIND[k] for k, _ in src]
+                tables[f"src_{key}_idx"] = [i for _, i in src]
+        guard = StepGuard.of(disc) if disc is not None else None
+        loop_c = toolchain.render(
+            "codegen/templates/closed_loop.in.c",
+            {
+                "name": name,
+                "generated": gen is not None,
+                "cont": cont is not None,
+                "disc": disc is not None,
+                "nx": len(cont.states) if cont else 0,
+                "nuc": len(cont.inputs) if cont else 0,
+                "nyc": len(cont.outputs) if cont else 0,
+                "nud": len(disc.inputs) if disc else 0,
+                "nyd": len(disc.outputs) if disc else 0,
+                "nz": len(disc.states) if disc else 0,
+                "ne": len(system.inputs),
+                "tables": tables,
+                "inputs": disc.input_names if disc else [],
+                "outputs": disc.output_names if disc else [],
+                "yd_start": [float(s.start) for s in disc.outputs] if disc else [],
+                "guard_lo": _bounds(guard.lo, "-HUGE_VAL") if guard else [],
+                "guard_hi": _bounds(guard.hi, "HUGE_VAL") if guard else [],
+                "fallback": [float(v) for v in guard.fallback] if guard else [],
+                "safe": [float(v) for v in guard.safe] if guard else [],
+            },
+            build / f"{name}_loop.c",
+        )
+        sources = [*(gen.sources if gen else []), build / f"{name}_loop_kernels.c", loop_c]
+        self.library = toolchain.compile(
+            sources,
+            build / f"lib{name}_loop.so",
+            kind="shared",
+            include_dirs=[*([gen.outdir] if gen else []), build],
+            what=f"building the compiled loop of '{name}'",
+        )
+        self._lib = lib = load_library(self.library)
+        ip, cl, ci = ctypes.POINTER(ctypes.c_int), ctypes.c_long, ctypes.c_int
+        self._start = lib.mbd_loop_start
+        self._start.argtypes = [_DP, _DP, ci, ip, _DP]
+        self._start.restype = ci
+        self._run = lib.mbd_loop_run
+        self._run.argtypes = [cl, cl, cl, ci, ci, _DP, _DP, _DP, _DP, _DP, _DP]
+        self._run.restype = ci
+        self._guard = lib.mbd_loop_guard
+        self._guard.argtypes = [ctypes.POINTER(ctypes.c_ulong)]
+        self._guard.restype = None
+        if cont is not None:
+            self.plant_advance = lib.mbd_loop_plant_advance
+            self.plant_advance.argtypes = [ci, _DP, _DP, _DP, _DP, _DP, _DP]
+            self.plant_advance.restype = ci
+            self.plant_outputs = lib.mbd_loop_plant_outputs
+            self.plant_outputs.argtypes = [_DP, _DP, _DP, _DP, _DP]
+            self.plant_outputs.restype = None
+        if gen is not None:
+            self.defaults_fn = lib.mbd_loop_defaults
+            self.defaults_fn.argtypes = [ci, _DP]
+            self.defaults_fn.restype = ci
+
+    @property
+    def guard(self) -> GuardCounts:
+        """What the controller's guard replaced since the last :meth:`start`."""
+        counts = (ctypes.c_ulong * len(fields(GuardCounts)))()
+        self._guard(counts)
+        return GuardCounts(*(int(c) for c in counts))
+
+    def start(
+        self,
+        x0: np.ndarray,
+        z0: np.ndarray,
+        tunables: Sequence[tuple[int, float]] = (),
+    ) -> None:
+        """Put the loop at ``x0``, ``z0`` (a generated controller: ``init()``, then
+        ``set_param`` for each ``(index, value)`` of ``tunables``)."""
+        x0, z0 = (np.ascontiguousarray(v, dtype=float) for v in (x0, z0))
+        tun_i = np.array([i for i, _ in tunables], dtype=np.intc)
+        tun_v = np.array([v for _, v in tunables], dtype=float)
+        ip = ctypes.POINTER(ctypes.c_int)
+        rc = self._start(_ptr(x0), _ptr(z0), len(tun_i), tun_i.ctypes.data_as(ip), _ptr(tun_v))
+        if rc != 0:
+            raise ModelError(f"generated code of '{self.system.name}' refused a parameter value")
+
+    def run(
+        self,
+        stop: float,
+        *,
+        inputs: Mapping[str, InputSpec] | None = None,
+        params: Mapping[str, float] | None = None,
+        every: int = 1,
+        progress=None,
+        requests=None,
+    ) -> tuple[np.ndarray, dict[str, np.ndarray], int]:
+        """Run from 0 to ``stop`` from the state :meth:`start` left: the recorded times,
+        the columns by signal name (those of :func:`mbd.simulation.simulate`, in its
+        order) and the rows recorded.  Between chunks ``requests.check()`` raises
+        ``KeyboardInterrupt`` on Ctrl-C (with the rows so far in ``self.partial``) and
+        ``progress.update(t)`` runs."""
+        system, dt = self.system, self.dt
+        cont, disc = system.continuous, system.discrete
+        n = result_size(system, stop, dt).steps
+        rows = n // every + 1
+        rec = {
+            "x": np.empty((rows, len(cont.states) if cont else 0)),
+            "yc": np.empty((rows, len(cont.outputs) if cont else 0)),
+            "z": np.empty((rows, len(disc.states) if disc else 0)),
+            "yd": np.empty((rows, len(disc.outputs) if disc else 0)),
+        }
+        ext_rec = np.empty((rows, len(system.inputs)))
+        p = np.ascontiguousarray(system.parameter_vector(params))
+        sample = InputSampler(system, inputs)
+        done = 0  # grid points done
+        try:
+            for k0 in range(0, n + 1, CHUNK):
+                if requests is not None:
+                    requests.check()
+                k1 = min(k0 + CHUNK, n + 1)
+                ext = self._inputs_of_chunk(sample, k0, k1, k1 == n + 1, cache=not inputs)
+                kept = np.arange(k0 + (-k0) % every, k1, every)
+                ext_rec[kept // every] = ext[kept - k0, 0]
+                rc = self._run(
+                    k0, k1, n, self.sub, every, _ptr(ext), _ptr(p),
+                    *(_ptr(rec[key]) for key in ("x", "yc", "z", "yd")),
+                )  # fmt: skip
+                if rc > 0:
+                    raise SimulationError(
+                        f"model '{system.name}': the state became non-finite at "
+                        f"t = {(k0 + rc - 1) * dt + dt:.6g} s"
+                    )
+                done = k1
+                if progress is not None:
+                    progress.update((k1 - 1) * dt)
+        except KeyboardInterrupt:
+            kept_rows = (done + every - 1) // every
+            self.partial = self._columns(rec, ext_rec, kept_rows, every)
+            raise
+        return *self._columns(rec, ext_rec, rows, every), rows
+
+    def _inputs_of_chunk(
+        self, sample: InputSampler, k0: int, k1: int, last: bool, *, cache: bool
+    ) -> np.ndarray:
+        """The inputs at ``t_k``, ``t_k + dt/2``, ``t_k + dt`` for ``k0 <= k < k1`` (the
+        last grid point of a run, which no step follows: ``t_k`` thrice).  With ``cache``
+        (the model's own stimuli) the table is kept for the next run, up to
+        :data:`INPUT_CACHE_BYTES` in all, as batch runs repeat the same stimuli."""
+        key = (k0, k1, last)
+        if cache and key in self._input_cache:
+            return self._input_cache[key]
+        t0 = np.arange(k0, k1) * self.dt  # equal to the Python loop's k * dt
+        tm, t1 = t0 + self.dt / 2, t0 + self.dt
+        if last:
+            tm[-1], t1[-1] = t0[-1], t0[-1]
+        ext = sample(np.stack([t0, tm, t1], axis=1))
+        if cache and self._input_cache_bytes + ext.nbytes <= INPUT_CACHE_BYTES:
+            self._input_cache[key] = ext
+            self._input_cache_bytes += ext.nbytes
+        return ext
+
+    def _columns(
+        self, rec: dict[str, np.ndarray], ext_rec: np.ndarray, rows: int, every: int
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The recorded columns by name, in the order and with the merging of
+        :func:`mbd.simulation.simulate` (a name in two groups: the later group's values)."""
+        system = self.system
+        cont, disc = system.continuous, system.discrete
+        groups = []
+        if cont:
+            groups += [(cont.states, rec["x"]), (cont.outputs, rec["yc"])]
+        if disc:
+            groups += [(disc.states, rec["z"]), (disc.outputs, rec["yd"])]
+        groups.append((system.inputs, ext_rec))
+        signals: dict[str, np.ndarray] = {}
+        for sigs, data in groups:
+            for j, s in enumerate(sigs):
+                signals[s.name] = data[:rows, j]
+        return (np.arange(rows) * every) * self.dt, signals  # the Python loop's k * dt
+
+
+def _outputs_and_update(disc) -> ca.Function:
+    """``(z, u, p) -> (G(z, u, p), F(z, u, p))`` in one function, so that the kernel
+    computes the subexpressions the two share once (the values are those of each)."""
+    z, u = ca.SX.sym("z", disc.F.size1_in(0)), ca.SX.sym("u", disc.F.size1_in(1))
+    p = ca.SX.sym("p", disc.F.size1_in(2))
+    return ca.Function(
+        "FG", [z, u, p], [disc.G(z, u, p), disc.F(z, u, p)], ["z", "u", "p"], ["y", "zn"]
+    )
+
+
+def _ptr(a: np.ndarray):
+    return a.ctypes.data_as(_DP)
+
+
+def _bounds(values: np.ndarray, infinite: str) -> list[str]:
+    """C initialisers of guard bounds: the double, or ``infinite`` where there is none."""
+    return [toolchain.c_double(float(v)) if math.isfinite(v) else infinite for v in values]
+
+
+_ENGINES: dict[tuple[str, float], LoopEngine] = {}  # (model hash, dt): the built MIL engine
+
+
+def mil_engine(system: System, dt: float) -> LoopEngine:
+    """The MIL engine of ``system`` at step ``dt``, built once per process."""
+    key = (system.hash, float(dt))
+    if key not in _ENGINES:
+        _ENGINES[key] = LoopEngine(system, dt)
+    return _ENGINES[key]
+
+
+def simulate_compiled(
+    system: System,
+    stop: float,
+    *,
+    dt: float | None = None,
+    inputs: Mapping[str, InputSpec] | None = None,
+    params: Mapping[str, float] | None = None,
+    x0: Sequence[float] | Mapping[str, float] | None = None,
+    z0: Sequence[float] | Mapping[str, float] | None = None,
+    output_step: float | None = None,
+    progress: bool = False,
+) -> SimulationResult:
+    """:func:`mbd.simulation.simulate` (``method="rk4"``, the model's own controller) on
+    the compiled engine: the same options, the same result to rounding (see the module),
+    much faster.  Models with events are refused (:func:`compiled_engine_refusal`); the
+    result is held in memory (the size check of :func:`~mbd.simulation.simulate` applies).
+    ``result.meta["guard"]`` holds the controller guard's counts.
+    """
+    from mbd.budget import check_memory
+    from mbd.interrupts import stop_requests
+    from mbd.progress import Progress
+
+    if not (math.isfinite(stop) and stop > 0):
+        raise SimulationError(f"model '{system.name}': stop time must be > 0, got {stop}")
+    refusal = compiled_engine_refusal(system)
+    if refusal:
+        raise SimulationError(refusal)
+    dt, _ = step_size(system, dt)
+    size = result_size(system, stop, dt, output_step)
+    check_memory(
+        size.memory_bytes,
+        f"simulating '{system.name}' for {stop:g} s at dt = {dt:g} s ({size.describe()})",
+        "record fewer samples (a coarser output step) or simulate a shorter time",
+    )
+    cont, disc = system.continuous, system.discrete
+    x = initial_state(system, cont, x0, "state") if cont else np.zeros(0)
+    z = initial_state(system, disc, z0, "discrete state") if disc else np.zeros(0)
+    InputSampler(system, inputs)  # refuses bad inputs before the build
+    engine = mil_engine(system, dt)
+    engine.start(x, z)
+    meta = {"method": "rk4", "dt": dt, "hash": system.hash, "engine": "compiled"}
+    bar = Progress(stop, f"simulate {system.name}", unit="s") if progress else None
+    try:
+        with stop_requests() as requests:
+            t, signals, _ = engine.run(
+                stop, inputs=inputs, params=params, every=size.every, progress=bar,
+                requests=requests,
+            )  # fmt: skip
+    except KeyboardInterrupt as interrupt:
+        t, signals = engine.partial
+        meta["interrupted_at"] = float(t[-1]) if t.size else 0.0
+        partial = SimulationResult(system.name, t, signals, recorded_units(system), meta)
+        raise SimulationInterrupted(partial) from interrupt
+    finally:
+        if bar is not None:
+            bar.close()
+    meta["guard"] = engine.guard
+    return SimulationResult(system.name, t, signals, recorded_units(system), meta)
+
+
+def recorded_units(system: System) -> dict[str, str]:
+    """The unit of every recorded signal, as :func:`mbd.simulation.simulate` gives them
+    (a name in two groups: the first group's unit)."""
+    cont, disc = system.continuous, system.discrete
+    groups = [*(cont.states if cont else []), *(cont.outputs if cont else [])]
+    groups += [*(disc.states if disc else []), *(disc.outputs if disc else []), *system.inputs]
+    units: dict[str, str] = {}
+    for s in groups:
+        units.setdefault(s.name, s.unit)
+    return units

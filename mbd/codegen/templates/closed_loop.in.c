@@ -1,0 +1,288 @@
+{% import "codegen/templates/guard.in.c" as guard %}
+/* The closed loop of model '{{ name }}' in C, written by mbd.codegen.compiled_loop from the
+ * algorithm of mbd.simulation.simulate: the plant by RK4 (the model's own f and g as
+ * generated kernels), the controller every sub steps, the inputs sampled at t_k,
+ * t_k + dt/2 and t_k + dt, the same wiring.  The controller is {% if generated %}its generated
+ * step function (SIL){% else %}the model's own F and G as generated kernels, behind the guard
+ * of mbd.guard (MIL){% endif %}.
+ * The loop keeps its state between calls, so a long run goes in bounded chunks. */
+#include <math.h>
+#include <stddef.h>
+{% if generated %}
+#include "{{ name }}.h"
+{% endif %}
+#include "{{ name }}_loop_kernels.h"
+
+#define NX {{ nx }}
+#define NUC {{ nuc }}
+#define NYC {{ nyc }}
+#define NUD {{ nud }}
+#define NYD {{ nyd }}
+#define NZ {{ nz }}
+#define NE {{ ne }}
+
+/* where each plant / controller input comes from: 0 external, 1 controller, 2 plant */
+{% for tbl, rows in tables.items() %}
+static const int {{ tbl }}[{{ rows|length if rows else 1 }}] = { {{ rows|join(", ") if rows else "0" }} };
+{% endfor %}
+
+static void gather(const int *kind, const int *idx, int n, const double *ext, const double *yd,
+                   const double *yc, double *out) {
+    int i;
+    for (i = 0; i < n; ++i) {
+        out[i] = kind[i] == 0 ? ext[idx[i]] : kind[i] == 1 ? yd[idx[i]] : yc[idx[i]];
+    }
+}
+
+/* One call of generated kernel fn (one output, out) on the inputs that follow, with work
+ * arrays on the stack of the sizes its header gives. */
+#define CALL_KERNEL(fn, out, ...)                                                            \
+    do {                                                                                     \
+        const casadi_real *arg_[fn##_SZ_ARG + 1] = {__VA_ARGS__};                            \
+        casadi_real *res_[fn##_SZ_RES + 1];                                                  \
+        int iw_[fn##_SZ_IW + 1];                                                             \
+        casadi_real w_[fn##_SZ_W + 1];                                                       \
+        res_[0] = (out);                                                                     \
+        fn(arg_, res_, iw_, w_, 0);                                                          \
+    } while (0)
+
+{% if cont %}
+static void plant_g(const double *x, const double *u, const double *p, double *y) {
+    CALL_KERNEL({{ name }}_loop_g, y, x, u, p);
+}
+
+static void plant_step(const double *x, const double *u0, const double *um, const double *u1,
+                       const double *p, double *xn) {
+    CALL_KERNEL({{ name }}_loop_rk4, xn, x, u0, um, u1, p);
+}
+{% endif %}
+
+/* the loop's state between calls of mbd_loop_run */
+static double x[NX + 1], yc[NYC + 1], yd[NYD + 1], zk[NZ + 1];
+{% if generated %}
+static {{ name }}_t mbd_loop_m;
+{% elif disc %}
+typedef struct {
+{{ guard.counters("    ") }}
+} loop_guard_t;
+
+static double z[NZ + 1];
+static loop_guard_t mbd_loop_guard_counts;
+static const double input_lo[NUD + 1] = { {{ guard_lo|join(", ") if guard_lo else "0.0" }} };
+static const double input_hi[NUD + 1] = { {{ guard_hi|join(", ") if guard_hi else "0.0" }} };
+static const double input_fallback[NUD + 1] = { {{ fallback|map("c_double")|join(", ") if fallback else "0.0" }} };
+static const double output_safe[NYD + 1] = { {{ safe|map("c_double")|join(", ") if safe else "0.0" }} };
+
+{{ guard.input_rule("loop_guard_t") }}
+
+{{ guard.output_rule("loop_guard_t") }}
+
+{{ guard.state_rule() }}
+{% endif %}
+{% if disc %}
+
+/* One controller sample: zk becomes the state that produces the outputs, yd the outputs. */
+static void controller_step(const double *ud, const double *p) {
+    int i;
+{% if generated %}
+    {{ name }}_inputs_t in;
+    {{ name }}_outputs_t out;
+    (void)p;
+    for (i = 0; i < NZ; ++i) zk[i] = mbd_loop_m.z[i];
+{% for s in inputs %}
+    in.{{ s }} = ud[{{ loop.index0 }}];
+{% endfor %}
+    {{ name }}_step(&mbd_loop_m, &in, &out);
+{% for s in outputs %}
+    yd[{{ loop.index0 }}] = out.{{ s }};
+{% endfor %}
+{% else %}
+    double u[NUD + 1], y[NYD + 1], zn[NZ + 1];
+    for (i = 0; i < NZ; ++i) zk[i] = z[i];
+    for (i = 0; i < NUD; ++i) {
+        u[i] = guard_input(ud[i], input_lo[i], input_hi[i], input_fallback[i],
+                           &mbd_loop_guard_counts);
+    }
+    {
+        const casadi_real *arg[{{ name }}_loop_FG_SZ_ARG + 1];
+        casadi_real *res[{{ name }}_loop_FG_SZ_RES + 1];
+        int iw[{{ name }}_loop_FG_SZ_IW + 1];
+        casadi_real w[{{ name }}_loop_FG_SZ_W + 1];
+        arg[0] = z;
+        arg[1] = u;
+        arg[2] = p;
+        res[0] = y;
+        res[1] = zn;
+        {{ name }}_loop_FG(arg, res, iw, w, 0); /* y = G(z, u, p), zn = F(z, u, p) */
+    }
+    if (all_finite(zn, NZ)) {
+        for (i = 0; i < NZ; ++i) z[i] = zn[i];
+    } else {
+        mbd_loop_guard_counts.states_held++;
+    }
+    for (i = 0; i < NYD; ++i) yd[i] = guard_output(y[i], output_safe[i], &mbd_loop_guard_counts);
+{% endif %}
+}
+{% endif %}
+{% if generated %}
+
+/* The tunable parameters as {{ name }}_init() leaves them, in the order of
+ * {{ name }}_param_names.  Returns their number, or -1 when there are more than capacity. */
+int mbd_loop_defaults(int capacity, double *values) {
+    int i;
+    if ({{ name | upper }}_N_PARAMS > capacity) return -1;
+    {{ name }}_init(&mbd_loop_m);
+    for (i = 0; i < {{ name | upper }}_N_PARAMS; ++i) {
+        if ({{ name }}_get_param(&mbd_loop_m, i, &values[i]) != 0) return -1;
+    }
+    return {{ name | upper }}_N_PARAMS;
+}
+{% endif %}
+
+/* Starts the loop at x0 and z0.  {% if generated %}The controller starts from {{ name }}_init(),
+ * then tun gives (index, value) pairs for set_param (z0 is not used).{% else %}tun is not used
+ * (the kernels take every parameter from p).{% endif %}  Returns 0, or -1 when the controller
+ * refused a parameter value. */
+int mbd_loop_start(const double *x0, const double *z0, int ntun, const int *tun_index,
+                   const double *tun_value) {
+    int i;
+    for (i = 0; i < NX; ++i) x[i] = x0[i];
+    for (i = 0; i < NYC; ++i) yc[i] = 0.0;
+{% for s in yd_start %}
+    yd[{{ loop.index0 }}] = {{ s | c_double }};
+{% endfor %}
+{% if generated %}
+    (void)z0;
+    {{ name }}_init(&mbd_loop_m);
+    for (i = 0; i < ntun; ++i) {
+        if ({{ name }}_set_param(&mbd_loop_m, tun_index[i], tun_value[i]) != 0) return -1;
+    }
+    for (i = 0; i < NZ; ++i) zk[i] = mbd_loop_m.z[i];
+{% else %}
+    (void)ntun;
+    (void)tun_index;
+    (void)tun_value;
+    for (i = 0; i < NZ; ++i) zk[i] = z0[i];
+{% if disc %}
+    for (i = 0; i < NZ; ++i) z[i] = z0[i];
+    mbd_loop_guard_counts.inputs_replaced = 0;
+    mbd_loop_guard_counts.inputs_clamped = 0;
+    mbd_loop_guard_counts.states_held = 0;
+    mbd_loop_guard_counts.outputs_replaced = 0;
+{% endif %}
+{% endif %}
+    return 0;
+}
+
+/* Grid points k0 <= k < k1 of a run of n steps of dt (the controller every sub steps):
+ * ext holds 3 x NE inputs per grid point (at t_k, t_k + dt/2, t_k + dt) from k0 on.
+ * Records the points with k % every == 0 in row k / every of rec_x, rec_yc, rec_z, rec_yd.
+ * Returns 0, or k - k0 + 1 when the state became non-finite in the step from k. */
+int mbd_loop_run(long k0, long k1, long n, int sub, int every, const double *ext,
+                 const double *p, double *rec_x, double *rec_yc, double *rec_z, double *rec_yd) {
+    double uc[NUC + 1], um[NUC + 1], u1[NUC + 1], ud[NUD + 1], xn[NX + 1];
+    long k;
+    int i;
+    for (k = k0; k < k1; ++k) {
+        const double *e0 = ext + (size_t)(k - k0) * 3 * NE;
+        size_t row = (size_t)(k / every);
+{% if cont %}
+        gather(src_c_kind, src_c_idx, NUC, e0, yd, yc, uc);
+        plant_g(x, uc, p, yc);
+{% endif %}
+{% if disc %}
+        if (k % sub == 0) {
+            gather(src_d_kind, src_d_idx, NUD, e0, yd, yc, ud);
+            controller_step(ud, p);
+        }
+{% endif %}
+{% if cont %}
+        gather(src_c_kind, src_c_idx, NUC, e0, yd, yc, uc);
+        plant_g(x, uc, p, yc);
+{% endif %}
+        if (k % every == 0) {
+            for (i = 0; i < NX; ++i) rec_x[row * NX + i] = x[i];
+            for (i = 0; i < NYC; ++i) rec_yc[row * NYC + i] = yc[i];
+            for (i = 0; i < NZ; ++i) rec_z[row * NZ + i] = zk[i];
+            for (i = 0; i < NYD; ++i) rec_yd[row * NYD + i] = yd[i];
+        }
+{% if cont %}
+        if (k < n) {
+            gather(src_c_kind, src_c_idx, NUC, e0 + NE, yd, yc, um);
+            gather(src_c_kind, src_c_idx, NUC, e0 + 2 * NE, yd, yc, u1);
+            plant_step(x, uc, um, u1, p, xn);
+            for (i = 0; i < NX; ++i) {
+                if (!isfinite(xn[i])) return (int)(k + 1 - k0);
+                x[i] = xn[i];
+            }
+        }
+{% endif %}
+    }
+    (void)uc;
+    (void)um;
+    (void)u1;
+    (void)ud;
+    (void)xn;
+    (void)n;
+    (void)sub;
+    return 0;
+}
+{% if cont %}
+
+/* The plant of a HIL session: m steps from x with the commands yd_in held; ext holds
+ * 4 x NE inputs per step (at t_k, t_k + dt/2, t_k + dt, t_(k+1)); yc holds g at the
+ * current step and is updated to g at the last.  Each step's row [x, g(x, u), yd, e(t_k)]
+ * goes to rows.  Returns 0, or j + 1 when the state became non-finite in step j. */
+int mbd_loop_plant_advance(int m, const double *ext, const double *yd_in, const double *p,
+                           double *x_io, double *yc_io, double *rows) {
+    double uc[NUC + 1], um[NUC + 1], u1[NUC + 1], un[NUC + 1], y0[NYC + 1], xn[NX + 1];
+    int j, i;
+    for (j = 0; j < m; ++j) {
+        const double *e = ext + (size_t)j * 4 * NE;
+        double *row = rows + (size_t)j * (NX + NYC + NYD + NE);
+        gather(src_c_kind, src_c_idx, NUC, e, yd_in, yc_io, uc);
+        gather(src_c_kind, src_c_idx, NUC, e + NE, yd_in, yc_io, um);
+        gather(src_c_kind, src_c_idx, NUC, e + 2 * NE, yd_in, yc_io, u1);
+        gather(src_c_kind, src_c_idx, NUC, e + 3 * NE, yd_in, yc_io, un);
+        plant_g(x_io, uc, p, y0);
+        plant_step(x_io, uc, um, u1, p, xn);
+        for (i = 0; i < NX; ++i) row[i] = x_io[i];
+        for (i = 0; i < NYC; ++i) row[NX + i] = y0[i];
+        for (i = 0; i < NYD; ++i) row[NX + NYC + i] = yd_in[i];
+        for (i = 0; i < NE; ++i) row[NX + NYC + NYD + i] = e[i];
+        for (i = 0; i < NX; ++i) x_io[i] = xn[i];
+        plant_g(x_io, un, p, yc_io);
+        for (i = 0; i < NX; ++i) {
+            if (!isfinite(x_io[i])) return j + 1;
+        }
+    }
+    return 0;
+}
+
+/* The plant outputs g(x, u) with u gathered from ext (NE inputs), yd and yc. */
+void mbd_loop_plant_outputs(const double *x_in, const double *ext, const double *yd_in,
+                            const double *p, double *yc_io) {
+    double uc[NUC + 1];
+    gather(src_c_kind, src_c_idx, NUC, ext, yd_in, yc_io, uc);
+    plant_g(x_in, uc, p, yc_io);
+}
+{% endif %}
+
+/* The counts of the controller's guard (mbd.guard) since mbd_loop_start, in the order of
+ * mbd.guard.GuardCounts: inputs replaced, inputs clamped, states held, outputs replaced. */
+void mbd_loop_guard(unsigned long *counts) {
+{% if generated %}
+    counts[0] = mbd_loop_m.guard.inputs_replaced;
+    counts[1] = mbd_loop_m.guard.inputs_clamped;
+    counts[2] = mbd_loop_m.guard.states_held;
+    counts[3] = mbd_loop_m.guard.outputs_replaced;
+{% elif disc %}
+    counts[0] = mbd_loop_guard_counts.inputs_replaced;
+    counts[1] = mbd_loop_guard_counts.inputs_clamped;
+    counts[2] = mbd_loop_guard_counts.states_held;
+    counts[3] = mbd_loop_guard_counts.outputs_replaced;
+{% else %}
+    int i;
+    for (i = 0; i < 4; ++i) counts[i] = 0;
+{% endif %}
+}
