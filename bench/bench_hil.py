@@ -41,31 +41,74 @@ from mbd.hil.faults import parse_fault  # noqa: E402
 from mbd.hil.plant import PlantSimulator  # noqa: E402
 from mbd.hil.report import summarize  # noqa: E402
 from mbd.hil.session import HilConfig, run_session  # noqa: E402
-from mbd.simulation import ModelController, simulate  # noqa: E402
+from mbd.simulation import simulate  # noqa: E402
 
 WORK = Path(os.environ.get("MBD_HIL_BENCH_WORK", ROOT / "out" / "bench_hil"))
 UDP = parse_bus("udp_multicast")
 
 
+def _commands(system, steps: int) -> np.ndarray:
+    """The controller's commands of a lock-step run of ``steps`` samples (MIL's trace)."""
+    mil = simulate(system, steps * system.discrete.Ts)
+    sub = round(system.discrete.Ts / mil.meta["dt"])
+    return np.array([mil[n][::sub] for n in system.discrete.output_names]).T
+
+
 def plant_cost(system, steps: int) -> None:
-    """Plant step (measure, actuate, advance) against one MIL loop step, both in us."""
-    ctrl = ModelController(system.discrete)
-    ctrl.reset(system.discrete.x0, system.p0)
-    plant = PlantSimulator(system)
-    plant.measure()
+    """Plant step (measure, actuate, advance) on the compiled engine and in Python (the
+    commands replayed from MIL, so only the plant is timed), against one MIL loop step,
+    all in us, each engine at its best of three passes."""
+    commands = _commands(system, steps)
+    cost = {}
+    for engine in ("python", "compiled"):
+        best = float("inf")
+        for _ in range(3):
+            plant = PlantSimulator(system, engine=engine)
+            plant.measure()
+            t0 = time.perf_counter()
+            for k in range(steps):
+                plant.measure()
+                plant.actuate(commands[k])
+                plant.advance()
+            best = min(best, (time.perf_counter() - t0) / steps)
+        cost[engine] = best
     t0 = time.perf_counter()
-    for _ in range(steps):
-        u = plant.measure()
-        plant.actuate(ctrl.step(u)[1])
-        plant.advance()
-    hil = (time.perf_counter() - t0) / steps
-    t0 = time.perf_counter()
-    simulate(system, steps * plant.period)
+    simulate(system, steps * system.discrete.Ts)
     mil = (time.perf_counter() - t0) / steps
     print(
-        f"plant step {system.name}: {hil * 1e6:8.1f} us (incl. its controller in Python); "
-        f"MIL loop step {mil * 1e6:8.1f} us; ratio {hil / mil:.2f}"
+        f"plant step {system.name}: compiled {cost['compiled'] * 1e6:7.1f} us, Python "
+        f"{cost['python'] * 1e6:7.1f} us (ratio {cost['python'] / cost['compiled']:.1f}); "
+        f"MIL Python loop step {mil * 1e6:7.1f} us"
     )
+
+
+def plant_deadlines(system, seconds: float, rate: float = 1000.0) -> None:
+    """The plant alone paced at ``rate`` Hz (normal scheduling, catch-up pacing) for
+    ``seconds``, commands replayed from MIL: the share of periods whose work ended
+    before their deadline, compiled engine against Python, in the same run."""
+    from mbd.hil.plant import Pacer
+
+    period = 1.0 / rate
+    steps = int(seconds * rate)
+    commands = _commands(system, steps)
+    for engine in ("python", "compiled"):
+        plant = PlantSimulator(system, engine=engine, period=period, dt=period)
+        plant.measure()
+        pacer = Pacer(period)
+        for k in range(steps):
+            pacer.wait()
+            plant.measure()
+            plant.actuate(commands[k])
+            plant.advance()
+            plant.forget_rows()
+            pacer.done()
+        met = 1.0 - pacer.misses / steps
+        e = pacer.exec_time.summary_us()
+        print(
+            f"plant {system.name} at {rate:g} Hz for {seconds:g} s, {engine:>8}: "
+            f"{met * 100:6.2f} % of deadlines met; exec p50/p99/max "
+            f"{e['p50']:.0f}/{e['p99']:.0f}/{e['max']:.0f} us"
+        )
 
 
 _ECHO = """
@@ -267,7 +310,20 @@ def main() -> int:
         help="only the end-to-end latency on BUS (udp_multicast or socketcan:vcan0; in the "
         "VM of tools/vcan-vm both run under the same emulation)",
     )
+    ap.add_argument(
+        "--plant",
+        action="store_true",
+        help="only the plant simulator: step cost and 1 kHz deadline share, compiled "
+        "against Python (SCARA cell; no network namespace needed)",
+    )
     args = ap.parse_args()
+    if args.plant:
+        from mbd.catalog import load
+
+        scara = load("scara_pick_place")
+        plant_cost(scara, 1000)
+        plant_deadlines(scara, args.duration)
+        return 0
     bus = parse_bus(args.latency) if args.latency else UDP
     if bus.kind == "udp_multicast" and not in_private_netns():
         prefix = netns_command()

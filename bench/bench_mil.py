@@ -42,7 +42,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=10, help="repetitions of the compiled runs")
     args = ap.parse_args()
     system, d = load(args.model), args.duration
-    system.hash  # computed once, outside every timing
+    _ = system.hash  # computed once (it is cached), outside every timing
     t0 = time.perf_counter()
     reference = simulate(system, d)
     python = time.perf_counter() - t0
@@ -67,9 +67,8 @@ def main() -> None:
             )
     print(f"{args.model}, {d:g} s simulated, dt = {reference.meta['dt']:g} s")
     for label, sec in rows:
-        print(
-            f"  {label:<34} {sec:9.4f} s {d / sec:9.1f}x real time  {python / sec:8.1f}x the Python loop"
-        )
+        speed = f"{d / sec:9.1f}x real time  {python / sec:8.1f}x the Python loop"
+        print(f"  {label:<34} {sec:9.4f} s {speed}")
     print(f"  compiled MIL, first run (build or cache hit): {first:.2f} s")
     print(f"  compiled MIL against the Python loop: max |difference| / range = {worst:.3e}")
     print("  goal (issue 17): compiled MIL of the SCARA cell >= 300x real time")

@@ -217,7 +217,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     engine = _simulation_engine(sys_, args, stop, options, stream)
     try:
         if engine == "compiled":
-            from mbd.codegen.compiled_loop import simulate_compiled
+            from mbd.codegen import simulate_compiled
 
             res = simulate_compiled(
                 sys_, stop, params=params, output_step=args.output_step, progress=True,
@@ -277,7 +277,7 @@ def _simulation_engine(
     asked = args.engine
     if asked == "python":
         return "python"
-    from mbd.codegen.compiled_loop import compiled_engine_refusal
+    from mbd.codegen import compiled_engine_refusal
 
     refusal = compiled_engine_refusal(system, method=options["method"])
     if refusal is None and stream is not None:

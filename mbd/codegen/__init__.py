@@ -14,6 +14,10 @@ Public API (each name is imported on first use):
 - running it from Python (:mod:`mbd.codegen.binding`): :class:`CompiledController`, one
   instance of the generated C API through ctypes; :func:`load_library` loads a built
   library through a copy named by its content (a rebuilt one is never the stale one);
+- the compiled engine (:mod:`mbd.codegen.compiled_loop`): :func:`simulate_compiled`, MIL
+  with the model's own functions generated to C and looped in C; :class:`LoopEngine`, the
+  C loop that the compiled SIL loop and the HIL plant run on; :func:`mil_engine`, one per
+  model and step in a process; :func:`compiled_engine_refusal`, why a model cannot run on it;
 - errors (:mod:`mbd.codegen.errors`): :class:`CodegenError` and its children
   :class:`BuildError` (and its :class:`CompileError`), :class:`NoSuchPartition`,
   :class:`NotACIdentifier`.
@@ -49,6 +53,13 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "mbd.codegen.build": ["build_shared", "compile_objects"],
         "mbd.codegen.toolchain": ["STRICT_CFLAGS"],
         "mbd.codegen.binding": ["CompiledController", "load_library"],
+        "mbd.codegen.compiled_loop": [
+            "LoopEngine",
+            "compiled_engine_refusal",
+            "mil_engine",
+            "recorded_units",
+            "simulate_compiled",
+        ],
         "mbd.codegen.errors": [
             "BuildError",
             "CodegenError",

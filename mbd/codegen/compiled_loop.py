@@ -126,8 +126,10 @@ class LoopEngine:
     """The C loop of ``system`` at step ``dt``, built and loaded.
 
     ``generated`` is the generated controller (:class:`~mbd.codegen.GeneratedCode`) for
-    SIL; without it the controller is the model's own ``F`` and ``G`` (MIL).  The build
-    goes to ``build_dir`` (default: a temporary directory, removed once loaded).
+    SIL; without it the controller is the model's own ``F`` and ``G`` (MIL).
+    ``plant_only`` leaves the controller out (the HIL plant, :attr:`plant_advance`, whose
+    controller is on the bus; ``dt`` need not divide its ``Ts`` then).  The build goes to
+    ``build_dir`` (default: a temporary directory, removed once loaded).
     """
 
     def __init__(
@@ -136,13 +138,20 @@ class LoopEngine:
         dt: float,
         *,
         generated=None,
+        plant_only: bool = False,
         build_dir: str | Path | None = None,
     ) -> None:
         refusal = compiled_engine_refusal(system)
         if refusal:
             raise SimulationError(refusal)
+        if plant_only and system.continuous is None:
+            raise ModelError(f"model '{system.name}' has no plant (continuous partition)")
         self.system, self.generated = system, generated
-        self.dt, self.sub = step_size(system, dt)
+        self.plant_only = plant_only
+        if plant_only:
+            self.dt, self.sub = float(dt), 1
+        else:
+            self.dt, self.sub = step_size(system, dt)
         self._input_cache: dict[tuple[int, int, bool], np.ndarray] = {}
         self._input_cache_bytes = 0
         if build_dir is None:
@@ -154,6 +163,8 @@ class LoopEngine:
     def _build(self, build: Path) -> None:
         system, gen = self.system, self.generated
         cont, disc, name = system.continuous, system.discrete, system.name
+        if self.plant_only:
+            disc = None
         build.mkdir(parents=True, exist_ok=True)
         functions = {}
         if cont is not None:
@@ -181,7 +192,8 @@ class LoopEngine:
                 "nuc": len(cont.inputs) if cont else 0,
                 "nyc": len(cont.outputs) if cont else 0,
                 "nud": len(disc.inputs) if disc else 0,
-                "nyd": len(disc.outputs) if disc else 0,
+                # the controller's outputs are the plant's commands, plant-only as well
+                "nyd": len(system.discrete.outputs) if system.discrete else 0,
                 "nz": len(disc.states) if disc else 0,
                 "ne": len(system.inputs),
                 "tables": tables,
@@ -215,12 +227,10 @@ class LoopEngine:
         self._guard.argtypes = [ctypes.POINTER(ctypes.c_ulong)]
         self._guard.restype = None
         if cont is not None:
+            # addresses as integers: the HIL plant calls it every period with its buffers
             self.plant_advance = lib.mbd_loop_plant_advance
-            self.plant_advance.argtypes = [ci, _DP, _DP, _DP, _DP, _DP, _DP]
+            self.plant_advance.argtypes = [ci, *[ctypes.c_void_p] * 6]
             self.plant_advance.restype = ci
-            self.plant_outputs = lib.mbd_loop_plant_outputs
-            self.plant_outputs.argtypes = [_DP, _DP, _DP, _DP, _DP]
-            self.plant_outputs.restype = None
         if gen is not None:
             self.defaults_fn = lib.mbd_loop_defaults
             self.defaults_fn.argtypes = [ci, _DP]
@@ -265,6 +275,8 @@ class LoopEngine:
         ``KeyboardInterrupt`` on Ctrl-C (with the rows so far in ``self.partial``) and
         ``progress.update(t)`` runs."""
         system, dt = self.system, self.dt
+        if self.plant_only:
+            raise ModelError(f"the plant-only engine of '{system.name}' runs no closed loop")
         cont, disc = system.continuous, system.discrete
         n = result_size(system, stop, dt).steps
         rows = n // every + 1
@@ -363,14 +375,16 @@ def _bounds(values: np.ndarray, infinite: str) -> list[str]:
     return [toolchain.c_double(float(v)) if math.isfinite(v) else infinite for v in values]
 
 
-_ENGINES: dict[tuple[str, float], LoopEngine] = {}  # (model hash, dt): the built MIL engine
+#: The engines built in this process: (model hash, dt, plant only) -> engine.
+_ENGINES: dict[tuple[str, float, bool], LoopEngine] = {}
 
 
-def mil_engine(system: System, dt: float) -> LoopEngine:
-    """The MIL engine of ``system`` at step ``dt``, built once per process."""
-    key = (system.hash, float(dt))
+def mil_engine(system: System, dt: float, *, plant_only: bool = False) -> LoopEngine:
+    """The engine of ``system`` at step ``dt`` with the model's own controller (or none,
+    ``plant_only``), built once per process."""
+    key = (system.hash, float(dt), plant_only)
     if key not in _ENGINES:
-        _ENGINES[key] = LoopEngine(system, dt)
+        _ENGINES[key] = LoopEngine(system, dt, plant_only=plant_only)
     return _ENGINES[key]
 
 

@@ -1,5 +1,10 @@
-"""The plant simulator of a HIL session: the model's continuous partition, stepped in
-Python with the same RK4 kernel as MIL, paced to the wall clock or to the controller.
+"""The plant simulator of a HIL session: the model's continuous partition, stepped with
+the same RK4 kernel as MIL, paced to the wall clock or to the controller.
+
+The plant runs on the compiled engine of MIL (:mod:`mbd.codegen.compiled_loop`: the
+model's ``f`` and ``g`` generated to C, a sample period's steps in one C call) or, with
+``engine="python"``, through CasADi's virtual machine, the reference; both give the same
+trace bit for bit.
 
 At each sample instant ``t_k`` the simulator does what :func:`mbd.simulation.simulate`
 does around the controller: it evaluates the plant outputs with the commands held from the
@@ -45,6 +50,7 @@ from mbd.system import ModelError, System
 __all__ = ["FmuPlant", "Pacer", "PlantError", "PlantSimulator", "Sensors", "plant_fmu"]
 
 _INPUT_WINDOW = 4096  # plant steps of external inputs tabulated at once
+_ROW_BLOCK = 1024  # recorded rows allocated at once by the compiled plant
 
 
 class PlantError(ModelError):
@@ -104,6 +110,9 @@ class PlantSimulator:
         Sensor emulation (default: ideal sensors).
     actuator_limits:
         ``{command name: (lo, hi)}`` clamps applied to the received commands.
+    engine:
+        ``"compiled"`` (default): the plant's steps in generated C; ``"python"``: one
+        CasADi call per step (the reference).
     """
 
     def __init__(
@@ -116,8 +125,11 @@ class PlantSimulator:
         params: Mapping[str, float] | None = None,
         sensors: Sensors | None = None,
         actuator_limits: Mapping[str, tuple[float, float]] | None = None,
+        engine: str = "compiled",
     ) -> None:
         cont, disc = system.continuous, system.discrete
+        if engine not in ("compiled", "python"):
+            raise PlantError(f"plant engine '{engine}' is not 'compiled' or 'python'")
         require_no_events(system, "the HIL plant simulator")
         if cont is None or disc is None:
             raise PlantError(
@@ -142,9 +154,17 @@ class PlantSimulator:
         n_ext, n_yd = len(system.inputs), len(disc.outputs)
         self._idx_c = self._indices(input_sources(system, cont), n_ext, n_yd)
         self._idx_d = self._indices(input_sources(system, disc), n_ext, n_yd)
-        self._step_fn = _fused_step(cont, self.dt)
         self.row_dt = self.dt  # time between recorded rows
-        self.source = "casadi rk4"
+        self._compiled = None
+        self._buffers: _PlantBuffers | None = None
+        if engine == "compiled":
+            from mbd.codegen import mil_engine
+
+            self._compiled = mil_engine(system, self.dt, plant_only=True)
+            self.source = "compiled rk4"
+        else:
+            self._step_fn = _fused_step(cont, self.dt)
+            self.source = "casadi rk4"
         self._yc_at = -1  # the step index at which self.yc holds the measurement outputs
         src_d = input_sources(system, disc)
         self.command_names = disc.output_names
@@ -259,9 +279,11 @@ class PlantSimulator:
         self.yd = clipped
 
     def advance(self) -> None:
-        """Integrate one sample period (``sub`` RK4 steps, one CasADi call each),
-        recording every step."""
-        for _ in range(self.sub):
+        """Integrate one sample period (``sub`` RK4 steps), recording every step."""
+        if self._compiled is not None:
+            self._advance_compiled()
+            return
+        for _ in range(self.sub):  # one CasADi call per step
             k = self.step_index
             e0, em, e1 = self._ext_rows(k)
             en = self._ext_rows(k + 1)[0]
@@ -279,6 +301,32 @@ class PlantSimulator:
                     f"model '{self.system.name}': the plant state became non-finite at "
                     f"t = {self.t:.6g} s"
                 )
+
+    def _advance_compiled(self) -> None:
+        """:meth:`advance` in one call of the compiled engine's ``plant_advance``, on
+        buffers allocated once (their addresses too: a call costs microseconds)."""
+        buf = self._buffers
+        if buf is None:
+            buf = self._buffers = _PlantBuffers(self.sub, len(self.system.inputs), self)
+        k0, m = self.step_index, self.sub
+        for j in range(m):
+            buf.ext[j, :3] = self._ext_rows(k0 + j)
+            buf.ext[j, 3] = self._ext_rows(k0 + j + 1)[0]
+        buf.x[:], buf.yc[:], buf.yd[:] = self.x, self.yc, self.yd
+        rows, address = buf.rows(m)
+        rc = self._compiled.plant_advance(
+            m, buf.ext_at, buf.yd_at, buf.p_at, buf.x_at, buf.yc_at, address
+        )
+        done = rc if rc > 0 else m
+        self._rows.extend(rows[:done])
+        self.x, self.yc = buf.x.copy(), buf.yc.copy()
+        self.step_index += done
+        self._yc_at = self.step_index
+        if rc > 0:
+            raise SimulationError(
+                f"model '{self.system.name}': the plant state became non-finite at "
+                f"t = {self.t:.6g} s"
+            )
 
     def forget_rows(self) -> None:
         """Drop the recorded rows but the last (long sessions keep them on disk only)."""
@@ -320,7 +368,7 @@ class FmuPlant(PlantSimulator):
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
-        super().__init__(system, **kwargs)
+        super().__init__(system, **kwargs, engine="python")
         md = read_model_description(str(fmu))
         if md.coSimulation is None:
             raise PlantError(f"FMU '{fmu}' has no Co-Simulation interface")
@@ -373,6 +421,33 @@ class FmuPlant(PlantSimulator):
         self.fmu.terminate()
         self.fmu.freeInstance()
         shutil.rmtree(self._dir, ignore_errors=True)
+
+
+class _PlantBuffers:
+    """The arrays the compiled plant step reads and writes, with their addresses: inputs
+    (``m`` steps x 4 times), states, outputs, commands, parameters, and the recorded rows
+    in blocks of :data:`_ROW_BLOCK` rows (each row a view into its block)."""
+
+    def __init__(self, m: int, n_ext: int, plant: PlantSimulator) -> None:
+        self.ext = np.zeros((m, 4, n_ext))
+        self.x, self.yc, self.yd = (np.zeros(len(v)) for v in (plant.x, plant.yc, plant.yd))
+        self.p = np.ascontiguousarray(plant.p, dtype=float)
+        self.ext_at, self.x_at, self.yc_at, self.yd_at, self.p_at = (
+            a.ctypes.data for a in (self.ext, self.x, self.yc, self.yd, self.p)
+        )
+        self._width = len(plant.signal_names)
+        self._block = np.zeros((0, self._width))
+        self._used = 0
+
+    def rows(self, m: int) -> tuple[np.ndarray, int]:
+        """``m`` fresh rows and their address."""
+        if self._used + m > len(self._block):
+            self._block = np.empty((max(_ROW_BLOCK, m), self._width))
+            self._block_at, self._used = self._block.ctypes.data, 0
+        rows = self._block[self._used : self._used + m]
+        address = self._block_at + 8 * self._width * self._used
+        self._used += m
+        return rows, address
 
 
 def plant_fmu(system: System, path, dt: float = 1e-3):

@@ -17,8 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mbd.codegen import GeneratedCode
-from mbd.codegen.compiled_loop import LoopEngine, recorded_units
+from mbd.codegen import GeneratedCode, LoopEngine, recorded_units
 from mbd.events import require_no_events
 from mbd.guard import GuardCounts
 from mbd.simulation import InputSpec, SimulationResult

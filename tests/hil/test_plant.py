@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mbd.hil.plant import Pacer, PlantError, PlantSimulator, Sensors
-from mbd.simulation import ModelController, simulate
+from mbd.simulation import ModelController, SimulationError, simulate
 
 
 def _closed_loop(system, plant, steps, params=None):
@@ -22,13 +22,15 @@ def _closed_loop(system, plant, steps, params=None):
     return plant.trace()
 
 
+@pytest.mark.parametrize("engine", ["compiled", "python"])
 @pytest.mark.parametrize("Ts", [0.001, 0.004])
-def test_stepped_plant_is_the_mil_loop_bit_for_bit(servo, Ts):
+def test_stepped_plant_is_the_mil_loop_bit_for_bit(servo, Ts, engine):
     from hil_support import servo_loop
 
     system = servo if Ts == 0.001 else servo_loop(Ts)
-    plant = PlantSimulator(system)
+    plant = PlantSimulator(system, engine=engine)
     assert plant.sub == round(Ts / 1e-3)
+    assert plant.source == f"{'compiled' if engine == 'compiled' else 'casadi'} rk4"
     trace = _closed_loop(system, plant, 200)
     mil = simulate(system, 200 * Ts)
     n = len(trace.t)
@@ -36,6 +38,30 @@ def test_stepped_plant_is_the_mil_loop_bit_for_bit(servo, Ts):
     np.testing.assert_array_equal(trace.t, mil.t[:n])
     for name in ("theta", "w", "theta_meas", "u", "theta_ref"):
         np.testing.assert_array_equal(trace[name], mil[name][:n], err_msg=name)
+
+
+@pytest.mark.slow
+def test_the_compiled_scara_plant_equals_the_python_one_bit_for_bit():
+    """The SCARA cell's plant (12 states, 12 external inputs) under its controller: the
+    compiled engine's trace is the CasADi one, every signal, every step."""
+    from mbd.catalog import load
+
+    system = load("scara_pick_place")
+    compiled = _closed_loop(system, PlantSimulator(system), 300)
+    python = _closed_loop(system, PlantSimulator(system, engine="python"), 300)
+    assert list(compiled.signals) == list(python.signals)
+    for name in python.signals:
+        np.testing.assert_array_equal(compiled[name], python[name], err_msg=name)
+
+
+def test_a_non_finite_plant_state_stops_both_engines_at_the_same_step(servo):
+    for engine in ("compiled", "python"):
+        plant = PlantSimulator(servo, engine=engine)
+        plant.measure()
+        plant.actuate(np.array([np.inf]))
+        with pytest.raises(SimulationError, match="non-finite at t = 0.001 s"):
+            plant.advance()
+        assert plant.step_index == 1 and len(plant.trace().t) == 1
 
 
 def test_parameter_and_input_overrides_follow_mil(servo):
@@ -96,6 +122,8 @@ def test_bad_options_name_the_problem(servo):
         PlantSimulator(servo, actuator_limits={"w": (0, 1)})
     with pytest.raises(PlantError, match="integer multiple"):
         PlantSimulator(servo, period=0.0015, dt=0.001)
+    with pytest.raises(PlantError, match="plant engine 'c' is not 'compiled' or 'python'"):
+        PlantSimulator(servo, engine="c")
 
 
 def test_pacer_catch_up_and_skip_policies():

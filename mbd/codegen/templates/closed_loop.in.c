@@ -259,13 +259,6 @@ int mbd_loop_plant_advance(int m, const double *ext, const double *yd_in, const 
     return 0;
 }
 
-/* The plant outputs g(x, u) with u gathered from ext (NE inputs), yd and yc. */
-void mbd_loop_plant_outputs(const double *x_in, const double *ext, const double *yd_in,
-                            const double *p, double *yc_io) {
-    double uc[NUC + 1];
-    gather(src_c_kind, src_c_idx, NUC, ext, yd_in, yc_io, uc);
-    plant_g(x_in, uc, p, yc_io);
-}
 {% endif %}
 
 /* The counts of the controller's guard (mbd.guard) since mbd_loop_start, in the order of
