@@ -26,13 +26,15 @@ from mbd.sil.compiled_loop import CompiledLoop
 from mbd.simulation import simulate
 
 
-def _best(fn, repeat: int) -> float:
-    best = float("inf")
+def _timed(fn, repeat: int = 1) -> tuple[float, float]:
+    """Best wall time and best CPU time of this process over ``repeat`` calls of ``fn``
+    (CPU time says what the run costs on a machine that other jobs share)."""
+    wall = cpu = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        wall, cpu = min(wall, time.perf_counter() - w0), min(cpu, time.process_time() - c0)
+    return wall, cpu
 
 
 def main() -> None:
@@ -43,32 +45,31 @@ def main() -> None:
     args = ap.parse_args()
     system, d = load(args.model), args.duration
     _ = system.hash  # computed once (it is cached), outside every timing
-    t0 = time.perf_counter()
-    reference = simulate(system, d)
-    python = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    compiled = simulate_compiled(system, d)
-    first = time.perf_counter() - t0
-    mil = _best(lambda: simulate_compiled(system, d), args.repeat)
+    runs = {}
+    runs["MIL, Python loop (reference)"] = _timed(
+        lambda: runs.setdefault("ref", simulate(system, d))
+    )
+    reference = runs.pop("ref")
+    first, _ = _timed(lambda: runs.setdefault("compiled", simulate_compiled(system, d)))
+    compiled = runs.pop("compiled")
+    label = f"best of {args.repeat}"
+    runs[f"MIL, compiled ({label})"] = _timed(lambda: simulate_compiled(system, d), args.repeat)
     worst = max(
         float(np.max(np.abs(compiled[n] - reference[n])) / (np.ptp(reference[n]) or 1.0))
         for n in reference.signals
     )
-    rows = [
-        ("MIL, Python loop (reference)", python),
-        (f"MIL, compiled (best of {args.repeat})", mil),
-    ]
     if system.discrete is not None and system.continuous is not None:
         with tempfile.TemporaryDirectory() as tmp:
             gen = generate(system, f"{tmp}/code")
             loop = CompiledLoop(system, gen, f"{tmp}/loop", reference.meta["dt"])
-            rows.append(
-                (f"SIL, compiled (best of {args.repeat})", _best(lambda: loop.run(d), args.repeat))
-            )
-    print(f"{args.model}, {d:g} s simulated, dt = {reference.meta['dt']:g} s")
-    for label, sec in rows:
-        speed = f"{d / sec:9.1f}x real time  {python / sec:8.1f}x the Python loop"
-        print(f"  {label:<34} {sec:9.4f} s {speed}")
+            runs[f"SIL, compiled ({label})"] = _timed(lambda: loop.run(d), args.repeat)
+    python_wall, python_cpu = runs["MIL, Python loop (reference)"]
+    print(f"{args.model}, {d:g} s simulated, dt = {reference.meta['dt']:g} s; wall | CPU time")
+    for name, (wall, cpu) in runs.items():
+        print(
+            f"  {name:<34} {wall:8.4f} s {d / wall:7.1f}x real time {python_wall / wall:7.1f}x "
+            f"Python | {cpu:8.4f} s {d / cpu:7.1f}x real time {python_cpu / cpu:7.1f}x Python"
+        )
     print(f"  compiled MIL, first run (build or cache hit): {first:.2f} s")
     print(f"  compiled MIL against the Python loop: max |difference| / range = {worst:.3e}")
     print("  goal (issue 17): compiled MIL of the SCARA cell >= 300x real time")

@@ -215,6 +215,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         return modelica_result(sys_, res, args.variables)
 
     engine = _simulation_engine(sys_, args, stop, options, stream)
+    # the compiled engine holds the result in memory; its CSV is written after the run
+    # (or, on Ctrl-C, with the rows until then), with the row count a stream reports
+    rows_written = engine == "compiled" and stream is not None
+    if engine == "compiled":
+        stream = None
     try:
         if engine == "compiled":
             from mbd.codegen import simulate_compiled
@@ -223,9 +228,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                 sys_, stop, params=params, output_step=args.output_step, progress=True,
                 dt=options["dt"],
             )  # fmt: skip
-            if out is not None and stream is not None:  # held in memory, then written
-                res.to_csv(out)
-                res.meta["rows"] = len(res.t)
         else:
             res = simulate(
                 sys_,
@@ -260,7 +262,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if stream is not None:
         print(f"wrote {out} ({res.meta['rows']} rows)")
     elif out:
-        print(f"wrote {_write_result(res, out)}")
+        print(
+            f"wrote {_write_result(res, out)}" + (f" ({len(res.t)} rows)" if rows_written else "")
+        )
     if plot:
         print(f"wrote {res.plot(plot)}")
     if not (out or plot):
@@ -291,7 +295,16 @@ def _simulation_engine(
         if size.memory_bytes > memory_budget():
             refusal = "the result is streamed to disk, which the compiled engine does not do"
     if refusal is None:
-        return "compiled"
+        from mbd.codegen import CodegenError, mil_engine
+        from mbd.simulation import step_size
+
+        try:  # built here (or fetched from the compile cache) so that auto can fall back
+            mil_engine(system, step_size(system, options["dt"])[0])
+            return "compiled"
+        except CodegenError as err:
+            if asked == "compiled":
+                raise
+            refusal = f"the compiled engine could not be built ({str(err).splitlines()[0]})"
     if asked == "compiled":
         raise UsageError(f"--engine compiled: {refusal}; use --engine python")
     print(f"note: {refusal}; simulating with the Python loop", file=sys.stderr)

@@ -18,6 +18,7 @@ Public API (each name is imported on first use):
   with the model's own functions generated to C and looped in C; :class:`LoopEngine`, the
   C loop that the compiled SIL loop and the HIL plant run on; :func:`mil_engine`, one per
   model and step in a process; :func:`compiled_engine_refusal`, why a model cannot run on it;
+  :func:`recorded_units`, the units of the signals a run records;
 - errors (:mod:`mbd.codegen.errors`): :class:`CodegenError` and its children
   :class:`BuildError` (and its :class:`CompileError`), :class:`NoSuchPartition`,
   :class:`NotACIdentifier`.
