@@ -47,18 +47,22 @@ WORK = Path(os.environ.get("MBD_HIL_BENCH_WORK", ROOT / "out" / "bench_hil"))
 UDP = parse_bus("udp_multicast")
 
 
-def _commands(system, steps: int) -> np.ndarray:
-    """The controller's commands of a lock-step run of ``steps`` samples (MIL's trace)."""
-    mil = simulate(system, steps * system.discrete.Ts)
-    sub = round(system.discrete.Ts / mil.meta["dt"])
-    return np.array([mil[n][::sub] for n in system.discrete.output_names]).T
+def _commands(system, seconds: float, period: float) -> np.ndarray:
+    """The controller's commands of a MIL run of ``seconds`` (on the compiled engine,
+    bit-equal to the Python loop), held per ``period`` of the plant: one row per period."""
+    from mbd.codegen import simulate_compiled
+
+    mil = simulate_compiled(system, seconds)
+    steps = int(round(seconds / period))
+    k = np.minimum(np.floor(np.arange(steps) * period / mil.meta["dt"] + 1e-9), len(mil.t) - 1)
+    return np.array([mil[n][k.astype(int)] for n in system.discrete.output_names]).T
 
 
 def plant_cost(system, steps: int) -> None:
     """Plant step (measure, actuate, advance) on the compiled engine and in Python (the
     commands replayed from MIL, so only the plant is timed), against one MIL loop step,
     all in us, each engine at its best of three passes."""
-    commands = _commands(system, steps)
+    commands = _commands(system, steps * system.discrete.Ts, system.discrete.Ts)
     cost = {}
     for engine in ("python", "compiled"):
         best = float("inf")
@@ -90,7 +94,7 @@ def plant_deadlines(system, seconds: float, rate: float = 1000.0) -> None:
 
     period = 1.0 / rate
     steps = int(seconds * rate)
-    commands = _commands(system, steps)
+    commands = _commands(system, seconds, period)
     for engine in ("python", "compiled"):
         plant = PlantSimulator(system, engine=engine, period=period, dt=period)
         plant.measure()
@@ -322,7 +326,8 @@ def main() -> int:
 
         scara = load("scara_pick_place")
         plant_cost(scara, 1000)
-        plant_deadlines(scara, args.duration)
+        for rate in (1000.0, 10000.0):  # the controller's rate; the cascade's current loop
+            plant_deadlines(scara, args.duration, rate)
         return 0
     bus = parse_bus(args.latency) if args.latency else UDP
     if bus.kind == "udp_multicast" and not in_private_netns():

@@ -9,11 +9,13 @@ The C loop (``codegen/templates/closed_loop.in.c``) is the algorithm of
 (:func:`~mbd.simulation.rk4_step_function`) and output function ``g`` generated through
 :func:`~mbd.codegen.kernels.generate_kernels`, the controller every ``Ts``, the inputs
 sampled at ``t_k``, ``t_k + dt/2`` and ``t_k + dt`` with the Python loop's own
-floating-point times, the same wiring and the same guard.  So its result equals the
-Python loop's to rounding: the kernels evaluate the same expression graph as CasADi's
-virtual machine, only common subexpressions are shared and the C compiler schedules the
-operations (``-O2``, no fast-math, no contraction on x86-64); tests/test_simulation_compiled.py
-holds it to 1e-9 of each signal's range over seconds of closed-loop motion.
+floating-point times, the same wiring and the same guard.  So its result is the Python
+loop's bit for bit: the kernels evaluate the same expression graphs in the same order as
+CasADi's virtual machine (common subexpressions are computed once, which changes no
+value; IEEE double, ``-O2`` without fast-math or contraction).  That is the stated
+tolerance, zero, and tests/test_simulation_compiled.py holds every library model it runs
+to it; a platform whose compiler contracts ``a * b + c`` into one rounding would differ
+in the last bits.
 
 The library is built once per model, step and controller (the compile cache of
 :mod:`mbd.codegen.toolchain` serves a rebuild) and kept per process; a run goes in chunks
@@ -215,7 +217,7 @@ class LoopEngine:
             include_dirs=[*([gen.outdir] if gen else []), build],
             what=f"building the compiled loop of '{name}'",
         )
-        self._lib = lib = load_library(self.library)
+        self.lib = lib = load_library(self.library)  # the loaded library (its symbols by name)
         ip, cl, ci = ctypes.POINTER(ctypes.c_int), ctypes.c_long, ctypes.c_int
         self._start = lib.mbd_loop_start
         self._start.argtypes = [_DP, _DP, ci, ip, _DP]

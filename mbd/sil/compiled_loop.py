@@ -57,7 +57,7 @@ class CompiledLoop:
                 f"the generated code of '{name}' holds more tunable parameters than its "
                 f"context lists ({capacity}), or refused to read one back"
             )
-        table = (ctypes.c_char_p * (n + 1)).in_dll(self._engine._lib, f"{name}_param_names")
+        table = (ctypes.c_char_p * (n + 1)).in_dll(self._engine.lib, f"{name}_param_names")
         if table[n] is not None:
             raise ModelError(f"{name}_param_names: the table is not {n} names long")
         return {table[i].decode(): float(values[i]) for i in range(n)}
