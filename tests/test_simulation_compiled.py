@@ -25,7 +25,7 @@ from mbd.simulation import (
     SimulationInterrupted,
     simulate,
 )
-from mbd.system import Continuous, Parameter, Signal, System
+from mbd.system import Continuous, Discrete, Parameter, Signal, System
 
 MBD = Path(sys.executable).with_name("mbd")
 
@@ -94,6 +94,22 @@ def test_the_guard_replaces_and_counts_as_the_python_loop_does():
     assert_same_run(compiled, reference)
     assert compiled.meta["guard"] == model.guard.counts
     assert compiled.meta["guard"].inputs_replaced > 0 and compiled.meta["guard"].inputs_clamped > 0
+
+
+def test_a_controller_alone_equals_the_python_loop_and_clamps_as_it_does():
+    """A discrete partition without a plant (an accumulator of a clamped input)."""
+    z, u = ca.SX.sym("z"), ca.SX.sym("u")
+    accumulator = Discrete.from_sx(
+        Ts=0.01, states=["acc"], inputs=[Signal("u", min=-1.0, max=1.0)], outputs=["y"],
+        z=z, u=u, p=None, z_next=z + u, y=2 * z,
+    )  # fmt: skip
+    system = System("acc", discrete=accumulator)
+    inputs = {"u": lambda t: 3.0 * math.sin(7.0 * t)}
+    model = ModelController(accumulator)
+    reference = simulate(system, 0.5, inputs=inputs, controller=model)
+    compiled = simulate_compiled(system, 0.5, inputs=inputs)
+    assert_same_run(compiled, reference)
+    assert compiled.meta["guard"] == model.guard.counts and model.guard.counts.inputs_clamped > 0
 
 
 def test_rk4_on_the_compiled_engine_is_fourth_order_against_the_analytic_solution():
