@@ -165,9 +165,11 @@ def test_ctrl_c_between_chunks_keeps_the_rows_simulated_until_then(monkeypatch):
     assert np.array_equal(part["q"], full["q"][:48])
 
 
-def test_models_with_events_are_refused_by_name():
+def test_models_with_events_or_rate_groups_are_refused_by_name():
     with pytest.raises(SimulationError, match="'bouncing_ball' has state/time events"):
         simulate_compiled(load("bouncing_ball"), 1.0)
+    with pytest.raises(SimulationError, match="'scara_cascade_multirate' has a multi-rate"):
+        simulate_compiled(load("scara_cascade_multirate"), 0.01)
 
 
 def _mbd(*args):

@@ -109,8 +109,12 @@ def sample_inputs(system: System, inputs: Mapping[str, InputSpec], t: np.ndarray
     return InputSampler(system, inputs)(t)
 
 
-def compiled_engine_refusal(system: System, *, method: str = "rk4") -> str | None:
-    """Why the compiled engine cannot simulate ``system`` (``None`` when it can)."""
+def compiled_engine_refusal(
+    system: System, *, method: str = "rk4", multi_rate_refused: bool = True
+) -> str | None:
+    """Why the compiled engine cannot simulate ``system`` (``None`` when it can).
+    ``multi_rate_refused``: whether rate groups are refused (they are where the controller
+    is the model's own ``F`` and ``G``; a generated ``step()`` schedules its groups)."""
     events = getattr(system.continuous, "events", None)
     if events is not None:
         return (
@@ -119,6 +123,11 @@ def compiled_engine_refusal(system: System, *, method: str = "rk4") -> str | Non
         )
     if method != "rk4":
         return f"the compiled engine integrates by rk4 only, not '{method}'"
+    if multi_rate_refused and system.discrete is not None and system.discrete.rates:
+        return (
+            f"model '{system.name}' has a multi-rate controller, whose rate groups the "
+            "compiled MIL engine does not schedule yet"
+        )
     if system.continuous is None and system.discrete is None:
         return f"model '{system.name}' has neither a plant nor a controller"
     return None
@@ -143,7 +152,9 @@ class LoopEngine:
         plant_only: bool = False,
         build_dir: str | Path | None = None,
     ) -> None:
-        refusal = compiled_engine_refusal(system)
+        refusal = compiled_engine_refusal(
+            system, multi_rate_refused=generated is None and not plant_only
+        )
         if refusal:
             raise SimulationError(refusal)
         if plant_only and system.continuous is None:
