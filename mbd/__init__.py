@@ -8,13 +8,14 @@ Public API (each name is imported on first use, so ``import mbd`` stays fast):
 
 - the IR (:mod:`mbd.system`): :class:`System`, its partitions :class:`Continuous` (the
   plant) and :class:`Discrete` (the sampled controller), :class:`Parameter`,
-  :class:`Signal`; :class:`ModelError`, the base of every modelling error, and
+  :class:`Signal`; :class:`ModelError`, the base of every error in the user's model, and
   :class:`InconsistentSystem`; its read-only :class:`Metadata` (:mod:`mbd.metadata`) with
   default input series as :class:`Stimulus`;
 - MIL simulation (:mod:`mbd.simulation`): :func:`simulate`, :class:`SimulationResult`,
   :class:`SimulationError`;
 - the model library (:mod:`mbd.catalog`): :func:`load` a model by name, :data:`CATALOG`,
-  :class:`UnknownModel`.
+  :class:`UnknownModel`;
+- :class:`MbdError` (:mod:`mbd.errors`), the root of every exception mbd raises.
 
 The stages are subpackages, each with its own API: :mod:`mbd.models` (components,
 flattening; ``robots``, ``vehicles``), :mod:`mbd.analysis`, :mod:`mbd.planning`,
@@ -51,5 +52,6 @@ __all__, __getattr__, __dir__ = lazy_exports(
         "mbd.metadata": ["Metadata", "Stimulus"],
         "mbd.simulation": ["SimulationError", "SimulationResult", "simulate"],
         "mbd.catalog": ["CATALOG", "UnknownModel", "load"],
+        "mbd.errors": ["MbdError"],
     },
 )

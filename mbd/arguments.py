@@ -15,7 +15,7 @@ import math
 import sys
 from typing import TYPE_CHECKING
 
-from mbd.errors import ModelError
+from mbd.errors import MbdError
 
 if TYPE_CHECKING:
     from mbd.system import System
@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 
-class UsageError(ModelError):
+class UsageError(MbdError, ValueError):
     """A command-line argument that cannot be used as given."""
 
 

@@ -14,12 +14,12 @@ import os
 import shutil
 from pathlib import Path
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = ["TooLarge", "check_disk", "check_memory", "format_bytes", "memory_budget"]
 
 
-class TooLarge(ModelError):
+class TooLarge(MbdError, ValueError):
     """A request whose estimated size exceeds what this machine can hold."""
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from mbd.errors import MbdError
 from mbd.system import ModelError, Parameter, Signal, System
 
 __all__ = ["CATALOG", "Entry", "ModelFileError", "UnknownModel", "load", "load_ir", "load_model"]
@@ -29,7 +30,7 @@ __all__ = ["CATALOG", "Entry", "ModelFileError", "UnknownModel", "load", "load_i
 IR_BYTES_PER_JSON_BYTE = 8
 
 
-class UnknownModel(ModelError):
+class UnknownModel(MbdError, LookupError):
     """A model name that the catalog does not have."""
 
 
@@ -252,7 +253,7 @@ def load_ir(path: str | Path) -> System:
         ) from None
 
 
-class _NonFinite(ValueError):
+class _NonFinite(MbdError, ValueError):
     """A number of a JSON file that is no finite double; the message is the number."""
 
 

@@ -6,7 +6,7 @@ own commands through a module with ``register(subparsers)`` listed in
 
 :func:`main` is the one place that turns every expected error into one line on stderr,
 ``mbd COMMAND: error: WHAT, WHERE; WHAT TO DO``, and a non-zero exit status: the project's
-errors (:class:`~mbd.errors.ModelError` and its subclasses), operating-system errors on
+errors (:class:`~mbd.errors.MbdError` and its subclasses), operating-system errors on
 the user's paths, text that is not UTF-8, TOML, JSON or CSV that does not parse, usage
 errors.  Anything else is a bug in mbd: it is reported as an internal error (exit status
 :data:`INTERNAL_ERROR`).  ``--debug`` shows the traceback instead.  Exit statuses: 0 done,
@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 # reach main() as an interrupt, so mbd.system and the commands are imported there
 from mbd import __version__
 from mbd.arguments import UsageError, add_force_option, parameter_overrides, positive_float
-from mbd.errors import ModelError
+from mbd.errors import MbdError
 from mbd.interrupts import Terminated
 
 if TYPE_CHECKING:
@@ -440,7 +440,7 @@ _MODEL_HELP = (
 
 def _describe(exc: BaseException) -> tuple[int, str]:
     """Exit status and message of an exception; :data:`INTERNAL_ERROR` for a bug."""
-    if isinstance(exc, ModelError):
+    if isinstance(exc, MbdError):
         return 1, str(exc)
     if isinstance(exc, OSError):
         what = exc.strerror or str(exc) or type(exc).__name__

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = ["SchedulerError", "connect", "require_distributed"]
 
 
-class SchedulerError(ModelError):
+class SchedulerError(MbdError):
     """A ``--scheduler`` that cannot be used; the message names the address."""
 
 

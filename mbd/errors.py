@@ -1,14 +1,43 @@
-"""The base class of the errors mbd reports to its user as one line.
+"""The one family of errors mbd reports to its user as one line: :class:`MbdError`.
 
-It lives apart from :mod:`mbd.system` so that the command line can name it before the
-numerical libraries load: a Ctrl-C during that second of imports is then an interrupt
-like any other, not a traceback.
+Every exception class of mbd derives from :class:`MbdError`, so ``except MbdError``
+catches what mbd raises on purpose and nothing else; :func:`mbd.cli.main` prints one
+line for it (``--debug`` shows the traceback).  A class also derives from a built-in
+exception that says what kind of mistake it reports, as python-control's
+``ControlArgument``/``ControlDimension`` do, so that generic code can catch it without
+knowing mbd:
+
+- :class:`ValueError`: an argument, a model, a file's content or a text the user gave is
+  wrong (out of range, malformed, inconsistent), as :class:`json.JSONDecodeError` is.
+  :class:`ModelError`, the errors about the user's model, are all of this kind.
+- :class:`LookupError`: a name given refers to nothing (an unknown model, frame, map,
+  symbol, Modelica class, code partition).  Where its family is a :class:`ValueError` it
+  is both, as numpy's ``AxisError`` is a ``ValueError`` and an ``IndexError``.
+- neither: the input is valid and the work failed for another reason: the operating
+  system, a bus, a child process, the C compiler, a scheduler, or a search that found no
+  result (a path, a plan).  The underlying :class:`OSError` stays the ``__cause__``.
+
+Interrupts (:class:`mbd.interrupts.Terminated` and the partial results of a Ctrl-C) are
+:class:`KeyboardInterrupt`, not errors, and stay outside this family.
+
+Messages name the thing that is wrong in the user's own words (the model, the parameter,
+the file, the option's meaning), never a command-line flag: the command line adds the
+flag where it knows which one gave the value.
+
+The module lives apart from :mod:`mbd.system` so that the command line can name these
+classes before the numerical libraries load: a Ctrl-C during that second of imports is
+then an interrupt like any other, not a traceback.
 """
 
 from __future__ import annotations
 
-__all__ = ["ModelError"]
+__all__ = ["MbdError", "ModelError"]
 
 
-class ModelError(Exception):
-    """Base class of every error about a user's model; the message names the model part."""
+class MbdError(Exception):
+    """Root of every exception mbd raises; the message says what, where and what to do."""
+
+
+class ModelError(MbdError, ValueError):
+    """The user's model, or a value given for it, is wrong; the message names the part
+    (a component, an equation, a parameter, a signal, the model file)."""

@@ -151,7 +151,7 @@ class ExpressionError(ModelError):
         return type(self), (self.reason, self.text, self.position, self.allowed)
 
 
-class UnknownName(ExpressionError):
+class UnknownName(ExpressionError, LookupError):
     """A name or function that the context does not declare."""
 
 

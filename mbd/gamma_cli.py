@@ -27,7 +27,7 @@ import sys
 from collections.abc import Mapping
 from typing import Any
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = ["register"]
 
@@ -35,7 +35,7 @@ NOT_STABLE = 3
 UNKNOWN = 4
 
 
-class GammaUsageError(ModelError):
+class GammaUsageError(MbdError, ValueError):
     """Options of ``mbd gamma`` that do not fit together."""
 
 

@@ -39,6 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from mbd.errors import ModelError
+
 __all__ = ["GAMMA_REGION_KEYS", "Metadata", "MetadataError", "Stimulus", "freeze", "thaw"]
 
 #: The keys of ``gamma_region``: keyword arguments of :func:`mbd.analysis.regions.gamma_region`
@@ -48,7 +50,7 @@ GAMMA_REGION_KEYS = ("hurwitz", "sigma", "zeta", "radius", "hyperbola")
 _EMPTY: Mapping[str, Any] = MappingProxyType({})
 
 
-class MetadataError(ValueError):
+class MetadataError(ModelError):
     """Metadata that is not plain JSON, or a known key whose value has the wrong form."""
 
 

@@ -19,7 +19,7 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = [
     "PLOT_SUFFIXES",
@@ -38,7 +38,7 @@ PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 TEXT_LIMIT = 256 * 1024 * 1024
 
 
-class PathError(ModelError):
+class PathError(MbdError):
     """A path given by the user that cannot be used as given; the message says why."""
 
 

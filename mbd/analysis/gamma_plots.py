@@ -20,7 +20,7 @@ from scipy.spatial import ConvexHull, QhullError
 from mbd.analysis.boundary import BoundaryResult
 from mbd.analysis.gamma import GammaResult
 from mbd.analysis.zero_exclusion import ValueSets
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = ["PlotError", "plot_parameter_plane", "plot_report", "plot_value_sets"]
 
@@ -32,7 +32,7 @@ _LABELS = {
 }
 
 
-class PlotError(ModelError):
+class PlotError(MbdError, ValueError):
     """A plot that cannot be written as asked."""
 
 

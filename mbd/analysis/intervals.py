@@ -29,6 +29,7 @@ from typing import Any
 import sympy as sp
 from mpmath import iv, libmp
 
+from mbd.errors import MbdError
 from mbd.expressions import as_sympy
 
 __all__ = ["NotEnclosable", "bounds", "enclose", "interval", "precision", "to_fraction"]
@@ -41,7 +42,7 @@ Interval = Any
 PRECISION = 160
 
 
-class NotEnclosable(ValueError):
+class NotEnclosable(MbdError, ValueError):
     """An expression that has no rigorous enclosure here (an unknown operation, or an
     argument outside the domain of a function)."""
 

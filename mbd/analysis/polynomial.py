@@ -60,7 +60,7 @@ class PolynomialError(ModelError):
     """A characteristic polynomial that cannot be analysed as given."""
 
 
-class UnknownSymbol(PolynomialError):
+class UnknownSymbol(PolynomialError, LookupError):
     """An expression uses a name that is neither ``s`` nor a declared parameter."""
 
 

@@ -38,7 +38,8 @@ from pathlib import Path
 from mbd import __version__
 from mbd.calibration.elf import ElfImage, ElfReadError, is_elf
 from mbd.calibration.xcp_aml import XCP_A2ML
-from mbd.system import ModelError, Parameter, System
+from mbd.errors import MbdError
+from mbd.system import Parameter, System
 from mbd.targets.posix.dbc import (
     FLOAT64_LIMIT,
     XCP_CMD_ID,
@@ -65,7 +66,7 @@ _TIME_UNITS += ((1e-2, 7), (1e-1, 8), (1.0, 9))  # XCP EVENT TIME_UNIT codes, 1 
 _IDENT = re.compile(r"[^A-Za-z0-9_]")
 
 
-class A2lError(ModelError):
+class A2lError(MbdError, ValueError):
     """An A2L that cannot be written (names the executable and the variable)."""
 
 

@@ -26,7 +26,7 @@ from pathlib import Path
 from elftools.common.exceptions import ELFError
 from elftools.elf.elffile import ELFFile
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = ["ElfImage", "ElfReadError", "StorageLocation", "is_elf"]
 
@@ -35,7 +35,7 @@ _QUALIFIERS = ("DW_TAG_typedef", "DW_TAG_const_type", "DW_TAG_volatile_type")
 _ENCODINGS = {4: "float", 5: "signed", 7: "unsigned", 8: "unsigned", 6: "signed"}
 
 
-class ElfReadError(ModelError):
+class ElfReadError(MbdError, ValueError):
     """An executable whose symbols or debug information do not give an address."""
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import shlex
 from collections.abc import Sequence
 
+from mbd.errors import MbdError
 from mbd.system import ModelError
 
 __all__ = [
@@ -28,15 +29,15 @@ class NotACIdentifier(CodegenError):
     """A name that must become a C identifier but cannot (syntax, keyword, reserved, clash)."""
 
 
-class NoSuchPartition(CodegenError):
+class NoSuchPartition(CodegenError, LookupError):
     """The requested part (e.g. ``controller``) does not exist in the model."""
 
 
-class CLiteralError(CodegenError, ValueError):
+class CLiteralError(CodegenError):
     """A Python value that has no C literal (a non-finite double, a string with a NUL)."""
 
 
-class BuildError(CodegenError):
+class BuildError(MbdError):
     """Generated code could not be built."""
 
 

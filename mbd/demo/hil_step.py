@@ -15,11 +15,12 @@ from pathlib import Path
 from typing import Any
 
 from mbd.demo.steps import StepRecord
+from mbd.errors import MbdError
 
 __all__ = ["run_hil_step"]
 
 
-class HilStepError(RuntimeError):
+class HilStepError(MbdError):
     """A demo HIL session that did not complete."""
 
 

@@ -25,7 +25,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = [
     "DEFAULT_GROUP",
@@ -51,7 +51,7 @@ NETNS_SETUP = (
 _KINDS = ("udp_multicast", "socketcan", "virtual")
 
 
-class BusError(ModelError):
+class BusError(MbdError):
     """A bus that cannot be used: unknown kind, missing interface, no private namespace."""
 
 

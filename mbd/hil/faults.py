@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = ["FRAME_FAULTS", "SESSION_FAULTS", "Fault", "FaultError", "FaultInjector", "parse_fault"]
 
@@ -41,7 +41,7 @@ FRAME_FAULTS = ("drop", "delay", "duplicate", "corrupt")
 SESSION_FAULTS = ("stop-plant", "kill-target", "bus-off")
 
 
-class FaultError(ModelError):
+class FaultError(MbdError, ValueError):
     """A ``--fault`` specification that cannot be used (the message shows the forms)."""
 
 

@@ -30,7 +30,7 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = [
     "FORWARDED_SIGNALS",
@@ -52,7 +52,7 @@ FORWARDED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-class ParentExited(ModelError):
+class ParentExited(MbdError):
     """The command that started this session exited before the session began."""
 
 

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = ["FORMATS", "BlfLog", "Mf4Log", "RecordingFormatError", "parse_formats"]
 
@@ -58,7 +58,7 @@ CAN_FRAME_DTYPE = np.dtype(
 )
 
 
-class RecordingFormatError(ModelError):
+class RecordingFormatError(MbdError, ValueError):
     """A recording format that is not one of :data:`FORMATS`."""
 
 

@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from mbd.errors import MbdError
 from mbd.hil.bus import BusSpec, open_bus
 from mbd.hil.faults import Fault, FaultInjector
 from mbd.hil.lifecycle import announce_record_dir, die_with_parent, parent_exited
@@ -52,7 +53,7 @@ from mbd.hil.timing import TimingHistogram
 from mbd.hil.tuning import CAL_ID
 from mbd.sil.deployed import ParameterVerdict, compare_parameters
 from mbd.simulation import InputSpec, SimulationResult
-from mbd.system import ModelError, System
+from mbd.system import System
 
 __all__ = [
     "FrameCodec",
@@ -68,7 +69,7 @@ __all__ = [
 ]
 
 
-class SessionError(ModelError):
+class SessionError(MbdError):
     """A session that could not start or run (target build, start-up, bus)."""
 
 
@@ -352,7 +353,7 @@ def _safe_values(system: System) -> np.ndarray:
     )
 
 
-class _BusDown(Exception):
+class _BusDown(MbdError):
     """A send failed: the bus is off or its interface is down."""
 
 
@@ -663,7 +664,7 @@ class Session:
             self.event("plant", f"send failed: {exc}; the plant stops")
         except KeyboardInterrupt:  # run from another thread: no handler of ours
             self.stop_signal = "SIGINT"
-        except (ModelError, OSError) as exc:  # the plant or the bus failed mid-session
+        except (MbdError, OSError) as exc:  # the plant or the bus failed mid-session
             self.reason, self.error = "error", str(exc)
             self.event("plant", f"error: {exc}; the plant stops")
         if self.stop_signal:

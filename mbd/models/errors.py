@@ -31,7 +31,7 @@ class DeclarationError(ModelingError):
     """A malformed declaration: duplicate names, bad equations, der() of a non-variable."""
 
 
-class UnknownModifier(ModelingError):
+class UnknownModifier(ModelingError, LookupError):
     """A modifier names a parameter or variable the component does not declare."""
 
 

@@ -23,6 +23,8 @@ from collections.abc import Callable, Sequence
 import casadi as ca
 import numpy as np
 
+from mbd.models.errors import ModelingError
+
 __all__ = [
     "blt",
     "dummy_derivatives",
@@ -34,7 +36,7 @@ __all__ = [
 ]
 
 
-class SingularityError(Exception):
+class SingularityError(ModelingError):
     """Structural singularity; ``equations`` are the indices that could not be matched."""
 
     def __init__(self, message: str, equations: Sequence[int] = ()) -> None:
@@ -42,7 +44,7 @@ class SingularityError(Exception):
         self.equations = list(equations)
 
 
-class LinearityError(Exception):
+class LinearityError(ModelingError):
     """A block that cannot be solved symbolically; ``block`` is its position.
 
     ``singular`` tells a linear block whose matrix is singular at a generic point from

@@ -44,11 +44,11 @@ from typing import Any
 import numpy as np
 
 from mbd import expressions
+from mbd.errors import MbdError
 from mbd.expressions import Expression, ExpressionError, is_identifier
 from mbd.models.robots.inverse_geometry import OutOfWorkspace
 from mbd.models.robots.trajectory import Trajectory, plan_cartesian_motion, plan_joint_motion
 from mbd.models.robots.transforms import euler_zyz, inverse_euler_zyz
-from mbd.system import ModelError
 
 __all__ = [
     "ArpsError",
@@ -70,7 +70,7 @@ DEG = np.pi / 180
 PROGRAMS_DIR = Path(__file__).with_name("programs")
 
 
-class ArpsError(ModelError):
+class ArpsError(MbdError, ValueError):
     """An ARPS program that cannot be read or run."""
 
 

@@ -25,7 +25,7 @@ from functools import cached_property
 
 import numpy as np
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = [
     "CollisionError",
@@ -40,7 +40,7 @@ __all__ = [
 ]
 
 
-class CollisionError(ModelError):
+class CollisionError(MbdError, ValueError):
     """A world, robot or configuration that the checker cannot use."""
 
 

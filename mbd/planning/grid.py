@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = ["Cell", "Grid", "GridError", "grid_from_checker", "grid_from_text"]
 
@@ -27,7 +27,7 @@ _STEPS4 = ((1, 0), (-1, 0), (0, 1), (0, -1))
 _STEPS8 = _STEPS4 + ((1, 1), (1, -1), (-1, 1), (-1, -1))
 
 
-class GridError(ModelError):
+class GridError(MbdError, ValueError):
     """A grid or a cell on it that cannot be used as given."""
 
 

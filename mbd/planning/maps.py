@@ -15,13 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mbd.errors import MbdError
 from mbd.planning.collision import PointSpace, Polygon, World
-from mbd.system import ModelError
 
 __all__ = ["MAPS", "StandardMap", "UnknownMap", "standard_map"]
 
 
-class UnknownMap(ModelError):
+class UnknownMap(MbdError, LookupError):
     """A map name that is not one of :data:`MAPS`."""
 
 

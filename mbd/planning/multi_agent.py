@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = [
     "GameError",
@@ -51,7 +51,7 @@ __all__ = [
 ]
 
 
-class GameError(ModelError):
+class GameError(MbdError, ValueError):
     """A game or team that cannot be evaluated as given."""
 
 

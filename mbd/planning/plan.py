@@ -13,12 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = ["Plan", "PlanningFailed", "check_endpoints", "path_length", "shortcut", "steer"]
 
 
-class PlanningFailed(ModelError):
+class PlanningFailed(MbdError):
     """A planner that did not find a path within its budget."""
 
 

@@ -29,6 +29,7 @@ from collections.abc import Callable, Hashable, Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from mbd.errors import MbdError
 from mbd.system import ModelError
 
 __all__ = [
@@ -45,7 +46,7 @@ __all__ = [
 METHODS = ("bfs", "dfs", "dijkstra", "astar", "best_first")
 
 
-class NoPath(ModelError):
+class NoPath(MbdError):
     """The goal cannot be reached from the start."""
 
 

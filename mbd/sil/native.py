@@ -18,12 +18,13 @@ import subprocess
 from pathlib import Path
 
 from mbd.codegen import CompiledController, GeneratedCode, build_shared
+from mbd.errors import MbdError
 from mbd.system import ModelError
 
 __all__ = ["CodeTreeError", "build_controller", "line_coverage", "open_tree", "unload"]
 
 
-class CodeTreeError(ModelError):
+class CodeTreeError(MbdError, LookupError):
     """A directory that is not a usable generated controller tree."""
 
 

@@ -45,8 +45,8 @@ from typing import Any
 
 import numpy as np
 
+from mbd.errors import MbdError
 from mbd.expressions import ExpressionError, parse_number
-from mbd.system import ModelError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -56,7 +56,7 @@ else:  # pragma: no cover
 __all__ = ["Ramp", "Scenario", "ScenarioError", "Sine", "Step", "Tolerance", "load_scenario"]
 
 
-class ScenarioError(ModelError):
+class ScenarioError(MbdError, ValueError):
     """A scenario file that cannot be used; the message names file, line and key."""
 
 

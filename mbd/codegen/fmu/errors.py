@@ -6,16 +6,16 @@ every stage.
 
 from __future__ import annotations
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = ["FmuError", "FmuValidationError", "UnsupportedFeature"]
 
 
-class FmuError(ModelError):
+class FmuError(MbdError):
     """Base class of every FMU export error."""
 
 
-class UnsupportedFeature(FmuError):
+class UnsupportedFeature(FmuError, ValueError):
     """The model needs something the FMU runtime cannot do; the message names the feature."""
 
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 import re
 
+from mbd.errors import MbdError
+
 __all__ = ["BASE", "base_unit"]
 
 BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -54,7 +56,7 @@ _PREFIXES = {"n": 1e-9, "u": 1e-6, "µ": 1e-6, "m": 1e-3, "c": 1e-2, "k": 1e3, "
 _TOKEN = re.compile(r"\s*(\(|\)|/|\*|\.(?![0-9])|\^?-?[0-9]+|[A-Za-zµ]+)")
 
 
-class _Unparsable(Exception):
+class _Unparsable(MbdError, ValueError):
     pass
 
 

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = [
     "CompareError",
@@ -45,7 +45,7 @@ MAX_FILE_BYTES = 2 * 1024**3
 MAX_ROWS = 50_000_000
 
 
-class CompareError(ModelError, ValueError):
+class CompareError(MbdError, ValueError):
     """A result or reference file that cannot be compared (missing, malformed, no signal)."""
 
 

@@ -25,11 +25,11 @@ class ClassNotFound(ModelicaError, LookupError):
     """A class name that is on no Modelica path entry, or a ``.mo`` file that is missing."""
 
 
-class ModelicaSourceError(ModelicaError, ValueError):
+class ModelicaSourceError(ModelicaError):
     """Modelica source that rumoca refuses (syntax, unknown names, unbalanced model)."""
 
 
-class UnsupportedConstruct(ModelicaError, ValueError):
+class UnsupportedConstruct(ModelicaError):
     """A construct that mbd does not translate yet (events, external C, tables from files)."""
 
 

@@ -23,7 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = [
     "TransformGraph",
@@ -49,7 +49,7 @@ __all__ = [
 SINGULAR_TOL = 1e-12
 
 
-class UnknownFrame(ModelError):
+class UnknownFrame(MbdError, LookupError):
     """A transformation-graph query about a frame that is not connected to the others."""
 
 

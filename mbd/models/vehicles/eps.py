@@ -128,7 +128,7 @@ def _wheelbase(vehicle: System) -> float:
     return float(vehicle.parameter("l_f").value + vehicle.parameter("l_r").value)
 
 
-class UnknownEPSMode(ModelError):
+class UnknownEPSMode(ModelError, LookupError):
     """An EPS controller mode that does not exist."""
 
 

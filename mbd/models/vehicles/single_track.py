@@ -44,7 +44,7 @@ GRAVITY = 9.81
 TYRES = ("linear", "pacejka")
 
 
-class UnknownTyreModel(ModelError):
+class UnknownTyreModel(ModelError, LookupError):
     """A tyre option that the single-track model does not have."""
 
 

@@ -80,7 +80,7 @@ DEFAULT_GAINS = {"zeta": 0.7, "a": 1.5, "b_gain": 20.0}
 LONGEST_RUN = 1e9
 
 
-class UnknownController(ModelError):
+class UnknownController(ModelError, LookupError):
     """A tracking-controller kind that does not exist."""
 
 

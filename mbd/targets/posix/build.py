@@ -45,7 +45,8 @@ from cantools.database.can.c_source import generate as cantools_generate
 
 from mbd import __version__
 from mbd.codegen import toolchain
-from mbd.system import ModelError, System
+from mbd.errors import MbdError
+from mbd.system import System
 from mbd.targets.posix.backends import BUS_BACKENDS
 from mbd.targets.posix.dbc import (
     BusLayout,
@@ -93,7 +94,7 @@ ADDRESSABLE_CFLAGS = ("-g",)
 ADDRESSABLE_LDFLAGS = ("-no-pie",)
 
 
-class TargetBuildError(ModelError):
+class TargetBuildError(MbdError):
     """The target tree cannot be made (calibration frames) or the built executable does
     not describe itself; a compiler failure is :class:`~mbd.codegen.errors.CompileError`."""
 
