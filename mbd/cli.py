@@ -440,8 +440,8 @@ _MODEL_HELP = (
 
 def _describe(exc: BaseException) -> tuple[int, str]:
     """Exit status and message of an exception; :data:`INTERNAL_ERROR` for a bug."""
-    if isinstance(exc, MbdError):
-        return 1, str(exc)
+    if isinstance(exc, MbdError):  # its option is known where the command line parsed it
+        return 1, f"{exc.option}: {exc}" if exc.option else str(exc)
     if isinstance(exc, OSError):
         what = exc.strerror or str(exc) or type(exc).__name__
         if exc.filename is not None:

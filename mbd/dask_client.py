@@ -16,7 +16,7 @@ __all__ = ["SchedulerError", "connect", "require_distributed"]
 
 
 class SchedulerError(MbdError):
-    """A ``--scheduler`` that cannot be used; the message names the address."""
+    """A Dask scheduler that cannot be used; the message names its address."""
 
 
 def require_distributed(address: str) -> None:
@@ -25,9 +25,9 @@ def require_distributed(address: str) -> None:
         import distributed  # noqa: F401
     except ImportError:
         raise SchedulerError(
-            f"--scheduler {address}: Dask's distributed package is not installed; install it "
-            "(pip install 'dask[distributed]', the 'dist' extra of mbd) or run without "
-            "--scheduler"
+            f"Dask scheduler {address}: Dask's distributed package is not installed; install "
+            "it (pip install 'dask[distributed]', the 'dist' extra of mbd) or run without a "
+            "scheduler"
         ) from None
 
 
@@ -40,6 +40,6 @@ def connect(address: str) -> Any:
         return Client(address)
     except (ValueError, OSError) as exc:  # a malformed address, nobody answering there
         raise SchedulerError(
-            f"--scheduler {address}: cannot reach a Dask scheduler ({exc}); give its address as "
+            f"Dask scheduler {address}: cannot reach it ({exc}); give its address as "
             "tcp://HOST:PORT and check that it runs"
         ) from None

@@ -22,7 +22,8 @@ Interrupts (:class:`mbd.interrupts.Terminated` and the partial results of a Ctrl
 
 Messages name the thing that is wrong in the user's own words (the model, the parameter,
 the file, the option's meaning), never a command-line flag: the command line adds the
-flag where it knows which one gave the value.
+flag where it knows which one gave the value, by parsing that value inside
+:func:`from_option`.
 
 The module lives apart from :mod:`mbd.system` so that the command line can name these
 classes before the numerical libraries load: a Ctrl-C during that second of imports is
@@ -31,13 +32,44 @@ then an interrupt like any other, not a traceback.
 
 from __future__ import annotations
 
-__all__ = ["MbdError", "ModelError"]
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+__all__ = ["MbdError", "ModelError", "from_option"]
 
 
 class MbdError(Exception):
     """Root of every exception mbd raises; the message says what, where and what to do."""
 
+    #: The command-line option that gave the value this error is about, set by
+    #: :func:`from_option`; the command line prints it before the message.
+    option: str | None = None
+
 
 class ModelError(MbdError, ValueError):
     """The user's model, or a value given for it, is wrong; the message names the part
     (a component, an equation, a parameter, a signal, the model file)."""
+
+
+@contextmanager
+def from_option(option: str, *kinds: type[MbdError]) -> Iterator[None]:
+    """Mark an :class:`MbdError` raised inside (of ``kinds``, default all) as being about
+    the value of ``option``.
+
+    The command line parses an option's value inside this block, so the library message
+    (which names the thing) reaches the user as ``OPTION: MESSAGE``.
+
+    >>> from mbd.errors import MbdError, from_option
+    >>> try:
+    ...     with from_option("--fault"):
+    ...         raise MbdError("fault 'drop:2': probability 2 is not in [0, 1]")
+    ... except MbdError as exc:
+    ...     print(f"{exc.option}: {exc}")
+    --fault: fault 'drop:2': probability 2 is not in [0, 1]
+    """
+    caught = kinds or (MbdError,)
+    try:
+        yield
+    except caught as exc:
+        exc.option = exc.option or option  # the innermost option is the one that gave it
+        raise

@@ -200,7 +200,7 @@ class _Run:
         if method == "cvodes":
             raise SimulationError(
                 f"model '{name}' has events, and CasADi's cvodes integrator does not report "
-                f"root crossings; use --method {' or '.join(SOLVERS)}"
+                f"root crossings; use the method {' or '.join(SOLVERS)}"
             )
         if method not in SOLVERS:
             raise SimulationError(f"unknown method '{method}' for a model with events; use "

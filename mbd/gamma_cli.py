@@ -205,6 +205,8 @@ def _problem(args: argparse.Namespace):
 def run_gamma(args: argparse.Namespace) -> int:
     """Run ``mbd gamma``; see the module docstring."""
     from mbd.analysis.gamma import MAX_DEGREE, analyse
+    from mbd.dask_client import SchedulerError
+    from mbd.errors import from_option
 
     if args.grid is not None and args.grid < 2:
         raise GammaUsageError(f"--grid {args.grid}: need at least 2 points per parameter")
@@ -219,17 +221,18 @@ def run_gamma(args: argparse.Namespace) -> int:
     poly, box, default_region = _problem(args)
     region = _region(args, default_region)
     plane, fixed = _plane_and_slice(args, box)
-    result = analyse(
-        poly,
-        region,
-        box,
-        method=args.method,
-        grid=args.grid,
-        scheduler=args.scheduler,
-        progress=sys.stderr.isatty() and not args.json,
-        budget=args.budget,
-        max_degree=args.max_degree or MAX_DEGREE,
-    )
+    with from_option("--scheduler", SchedulerError):
+        result = analyse(
+            poly,
+            region,
+            box,
+            method=args.method,
+            grid=args.grid,
+            scheduler=args.scheduler,
+            progress=sys.stderr.isatty() and not args.json,
+            budget=args.budget,
+            max_degree=args.max_degree or MAX_DEGREE,
+        )
     out = result.to_json()
     if args.plot:
         out["plot"] = str(_plot(result, poly, region, box, args.plot, plane, fixed))

@@ -33,7 +33,7 @@ def _exception_classes() -> dict[str, list[str]]:
 
 def test_the_scan_sees_the_error_classes():
     classes = _exception_classes()
-    assert {"ModelError", "SimulationError", "ChatteringError", "LiveTuningError"} <= set(classes)
+    assert {"MbdError", "ModelError", "SimulationError", "ChatteringError"} <= set(classes)
 
 
 def test_no_exception_class_name_is_defined_twice():

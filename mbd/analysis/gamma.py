@@ -307,7 +307,7 @@ def analyse(
         Input that cannot give a trustworthy verdict.
     """
     if method not in METHODS:
-        raise PolynomialError(f"--method {method!r}: choose one of {', '.join(METHODS)}")
+        raise PolynomialError(f"method {method!r}: choose one of {', '.join(METHODS)}")
     missing = [n for n in poly.params if n not in box.names]
     if missing:
         raise UnknownSymbol(f"{poly.name}: no range for parameter(s) {missing}")

@@ -39,7 +39,7 @@ class PlotError(MbdError, ValueError):
 def _save(fig: Figure, path: str | Path) -> Path:
     path = Path(path)
     if path.suffix.lower() not in (".png", ".svg"):
-        raise PlotError(f"--plot {path}: use a .png or .svg file name")
+        raise PlotError(f"plot file '{path}': use a .png or .svg file name")
     fig.savefig(path, dpi=150, bbox_inches="tight")
     return path
 

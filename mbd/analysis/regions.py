@@ -218,8 +218,8 @@ class Region:
         if np.any(self.margin(pts) > 0):
             raise RegionError(
                 f"Gamma region {self.describe()} reaches into the right half plane; "
-                "intersect it with --hurwitz, --sigma or --zeta (continuous-time regions "
-                "must lie in the left half plane)"
+                "intersect it with the Hurwitz half plane, a shifted half plane (sigma) or a "
+                "damping sector (zeta) (continuous-time regions must lie in the left half plane)"
             )
 
 
@@ -284,8 +284,8 @@ class HalfPlane(Region):
     def __post_init__(self):
         if not (math.isfinite(self.sigma) and self.sigma >= 0):
             raise RegionError(
-                f"--sigma {self.sigma}: the shifted half plane Re s < -sigma must lie in the "
-                "left half plane, so sigma must be a finite number >= 0"
+                f"shifted half plane sigma = {self.sigma}: the region Re s < -sigma must lie in "
+                "the left half plane, so sigma must be a finite number >= 0"
             )
 
     def margin(self, s):
@@ -324,8 +324,8 @@ class Sector(Region):
     def __post_init__(self):
         if not (math.isfinite(self.zeta) and 0 < self.zeta < 1):
             raise RegionError(
-                f"--zeta {self.zeta}: the damping sector needs 0 < zeta < 1 "
-                "(zeta <= 0 is not in the left half plane; use --hurwitz for zeta = 0)"
+                f"damping sector zeta = {self.zeta}: it needs 0 < zeta < 1 "
+                "(zeta <= 0 is not in the left half plane; use the Hurwitz region for zeta = 0)"
             )
 
     @property
@@ -366,7 +366,9 @@ class Sector(Region):
             lambda m: m > 0 and 1 - m * m >= zeta * (1 + m * m),
         )
         if m is None:
-            raise RegionError(f"--zeta {self.zeta}: no rational inner direction found")
+            raise RegionError(
+                f"damping sector zeta = {self.zeta}: no rational inner direction found"
+            )
         return (1 - m * m) / (1 + m * m), 2 * m / (1 + m * m)
 
     def rational_boundary(self, scale=_ONE):
@@ -402,7 +404,7 @@ class Disc(Region):
 
     def __post_init__(self):
         if not (math.isfinite(self.radius) and self.radius > 0):
-            raise RegionError(f"--radius {self.radius}: the circle radius must be > 0")
+            raise RegionError(f"disc radius = {self.radius}: the circle radius must be > 0")
 
     def margin(self, s):
         return self.radius - np.abs(s)
@@ -441,7 +443,7 @@ class UnitDisc(Disc):
     def __post_init__(self):
         if not (math.isfinite(self.radius) and 0 < self.radius <= 1):
             raise RegionError(
-                f"--radius {self.radius}: a discrete-time region must lie in the unit disc, "
+                f"disc radius = {self.radius}: a discrete-time region must lie in the unit disc, "
                 "so 0 < radius <= 1"
             )
 
@@ -461,9 +463,13 @@ class Hyperbola(Region):
 
     def __post_init__(self):
         if not (math.isfinite(self.sigma) and self.sigma > 0):
-            raise RegionError(f"--hyperbola {self.sigma},{self.zeta}: sigma must be > 0")
+            raise RegionError(
+                f"hyperbola sigma = {self.sigma}, zeta = {self.zeta}: sigma must be > 0"
+            )
         if not (math.isfinite(self.zeta) and 0 < self.zeta < 1):
-            raise RegionError(f"--hyperbola {self.sigma},{self.zeta}: zeta must be in (0, 1)")
+            raise RegionError(
+                f"hyperbola sigma = {self.sigma}, zeta = {self.zeta}: zeta must be in (0, 1)"
+            )
 
     @property
     def b(self) -> float:
@@ -506,7 +512,9 @@ class Hyperbola(Region):
             lambda b: b > 0 and b != sigma and b * b * zeta * zeta <= sigma**2 * (1 - zeta**2),
         )
         if b is None:
-            raise RegionError(f"--hyperbola {self.sigma},{self.zeta}: no rational inner axis found")
+            raise RegionError(
+                f"hyperbola sigma = {self.sigma}, zeta = {self.zeta}: no rational inner axis found"
+            )
         return b
 
     def rational_boundary(self, scale=_ONE):
@@ -786,8 +794,8 @@ def gamma_region(
     if discrete:
         if hurwitz or sigma is not None or zeta is not None or hyperbola is not None:
             raise RegionError(
-                "a discrete-time polynomial uses the unit disc (optionally --radius < 1); "
-                "--hurwitz, --sigma, --zeta and --hyperbola are continuous-time regions"
+                "a discrete-time polynomial uses the unit disc (optionally of radius < 1); "
+                "hurwitz, sigma, zeta and hyperbola are continuous-time regions"
             )
         region: Region = UnitDisc() if radius is None else UnitDisc(radius)
         return region

@@ -253,6 +253,7 @@ def _check_paths(args: argparse.Namespace) -> None:
 def _cmd_hil(args: argparse.Namespace) -> int:
     from mbd.arguments import parameter_overrides
     from mbd.catalog import load_model
+    from mbd.errors import from_option
     from mbd.hil.bus import in_private_netns, parse_bus
     from mbd.hil.faults import parse_fault
     from mbd.hil.lifecycle import watch_parent
@@ -267,9 +268,12 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     # (a background job); the re-executed session inherits that disposition too
     signal.signal(signal.SIGINT, signal.default_int_handler)
     bus = parse_bus(args.bus)
-    faults = [parse_fault(f) for f in args.fault or []]
-    tuning = [parse_tune(t) for t in args.tune or []]
-    formats = parse_formats(args.format)
+    with from_option("--fault"):
+        faults = [parse_fault(f) for f in args.fault or []]
+    with from_option("--tune"):
+        tuning = [parse_tune(t) for t in args.tune or []]
+    with from_option("--format"):
+        formats = parse_formats(args.format)
     _check_paths(args)
     if bus.kind == "udp_multicast" and not in_private_netns():
         return _in_netns(args)

@@ -42,7 +42,7 @@ SESSION_FAULTS = ("stop-plant", "kill-target", "bus-off")
 
 
 class FaultError(MbdError, ValueError):
-    """A ``--fault`` specification that cannot be used (the message shows the forms)."""
+    """A fault specification that cannot be used (the message shows the forms)."""
 
 
 @dataclass(frozen=True)
@@ -68,27 +68,25 @@ def parse_fault(text: str) -> Fault:
     """Parse one ``--fault`` value (forms in the module docstring)."""
     kind, sep, rest = text.partition(":")
     if not sep or kind not in (*FRAME_FAULTS, *SESSION_FAULTS):
-        raise FaultError(f"--fault {text!r}: unknown fault; use {_FORMS}")
+        raise FaultError(f"fault {text!r}: unknown fault; use {_FORMS}")
     value_text, at, window = rest.partition("@")
     try:
         value = float(value_text.removesuffix("ms") if kind == "delay" else value_text)
     except ValueError:
-        raise FaultError(
-            f"--fault {text!r}: {value_text!r} is not a number; use {_FORMS}"
-        ) from None
+        raise FaultError(f"fault {text!r}: {value_text!r} is not a number; use {_FORMS}") from None
     start, stop = 0.0, math.inf
     if at:
         if kind in SESSION_FAULTS:
-            raise FaultError(f"--fault {text!r}: a {kind} fault happens once, at its time")
+            raise FaultError(f"fault {text!r}: a {kind} fault happens once, at its time")
         a, dash, b = window.partition("-")
         try:
             start, stop = float(a), float(b) if dash else math.inf
         except ValueError:
-            raise FaultError(f"--fault {text!r}: window {window!r} is not T0-T1") from None
+            raise FaultError(f"fault {text!r}: window {window!r} is not T0-T1") from None
     if kind in ("drop", "duplicate", "corrupt") and not 0.0 <= value <= 1.0:
-        raise FaultError(f"--fault {text!r}: probability {value} is not in [0, 1]")
+        raise FaultError(f"fault {text!r}: probability {value} is not in [0, 1]")
     if not (math.isfinite(value) and value >= 0):
-        raise FaultError(f"--fault {text!r}: {value} must be finite and >= 0")
+        raise FaultError(f"fault {text!r}: {value} must be finite and >= 0")
     return Fault(kind, value, start, stop)
 
 

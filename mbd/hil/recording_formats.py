@@ -69,8 +69,8 @@ def parse_formats(text: str) -> tuple[str, ...]:
     bad = [n for n in names if n not in FORMATS]
     if bad or not names:
         raise RecordingFormatError(
-            f"--format {text!r}: {', '.join(bad) or 'empty'}; choose from {', '.join(FORMATS)} "
-            "(comma separated, e.g. asc,blf,mf4)"
+            f"recording formats {text!r}: {', '.join(bad) or 'empty'}; choose from "
+            f"{', '.join(FORMATS)} (comma separated, e.g. asc,blf,mf4)"
         )
     return tuple(f for f in FORMATS if f in names or f == "asc")
 

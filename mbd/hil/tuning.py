@@ -59,16 +59,16 @@ def parse_tune(text: str) -> Tune:
     name, sep, rest = text.partition("=")
     value, _, at = rest.partition("@")
     if not sep or not name.strip():
-        raise LiveTuningError(f"--tune {text!r}: expected NAME=VALUE@T, e.g. Kp=3.5@1.0")
+        raise LiveTuningError(f"live tuning {text!r}: expected NAME=VALUE@T, e.g. Kp=3.5@1.0")
     numbers = []
     for part, number in (("value", value), ("time", at or "0")):
         try:
             numbers.append(parse_number(number))
         except ExpressionError as exc:
-            raise LiveTuningError(f"--tune {name.strip()} ({part}): {exc}") from None
+            raise LiveTuningError(f"live tuning {name.strip()} ({part}): {exc}") from None
     tune = Tune(name.strip(), *numbers)
     if tune.at < 0:
-        raise LiveTuningError(f"--tune {text!r}: expected NAME=VALUE@T with T >= 0")
+        raise LiveTuningError(f"live tuning {text!r}: expected NAME=VALUE@T with T >= 0")
     return tune
 
 

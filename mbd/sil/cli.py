@@ -108,17 +108,21 @@ def _check_sweep_values(system: System, args, scenario, name: str, values) -> No
 
 def _check_scheduler(args) -> None:
     from mbd.dask_client import require_distributed
+    from mbd.errors import from_option
 
     if not args.scheduler:
         return
     if not args.sweep:
         raise ModelError("--scheduler is for --sweep: a single run does not use Dask")
-    require_distributed(args.scheduler)
+    with from_option("--scheduler"):
+        require_distributed(args.scheduler)
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
     from mbd.arguments import parameter_overrides, parse_assignments
     from mbd.catalog import load_model
+    from mbd.dask_client import SchedulerError
+    from mbd.errors import from_option
     from mbd.sil.native import open_tree
     from mbd.sil.report import write_report
     from mbd.sil.runner import run_sil
@@ -143,7 +147,8 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     source = f"{scenario.source} [parameters] and --set" if scenario.parameters else "--set"
     scenario.parameters = parameter_overrides(system, args, given, source=source)
     if args.sweep:
-        name, values = parse_sweep(args.sweep)
+        with from_option("--sweep"):
+            name, values = parse_sweep(args.sweep)
         _check_sweep_values(system, args, scenario, name, values)
     _check_duration(system, scenario)
     _check_size(system, scenario)
@@ -158,16 +163,17 @@ def _cmd_sil(args: argparse.Namespace) -> int:
             gen = generate(system, report_dir / "code", part="controller")
         interrupted = None
         try:
-            rows = run_sweep(
-                system,
-                scenario,
-                gen,
-                name,
-                values,
-                workdir=report_dir,
-                scheduler=args.scheduler,
-                progress=True,
-            )
+            with from_option("--scheduler", SchedulerError):
+                rows = run_sweep(
+                    system,
+                    scenario,
+                    gen,
+                    name,
+                    values,
+                    workdir=report_dir,
+                    scheduler=args.scheduler,
+                    progress=True,
+                )
         except SweepInterrupted as stop:
             rows, interrupted = stop.rows, stop
         (report_dir / "sweep.json").write_text(json.dumps(rows, indent=1) + "\n")

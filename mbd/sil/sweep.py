@@ -44,20 +44,20 @@ def parse_sweep(text: str) -> tuple[str, np.ndarray]:
     name, sep, rng = text.partition("=")
     parts = rng.split(":")
     if not sep or not name.strip() or len(parts) != 3:
-        raise ModelError(f"--sweep {text!r}: expected NAME=LO:HI:N")
+        raise ModelError(f"sweep {text!r}: expected NAME=LO:HI:N")
     try:
         lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
-        raise ModelError(f"--sweep {text!r}: LO and HI must be numbers, N an integer") from None
+        raise ModelError(f"sweep {text!r}: LO and HI must be numbers, N an integer") from None
     if not (math.isfinite(lo) and math.isfinite(hi) and math.isfinite(hi - lo)):
         raise ModelError(
-            f"--sweep {text!r}: LO, HI and HI - LO must be finite numbers (doubles end at 1.8e308)"
+            f"sweep {text!r}: LO, HI and HI - LO must be finite numbers (doubles end at 1.8e308)"
         )
     if n < 1 or hi < lo:
-        raise ModelError(f"--sweep {text!r}: needs N >= 1 and LO <= HI")
+        raise ModelError(f"sweep {text!r}: needs N >= 1 and LO <= HI")
     if n > MAX_RUNS:  # checked before the values are allocated
         raise ModelError(
-            f"--sweep {text!r}: {n} values are {n} SIL runs, more than the {MAX_RUNS} one sweep "
+            f"sweep {text!r}: {n} values are {n} SIL runs, more than the {MAX_RUNS} one sweep "
             f"runs; use a smaller N (e.g. {name.strip()}={parts[0]}:{parts[1]}:{MAX_RUNS // 100}) "
             "or split the range into several sweeps"
         )

@@ -82,7 +82,7 @@ def _mdf_frames(path) -> list[can.Message]:
 def test_parse_formats_always_keeps_asc_and_names_a_bad_one():
     assert parse_formats("mf4,blf") == ("asc", "blf", "mf4")
     assert parse_formats("ASC") == ("asc",)
-    with pytest.raises(RecordingFormatError, match=r"--format 'asc,csvx': csvx; choose"):
+    with pytest.raises(RecordingFormatError, match=r"recording formats 'asc,csvx': csvx; choose"):
         parse_formats("asc,csvx")
 
 

@@ -262,7 +262,7 @@ def test_gamma_hyperbola_and_sweep_bounds_are_finite():
     assert_one_line_error(run, "--hyperbola 'nan,0.5': expected two finite numbers")
     # both ends finite, their difference not: linspace would sweep nan
     run = run_mbd("sil", "dc_motor_speed_pi", "--sweep", "pi_k=-1e308:1e308:3")
-    assert_one_line_error(run, "--sweep 'pi_k=-1e308:1e308:3'", "HI - LO must be finite")
+    assert_one_line_error(run, "--sweep: sweep 'pi_k=-1e308:1e308:3'", "HI - LO must be finite")
 
 
 def test_scheduler_without_dask_says_what_to_install(monkeypatch):
@@ -270,7 +270,9 @@ def test_scheduler_without_dask_says_what_to_install(monkeypatch):
     run = run_mbd(
         "sil", "dc_motor_speed_pi", "--sweep", "pi_k=0.5:1:3", "--scheduler", "tcp://h:8786"
     )
-    assert_one_line_error(run, "--scheduler tcp://h:8786", "not installed", "pip install")
+    assert_one_line_error(
+        run, "--scheduler: Dask scheduler tcp://h:8786", "not installed", "pip install"
+    )
     run = run_mbd("sil", "dc_motor_speed_pi", "--scheduler", "tcp://h:8786")
     assert_one_line_error(run, "--scheduler is for --sweep")
 
@@ -445,7 +447,7 @@ def test_a_malformed_scheduler_address_is_named(tmp_path):
         "sil", "dc_motor_speed_pi", "--sweep", "pi_k=0.5:1:2", "--duration", "0.01",
         "--scheduler", "not-an-address", "--report", str(tmp_path / "r"),
     )  # fmt: skip
-    assert_one_line_error(run, "--scheduler not-an-address: cannot reach a Dask scheduler")
+    assert_one_line_error(run, "--scheduler: Dask scheduler not-an-address: cannot reach it")
 
 
 def test_gamma_names_a_malformed_scheduler_address():
@@ -453,7 +455,7 @@ def test_gamma_names_a_malformed_scheduler_address():
         "gamma", "--poly", "s + 1 + q", "--param", "q=0:1", "--method", "grid",
         "--scheduler", "not-an-address",
     )  # fmt: skip
-    assert_one_line_error(run, "--scheduler not-an-address: cannot reach a Dask scheduler")
+    assert_one_line_error(run, "--scheduler: Dask scheduler not-an-address: cannot reach it")
 
 
 def test_a_ctrl_c_turned_into_an_extensions_system_error_is_an_interrupt(monkeypatch):

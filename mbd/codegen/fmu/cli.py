@@ -13,11 +13,14 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
     from mbd.arguments import parameter_overrides
     from mbd.catalog import load_model
     from mbd.codegen.fmu.export import export_fmu
-    from mbd.codegen.fmu.variables import variable_table
+    from mbd.codegen.fmu.variables import select_part, variable_table
+    from mbd.errors import from_option
     from mbd.user_paths import output_file
 
     system = load_model(args.model)
     system = system.with_parameters(**parameter_overrides(system, args))
+    with from_option("--part"):  # its refusals name the part; checked before the export
+        select_part(system, args.part)
     table = variable_table(system, args.part, step=args.step, integrator=args.integrator)
     out = output_file(
         args.output or Path(f"{table.model_identifier}.fmu"), "-o", suffixes=(".fmu",)

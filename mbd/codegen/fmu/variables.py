@@ -195,22 +195,22 @@ class VariableTable:
 def select_part(system: System, part: str | None) -> str:
     """The partition to export: ``part`` as asked, or the only one the system has."""
     if part not in (None, "plant", "controller", "loop"):
-        raise UnsupportedFeature(f"--part must be 'plant', 'controller' or 'loop', got {part!r}")
+        raise UnsupportedFeature(f"part must be 'plant', 'controller' or 'loop', got {part!r}")
     both = system.continuous is not None and system.discrete is not None
     if part is None:
         if both:
             raise UnsupportedFeature(
                 f"model '{system.name}' has a continuous and a discrete partition; one Model "
                 "Exchange FMU holding both would need time events (sampled controller inside "
-                "the plant), which the FMU runtime does not do. Export them separately with "
-                "--part plant and --part controller, or the closed loop for Co-Simulation "
-                "only with --part loop"
+                "the plant), which the FMU runtime does not do. Export them separately (part "
+                "'plant' and part 'controller'), or the closed loop for Co-Simulation only "
+                "(part 'loop')"
             )
         return "plant" if system.continuous is not None else "controller"
     if part == "loop" and not both:
         raise UnsupportedFeature(
             f"model '{system.name}' is not a closed loop (it has one partition); "
-            "export it without --part"
+            "export it without choosing a part"
         )
     if part == "plant" and system.continuous is None:
         raise UnsupportedFeature(f"model '{system.name}' has no continuous partition (plant)")

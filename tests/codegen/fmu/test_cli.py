@@ -29,7 +29,7 @@ def test_mbd_fmu_refuses_a_hybrid_model_without_part(tmp_path, capsys):
         pytest.skip("no hybrid library model in the catalog")
     assert main(["fmu", hybrid[0], "-o", str(tmp_path / "x.fmu")]) == 1
     err = capsys.readouterr().err
-    assert "--part plant and --part controller" in err
+    assert "--part: " in err and "part 'plant' and part 'controller'" in err
     assert not (tmp_path / "x.fmu").exists()
 
 

@@ -99,7 +99,7 @@ def test_dependencies_match_the_numeric_jacobian():
 
 
 def test_a_hybrid_system_must_name_its_part():
-    with pytest.raises(UnsupportedFeature, match="--part plant and --part controller"):
+    with pytest.raises(UnsupportedFeature, match="part 'plant' and part 'controller'"):
         variable_table(servo_loop())
     plant = variable_table(servo_loop(), "plant")
     assert plant.model_identifier == "servo_plant"
