@@ -163,7 +163,7 @@ def _problem(args: argparse.Namespace):
     if args.model is None:
         if args.uncertain:
             raise GammaUsageError("--uncertain is for MODEL; use --param NAME=LO:HI")
-        box = ParameterBox.parse(args.param)
+        box = ParameterBox.parse(args.param, "--param")
         if args.poly is not None:
             poly = from_expression(args.poly, list(box.names), discrete=args.discrete)
         else:

@@ -55,7 +55,7 @@ class ParameterBox:
         return cls(names, lo, hi)
 
     @classmethod
-    def parse(cls, items: Iterable[str], what: str = "--param") -> ParameterBox:
+    def parse(cls, items: Iterable[str], what: str = "parameter range") -> ParameterBox:
         """Parse ``NAME=LO:HI`` items."""
         ranges: dict[str, tuple[float, float]] = {}
         for item in items:
@@ -105,7 +105,7 @@ class ParameterBox:
         if not ranges:
             raise BoxError(
                 f"model '{system.name}' has no parameter with a min/max range; "
-                "give --uncertain NAME=LO:HI"
+                "give the uncertain ranges as NAME=LO:HI"
             )
         return cls.from_ranges(ranges)
 

@@ -211,8 +211,8 @@ def _validate(poly: CharPoly, box: ParameterBox, k_max: float, max_degree: int, 
         raise CostError(
             f"{poly.name} has degree {poly.degree} in s, above the limit of {max_degree}: "
             "root tests and certificates lose their accuracy and grow with the degree; "
-            "reduce the model order, or raise the limit with --max-degree "
-            f"{poly.degree} if the coefficients are well scaled"
+            f"reduce the model order, or raise the limit (max_degree) to {poly.degree} if "
+            "the coefficients are well scaled"
         )
     absent = [
         n
@@ -222,7 +222,7 @@ def _validate(poly: CharPoly, box: ParameterBox, k_max: float, max_degree: int, 
     if absent:
         raise UnknownSymbol(
             f"{poly.name}: parameter(s) {absent} have a range but do not appear in {poly}; "
-            "remove their --param or write them into the expression"
+            "remove their ranges or write them into the expression"
         )
     for n, lo, hi in zip(box.names, box.lo, box.hi):
         with np.errstate(over="ignore"):
@@ -237,7 +237,7 @@ def _validate(poly: CharPoly, box: ParameterBox, k_max: float, max_degree: int, 
     if total > MAX_GRID_POINTS:
         raise CostError(
             f"grid of {grid}^{box.dim} = {total:.3g} points is above the limit of "
-            f"{MAX_GRID_POINTS:.3g}; give a smaller --grid"
+            f"{MAX_GRID_POINTS:.3g}; give fewer grid points per parameter"
         )
 
 
@@ -350,7 +350,7 @@ def analyse(
             raise CostError(
                 f"{poly.name}: a Bernstein cell of the certificate would hold {entries:.3g} "
                 f"numbers (degree {poly.degree}, per-parameter degrees {family.degrees}), "
-                f"above the limit of {MAX_TENSOR:.3g}; fix some parameters (fewer --param) "
+                f"above the limit of {MAX_TENSOR:.3g}; fix some parameters (fewer ranges) "
                 "or reduce the model order"
             )
     chosen = method
@@ -399,7 +399,7 @@ def analyse(
         )
         notes.append(
             f"no verdict: the box is proved stable up to the scaling {br.k_lo:.6g} and "
-            f"{nearest}; raise --budget or shrink the box"
+            f"{nearest}; raise the budget of cells or shrink the box"
         )
     critical, kind, freq = None, None, sw.critical_frequency
     if br.witness is not None and br.k_hi > 0:

@@ -196,7 +196,7 @@ def _coeffs_of(expr: sp.Expr, params: Sequence[str], where: str) -> tuple[sp.Exp
     unknown = sorted(str(x) for x in expr.free_symbols if str(x) not in allowed)
     if unknown:
         raise UnknownSymbol(
-            f"{where}: unknown symbol(s) {unknown}; declare them with --param NAME=LO:HI "
+            f"{where}: unknown symbol(s) {unknown}; declare them as parameters NAME=LO:HI "
             f"(declared: {', '.join(params) or 'none'}; the variable is s)"
         )
     expr = sp.expand(expr)
@@ -222,8 +222,7 @@ def _parse(text: str, params: Sequence[str], where: str) -> Expression:
         return parse(text, ("s", *params), functions=FUNCTIONS, constants=CONSTANTS)
     except UnknownName as exc:
         raise UnknownSymbol(
-            f"{where}: {exc.summary} (declare parameters with --param NAME=LO:HI; the "
-            f"variable is s)"
+            f"{where}: {exc.summary} (declare parameters as NAME=LO:HI; the variable is s)"
         ) from None
     except ExpressionError as exc:
         raise NotAPolynomial(f"{where}: {exc}") from None

@@ -1,4 +1,10 @@
-"""Errors of code generation: every message names the model, the item and what to do."""
+"""Errors of code generation: every message names the model, the item and what to do.
+
+A model that cannot become C as asked is a :class:`CodegenError`, a bad value given for
+the model (:class:`~mbd.errors.ModelError`); a build that failed on valid generated code
+(the compiler, the toolchain, the cache) is a :class:`BuildError`, neither a value nor a
+lookup error (see :mod:`mbd.errors`).
+"""
 
 from __future__ import annotations
 
@@ -38,7 +44,7 @@ class CLiteralError(CodegenError):
 
 
 class BuildError(MbdError):
-    """Generated code could not be built."""
+    """Generated code could not be built (the toolchain, its environment, its outputs)."""
 
 
 class CompileError(BuildError):

@@ -399,13 +399,13 @@ def _check_config(cfg: HilConfig) -> None:
         raise SessionError(f"session duration must be > 0 s, got {cfg.duration}")
     cap = _session_cap(cfg)
     if not (math.isfinite(cap) and cap > 0):
-        raise SessionError(f"wall-clock cap (--max-wall) must be > 0 s, got {cap}")
+        raise SessionError(f"wall-clock cap (max_wall) must be > 0 s, got {cap}")
     # the target's own end (its --duration) is a backstop after the session's cap
     if _target_backstop(cap) > TARGET_DURATION_MAX:
         longest = TARGET_DURATION_MAX - READY_TIMEOUT - _STOP_SLACK
         if cfg.max_wall is not None:
             raise SessionError(
-                f"wall-clock cap (--max-wall) {cap:g} s is too long for the target (its "
+                f"wall-clock cap (max_wall) {cap:g} s is too long for the target (its "
                 f"limit is {TARGET_DURATION_MAX:g} s); use at most {longest:.10g} s"
             )
         raise SessionError(
@@ -417,7 +417,7 @@ def _check_config(cfg: HilConfig) -> None:
     if cfg.lockstep and lossy:
         raise SessionError(
             f"fault(s) {', '.join(lossy)} would leave a lock-step sensor set incomplete or "
-            "step the controller twice; run them with --realtime (delay works in both)"
+            "step the controller twice; run them in real time, not lock-step (delay works in both)"
         )
     if cfg.plant not in ("casadi", "fmu"):
         raise SessionError(f"plant {cfg.plant!r} is not 'casadi' or 'fmu'")
@@ -865,7 +865,7 @@ class Session:
             "plant",
             f"wall-clock cap of {self.cap:g} s reached after {k} of {n} steps "
             f"({k * self.period:g} of {self.cfg.duration:g} s simulated); the plant stops "
-            "(--max-wall sets the cap)",
+            "(max_wall sets the cap)",
         )
         return "wall-clock cap"
 

@@ -18,8 +18,8 @@ import subprocess
 from pathlib import Path
 
 from mbd.codegen import CompiledController, GeneratedCode, build_shared
+from mbd.codegen.errors import BuildError
 from mbd.errors import MbdError
-from mbd.system import ModelError
 
 __all__ = ["CodeTreeError", "build_controller", "line_coverage", "open_tree", "unload"]
 
@@ -72,13 +72,13 @@ def line_coverage(gen: GeneratedCode, build_dir: str | Path) -> dict[str, dict]:
     """Line coverage of each generated source after an instrumented, unloaded run."""
     gcov = shutil.which("gcov")
     if gcov is None:
-        raise ModelError("coverage needs gcov (Debian package gcc)")
+        raise BuildError("coverage needs gcov (Debian package gcc)")
     build_dir = Path(build_dir)
     out: dict[str, dict] = {}
     for src in gen.sources:
         data = sorted(build_dir.glob(f"*-{src.stem}.gcda"))
         if not data:
-            raise ModelError(f"no coverage data for {src.name} in {build_dir}")
+            raise BuildError(f"no coverage data for {src.name} in {build_dir}")
         proc = subprocess.run(
             [gcov, "-n", "-o", str(data[0]), str(src)],
             cwd=build_dir,
@@ -87,7 +87,7 @@ def line_coverage(gen: GeneratedCode, build_dir: str | Path) -> dict[str, dict]:
         )
         m = re.search(r"Lines executed:([\d.]+)% of (\d+)", proc.stdout)
         if not m:
-            raise ModelError(f"gcov gave no line count for {src.name}: {proc.stderr.strip()}")
+            raise BuildError(f"gcov gave no line count for {src.name}: {proc.stderr.strip()}")
         pct, lines = float(m.group(1)), int(m.group(2))
         out[src.name] = {"lines": lines, "hit": round(lines * pct / 100), "pct": pct}
     return out

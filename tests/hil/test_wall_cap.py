@@ -134,7 +134,7 @@ def test_the_default_cap_derives_from_the_duration_and_is_reported(servo, work, 
 def test_a_cap_that_is_no_duration_is_refused_up_front(servo, tmp_path, bad):
     cfg = HilConfig(bus=parse_bus("virtual"), duration=1.0, max_wall=bad)
     cfg.workdir = tmp_path / "never"
-    with pytest.raises(SessionError, match=r"wall-clock cap \(--max-wall\) must be > 0 s"):
+    with pytest.raises(SessionError, match=r"wall-clock cap \(max_wall\) must be > 0 s"):
         run_session(servo, cfg)
     assert not cfg.workdir.exists()
 
