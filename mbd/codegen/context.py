@@ -46,7 +46,7 @@ def controller_partition(system: System, part: str = "controller") -> Discrete:
     if disc is None:
         raise NoSuchPartition(
             f"model '{system.name}' has no discrete partition, so it has no controller to "
-            "generate (--part controller); give the model a Discrete partition (z+ = F, y = G)"
+            "generate (part 'controller'); give the model a Discrete partition (z+ = F, y = G)"
         )
     name = system.name
     check_model_name(name)

@@ -141,7 +141,7 @@ def open_bus(spec: BusSpec):
         raise BusError(
             f"CAN interface '{spec.channel}' does not exist on this machine; create it (`ip "
             f"link add dev {spec.channel} type vcan && ip link set up {spec.channel}`), or use "
-            "--bus udp_multicast where the kernel has no CAN"
+            "the udp_multicast bus where the kernel has no CAN"
         )
     try:
         if spec.kind == "udp_multicast":

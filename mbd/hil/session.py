@@ -460,7 +460,7 @@ class Session:
 
     Raises
     ------
-    SessionError, BusError, ModelError
+    SessionError, BusError, MbdError
         When the target cannot be built or started or the bus cannot be opened.
     """
 
@@ -973,7 +973,7 @@ def run_session(system: System, cfg: HilConfig) -> HilResult:
 
     Raises
     ------
-    SessionError, BusError, ModelError
+    SessionError, BusError, MbdError
         When the target cannot be built or started or the bus cannot be opened.
     """
     with Session(system, cfg) as session:

@@ -509,7 +509,7 @@ class MotionPlan:
         check_memory(
             total,
             f"the trajectory sampled every Ts = {Ts:g} s ({samples:.3g} samples of {n} joints)",
-            f"sample it more coarsely (--ts {max(Ts * total / budget, Ts):.3g} or more fits in "
+            f"sample it more coarsely (Ts = {max(Ts * total / budget, Ts):.3g} s or more fits in "
             f"{format_bytes(budget)})",
         )
 

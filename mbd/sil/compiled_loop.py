@@ -34,7 +34,7 @@ class CompiledLoop:
             raise ModelError(
                 f"model '{system.name}': the compiled loop needs a plant and a controller"
             )
-        require_no_events(system, "the compiled SIL loop (--engine c)")
+        require_no_events(system, "the compiled SIL loop (engine 'c')")
         self.system, self.gen = system, gen
         self._engine = LoopEngine(system, dt, generated=gen, build_dir=build_dir)
         self.dt, self.sub = self._engine.dt, self._engine.sub

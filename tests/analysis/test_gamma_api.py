@@ -42,13 +42,13 @@ def test_module_docstring_all_and_documented_public_names(name):
             assert "return" in hints, f"{name}.{public} has no return type hint"
 
 
-def test_errors_are_model_errors():
+def test_errors_are_of_the_family_and_value_errors():
     from mbd.analysis.box import BoxError
     from mbd.analysis.gamma import CostError
     from mbd.analysis.gamma_plots import PlotError
     from mbd.analysis.polynomial import NotAPolynomial, UnknownSymbol
     from mbd.analysis.regions import RegionError
-    from mbd.system import ModelError
+    from mbd.errors import MbdError
 
     for err in (
         BoxError,
@@ -58,4 +58,4 @@ def test_errors_are_model_errors():
         UnknownSymbol,
         RegionError,
     ):
-        assert issubclass(err, ModelError)
+        assert issubclass(err, MbdError) and issubclass(err, ValueError)

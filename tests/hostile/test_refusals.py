@@ -71,7 +71,9 @@ def test_sil_refuses_a_sweep_of_a_hundred_million_runs_before_allocating_it(tmp_
 
 def test_arps_refuses_a_sample_period_whose_trajectory_does_not_fit():
     run = run_mbd("arps", "palletizing", "--ts", "1e-9")
-    line = assert_one_line_error(run, "Ts = 1e-09 s", "samples of 6 joints", "--ts")
+    line = assert_one_line_error(
+        run, "Ts = 1e-09 s", "samples of 6 joints", "sample it more coarsely (Ts = "
+    )
     # the trajectory lasts 58.1 s (see the shipped program's report): ~5.8e10 samples
     samples = float(re.search(r"\(([0-9.e+]+) samples", line).group(1))
     assert 4e10 < samples < 7e10

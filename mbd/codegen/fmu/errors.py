@@ -1,4 +1,7 @@
-"""Exceptions of the FMU exporter, all :class:`~mbd.system.ModelError` subclasses.
+"""Exceptions of the FMU exporter, all :class:`FmuError`, an :class:`~mbd.errors.MbdError`.
+
+A model or option the exporter does not support is a :class:`ValueError`; an FMU that fails
+its validation is neither a value nor a lookup error (see :mod:`mbd.errors`).
 
 A compiler failure is the toolchain's :class:`~mbd.codegen.errors.CompileError`, as in
 every stage.

@@ -124,7 +124,7 @@ def parse_class_spec(spec: str, extra_path: Sequence[str | os.PathLike] = ()) ->
     searched = ", ".join(str(r) for r in roots) or "(empty)"
     raise ClassNotFound(
         f"no package '{top}' for class '{spec}' on the Modelica path ({searched}); set "
-        f"MODELICAPATH or give --modelica-path the folder that holds '{top}'"
+        f"MODELICAPATH or add the folder that holds '{top}' to the Modelica path"
     )
 
 

@@ -451,7 +451,7 @@ def _check_coverage(where: str, ctrl: Discrete, carried: dict[str, str]) -> None
         raise DbcError(
             f"{where}: does not carry controller "
             + ", ".join(f"{kind[n]} '{n}'" for n in missing)
-            + "; add a signal of that name or leave --dbc out to generate the DBC"
+            + "; add a signal of that name, or give no DBC to have one generated"
         )
 
 
