@@ -79,6 +79,15 @@ def test_an_unknown_frame_map_and_partition_are_lookup_errors():
         controller_partition(load("dc_motor_speed_pi"), "gearbox")
 
 
+def test_an_unknown_bus_is_a_lookup_error_and_the_cli_names_its_option():
+    from mbd.hil.bus import parse_bus
+
+    with pytest.raises(LookupError, match="unknown bus 'carrier-pigeon'"):
+        parse_bus("carrier-pigeon")
+    run = run_mbd("hil", "dc_motor_speed_pi", "--bus", "carrier-pigeon")
+    assert_one_line_error(run, "error: --bus: unknown bus 'carrier-pigeon'")
+
+
 def test_an_unknown_name_in_an_expression_is_a_lookup_error():
     from mbd.expressions import parse
 

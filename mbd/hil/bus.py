@@ -34,6 +34,7 @@ __all__ = [
     "NETNS_SETUP",
     "BusError",
     "BusSpec",
+    "UnknownBus",
     "default_bus",
     "in_private_netns",
     "netns_command",
@@ -52,7 +53,11 @@ _KINDS = ("udp_multicast", "socketcan", "virtual")
 
 
 class BusError(MbdError):
-    """A bus that cannot be used: unknown kind, missing interface, no private namespace."""
+    """A bus that cannot be used: missing interface, no private namespace, cannot open."""
+
+
+class UnknownBus(BusError, LookupError):
+    """A bus name that is none of the kinds this module opens."""
 
 
 @dataclass(frozen=True)
@@ -80,7 +85,7 @@ def parse_bus(text: str | None) -> BusSpec:
         return default_bus()
     kind, _, channel = text.partition(":")
     if kind not in _KINDS:
-        raise BusError(
+        raise UnknownBus(
             f"unknown bus '{text}'; use udp_multicast, socketcan:CHANNEL (e.g. socketcan:vcan0) "
             "or virtual"
         )

@@ -267,7 +267,8 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     # Ctrl-C (SIGINT) stops the session, even when a shell started us with SIGINT ignored
     # (a background job); the re-executed session inherits that disposition too
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    bus = parse_bus(args.bus)
+    with from_option("--bus"):
+        bus = parse_bus(args.bus)
     with from_option("--fault"):
         faults = [parse_fault(f) for f in args.fault or []]
     with from_option("--tune"):
