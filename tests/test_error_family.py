@@ -141,6 +141,17 @@ def test_malformed_option_values_are_value_errors_that_name_no_flag():
         assert repr(text) in message and "--" not in message, message  # the thing, no flag
 
 
+def test_a_session_configuration_that_cannot_run_is_a_value_error(tmp_path):
+    from mbd.catalog import load
+    from mbd.hil.bus import parse_bus
+    from mbd.hil.session import HilConfig, SessionError, run_session
+
+    cfg = HilConfig(bus=parse_bus("virtual"), duration=-1.0, workdir=tmp_path / "never")
+    with pytest.raises(ValueError, match="session duration must be > 0 s") as err:
+        run_session(load("dc_motor_speed_pi"), cfg)
+    assert isinstance(err.value, SessionError) and not (tmp_path / "never").exists()
+
+
 def test_inconsistent_metadata_is_a_value_error_about_the_model():
     from mbd.metadata import Metadata
 

@@ -60,6 +60,7 @@ __all__ = [
     "HilConfig",
     "HilResult",
     "Session",
+    "SessionConfigError",
     "SessionError",
     "TargetProcess",
     "prepare_target",
@@ -71,6 +72,10 @@ __all__ = [
 
 class SessionError(MbdError):
     """A session that could not start or run (target build, start-up, bus)."""
+
+
+class SessionConfigError(SessionError, ValueError):
+    """A session configuration that cannot run (duration, wall-clock cap, faults, plant)."""
 
 
 #: The longest --duration the target takes (rt_runtime.c, DURATION_MAX_S) [s].
@@ -396,31 +401,31 @@ def _session_cap(cfg: HilConfig) -> float:
 def _check_config(cfg: HilConfig) -> None:
     """Refuse a configuration that cannot run, before anything is built or opened."""
     if not (math.isfinite(cfg.duration) and cfg.duration > 0):
-        raise SessionError(f"session duration must be > 0 s, got {cfg.duration}")
+        raise SessionConfigError(f"session duration must be > 0 s, got {cfg.duration}")
     cap = _session_cap(cfg)
     if not (math.isfinite(cap) and cap > 0):
-        raise SessionError(f"wall-clock cap (max_wall) must be > 0 s, got {cap}")
+        raise SessionConfigError(f"wall-clock cap (max_wall) must be > 0 s, got {cap}")
     # the target's own end (its --duration) is a backstop after the session's cap
     if _target_backstop(cap) > TARGET_DURATION_MAX:
         longest = TARGET_DURATION_MAX - READY_TIMEOUT - _STOP_SLACK
         if cfg.max_wall is not None:
-            raise SessionError(
+            raise SessionConfigError(
                 f"wall-clock cap (max_wall) {cap:g} s is too long for the target (its "
                 f"limit is {TARGET_DURATION_MAX:g} s); use at most {longest:.10g} s"
             )
-        raise SessionError(
+        raise SessionConfigError(
             f"session duration {cfg.duration:g} s is too long: its wall-clock cap "
             f"({SLOWDOWN} x duration + {WALL_MARGIN:g} s) would exceed the target's limit of "
             f"{TARGET_DURATION_MAX:g} s; use at most {(longest - WALL_MARGIN) / SLOWDOWN:.10g} s"
         )
     lossy = sorted({f.kind for f in cfg.faults if f.kind in ("drop", "corrupt", "duplicate")})
     if cfg.lockstep and lossy:
-        raise SessionError(
+        raise SessionConfigError(
             f"fault(s) {', '.join(lossy)} would leave a lock-step sensor set incomplete or "
             "step the controller twice; run them in real time, not lock-step (delay works in both)"
         )
     if cfg.plant not in ("casadi", "fmu"):
-        raise SessionError(f"plant {cfg.plant!r} is not 'casadi' or 'fmu'")
+        raise SessionConfigError(f"plant {cfg.plant!r} is not 'casadi' or 'fmu'")
 
 
 def _check_lockstep_groups(system: System, cfg: HilConfig) -> None:
