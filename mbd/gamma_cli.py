@@ -204,7 +204,7 @@ def _problem(args: argparse.Namespace):
 
 def run_gamma(args: argparse.Namespace) -> int:
     """Run ``mbd gamma``; see the module docstring."""
-    from mbd.analysis.gamma import MAX_DEGREE, analyse
+    from mbd.analysis.gamma import MAX_DEGREE, DegreeTooHigh, analyse
     from mbd.dask_client import SchedulerError
     from mbd.errors import from_option
 
@@ -221,7 +221,7 @@ def run_gamma(args: argparse.Namespace) -> int:
     poly, box, default_region = _problem(args)
     region = _region(args, default_region)
     plane, fixed = _plane_and_slice(args, box)
-    with from_option("--scheduler", SchedulerError):
+    with from_option("--scheduler", SchedulerError), from_option("--max-degree", DegreeTooHigh):
         result = analyse(
             poly,
             region,

@@ -66,6 +66,7 @@ __all__ = [
     "METHODS",
     "UNKNOWN",
     "CostError",
+    "DegreeTooHigh",
     "GammaResult",
     "Unknown",
     "analyse",
@@ -97,6 +98,10 @@ UNKNOWN = Unknown("unknown")
 
 class CostError(PolynomialError):
     """A problem whose estimated cost is beyond what one run should spend."""
+
+
+class DegreeTooHigh(CostError):
+    """A polynomial of a degree above the ``max_degree`` limit of :func:`analyse`."""
 
 
 @dataclass
@@ -208,7 +213,7 @@ def default_grid(dim: int, grid: int | None = None) -> int:
 def _validate(poly: CharPoly, box: ParameterBox, k_max: float, max_degree: int, grid: int):
     """Refuse, with one line naming the problem, what cannot give a trustworthy verdict."""
     if poly.degree > max_degree:
-        raise CostError(
+        raise DegreeTooHigh(
             f"{poly.name} has degree {poly.degree} in s, above the limit of {max_degree}: "
             "root tests and certificates lose their accuracy and grow with the degree; "
             f"reduce the model order, or raise the limit (max_degree) to {poly.degree} if "

@@ -150,7 +150,7 @@ def test_bracket_is_printed_and_unknown_has_its_own_exit_code(capsys):
         (["--poly", "s^2 + q*s + 1", "--param", "q=0:1e400"], "finite"),
         (["--poly", "s^2 + q*s + 1", "--param", "q=-1e306:1e306"], "overflows"),
         (["--poly", "s**100 + q", "--param", "q=1:2"], "exponent 100"),
-        (["--poly", "s**50 + q", "--param", "q=1:2"], "--max-degree 50"),
+        (["--poly", "s**50 + q", "--param", "q=1:2"], "--max-degree: P has degree 50"),
         (["--poly", "s^2 + q*s + 1", "--param", "q=1:2", "--budget", "0"], "--budget"),
     ],
 )  # fmt: skip
