@@ -107,7 +107,7 @@ def test_an_unknown_tyre_model_is_a_lookup_error_about_the_model():
 
 
 def test_a_bad_set_value_is_a_value_error():
-    from mbd.cli import parse_assignments
+    from mbd.arguments import parse_assignments
 
     with pytest.raises(ValueError, match="expected NAME=VALUE"):
         parse_assignments(["pi_k"])
