@@ -220,7 +220,7 @@ def select_part(system: System, part: str | None) -> str:
         raise UnsupportedFeature(
             f"model '{system.name}' has a multi-rate controller (rate groups "
             f"{', '.join(g.name for g in system.discrete.groups)}), which the FMU runtime "
-            "does not schedule; export the plant with --part plant, and run the controller "
+            "does not schedule; export the plant (part 'plant'), and run the controller "
             "as generated C (mbd codegen, mbd build)"
         )
     return part
