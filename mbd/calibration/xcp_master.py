@@ -25,7 +25,7 @@ import types
 from dataclasses import dataclass
 from pathlib import Path
 
-from mbd.system import ModelError
+from mbd.errors import MbdError
 
 __all__ = ["A2lDescription", "A2lItem", "XcpError", "XcpSession", "read_a2l"]
 
@@ -36,8 +36,9 @@ _BLOCK = re.compile(r"/begin (CHARACTERISTIC|MEASUREMENT) (\S+) \"[^\"]*\"(.*?)/
 _COMPU = re.compile(r'/begin COMPU_METHOD (\S+) "[^"]*"\s+RAT_FUNC "[^"]*" "([^"]*)"')
 
 
-class XcpError(ModelError):
-    """An XCP session that cannot do what was asked (names the target and the item)."""
+class XcpError(MbdError):
+    """An XCP session that cannot do what was asked (names the target and the item): a
+    target that does not answer or refuses, an A2L that is not one mbd writes."""
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from mbd.codegen import CompiledController, GeneratedCode, build_shared
-from mbd.codegen.errors import BuildError
+from mbd.codegen import BuildError, CompiledController, GeneratedCode, build_shared
 from mbd.errors import MbdError
 
 __all__ = ["CodeTreeError", "build_controller", "line_coverage", "open_tree", "unload"]
