@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 
+import asammdf
 import can
 import cantools
 import numpy as np
@@ -22,8 +23,6 @@ import pytest
 from mbd.hil.bus import NETNS_ENV, netns_command, parse_bus
 from mbd.hil.recording_formats import BlfLog, Mf4Log, RecordingFormatError, parse_formats
 from mbd.hil.session import HilConfig, run_session
-
-asammdf = pytest.importorskip("asammdf")
 
 DBC = """VERSION ""
 NS_ :

@@ -134,7 +134,6 @@ def test_live_tuning_takes_effect_at_the_next_step(servo, work):
 
 @pytest.mark.netns
 def test_live_tuning_over_xcp_takes_effect_at_the_next_step(servo, work):
-    pytest.importorskip("pyxcp")
     tune = Tune("Kp", 45.0, 0.4)
     cfg = _config(work, "servo", rec="xcp", duration=0.8, tuning=[tune], calibration="xcp")
     result = run_session(servo, cfg)

@@ -124,7 +124,6 @@ def test_socketcan_xcp_calibration_and_daq_with_pyxcp(pi_target, pi_system, can_
     import struct
     import types
 
-    pytest.importorskip("pyxcp")
     from pyxcp.config import General, Transport
     from pyxcp.daq_stim import DaqList, DaqOnlinePolicy
     from pyxcp.master import Master

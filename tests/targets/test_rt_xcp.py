@@ -20,14 +20,13 @@ import types
 from pathlib import Path
 
 import numpy as np
+import pya2l
 import pytest
 from rt_support import Peer, limited_pi, read_log, start_target
 
 from mbd.system import System
 
 pytestmark = pytest.mark.netns
-pyxcp = pytest.importorskip("pyxcp")
-pya2l = pytest.importorskip("pya2l")
 
 CHANNEL, PORT = "239.74.163.2", 43113
 BUILD_DIR = "MBD_XCP_TEST_BUILD"

@@ -19,7 +19,6 @@ import pytest
 from rt_support import Peer, limited_pi, read_log, start_target
 
 pytestmark = pytest.mark.netns
-pytest.importorskip("pyxcp")
 BUILD_DIR = "MBD_XCP_CLI_TEST_BUILD"
 
 
