@@ -14,7 +14,7 @@ import numpy as np
 
 from mbd.demo import plots
 from mbd.demo.case import DemoCase
-from mbd.demo.steps import StepRecord
+from mbd.demo.steps import StepFailed, StepRecord
 from mbd.simulation import simulate
 from mbd.system import System
 
@@ -75,7 +75,7 @@ class BusCase(DemoCase):
             }
         )
         if err > bound:
-            raise RuntimeError(f"MIL tracking error {err:.3g} m exceeds the bound {bound:g} m")
+            raise StepFailed(f"MIL tracking error {err:.3g} m exceeds the bound {bound:g} m")
 
     def gamma_system(self) -> System:
         from mbd.models.vehicles.bus_steering import ackermann_bus_eps_closed_loop

@@ -10,7 +10,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from pathlib import Path
 
-from mbd.demo.steps import StepRecord
+from mbd.demo.steps import StepFailed, StepRecord
 from mbd.system import System
 
 __all__ = ["DemoCase"]
@@ -116,7 +116,7 @@ class DemoCase(ABC):
             path = export_fmu(self.system, target, fmi=fmi, part="plant")
             problems = validate_fmu(str(path))
             if problems:
-                raise RuntimeError(f"fmpy finds problems in {path.name}: {problems}")
+                raise StepFailed(f"fmpy finds problems in {path.name}: {problems}")
             md = read_model_description(str(path))
             kinds = [k for k, v in (("ME", md.modelExchange), ("CS", md.coSimulation)) if v]
             rec.artefacts[f"plant FMU, FMI {fmi}"] = self._rel(path)
@@ -146,7 +146,7 @@ class DemoCase(ABC):
             rec.artefacts["SIL difference plot"] = f"sil/sil_{first}.png"
         if not res.passed:
             bad = [*res.parameter_failures(), *res.failures()]
-            raise RuntimeError(f"SIL failed on {[v.name for v in bad]}")
+            raise StepFailed(f"SIL failed on {[v.name for v in bad]}")
 
     def hil(self, rec: StepRecord) -> None:
         from mbd.demo.hil_step import run_hil_step
@@ -194,4 +194,4 @@ class DemoCase(ABC):
         }
         rec.artefacts["Gamma region plot"] = self._rel(png)
         if result.stable is not True:
-            raise RuntimeError(f"{system.name} is not proved Gamma-stable for {result.region}")
+            raise StepFailed(f"{system.name} is not proved Gamma-stable for {result.region}")

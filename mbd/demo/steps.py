@@ -16,7 +16,14 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Pipeline", "StepRecord"]
+from mbd.errors import MbdError
+
+__all__ = ["Pipeline", "StepFailed", "StepRecord"]
+
+
+class StepFailed(MbdError):
+    """A step that ran and whose check did not hold (a SIL mismatch, an FMU fmpy rejects,
+    a loop not proved stable, a tracking error above its bound)."""
 
 
 @dataclass
