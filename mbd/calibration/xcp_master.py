@@ -22,6 +22,7 @@ import re
 import struct
 import time
 import types
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +33,7 @@ __all__ = ["A2lDescription", "A2lItem", "XcpError", "XcpSession", "read_a2l"]
 _MAX_A2L_BYTES = 64 << 20  # an mbd A2L is a few kB per hundred variables
 _CONNECT_ATTEMPTS = 3
 _MAX_DAQ_VALUES = 50_000_000  # samples x signals kept in memory by one `daq` (400 MB)
+_MIN_FLUSH_INTERVAL = 1.0  # [s] between two writes of what a `daq` measured so far
 _BLOCK = re.compile(r"/begin (CHARACTERISTIC|MEASUREMENT) (\S+) \"[^\"]*\"(.*?)/end \1", re.DOTALL)
 _COMPU = re.compile(r'/begin COMPU_METHOD (\S+) "[^"]*"\s+RAT_FUNC "[^"]*" "([^"]*)"')
 
@@ -245,9 +247,21 @@ class XcpSession:
                 ) from None
             raise
 
-    def daq(self, names: list[str], duration: float, period: float) -> dict[str, list[float]]:
+    def daq(
+        self,
+        names: list[str],
+        duration: float,
+        period: float,
+        *,
+        flush: Callable[[dict[str, list[float]]], None] | None = None,
+    ) -> dict[str, list[float]]:
         """Measure ``names`` on the step event for ``duration`` seconds: ``{"time": target
-        timestamps [s], name: values}``.  ``period`` (the step's) bounds the memory."""
+        timestamps [s], name: values}``.  ``period`` (the step's) bounds the memory.
+
+        ``flush`` is given what was measured so far while measuring (at least a second
+        apart, and at most 5 % of the wall time), and once more at the end, also when
+        the measurement is interrupted (Ctrl-C): a recording never loses more than the
+        last interval."""
         from pyxcp.daq_stim import DaqList
 
         items = [self.a2l.item(n) for n in names]
@@ -269,12 +283,26 @@ class XcpSession:
         self._policy.rows = []
         self._call("DAQ setup", self._policy.setup)
         self._call("START_STOP_SYNCH", self._policy.start)
+        deadline = time.monotonic() + duration
+        interval = _MIN_FLUSH_INTERVAL
         try:
-            time.sleep(duration)
+            while (left := deadline - time.monotonic()) > 0:
+                time.sleep(min(left, interval))
+                if flush is not None and time.monotonic() < deadline:
+                    t0 = time.monotonic()
+                    flush(self._columns(items))
+                    interval = max(_MIN_FLUSH_INTERVAL, 20 * (time.monotonic() - t0))
         finally:
-            self._call("START_STOP_SYNCH", self._policy.stop)
-            time.sleep(min(0.5, 50 * period))  # the DTOs still on their way
-        rows = list(self._policy.rows)
+            try:
+                self._call("START_STOP_SYNCH", self._policy.stop)
+                time.sleep(min(0.5, 50 * period))  # the DTOs still on their way
+            finally:
+                if flush is not None:
+                    flush(self._columns(items))
+        return self._columns(items)
+
+    def _columns(self, items: list[A2lItem]) -> dict[str, list[float]]:
+        rows = list(self._policy.rows)  # the listener thread appends while this copies
         out: dict[str, list[float]] = {"time": [1e-9 * t for t, _ in rows]}
         for k, item in enumerate(items):
             out[item.name] = [values[k] for _, values in rows]

@@ -9,7 +9,8 @@ running mbd target.  ``MODEL`` is the target's A2L file, or its build directory
 - ``download NAME=VALUE``: set a CHARACTERISTIC (refused outside its A2L limits);
 - ``daq SIGNALS --duration S --out F.mf4``: synchronous DAQ of the comma-separated
   signals on the target's step event, written as MF4 (asammdf) with the target's
-  timestamps and the A2L's units.
+  timestamps and the A2L's units; the file is rewritten while measuring (at least a
+  second apart), so a Ctrl-C or a kill keeps what was measured up to the last write.
 
 On udp_multicast the command must run inside the target's private network namespace
 (as `mbd hil` sets one up); it refuses to send on the host's network.
@@ -24,6 +25,10 @@ __all__ = ["register"]
 
 
 def _write_mf4(path: Path, data: dict[str, list[float]], units: dict[str, str]) -> None:
+    """Write what was measured so far as ``path``, through a temporary file renamed into
+    place: a reader, or a kill while writing, sees the previous whole file or this one."""
+    import os
+
     import numpy as np
     from asammdf import MDF, Signal
 
@@ -36,7 +41,11 @@ def _write_mf4(path: Path, data: dict[str, list[float]], units: dict[str, str]) 
     ]
     if len(t):
         mdf.append(signals, comment="mbd xcp daq: target timestamps, step event")
-    mdf.save(path, overwrite=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.mf4")
+    try:
+        os.replace(mdf.save(tmp, overwrite=True), path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def _request(args: argparse.Namespace, a2l) -> dict:
@@ -100,8 +109,13 @@ def _cmd_xcp(args: argparse.Namespace) -> int:
                 x.download(req["name"], req["value"])
                 print(f"{req['name']} = {x.upload(req['name'])!r} (was set)")
             else:
-                data = x.daq(req["names"], args.duration, a2l.period)
-                _write_mf4(req["out"], data, {n: a2l.items[n].unit for n in req["names"]})
+                units = {n: a2l.items[n].unit for n in req["names"]}
+                data = x.daq(
+                    req["names"],
+                    args.duration,
+                    a2l.period,
+                    flush=lambda so_far: _write_mf4(req["out"], so_far, units),
+                )
                 print(
                     f"daq: {len(data['time'])} samples of {', '.join(req['names'])} written "
                     f"to {req['out']}"

@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -68,10 +69,12 @@ def test_info_upload_download(target, tmp_path):
         assert proc.wait(30) == 0
 
 
-def test_daq_writes_an_mf4_equal_to_the_log(target, tmp_path):
+def _daq_against_the_target(target, tmp_path, duration: float, interrupt_after=None):
+    """Run ``mbd xcp daq`` of r, y, u and integral while a peer steps the lock-step
+    target; with ``interrupt_after`` (s), Ctrl-C it once its MF4 exists and that much
+    time has passed.  Returns (process, stdout, stderr, MF4 path, the target's log rows)."""
     import can
     import cantools
-    from asammdf import MDF
 
     log = tmp_path / "log.csv"
     stats = str(tmp_path / "s.json")
@@ -82,27 +85,31 @@ def test_daq_writes_an_mf4_equal_to_the_log(target, tmp_path):
     daq = subprocess.Popen(
         [sys.executable, "-m", "mbd.cli", "xcp", str(target.outdir), "--bus", "udp_multicast"]
         + ["--timeout", "5"]
-        + ["daq", "r,y,u,integral", "--duration", "6", "--out", str(mf4)],
+        + ["daq", "r,y,u,integral", "--duration", str(duration), "--out", str(mf4)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         env={**os.environ, "MBD_IN_NETNS": "1"},
     )
     stop = threading.Event()
-    steps = []
 
     def feed():
         k = 0
         while not stop.is_set() and daq.poll() is None:
             peer.send("pix_in0", r=1.0, y=0.001 * k)
-            if peer.recv("pix_out0", timeout=1.0) is not None:
-                steps.append(k)
+            peer.recv("pix_out0", timeout=1.0)
             k += 1
             stop.wait(0.002)
 
     thread = threading.Thread(target=feed)
     try:
         thread.start()
+        if interrupt_after is not None:
+            end = time.monotonic() + 120
+            while not mf4.exists() and daq.poll() is None and time.monotonic() < end:
+                time.sleep(0.1)
+            time.sleep(interrupt_after)
+            daq.send_signal(signal.SIGINT)
         out, err = daq.communicate(timeout=120)
     finally:
         stop.set()
@@ -110,17 +117,41 @@ def test_daq_writes_an_mf4_equal_to_the_log(target, tmp_path):
         bus.shutdown()
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(30) == 0
-    assert daq.returncode == 0, err
-    mdf = MDF(mf4)
+    return daq, out, err, mf4, [r for r in read_log(log) if r["watchdog"] == 0]
+
+
+def _assert_consecutive_steps_of_the_log(mdf, rows) -> int:
+    """The DAQ samples are consecutive steps of the log (it starts after the connect)."""
     u = mdf.get("u")
     assert str(u.unit) == "N m"
     n = len(u.samples)
-    assert n > 100 and f"daq: {n} samples" in out
     assert np.all(np.diff(u.timestamps) > 0)
-    rows = [r for r in read_log(log) if r["watchdog"] == 0]
-    # the DAQ samples are consecutive steps of the log (it starts after the connect)
     first = next(i for i, r in enumerate(rows) if r["y"] == mdf.get("y").samples[0])
     window = rows[first : first + n]
     assert len(window) == n
     for name in ("r", "y", "u"):
         np.testing.assert_array_equal(mdf.get(name).samples, [r[name] for r in window])
+    return n
+
+
+def test_daq_writes_an_mf4_equal_to_the_log(target, tmp_path):
+    from asammdf import MDF
+
+    daq, out, err, mf4, rows = _daq_against_the_target(target, tmp_path, duration=6)
+    assert daq.returncode == 0, err
+    n = _assert_consecutive_steps_of_the_log(MDF(mf4), rows)
+    assert n > 100 and f"daq: {n} samples" in out
+
+
+def test_an_interrupted_daq_keeps_what_it_measured(target, tmp_path):
+    """Ctrl-C in the middle of a 60 s DAQ: exit 130, and the MF4 holds the samples up
+    to the interrupt, equal to the target's log."""
+    from asammdf import MDF
+
+    daq, _, err, mf4, rows = _daq_against_the_target(
+        target, tmp_path, duration=60, interrupt_after=2.0
+    )
+    assert daq.returncode == 130, err
+    assert "Traceback" not in err
+    assert _assert_consecutive_steps_of_the_log(MDF(mf4), rows) > 100
+    assert not list(tmp_path.glob(".daq*"))  # no temporary file left beside it
