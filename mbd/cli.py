@@ -273,6 +273,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The largest result [bytes] the compiled engine holds before ``mbd simulate`` writes its
+#: CSV; a larger one is streamed by the Python loop (64 MB: a second or two to write).
+_COMPILED_CSV_BYTES = 64 << 20
+
+
 def _simulation_engine(
     system: System, args: argparse.Namespace, stop: float, options: dict, stream: Path | None
 ) -> str:
@@ -285,15 +290,19 @@ def _simulation_engine(
 
     refusal = compiled_engine_refusal(system, method=options["method"])
     if refusal is None and stream is not None:
-        # the compiled engine holds its result in memory: stream with the Python loop
-        # only where the result would not fit
+        # the compiled engine holds its result in memory and writes the CSV after the run:
+        # a large result is streamed by the Python loop instead, in constant memory and
+        # with every row on disk as it is computed (a kill keeps them)
         from mbd.budget import memory_budget
         from mbd.simulation import result_size, step_size
 
         dt, _ = step_size(system, options["dt"])
         size = result_size(system, stop, dt, args.output_step)
-        if size.memory_bytes > memory_budget():
-            refusal = "the result is streamed to disk, which the compiled engine does not do"
+        if size.memory_bytes > min(memory_budget(), _COMPILED_CSV_BYTES):
+            refusal = (
+                f"the result ({size.describe()}) is streamed to disk as it is computed, "
+                "which the compiled engine does not do"
+            )
     if refusal is None:
         from mbd.codegen import CodegenError, mil_engine
         from mbd.simulation import step_size
