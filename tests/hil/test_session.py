@@ -107,16 +107,9 @@ def test_lockstep_session_fails_on_a_changed_target_default(servo, work, monkeyp
     assert not s["sil"]["passed"]  # the target ran with its own default
 
 
-@pytest.mark.netns
-def test_live_tuning_takes_effect_at_the_next_step(servo, work):
-    tune = Tune("Kp", 45.0, 0.4)
-    result = run_session(servo, _config(work, "servo", rec="tune", duration=0.8, tuning=[tune]))
-    assert result.exit_reason == "duration"
-    (entry,) = result.tuning
-    ack = entry["acknowledged"]
-    assert ack is not None and ack["status"] == 0 and ack["value"] == 45.0
-    assert result.target_stats["frames"]["calibration"] == 1
-    # reference: the model's controller on the inputs the target saw, Kp changed at 0.4 s
+def _assert_kp_tuned_at_0_4_s(result, servo):
+    """Reference: the model's controller on the inputs the target saw, with Kp = 45 from
+    0.4 s on, equals the target's commands; returns the trace and the step of the change."""
     tr, k_change = result.trace, round(0.4 / 0.001)
     ctrl = ModelController(servo.discrete)
     ctrl.reset(servo.discrete.x0, servo.p0)
@@ -127,6 +120,19 @@ def test_live_tuning_takes_effect_at_the_next_step(servo, work):
         u = np.array([tr["theta_ref"][k], tr["theta_meas"][k], tr["w_meas"][k]])
         expected.append(ctrl.step(u)[1][0])
     np.testing.assert_allclose(tr["u"], np.clip(expected, -12, 12), rtol=1e-12, atol=1e-12)
+    return tr, k_change
+
+
+@pytest.mark.netns
+def test_live_tuning_takes_effect_at_the_next_step(servo, work):
+    tune = Tune("Kp", 45.0, 0.4)
+    result = run_session(servo, _config(work, "servo", rec="tune", duration=0.8, tuning=[tune]))
+    assert result.exit_reason == "duration"
+    (entry,) = result.tuning
+    ack = entry["acknowledged"]
+    assert ack is not None and ack["status"] == 0 and ack["value"] == 45.0
+    assert result.target_stats["frames"]["calibration"] == 1
+    tr, k_change = _assert_kp_tuned_at_0_4_s(result, servo)
     untuned = sil_reference(servo, 0.8, workdir=work / "servo" / "sil")
     assert np.array_equal(tr["u"][:k_change], untuned["u"][:k_change])
     assert not np.allclose(tr["u"][k_change + 1 :], untuned["u"][k_change + 1 : len(tr.t)])
@@ -144,17 +150,7 @@ def test_live_tuning_over_xcp_takes_effect_at_the_next_step(servo, work):
     stats = result.target_stats
     assert stats["frames"]["calibration"] == 0 and stats["xcp"]["writes"] == 1
     assert stats["xcp"]["errors"] == 0
-    # reference: the model's controller on the inputs the target saw, Kp changed at 0.4 s
-    tr, k_change = result.trace, round(0.4 / 0.001)
-    ctrl = ModelController(servo.discrete)
-    ctrl.reset(servo.discrete.x0, servo.p0)
-    expected = []
-    for k in range(len(tr.t)):
-        if k == k_change:
-            ctrl.p = servo.parameter_vector({"Kp": 45.0})
-        u = np.array([tr["theta_ref"][k], tr["theta_meas"][k], tr["w_meas"][k]])
-        expected.append(ctrl.step(u)[1][0])
-    np.testing.assert_allclose(tr["u"], np.clip(expected, -12, 12), rtol=1e-12, atol=1e-12)
+    _assert_kp_tuned_at_0_4_s(result, servo)
 
 
 @pytest.mark.netns
