@@ -261,6 +261,8 @@ class Component:
         self._updates: list[tuple[Variable, Any]] = []
         self._initial_equations: list[Equation] = []
         self._Ts: float | None = None
+        self._sample_offset = 0.0
+        self._rate_group: str | None = None
         self._requirements: list[tuple[Any, str]] = []
         self._modes: dict[str, ModeDecl] = {}
         self._mode_equations: list[tuple[ModeDecl, Any]] = []
@@ -585,11 +587,36 @@ class Component:
             )
         self._connections.append((a, b))
 
-    def sample(self, Ts: float) -> None:
-        """Make this component (and its sub-components) sampled with period ``Ts`` [s]."""
-        if not Ts > 0:
+    def sample(self, Ts: float, *, offset: float = 0.0, group: str | None = None) -> None:
+        """Make this component (and its sub-components) sampled with period ``Ts`` [s].
+
+        ``offset`` [s] (``0 <= offset < Ts``) is the first sample's time (samples at
+        ``offset + k Ts``); ``group`` names the rate group when the model's sampled
+        components use several periods (:mod:`mbd.models.rate_groups`; default
+        ``every_<n>``).  A sub-component's own ``sample()`` overrides its ancestor's.
+        """
+        if not (isinstance(Ts, (int, float)) and math.isfinite(Ts) and Ts > 0):
             raise DeclarationError(f"{self._where()}: sample period must be > 0, got {Ts}")
-        self._Ts = float(Ts)
+        if not (isinstance(offset, (int, float)) and 0 <= offset < Ts):
+            raise DeclarationError(
+                f"{self._where()}: sample offset {offset} s must lie in [0, Ts = {Ts} s)"
+            )
+        if group is not None and not (isinstance(group, str) and group.isidentifier()):
+            raise DeclarationError(
+                f"{self._where()}: rate group name {group!r} must be a C identifier"
+            )
+        self._Ts, self._sample_offset, self._rate_group = float(Ts), float(offset), group
+
+    @property
+    def sampled_by(self) -> Component | None:
+        """The component whose ``sample()`` makes this one sampled (itself or the nearest
+        sampled ancestor); None for a continuous component."""
+        c: Component | None = self
+        while c is not None:
+            if c._Ts is not None:
+                return c
+            c = c._parent
+        return None
 
     def discrete_state(
         self, name: str, unit: str = "", description: str = "", *, start: float = 0.0

@@ -64,4 +64,4 @@ class InitializationError(ModelingError):
 
 
 class MultirateError(ModelingError):
-    """Sampled components with different sample periods (one Ts per model)."""
+    """Sample periods or offsets with no common base period, or conflicting rate groups."""

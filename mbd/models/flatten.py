@@ -58,7 +58,6 @@ from mbd.models.errors import (
     DeclarationError,
     IncompatibleConnectors,
     InitializationError,
-    MultirateError,
     NonlinearLoop,
     StructurallySingular,
     UnbalancedModel,
@@ -70,6 +69,7 @@ from mbd.models.event_flattening import (
     literal,
     pre_to_modes,
 )
+from mbd.models.rate_groups import plan_rates
 from mbd.models.relations import marker, no_event
 from mbd.models.structure import (
     LinearityError,
@@ -279,13 +279,8 @@ class _Flattener:
 
     # -- main
     def run(self, extra_outputs: list[str], description: str, observe: list[str]) -> System:
-        periods = {c.sample_period for c in self.comps if c.sample_period is not None}
-        if len(periods) > 1:
-            raise MultirateError(
-                f"model '{self.name}': sampled components use several periods "
-                f"{sorted(periods)}; one model holds one sample period"
-            )
-        Ts = periods.pop() if periods else None
+        self.rates = plan_rates(self.comps, self.name)
+        Ts = self.rates.base
         parts = {"continuous": _Partition(), "discrete": _Partition()}
         for comp in self.comps:
             part = parts[self.partition_of(comp)]
@@ -472,6 +467,8 @@ class _Flattener:
                 rhs = part.inputs.setdefault(wire, ca.SX.sym(wire))
                 parts[src_part].outputs[wire] = self.wire_sources[wire] = src.var
             part.eqs.append(_Eq(c.s - rhs, where, c.s, rhs))
+            if part_name == src_part == "discrete":
+                self.rates.connect(src, c, part.eqs[-1])
 
     def _check_symbols(self, parts: dict[str, _Partition]) -> None:
         for pname, part in parts.items():
@@ -951,6 +948,13 @@ class _Flattener:
                     f"declare its next value with update()"
                 )
         alg = [v for v in part.vars if v.kind != "discrete_state"]
+        holds = self.rates.apply_holds(self.name_of)  # rate transitions, before aliases
+        for hold in holds:
+            if hold.name in self.names:
+                raise DeclarationError(
+                    f"model '{self.name}': the held copy '{hold.name}' of a signal read by a "
+                    f"faster rate group has the IR name of '{self.names[hold.name]}'; rename it"
+                )
         self._check_balance(part.eqs, alg)
         subst = self._eliminate(part, lambda: alg)
         rest = [v for v in alg if _hash(v.sym) not in subst]
@@ -968,20 +972,32 @@ class _Flattener:
             )[0]
             for v in zvars
         ]
+        z_next += [expr_of(hold.writer) for hold in holds]
         y = [expr_of(v) for v in part.outputs.values()]
         inputs = self._inputs(part)
         self.sections["discrete"] = pr.eqs(part.eqs, flat=True) + pr.pairs(
-            [v.sym for v in zvars], z_next, "{}+ = {}"
+            [v.sym for v in zvars] + [hold.sym for hold in holds], z_next, "{}+ = {}"
         )
-        counts["discrete states"] = len(zvars)
+        counts["discrete states"] = len(zvars) + len(holds)
+        states = [Signal(ir_name(v.path), v.unit, v.start, v.description) for v in zvars]
+        states += [
+            Signal(h.name, h.writer.unit, h.writer.start, f"{h.writer.path} held ({h.group})")
+            for h in holds
+        ]
+        rates = self.rates.groups(
+            [(s.name, v.owner) for s, v in zip(states, zvars)]
+            + [(h.name, h.group) for h in holds],
+            [(n, v.owner) for n, v in part.outputs.items()],
+        )
         return Discrete.from_sx(
             Ts=Ts,
-            states=[Signal(ir_name(v.path), v.unit, v.start, v.description) for v in zvars],
+            states=states,
             inputs=[s for s, _ in inputs],
             outputs=[self._signal(n, v) for n, v in part.outputs.items()],
-            z=[v.sym for v in zvars],
+            z=[v.sym for v in zvars] + [hold.sym for hold in holds],
             u=[sym for _, sym in inputs],
             p=[d.sym for d in self.free_params],
             z_next=z_next,
             y=y,
+            rates=rates,
         )

@@ -159,7 +159,7 @@ class TwoRates(Component):
     def build(self):
         self.r = RealInput()
         self.a = DiscretePI(0.01)
-        self.b = DiscretePI(0.02)
+        self.b = DiscretePI(0.01 * 2**0.5)  # no whole multiple of a common base period
         self.plant = FirstOrder()
         for c in (self.a, self.b):
             self.connect(self.r, c.r)
@@ -167,8 +167,8 @@ class TwoRates(Component):
         self.connect(self.a.u, self.plant.u)
 
 
-def test_two_sample_periods():
-    with pytest.raises(MultirateError, match=r"0\.01, 0\.02"):
+def test_two_sample_periods_without_a_common_base():
+    with pytest.raises(MultirateError, match=r"0\.0141421356237 s of 'b' .* 0\.01 s of 'a'"):
         flatten(TwoRates())
 
 

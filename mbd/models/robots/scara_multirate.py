@@ -17,17 +17,31 @@
     A signal passes from a slower loop to a faster one through a state of the slower
     group (``i_ref``, ``v_ref``, ``tau_ff``), so each faster loop sees it one period of
     the slower loop late, whatever order the groups run in (:class:`mbd.system.RateGroup`).
+
+``scara_cascade_components``
+    The same controller built from sampled components
+    (:mod:`~mbd.models.robots.servo_components`: a current, speed and position loop per
+    joint and the feed-forward, each sampled at its own rate) and flattened: the rate
+    groups and the held signals (``<loop>_<signal>_held``) come from the periods, offsets
+    and connections (:mod:`mbd.models.rate_groups`), and the model simulates bit for bit
+    as ``scara_cascade_multirate``.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 
-from mbd.models.robots.pick_place import SCARA_DRIVES, scara_cell, scara_feed_forward
+from mbd.models.component import Component
+from mbd.models.connectors import RealInput, RealOutput
+from mbd.models.flatten import flatten
+from mbd.models.robots.pick_place import SCARA_DRIVES, ScaraCell, scara_cell, scara_feed_forward
 from mbd.models.robots.servo import current_law, position_law, velocity_law
+from mbd.models.robots.servo_components import CurrentLoop, PositionLoop, SampledLaw, SpeedLoop
 from mbd.system import Discrete, RateGroup, Signal, System
 
-__all__ = ["BASE_PERIOD", "RATES", "scara_cascade_multirate"]
+__all__ = ["BASE_PERIOD", "RATES", "scara_cascade_components", "scara_cascade_multirate"]
 
 #: The base period: the current loop's [s].
 BASE_PERIOD = 1e-4
@@ -110,4 +124,109 @@ def scara_cascade_multirate() -> System:
         description="SCARA pick-and-place: DC drives + arm, per-joint cascades at 10 kHz "
         "(current), 1 kHz (speed) and 500 Hz (position, with computed-torque feed-forward)",
         metadata=cell.metadata("scara_cascade_multirate", __doc__.split("\n\n")[1].strip()),
+    )
+
+
+class ScaraCascadeController(Component):
+    """The cell's controller from sampled components: per joint a :class:`CurrentLoop`
+    (group ``current``), :class:`SpeedLoop` (``speed``) and :class:`PositionLoop`
+    (``position``), and one :class:`SampledLaw` for the computed-torque feed-forward
+    (``position``); the cell's parameters are declared at the top, under their names in
+    the cell, and bound into the loops."""
+
+    def __init__(self, cell: ScaraCell, **modifiers: Any) -> None:
+        self.cell = cell
+        super().__init__(**modifiers)
+
+    def build(self) -> None:
+        cell, n = self.cell, self.cell.arm.n
+        schedule = {g: (every * BASE_PERIOD, offset * BASE_PERIOD) for g, every, offset in RATES}
+        self.sample(BASE_PERIOD, group="current")
+        top = {
+            par.name: self.parameter(par.name, par.value, par.unit, par.description)
+            for par in cell.tab.parameters
+        }
+        for sig in cell.refs + cell.measured:
+            self.add(sig.name, RealInput(sig.unit, sig.description, start=sig.start,
+                                         min=sig.min, max=sig.max))  # fmt: skip
+        outs = [self.add(s.name, RealOutput(s.unit, s.description)) for s in cell.volts]
+        syms = {k: ca.SX.sym(k, n) for k in ("q_ref", "qd_ref", "qdd_ref")}
+        tau = scara_feed_forward(cell, syms["q_ref"], syms["qd_ref"], syms["qdd_ref"])
+        flat = [syms[k][j] for k in ("q_ref", "qd_ref", "qdd_ref") for j in range(n)]
+        used = {s.name() for s in ca.symvar(ca.vertcat(*tau))}
+        hold = [i0 * dr.N * dr.k_t for i0, dr in zip(cell.i0, SCARA_DRIVES)]
+        effort = [link.effort_unit for link in cell.arm.links]
+        ff = self.add("feed_forward", SampledLaw(
+            schedule["position"][0], offset=schedule["position"][1], group="position",
+            inputs=[(s.name, s.unit, s.start) for s in cell.refs],
+            outputs=[(f"tau_ff{j + 1}", effort[j], hold[j]) for j in range(n)],
+            law=lambda ins: ca.substitute(tau, flat, ins),
+            parameters={p.name: (p.value, p.unit, cell.tab[p.name])
+                        for p in cell.tab.parameters if p.name in used},
+            **{name: top[name] for name in used if name in top},
+        ))  # fmt: skip
+        for sig in cell.refs:
+            self.connect(self._subs[sig.name], ff._subs[sig.name])
+        for j, (dr, k) in enumerate(zip(SCARA_DRIVES, cell.arm.joint_names)):
+            def bound(loop: type) -> dict[str, Any]:
+                return {name: top[f"{name}_{k}"] for name, _, _ in loop.PARAMETERS}
+
+            cur = self.add(f"current_{k}", CurrentLoop(
+                schedule["current"][0], group="current", I_start=dr.R * cell.i0[j],
+                **bound(CurrentLoop),
+            ))  # fmt: skip
+            spd = self.add(f"speed_{k}", SpeedLoop(
+                schedule["speed"][0], offset=schedule["speed"][1], group="speed",
+                i_start=cell.i0[j], effort=effort[j], **bound(SpeedLoop),
+            ))  # fmt: skip
+            pos = self.add(f"position_{k}", PositionLoop(
+                schedule["position"][0], offset=schedule["position"][1], group="position",
+                **bound(PositionLoop),
+            ))  # fmt: skip
+            ref, meas = (lambda s: self._subs[f"{s}{j + 1}_ref"]), (
+                lambda s: self._subs[f"{s}{j + 1}_meas"]
+            )
+            self.connect(ref("q"), pos.q_ref)
+            self.connect(ref("qd"), pos.qd_ref)
+            self.connect(meas("q"), pos.q)
+            self.connect(pos.v_ref, spd.v_ref)
+            self.connect(ref("qd"), spd.qd_ref)
+            self.connect(ff._subs[f"tau_ff{j + 1}"], spd.tau_ff)
+            self.connect(meas("qd"), spd.qd)
+            self.connect(spd.i_ref, cur.i_ref)
+            self.connect(meas("i"), cur.i)
+            self.connect(meas("qd"), cur.qd)
+            self.connect(cur.u, outs[j])
+
+
+def scara_cascade_components() -> System:
+    """The SCARA cell under the cascade built from components (see the module docstring)."""
+    cell = scara_cell()
+    model = flatten(ScaraCascadeController(cell), "scara_cascade_components")
+    flat = model.discrete
+    # the flattened controller takes its own parameter vector: pick it from the cell's
+    names = [par.name for par in cell.tab.parameters]
+    p = cell.tab.vector
+    own = ca.vertcat(*[p[names.index(par.name)] for par in model.parameters])
+    z, u = ca.SX.sym("z", len(flat.states)), ca.SX.sym("u", len(flat.inputs))
+    ctrl = Discrete.from_sx(
+        Ts=flat.Ts,
+        states=flat.states,
+        inputs=cell.refs + cell.measured,
+        outputs=cell.volts,
+        z=z,
+        u=u,
+        p=p,
+        z_next=flat.F(z, u, own),
+        y=flat.G(z, u, own),
+        rates=flat.rates,
+    )
+    return System(
+        "scara_cascade_components",
+        parameters=cell.tab.parameters,
+        continuous=cell.plant,
+        discrete=ctrl,
+        description="SCARA pick-and-place under the 10 kHz / 1 kHz / 500 Hz cascade built "
+        "from sampled components",
+        metadata=cell.metadata("scara_cascade_components", __doc__.split("\n\n")[2].strip()),
     )
