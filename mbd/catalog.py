@@ -138,6 +138,10 @@ CATALOG["scara_cascade_multirate"] = Entry(
     "mbd.models.robots.scara_multirate:scara_cascade_multirate",
     "SCARA pick-and-place: DC drives + arm, cascades at 10 kHz / 1 kHz / 500 Hz (multi-rate)",
 )
+CATALOG["scara_cascade_components"] = Entry(
+    "mbd.models.robots.scara_multirate:scara_cascade_components",
+    "the multi-rate SCARA cascade built from sampled components (10 kHz / 1 kHz / 500 Hz)",
+)
 CATALOG["puma560_computed_torque"] = Entry(
     "mbd.models.robots.pick_place:puma560_computed_torque",
     "Puma 560 rigid-body plant under 1 ms discrete computed torque, joint-space motion",

@@ -39,6 +39,7 @@ LOOPS = (
     "ackermann_bus_eps",
     "scara_pick_place",
     "scara_cascade_multirate",
+    "scara_cascade_components",
     "puma560_computed_torque",
 )
 #: Catalog models built from the Modelica Standard Library, which the repository does not

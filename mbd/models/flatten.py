@@ -984,11 +984,9 @@ class _Flattener:
             Signal(h.name, h.writer.unit, h.writer.start, f"{h.writer.path} held ({h.group})")
             for h in holds
         ]
-        rates = self.rates.groups(
-            [(s.name, v.owner) for s, v in zip(states, zvars)]
-            + [(h.name, h.group) for h in holds],
-            [(n, v.owner) for n, v in part.outputs.items()],
-        )
+        owners = [(s.name, v.owner) for s, v in zip(states, zvars)]
+        owners += [(h.name, h.group) for h in holds]
+        rates = self.rates.groups(owners, [(n, v.owner) for n, v in part.outputs.items()])
         return Discrete.from_sx(
             Ts=Ts,
             states=states,

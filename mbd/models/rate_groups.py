@@ -135,7 +135,9 @@ class RatePlan:
             members[self.group_of(owner)][1].append(name)
         order = sorted(self.rates.values(), key=lambda r: (r.every, r.offset))
         return tuple(
-            RateGroup(r.name, r.every, r.offset, tuple(members[r.name][0]), tuple(members[r.name][1]))
+            RateGroup(
+                r.name, r.every, r.offset, tuple(members[r.name][0]), tuple(members[r.name][1])
+            )
             for r in order
             if members[r.name][0] or members[r.name][1]
         )
@@ -167,10 +169,10 @@ def plan_rates(comps: Sequence[Component], model: str) -> RatePlan:
     for v, c, what in values:
         r = _ratio(v, unit)
         if abs(float(r) * unit - v) > _TOLERANCE * v:
-            first = min(values, key=lambda item: item[0])
+            u, uc, uwhat = min(values, key=lambda item: item[0])
             raise MultirateError(
-                f"{where}: the sample {what} {v:.12g} s of {label(c)} is no whole multiple of a "
-                f"base period shared with {first[0]:.12g} s of {label(first[1])} (their ratio "
+                f"{where}: the sample {what} {v:.12g} s of {label(c)} and the sample {uwhat} "
+                f"{u:.12g} s of {label(uc)} have no common base period (their ratio "
                 f"{v / unit:.12g} is no fraction of whole numbers up to {MAX_DENOMINATOR}); "
                 "choose periods and offsets that are whole multiples of one base period"
             )

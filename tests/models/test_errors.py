@@ -168,7 +168,9 @@ class TwoRates(Component):
 
 
 def test_two_sample_periods_without_a_common_base():
-    with pytest.raises(MultirateError, match=r"0\.0141421356237 s of 'b' .* 0\.01 s of 'a'"):
+    with pytest.raises(
+        MultirateError, match=r"0\.0141421356237 s of 'b' and the sample period 0\.01 s of 'a'"
+    ):
         flatten(TwoRates())
 
 

@@ -168,34 +168,34 @@ class ScaraCascadeController(Component):
         for sig in cell.refs:
             self.connect(self._subs[sig.name], ff._subs[sig.name])
         for j, (dr, k) in enumerate(zip(SCARA_DRIVES, cell.arm.joint_names)):
-            def bound(loop: type) -> dict[str, Any]:
-                return {name: top[f"{name}_{k}"] for name, _, _ in loop.PARAMETERS}
-
+            bound = {
+                loop: {name: top[f"{name}_{k}"] for name, _, _ in loop.PARAMETERS}
+                for loop in (CurrentLoop, SpeedLoop, PositionLoop)
+            }
             cur = self.add(f"current_{k}", CurrentLoop(
                 schedule["current"][0], group="current", I_start=dr.R * cell.i0[j],
-                **bound(CurrentLoop),
+                **bound[CurrentLoop],
             ))  # fmt: skip
             spd = self.add(f"speed_{k}", SpeedLoop(
                 schedule["speed"][0], offset=schedule["speed"][1], group="speed",
-                i_start=cell.i0[j], effort=effort[j], **bound(SpeedLoop),
+                i_start=cell.i0[j], effort=effort[j], **bound[SpeedLoop],
             ))  # fmt: skip
             pos = self.add(f"position_{k}", PositionLoop(
                 schedule["position"][0], offset=schedule["position"][1], group="position",
-                **bound(PositionLoop),
+                **bound[PositionLoop],
             ))  # fmt: skip
-            ref, meas = (lambda s: self._subs[f"{s}{j + 1}_ref"]), (
-                lambda s: self._subs[f"{s}{j + 1}_meas"]
-            )
-            self.connect(ref("q"), pos.q_ref)
-            self.connect(ref("qd"), pos.qd_ref)
-            self.connect(meas("q"), pos.q)
+            ref = {s: self._subs[f"{s}{j + 1}_ref"] for s in ("q", "qd")}
+            meas = {s: self._subs[f"{s}{j + 1}_meas"] for s in ("q", "qd", "i")}
+            self.connect(ref["q"], pos.q_ref)
+            self.connect(ref["qd"], pos.qd_ref)
+            self.connect(meas["q"], pos.q)
             self.connect(pos.v_ref, spd.v_ref)
-            self.connect(ref("qd"), spd.qd_ref)
+            self.connect(ref["qd"], spd.qd_ref)
             self.connect(ff._subs[f"tau_ff{j + 1}"], spd.tau_ff)
-            self.connect(meas("qd"), spd.qd)
+            self.connect(meas["qd"], spd.qd)
             self.connect(spd.i_ref, cur.i_ref)
-            self.connect(meas("i"), cur.i)
-            self.connect(meas("qd"), cur.qd)
+            self.connect(meas["i"], cur.i)
+            self.connect(meas["qd"], cur.qd)
             self.connect(cur.u, outs[j])
 
 
