@@ -146,6 +146,14 @@ CATALOG["puma560_computed_torque"] = Entry(
     "mbd.models.robots.pick_place:puma560_computed_torque",
     "Puma 560 rigid-body plant under 1 ms discrete computed torque, joint-space motion",
 )
+CATALOG["scara_stiction_pick_place"] = Entry(
+    "mbd.models.robots.pick_place:scara_stiction_pick_place",
+    "SCARA pick-and-place under 1 ms computed torque on the scara_stiction plant (events)",
+)
+CATALOG["puma560_stiction_computed_torque"] = Entry(
+    "mbd.models.robots.pick_place:puma560_stiction_computed_torque",
+    "puma560_computed_torque on the puma560_stiction plant (stuck/sliding joints, events)",
+)
 
 # robust Gamma-stability examples (mbd/models/gamma_examples.py), closed loops
 CATALOG["gamma_seed"] = Entry(

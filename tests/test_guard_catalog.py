@@ -27,7 +27,7 @@ from mbd.models.modelica.errors import ClassNotFound
 from mbd.models.vehicles.eps import EPS_MODES
 from mbd.models.vehicles.tracking import CONTROLLERS
 from mbd.sil.compiled_loop import CompiledLoop
-from mbd.simulation import ModelController, step_size
+from mbd.simulation import ModelController, simulate, step_size
 
 #: The catalog's closed loops with a sampled controller (checked against the catalog).
 LOOPS = (
@@ -41,6 +41,8 @@ LOOPS = (
     "scara_cascade_multirate",
     "scara_cascade_components",
     "puma560_computed_torque",
+    "scara_stiction_pick_place",
+    "puma560_stiction_computed_torque",
 )
 #: Catalog models built from the Modelica Standard Library, which the repository does not
 #: ship, and the loops among them (mbd's speed PI of dc_motor_speed_pi on the MSL drive):
@@ -165,6 +167,12 @@ def test_the_nominal_run_never_triggers_the_guard(name, compiled, tmp_path):
     """The default stimuli over the whole default duration (the compiled loop, whose
     trajectory SIL shows equal to MIL's): not one input clamped or replaced."""
     system = _load(name)
+    if system.continuous.has_events:  # the compiled loop has no events yet: the Python loop
+        model = ModelController(system.discrete)
+        result = simulate(system, _duration(system), controller=model)
+        assert model.guard.counts == GuardCounts()
+        assert all(np.all(np.isfinite(result[n])) for n in system.output_names)
+        return
     dt, _ = step_size(system)
     loop = CompiledLoop(system, compiled(name)[0], tmp_path, dt)
     result = loop.run(_duration(system))

@@ -22,6 +22,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from mbd.events import hybrid_continuous
 from mbd.models.robots.base_parameters import apply_map
 from mbd.models.robots.newton_euler import Payload
 from mbd.system import Continuous, Discrete, ModelError, Parameter, Signal, System
@@ -133,6 +134,7 @@ def computed_torque_loop(
     name: str | None = None,
     description: str = "",
     input_ranges: Mapping[str, tuple[float, float]] | None = None,
+    stiction: bool = False,
 ) -> System:
     """The arm's plant under computed torque.
 
@@ -159,6 +161,11 @@ def computed_torque_loop(
     input_ranges:
         ``(min, max)`` of controller inputs by name (references and measurements), which
         the controller's guard clamps to (:mod:`mbd.guard`); say where each comes from.
+    stiction:
+        The plant's joints stick (:func:`~mbd.models.robots.stiction.stiction_plant`: the
+        arm's friction with stuck and sliding modes, as state events; needs ``Ts``).  The
+        controller is the same; the plant also outputs each joint's friction
+        ``friction_q{i}``, which the controller does not read.
 
     Signals: references ``q{i}_ref, qd{i}_ref, qdd{i}_ref``; plant states ``q{i}``,
     ``qd{i}`` and their measurements ``q{i}_meas``, ``qd{i}_meas``; controller outputs
@@ -170,7 +177,17 @@ def computed_torque_loop(
     """
     n = arm.n
     names = arm.joint_names
-    plant = arm.plant()
+    if stiction:
+        if Ts is None:
+            raise ModelError(
+                f"computed torque on the {arm.name} with stiction: the plant has events, so "
+                "the controller must be sampled; give Ts"
+            )
+        from mbd.models.robots.stiction import stiction_plant
+
+        plant = stiction_plant(arm)
+    else:
+        plant = arm.plant()
     om, ze = np.broadcast_to(omega, (n,)), np.broadcast_to(zeta, (n,))
     integral = alpha is not None
     al = np.broadcast_to(alpha if integral else 0.0, (n,))
@@ -263,6 +280,7 @@ def computed_torque_loop(
         cp = replace(
             cp, states=tuple(replace(s, start=start.get(s.name, s.start)) for s in cp.states)
         )
+    # the plant's states are measured; its other outputs (friction) keep their names
     measured = [
         Signal(
             f"{sig.name}_meas",
@@ -271,7 +289,9 @@ def computed_torque_loop(
             **ranged(f"{sig.name}_meas"),
         )
         for sig in cp.outputs
+        if sig.name in cp.state_names
     ]
+    plant_outputs = measured + [sig for sig in cp.outputs if sig.name not in cp.state_names]
     unknown = sorted(set(ranges) - {s.name for s in (*refs, *measured)})
     if unknown:
         raise ModelError(f"computed torque: input_ranges names no controller input {unknown}")
@@ -297,16 +317,39 @@ def computed_torque_loop(
         return System(sys_name, parameters=params, continuous=cont, description=description,
                       metadata=meta)  # fmt: skip
     xs, us = ca.SX.sym("x", len(cp.states)), ca.SX.sym("tau", n)
-    cont = Continuous.from_sx(
-        states=cp.states,
-        inputs=cp.inputs,
-        outputs=measured,
-        x=xs,
-        u=us,
-        p=p,
-        xdot=cp.f(xs, us, p[:np_plant]),
-        y=cp.g(xs, us, p[:np_plant]),
-    )
+    if cp.has_events:
+        ev, m, t = cp.events, ca.SX.sym("m", len(cp.events.modes)), ca.SX.sym("t")
+        pp = p[:np_plant]
+        cont = hybrid_continuous(
+            states=cp.states,
+            inputs=cp.inputs,
+            outputs=plant_outputs,
+            modes=ev.modes,
+            indicators=ev.indicators,
+            time_events=ev.time_events,
+            x=xs,
+            u=us,
+            p=p,
+            m=m,
+            t=t,
+            xdot=cp.f(xs, us, pp, m),
+            y=cp.g(xs, us, pp, m),
+            zc=ev.zc(xs, us, pp, m, t),
+            m_next=ev.h(xs, us, pp, m, t),
+            x_next=ev.r(xs, us, pp, m, t),
+        )
+        meta["equations"] = {**plant.metadata.equations, **meta["equations"]}
+    else:
+        cont = Continuous.from_sx(
+            states=cp.states,
+            inputs=cp.inputs,
+            outputs=plant_outputs,
+            x=xs,
+            u=us,
+            p=p,
+            xdot=cp.f(xs, us, p[:np_plant]),
+            y=cp.g(xs, us, p[:np_plant]),
+        )
     disc = Discrete.from_sx(
         Ts=Ts,
         states=int_states,

@@ -65,11 +65,13 @@ __all__ = [
     "ScaraCell",
     "puma560_computed_torque",
     "puma560_input_ranges",
+    "puma560_stiction_computed_torque",
     "scara_input_ranges",
     "scara_pick_place",
     "scara_cell",
     "scara_feed_forward",
     "scara_pick_place_plan",
+    "scara_stiction_pick_place",
 ]
 
 TS = 1e-3
@@ -342,9 +344,10 @@ def scara_pick_place() -> System:
     )
 
 
-def puma560_computed_torque() -> System:
-    """The Puma 560 under discrete computed torque (see the module docstring)."""
-    arm = puma560(armature=True, friction=False)
+def puma560_computed_torque(stiction: bool = False) -> System:
+    """The Puma 560 under discrete computed torque (see the module docstring); with
+    ``stiction`` on the ``puma560_stiction`` plant (its joints' friction sticks)."""
+    arm = puma560(armature=True, friction=stiction)
     qn = np.array([0.0, pi / 4, -pi, 0.0, pi / 4, 0.0])
     corners = [qn, [0.6, 0.5, -2.5, 0.4, 0.8, 0.5], [-0.4, 1.0, -2.9, -0.3, 0.3, -0.6], qn]
     path = plan_joint_motion(
@@ -361,9 +364,42 @@ def puma560_computed_torque() -> System:
         tau_max=PUMA560_TAU_MAX,
         stimuli=tr.stimuli(),
         q0=qn,
-        name="puma560_computed_torque",
-        description="Puma 560 rigid-body plant under discrete computed torque (1 ms), "
-        "tracking a coordinated joint-space motion",
+        name="puma560_stiction_computed_torque" if stiction else "puma560_computed_torque",
+        description="Puma 560 rigid-body plant"
+        + (" with stiction in every joint" if stiction else "")
+        + " under discrete computed torque (1 ms), tracking a coordinated joint-space motion",
         input_ranges=puma560_input_ranges(),
+        stiction=stiction,
+    )
+    return loop.with_metadata(duration=float(tr.t[-1]))
+
+
+def puma560_stiction_computed_torque() -> System:
+    """``puma560_computed_torque`` on the Puma 560 plant with stiction."""
+    return puma560_computed_torque(stiction=True)
+
+
+def scara_stiction_pick_place() -> System:
+    """The SCARA pick-and-place plan under computed torque on the SCARA plant with
+    stiction (torques limited to each drive's ``N k_t i_max``; see the module docstring)."""
+    arm = scara(armature=True, friction=True)
+    tr = scara_pick_place_plan().joints
+    names = {f"{k}{j + 1}_{s}" for j in range(arm.n) for k in ("q", "qd", "qdd")
+             for s in ("ref", "meas")}  # fmt: skip
+    loop = computed_torque_loop(
+        arm,
+        omega=20.0,
+        zeta=1.0,
+        Ts=TS,
+        payload=SCARA_PAYLOAD,
+        payload_hat=SCARA_PAYLOAD,
+        tau_max=[d.N * d.k_t * d.i_max for d in SCARA_DRIVES],
+        stimuli=tr.stimuli(),
+        q0=tr.q[0],
+        name="scara_stiction_pick_place",
+        description="SCARA pick-and-place under discrete computed torque (1 ms), on the "
+        "SCARA plant with stiction in every joint",
+        input_ranges={k: v for k, v in scara_input_ranges().items() if k in names},
+        stiction=True,
     )
     return loop.with_metadata(duration=float(tr.t[-1]))
