@@ -68,6 +68,8 @@ def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dic
         "controller": sizes["nz"] + sizes["nu"] + sizes["ny"],  # z_next, guarded u, y
         "loop": 5 * sizes["nx"] + sizes.get("nuc", 0) + sizes.get("nud", 0) + sizes["nz"],
     }[table.part]
+    if table.rates and loop:
+        nscratch += sizes["nyd"]  # the controller outputs of a sample, before the due rows
     return {
         "version": __version__,
         "model": table.model_name,
@@ -99,6 +101,7 @@ def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dic
         "has_dd": int(plant),
         "me_refusal": table.me_refusal or "",
         "guard_values": _guard_values(table.guard),
+        "rates": table.rates,
     }
 
 

@@ -162,6 +162,8 @@ class VariableTable:
     directions: tuple[int, ...] = ()
     # hybrid plant: the indicator variables and what they depend on (FMI 3 EventIndicator)
     event_indicators: tuple[Unknown, ...] = ()
+    # multi-rate controller: its groups and the group of each output and state row
+    rates: dict[str, Any] | None = None
 
     @property
     def declared(self) -> list[FmuVariable]:
@@ -216,14 +218,27 @@ def select_part(system: System, part: str | None) -> str:
         raise UnsupportedFeature(f"model '{system.name}' has no continuous partition (plant)")
     if part == "controller" and system.discrete is None:
         raise UnsupportedFeature(f"model '{system.name}' has no discrete partition (controller)")
-    if part in ("controller", "loop") and system.discrete.multirate:
-        raise UnsupportedFeature(
-            f"model '{system.name}' has a multi-rate controller (rate groups "
-            f"{', '.join(g.name for g in system.discrete.groups)}), which the FMU runtime "
-            "does not schedule; export the plant (part 'plant'), and run the controller "
-            "as generated C (mbd codegen, mbd build)"
-        )
     return part
+
+
+def _rate_rows(disc: Any) -> dict[str, Any] | None:
+    """A multi-rate controller's schedule for the template: the groups (every, offset in
+    base ticks) and the group of each output and state row; None when single-rate."""
+    if not disc.multirate:
+        return None
+    groups = disc.groups
+    outputs, states = [0] * len(disc.outputs), [0] * len(disc.states)
+    for k, g in enumerate(groups):
+        for i in disc.output_rows(g):
+            outputs[i] = k
+        for i in disc.state_rows(g):
+            states[i] = k
+    return {
+        "groups": [{"name": g.name, "every": g.every, "offset": g.offset} for g in groups],
+        "hyperperiod": disc.hyperperiod,
+        "outputs": outputs,
+        "states": states,
+    }
 
 
 def _derivative_unit(unit: str) -> str:
@@ -632,6 +647,7 @@ def variable_table(
         functions=funcs,
         guard=None if plant else _guard(partition, layout["guard"]),
         directions=tuple(i.direction for i in events.indicators) if events is not None else (),
+        rates=None if plant else _rate_rows(partition),
         event_indicators=tuple(unknowns(kernels["zc"], layout["zi"], initial=False))
         if events is not None
         else (),
@@ -734,4 +750,5 @@ def _loop_table(system: System, step: float | None) -> VariableTable:
         functions=funcs,
         wiring={"plant": wiring(cont, disc, "yd"), "controller": wiring(disc, cont, "y")},
         guard=_guard(disc, layout["guard"]),
+        rates=_rate_rows(disc),
     )

@@ -122,6 +122,40 @@ static void count(ModelData *m, const GuardCounts *g) {
     m->v[GUARD_COUNTS + 3] += (double)g->outputs_replaced;
 }
 {%- endmacro %}
+{% macro rated() %}
+{% if rates %}
+
+/* A multi-rate controller (mbd.system.RateGroup): group k is due at base tick t when
+ * t mod every[k] == offset[k]; a due group takes its rows of G and F, the others hold
+ * theirs, and a group's update that is not finite leaves its states as they are. */
+#define RATE_GROUPS {{ rates.groups | length }}
+#define RATE_HYPERPERIOD {{ rates.hyperperiod }}L
+static const long rate_every[RATE_GROUPS] = { {{- rates.groups | map(attribute="every") | join(", ") -}} };
+static const long rate_offset[RATE_GROUPS] = { {{- rates.groups | map(attribute="offset") | join(", ") -}} };
+static const int output_group[{{ rates.outputs | length }} + 1] = { {%- for k in rates.outputs %}{{ k }}, {% endfor %}0};
+static const int state_group[{{ rates.states | length }} + 1] = { {%- for k in rates.states %}{{ k }}, {% endfor %}0};
+
+/* The due groups' rows of y and z_next into the held outputs and the state. */
+static void take_due_rows(long tick, const double *y, double *held, const double *z_next,
+                          double *z, GuardCounts *g) {
+    int k, i;
+    for (k = 0; k < RATE_GROUPS; k++) {
+        int finite = 1;
+        if (tick % rate_every[k] != rate_offset[k]) continue;
+        for (i = 0; i < {{ rates.outputs | length }}; i++)
+            if (output_group[i] == k) held[i] = y[i];
+        for (i = 0; i < {{ rates.states | length }}; i++)
+            if (state_group[i] == k && !all_finite(z_next + i, 1)) finite = 0;
+        if (!finite) {
+            g->states_held++; /* a non-finite update never becomes the state */
+            continue;
+        }
+        for (i = 0; i < {{ rates.states | length }}; i++)
+            if (state_group[i] == k) z[i] = z_next[i];
+    }
+}
+{% endif %}
+{%- endmacro %}
 {% if part == "plant" %}
 
 int model_derivatives(ModelData *m, const double *x, double *xdot) {
@@ -251,7 +285,7 @@ int model_vjp(ModelData *m, const double *w, double *out) {
 }
 {% elif part == "controller" %}
 
-{{ guarded() }}
+{{ guarded() }}{{ rated() }}
 
 /* The guarded inputs of the current sample (rules 1 and 2). */
 static const double *inputs(ModelData *m, GuardCounts *g) {
@@ -267,9 +301,22 @@ static const double *inputs(ModelData *m, GuardCounts *g) {
 
 int model_refresh(ModelData *m) {
     GuardCounts uncounted = {0, 0, 0, 0}; /* a read is not a sample: counted in the update */
+{% if rates %}
+    /* the groups due at this tick show G(z, u, p), the others what they last took */
+    double *y = m->scratch + MODEL_NZ + MODEL_NU;
+    int i;
+    long tick = m->samples % RATE_HYPERPERIOD;
+    if (call(m, {{ identifier }}_G, "the outputs G(z, u, p)", m->v + MODEL_VR_Z,
+             inputs(m, &uncounted), y) != 0)
+        return -1;
+    for (i = 0; i < MODEL_NY; i++)
+        if (tick % rate_every[output_group[i]] == rate_offset[output_group[i]])
+            m->v[MODEL_VR_Y + i] = y[i];
+{% else %}
     if (call(m, {{ identifier }}_G, "the outputs G(z, u, p)", m->v + MODEL_VR_Z,
              inputs(m, &uncounted), m->v + MODEL_VR_Y) != 0)
         return -1;
+{% endif %}
     guard_outputs(m->v + MODEL_VR_Y, &uncounted);
     m->dirty = 0;
     return 0;
@@ -285,6 +332,13 @@ int model_update(ModelData *m) {
     const double *u = inputs(m, &g);
     if (call(m, {{ identifier }}_G, "the outputs G(z, u, p)", z, u, y) != 0)
         return -1;
+{% if rates %}
+    if (call(m, {{ identifier }}_F, "the state update F(z, u, p)", z, u, z_next) != 0)
+        return -1;
+    take_due_rows(m->samples % RATE_HYPERPERIOD, y, m->v + MODEL_VR_Y, z_next, z, &g);
+    guard_outputs(m->v + MODEL_VR_Y, &g);
+    m->samples++;
+{% else %}
     guard_outputs(y, &g);
     if (call(m, {{ identifier }}_F, "the state update F(z, u, p)", z, u, z_next) != 0)
         return -1;
@@ -292,6 +346,7 @@ int model_update(ModelData *m) {
         memcpy(z, z_next, MODEL_NZ * sizeof(double));
     else
         g.states_held++; /* a non-finite update never becomes the state */
+{% endif %}
     count(m, &g);
     m->dirty = 1;
     return 0;
@@ -314,6 +369,9 @@ static const double *gather(ModelData *m, double *buf, const unsigned int *from,
 #define PLANT_U (m->scratch + 5 * MODEL_NX)
 #define CONTROLLER_U (PLANT_U + MODEL_NUC)
 #define NEXT_Z (CONTROLLER_U + MODEL_NUD)
+{% if rates %}
+#define NEXT_YD (NEXT_Z + MODEL_NZ)
+{% endif %}
 
 int model_derivatives(ModelData *m, const double *x, double *xdot) {
     return call(m, {{ identifier }}_f, "the state derivatives f(x, u, p)", x,
@@ -325,7 +383,7 @@ static int plant_outputs(ModelData *m) {
                 gather(m, PLANT_U, plant_inputs, MODEL_NUC), m->v + MODEL_VR_Y);
 }
 
-{{ guarded() }}
+{{ guarded() }}{{ rated() }}
 
 /* One controller sample, as <model>_step takes it (guarded inputs, outputs and update). */
 int model_sample(ModelData *m) {
@@ -335,6 +393,17 @@ int model_sample(ModelData *m) {
 {% if nud %}
     guard_inputs(gather(m, ud, controller_inputs, MODEL_NUD), ud, &g);
 {% endif %}
+{% if rates %}
+    if (call(m, {{ identifier }}_G, "the controller outputs G(z, u, p)", m->v + MODEL_VR_Z, ud,
+             NEXT_YD) != 0)
+        return -1;
+    if (call(m, {{ identifier }}_F, "the state update F(z, u, p)", m->v + MODEL_VR_Z, ud,
+             NEXT_Z) != 0)
+        return -1;
+    take_due_rows(m->samples % RATE_HYPERPERIOD, NEXT_YD, m->v + MODEL_VR_YD, NEXT_Z,
+                  m->v + MODEL_VR_Z, &g);
+    guard_outputs(m->v + MODEL_VR_YD, &g);
+{% else %}
     if (call(m, {{ identifier }}_G, "the controller outputs G(z, u, p)", m->v + MODEL_VR_Z, ud,
              m->v + MODEL_VR_YD) != 0)
         return -1;
@@ -346,6 +415,7 @@ int model_sample(ModelData *m) {
         memcpy(m->v + MODEL_VR_Z, NEXT_Z, MODEL_NZ * sizeof(double));
     else
         g.states_held++; /* a non-finite update never becomes the state */
+{% endif %}
     count(m, &g);
     /* the plant's outputs are not guarded: one that overflowed fails the step */
     if (model_check_finite(m, 0, MODEL_NV, m->v) != 0) return -1;
