@@ -172,17 +172,18 @@ class ScaraCascadeController(Component):
                 loop: {name: top[f"{name}_{k}"] for name, _, _ in loop.PARAMETERS}
                 for loop in (CurrentLoop, SpeedLoop, PositionLoop)
             }
+            unit = cell.arm.links[j].unit
             cur = self.add(f"current_{k}", CurrentLoop(
-                schedule["current"][0], group="current", I_start=dr.R * cell.i0[j],
+                schedule["current"][0], group="current", I_start=dr.R * cell.i0[j], unit=unit,
                 **bound[CurrentLoop],
             ))  # fmt: skip
             spd = self.add(f"speed_{k}", SpeedLoop(
                 schedule["speed"][0], offset=schedule["speed"][1], group="speed",
-                i_start=cell.i0[j], effort=effort[j], **bound[SpeedLoop],
+                i_start=cell.i0[j], effort=effort[j], unit=unit, **bound[SpeedLoop],
             ))  # fmt: skip
             pos = self.add(f"position_{k}", PositionLoop(
                 schedule["position"][0], offset=schedule["position"][1], group="position",
-                **bound[PositionLoop],
+                unit=unit, **bound[PositionLoop],
             ))  # fmt: skip
             ref = {s: self._subs[f"{s}{j + 1}_ref"] for s in ("q", "qd")}
             meas = {s: self._subs[f"{s}{j + 1}_meas"] for s in ("q", "qd", "i")}

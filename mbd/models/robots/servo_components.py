@@ -32,15 +32,23 @@ __all__ = ["CurrentLoop", "PositionLoop", "SampledLaw", "SpeedLoop"]
 
 
 class _Loop(Component):
-    """A loop sampled every ``Ts`` seconds from ``offset``, in rate group ``group``."""
+    """A loop sampled every ``Ts`` seconds from ``offset``, in rate group ``group``;
+    ``unit`` is the joint's (``rad``, ``m``), speeds are in ``unit/s``."""
 
     #: (name, unit, description) of the parameters the loop's law reads.
     PARAMETERS: tuple[tuple[str, str, str], ...] = ()
 
     def __init__(
-        self, Ts: float, *, offset: float = 0.0, group: str | None = None, **modifiers: Any
+        self,
+        Ts: float,
+        *,
+        offset: float = 0.0,
+        group: str | None = None,
+        unit: str = "rad",
+        **modifiers: Any,
     ) -> None:
         self.schedule = (float(Ts), float(offset), group)
+        self.unit, self.speed = unit, f"{unit}/s"
         super().__init__(**modifiers)
 
     def build(self) -> None:
@@ -70,7 +78,7 @@ class CurrentLoop(_Loop):
         super().build()
         self.i_ref = RealInput("A", "current reference")
         self.i = RealInput("A", "measured current")
-        self.qd = RealInput("", "measured joint speed")
+        self.qd = RealInput(self.speed, "measured joint speed")
         self.u = RealOutput("V", "motor voltage")
         I_i = self.discrete_state("I_i", "V", "current-loop integrator", start=self.I_start)
         u, rate = current_law(
@@ -99,10 +107,10 @@ class SpeedLoop(_Loop):
 
     def build(self) -> None:
         super().build()
-        self.v_ref = RealInput("", "speed reference")
-        self.qd_ref = RealInput("", "speed reference of the plan")
+        self.v_ref = RealInput(self.speed, "speed reference")
+        self.qd_ref = RealInput(self.speed, "speed reference of the plan")
         self.tau_ff = RealInput(self.effort, "feed-forward torque")
-        self.qd = RealInput("", "measured joint speed")
+        self.qd = RealInput(self.speed, "measured joint speed")
         self.i_ref = RealOutput("A", "current reference", start=self.i_start)
         I_v = self.discrete_state("I_v", self.effort, "velocity-loop integrator")
         i_ref, rate, _ = velocity_law(
@@ -120,10 +128,10 @@ class PositionLoop(_Loop):
 
     def build(self) -> None:
         super().build()
-        self.q_ref = RealInput("", "position reference")
-        self.qd_ref = RealInput("", "speed reference of the plan")
-        self.q = RealInput("", "measured joint position")
-        self.v_ref = RealOutput("", "speed reference")
+        self.q_ref = RealInput(self.unit, "position reference")
+        self.qd_ref = RealInput(self.speed, "speed reference of the plan")
+        self.q = RealInput(self.unit, "measured joint position")
+        self.v_ref = RealOutput(self.speed, "speed reference")
         v_ref = position_law(
             q_ref=self.q_ref.s, qd_ref=self.qd_ref.s, q=self.q.s, I_p=None, gains=self.par
         )
