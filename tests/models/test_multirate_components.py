@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from mbd.models import Component, MultirateError, flatten
+from mbd.models import Component, DeclarationError, MultirateError, flatten
 from mbd.models.connectors import RealInput, RealOutput
 from mbd.models.library.blocks import DiscretePI, FirstOrder
 from mbd.simulation import simulate
@@ -215,3 +215,21 @@ def test_one_period_stays_a_single_rate_controller():
     model = flatten(Skewed((1e-3, 1e-3)))
     assert model.discrete.Ts == 1e-3 and model.discrete.rates == ()
     assert not any(s.name.endswith("_held") for s in model.discrete.states)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"Ts": 1e-3, "offset": 1e-3}, r"offset 0\.001 s must lie in \[0, Ts = 0\.001 s\)"),
+        ({"Ts": 1e-3, "offset": -1e-4}, r"offset -0\.0001 s must lie in"),
+        ({"Ts": float("nan")}, r"sample period must be > 0, got nan"),
+        ({"Ts": 1e-3, "group": "fast loop"}, r"rate group name 'fast loop' must be a C identifier"),
+    ],
+)
+def test_bad_sampling_declarations_are_refused_by_name(kwargs, match):
+    class Bad(Component):
+        def build(self):
+            self.sample(**kwargs)
+
+    with pytest.raises(DeclarationError, match=match):
+        Bad()

@@ -65,8 +65,8 @@ def test_same_update_and_output_functions_bit_for_bit(models):
         z = rng.normal(size=len(b.states)) * 2.0
         u = u0 + rng.normal(size=len(u0))
         p = hand.p0 * (1 + 0.1 * rng.normal(size=len(hand.p0)))
-        assert np.array_equal(np.ravel(a.F(z[perm], u, p)), np.ravel(b.F(z, u, p))[perm])
-        assert np.array_equal(np.ravel(a.G(z[perm], u, p)), np.ravel(b.G(z, u, p)))
+        assert np.array_equal(a.F(z[perm], u, p).full().ravel(), b.F(z, u, p).full().ravel()[perm])
+        assert np.array_equal(a.G(z[perm], u, p).full().ravel(), b.G(z, u, p).full().ravel())
 
 
 @pytest.mark.slow
