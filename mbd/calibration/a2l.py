@@ -12,9 +12,11 @@
 - one ``COMPU_METHOD`` per unit (``RAT_FUNC`` identity: the values are physical), one
   ``RECORD_LAYOUT`` (a float64 value), a ``GROUP`` per kind;
 - ``IF_DATA XCP`` with the ``A2ML`` that declares it: protocol layer, one DAQ event per
-  rate group (the controller's period) and XCP on CAN with the identifiers reserved in
-  the DBC (:data:`~mbd.targets.posix.dbc.XCP_CMD_ID`, ``XCP_RES_ID``, or the DBC's own
-  ``<model>_xcp_cmd``/``<model>_xcp_res`` frames).
+  rate group (:func:`xcp_events`: event ``g`` is the target's rate group ``g``, with its
+  period; a single-rate controller has the one event ``step``) and XCP on CAN with the
+  identifiers reserved in the DBC (:data:`~mbd.targets.posix.dbc.XCP_CMD_ID`,
+  ``XCP_RES_ID``, or the DBC's own ``<model>_xcp_cmd``/``<model>_xcp_res`` frames) and,
+  on a CAN FD bus, its ``CAN_FD`` block (``MAX_DLC`` 64, the data-phase baud rate).
 
 Every address is read from the linked executable (:mod:`mbd.calibration.elf`), never
 computed from an assumed layout.  The target is linked without PIE (``-no-pie``), so a
@@ -52,18 +54,24 @@ from mbd.targets.posix.dbc import (
 __all__ = [
     "A2lEntry",
     "A2lError",
+    "XcpEvent",
     "a2l_entries",
     "a2l_text",
     "characteristic_limits",
     "max_cto",
     "write_a2l",
     "xcp_can_ids",
+    "xcp_events",
 ]
 
 RECORD_LAYOUT = "RL_FLOAT64"
 _TIME_UNITS = ((1e-9, 0), (1e-8, 1), (1e-7, 2), (1e-6, 3), (1e-5, 4), (1e-4, 5), (1e-3, 6))
 _TIME_UNITS += ((1e-2, 7), (1e-1, 8), (1.0, 9))  # XCP EVENT TIME_UNIT codes, 1 ns .. 1 s
 _IDENT = re.compile(r"[^A-Za-z0-9_]")
+#: Nominal (arbitration) and data-phase baud rates the A2L declares for XCP on CAN; the
+#: virtual buses of mbd have no bit timing, so these are the customary values.
+BAUDRATE = 500_000
+CAN_FD_DATA_BAUDRATE = 2_000_000
 
 
 class A2lError(MbdError, ValueError):
@@ -82,6 +90,27 @@ class A2lEntry:
     maximum: float
     description: str
     storage: str  # C expression of the storage, e.g. instance.params.Kp
+
+
+@dataclass(frozen=True)
+class XcpEvent:
+    """One DAQ event channel of the target: rate group ``number`` of the controller."""
+
+    number: int
+    name: str
+    every: int  # base periods
+    period: float  # [s]
+
+
+def xcp_events(system: System) -> list[XcpEvent]:
+    """The target's DAQ events: one per rate group, in the runtime's group order
+    (rate-monotonic, so event 0 is the fastest).  A single-rate controller's one event is
+    called ``step``; a multi-rate controller's events carry their groups' names."""
+    ctrl = controller_of(system)
+    return [
+        XcpEvent(i, g.name if ctrl.multirate else "step", g.every, g.every * ctrl.Ts)
+        for i, g in enumerate(ctrl.groups)
+    ]
 
 
 def xcp_can_ids(system: System, layout: BusLayout) -> tuple[int, int]:
@@ -219,13 +248,28 @@ def a2l_text(system: System, layout: BusLayout, image: ElfImage) -> str:
             "at every start; link it with -no-pie (as `mbd build` does)"
         )
     model = system.name
-    ctrl = controller_of(system)
     entries = a2l_entries(system, layout, image)
     cmd_id, res_id = xcp_can_ids(system, layout)
-    compu = _compu_names(e.unit for e in entries)
-    cycle, unit = _event_cycle(ctrl.Ts)
-    order = "MSB_LAST" if image.little_endian else "MSB_FIRST"
     cto = max_cto(layout)
+    compu = _compu_names(e.unit for e in entries)
+    events = []
+    for e in xcp_events(system):  # names: C identifiers; the short name is at most 8
+        cycle, unit = _event_cycle(e.period)
+        names = f'"{e.name[:100]}" "{e.name[:8]}"'
+        events.append(
+            f"        /begin EVENT {names} {e.number} DAQ 255 {cycle} {unit} 0 /end EVENT"
+        )
+    can_fd = (
+        [
+            "        /begin CAN_FD",
+            f"          MAX_DLC {cto}",
+            f"          CAN_FD_DATA_TRANSFER_BAUDRATE {CAN_FD_DATA_BAUDRATE}",
+            "        /end CAN_FD",
+        ]
+        if layout.fd
+        else []
+    )
+    order = "MSB_LAST" if image.little_endian else "MSB_FIRST"
     out = [
         "ASAP2_VERSION 1 71",
         f'/begin PROJECT {model} "{_text(system.description or model)}"',
@@ -247,17 +291,19 @@ def a2l_text(system: System, layout: BusLayout, image: ElfImage) -> str:
         "ADDRESS_GRANULARITY_BYTE",
         "      /end PROTOCOL_LAYER",
         "      /begin DAQ",
-        "        DYNAMIC 0 1 0 OPTIMISATION_TYPE_DEFAULT ADDRESS_EXTENSION_FREE",
-        "        IDENTIFICATION_FIELD_TYPE_ABSOLUTE GRANULARITY_ODT_ENTRY_SIZE_DAQ_BYTE 8",
+        f"        DYNAMIC 0 {len(events)} 0 OPTIMISATION_TYPE_DEFAULT ADDRESS_EXTENSION_FREE",
+        "        IDENTIFICATION_FIELD_TYPE_ABSOLUTE GRANULARITY_ODT_ENTRY_SIZE_DAQ_BYTE "
+        f"{cto - 1}",  # MAX_ODT_ENTRY_SIZE_DAQ: one DTO without its PID
         "        NO_OVERLOAD_INDICATION",
         "        TIMESTAMP_SUPPORTED 1 SIZE_DWORD UNIT_1US",
-        f'        /begin EVENT "step" "step" 0 DAQ 255 {cycle} {unit} 0 /end EVENT',
+        *events,
         "      /end DAQ",
         "      /begin XCP_ON_CAN",
         "        0x0100",
         f"        CAN_ID_MASTER 0x{cmd_id:X}",
         f"        CAN_ID_SLAVE 0x{res_id:X}",
-        "        BAUDRATE 500000",
+        f"        BAUDRATE {BAUDRATE}",
+        *can_fd,
         "      /end XCP_ON_CAN",
         "    /end IF_DATA",
     ]

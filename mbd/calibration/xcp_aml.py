@@ -4,7 +4,8 @@ An A2L's ``IF_DATA`` is read through the A2ML grammar in the same file, so a par
 check it.  This one declares the part of the ASAM MCD-1 XCP description an mbd target
 uses: the protocol layer (version, timeouts T1..T7, MAX_CTO, MAX_DTO, byte order, address
 granularity, optional commands), dynamic DAQ with timestamps and events, and the XCP on
-CAN transport layer (CAN identifiers of master and slave, baud rate), with the keywords
+CAN transport layer (CAN identifiers of master and slave, baud rate, and the ``CAN_FD``
+block of XCP on CAN FD: maximum DLC, data-phase baud rate, bit timing), with the keywords
 and field order of the XCP standard (part 2, protocol layer; XCP on CAN) for this subset.
 """
 
@@ -124,6 +125,25 @@ XCP_A2ML = """\
           "CAN_ID_SLAVE" ulong;
           "BAUDRATE" ulong;
           "MAX_DLC_REQUIRED" ;
+          block "CAN_FD" struct {
+            taggedstruct {
+              "MAX_DLC" uint;
+              "CAN_FD_DATA_TRANSFER_BAUDRATE" ulong;
+              "SAMPLE_POINT" uchar;
+              "BTL_CYCLES" uchar;
+              "SJW" uchar;
+              "SYNC_EDGE" enum {
+                "SINGLE" = 1,
+                "DUAL" = 2
+              };
+              "MAX_DLC_REQUIRED" ;
+              "SECONDARY_SAMPLE_POINT" uchar;
+              "TRANSCEIVER_DELAY_COMPENSATION" enum {
+                "OFF" = 0,
+                "ON" = 1
+              };
+            };
+          };
         };
       };
       block "IF_DATA" taggedunion if_data {

@@ -155,7 +155,7 @@ RT_MAX_GROUPS = 8
 def _xcp_context(system: System, layout: BusLayout) -> dict[str, Any]:
     """What the glue tells the XCP slave: its CAN identifiers, the tunable parameters
     (index of ``<model>_set_param``, A2L limits) and the number of states."""
-    from mbd.calibration.a2l import characteristic_limits, xcp_can_ids
+    from mbd.calibration.a2l import characteristic_limits, max_cto, xcp_can_ids, xcp_events
 
     cmd_id, res_id = xcp_can_ids(system, layout)
     tunable = [p for p in system.parameters if p.tunable]
@@ -168,6 +168,8 @@ def _xcp_context(system: System, layout: BusLayout) -> dict[str, Any]:
         "res_id_hex": f"0x{res_id:x}",
         "params": params,
         "n_states": len(controller_of(system).states),
+        "events": [{"name": e.name, "every": e.every} for e in xcp_events(system)],
+        "can_fd": max_cto(layout) > 8,  # as the A2L's PROTOCOL_LAYER and XCP_ON_CAN say
     }
 
 

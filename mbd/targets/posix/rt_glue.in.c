@@ -183,15 +183,19 @@ static const rt_xcp_region_t xcp_regions[] = {
 {% endfor %}{% for i in range(xcp.n_states) %}    { (const unsigned char *)&instance.z[{{ i }}], sizeof(double), -1, 0.0, 0.0 },
 {% endfor %}};
 
-static const rt_xcp_event_t xcp_events[] = { { "step", {{ model | upper }}_TS } };
+/* event g is rate group g (rt_model_t.groups): its name and period */
+static const rt_xcp_event_t xcp_events[] = {
+{% for e in xcp.events %}    { {{ e.name | c_string }}, {{ e.every }} * {{ model | upper }}_TS },
+{% endfor %}};
 
 static const rt_xcp_desc_t xcp = {
     .cmd_id = {{ xcp.cmd_id_hex }}u,
     .res_id = {{ xcp.res_id_hex }}u,
+    .can_fd = {{ 1 if xcp.can_fd else 0 }},
     .id = {{ model | c_string }},
     .n_regions = (int)(sizeof xcp_regions / sizeof *xcp_regions),
     .regions = xcp_regions,
-    .n_events = 1,
+    .n_events = (int)(sizeof xcp_events / sizeof *xcp_events),
     .events = xcp_events,
     .set_param = xcp_set_param,
 };

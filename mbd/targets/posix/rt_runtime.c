@@ -437,6 +437,17 @@ static void control_step(long long release)
     S.steps++;
 }
 
+/* DAQ after the outputs are on the bus: XCP event g is rate group g, so each DAQ list
+ * samples at its group's rate; the groups of one tick share one timestamp. */
+static void daq_events(void)
+{
+    int g;
+    long long t = now_ns();
+    for (g = 0; g < S.m->n_groups; g++)
+        if (S.ran[g])
+            rt_xcp_event(&S.xcp, (unsigned)g, t);
+}
+
 /* No step this cycle: no group ran. */
 static void no_step(void) { memset(S.ran, 0, sizeof S.ran); }
 
@@ -530,7 +541,7 @@ static void run_periodic(void)
             no_step();
         send_outputs();
         if (!S.tripped)
-            rt_xcp_event(&S.xcp, 0, now_ns()); /* DAQ after the outputs are on the bus */
+            daq_events();
         log_cycle(got);
         S.cycle++;
         end = now_ns();
@@ -573,7 +584,7 @@ static void run_lockstep(void)
             long long begin = now_ns();
             control_step(begin);
             send_outputs();
-            rt_xcp_event(&S.xcp, 0, now_ns());
+            daq_events();
             log_cycle(S.m->n_rx);
             S.cycle++;
             memset(S.seen, 0, sizeof S.seen);

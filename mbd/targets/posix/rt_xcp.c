@@ -98,8 +98,8 @@ void rt_xcp_init(rt_xcp_t *x, const rt_xcp_desc_t *desc, int can_fd, rt_xcp_send
     x->desc = desc;
     x->send = send;
     x->ctx = ctx;
-    x->can_fd = can_fd;
-    x->max_cto = x->max_dto = can_fd ? RT_XCP_MAX_CTO_FD : RT_XCP_MAX_CTO_CLASSIC;
+    x->can_fd = can_fd && desc != NULL && desc->can_fd;
+    x->max_cto = x->max_dto = x->can_fd ? RT_XCP_MAX_CTO_FD : RT_XCP_MAX_CTO_CLASSIC;
     x->pending_region = -1;
 }
 

@@ -47,6 +47,7 @@ typedef struct {
 /* What the per-model glue tells the slave. */
 typedef struct {
     uint32_t cmd_id, res_id;   /* CAN identifiers: from the master, from the slave */
+    int can_fd;                /* the A2L's XCP on CAN FD (the DBC's frames are CAN FD) */
     const char *id;            /* GET_ID: the A2L's name without extension (the model) */
     int n_regions;
     const rt_xcp_region_t *regions;
@@ -116,7 +117,9 @@ typedef struct {
     rt_xcp_counters_t counters;
 } rt_xcp_t;
 
-/* Start the slave disconnected.  can_fd: the bus carries CAN FD (MAX_CTO/MAX_DTO 64). */
+/* Start the slave disconnected.  can_fd: the bus carries CAN FD; the slave speaks XCP on
+ * CAN FD (MAX_CTO/MAX_DTO 64) when the bus does and the A2L says so (desc->can_fd), else
+ * classic XCP on CAN (8), as the A2L's PROTOCOL_LAYER declares. */
 void rt_xcp_init(rt_xcp_t *x, const rt_xcp_desc_t *desc, int can_fd, rt_xcp_send_fn send,
                  void *ctx);
 /* 1 for a frame from the master (give it to rt_xcp_command), 2 for one of the slave's own

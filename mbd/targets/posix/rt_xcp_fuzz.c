@@ -87,11 +87,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (size < 1 || m->n_inputs > MAX_IO || m->n_outputs > MAX_IO || d == NULL)
         return 0;
     fd = data[0] & 1;
-    max_packet = fd ? RT_XCP_MAX_CTO_FD : RT_XCP_MAX_CTO_CLASSIC;
     for (i = 0; i < m->n_inputs; i++)
         u[i] = m->input_start[i];
     m->init();
     rt_xcp_init(&xcp, d, fd, check_packet, NULL);
+    max_packet = xcp.max_cto; /* classic unless the bus and the A2L are CAN FD */
     while (at + 2 <= size) {
         size_t len = data[at], n;
         const uint8_t mode = data[at + 1];
