@@ -7,8 +7,16 @@ on a python-can bus the caller opened (``mbd xcp`` opens it with :mod:`mbd.hil.b
 inside the private network namespace on udp_multicast) and reads, writes and measures
 by name: ``SHORT_UPLOAD``,
 ``SET_MTA`` + ``DOWNLOAD`` (the target refuses values outside the A2L limits with
-``ERR_OUT_OF_RANGE``) and one dynamic DAQ list on the target's step event, with the
-target's timestamps.
+``ERR_OUT_OF_RANGE``) and dynamic DAQ lists, one per event (rate group) measured, with
+the target's timestamps.
+
+A float64 MEASUREMENT needs one DTO of at least 9 bytes (the PID and the value; ODT 0
+also carries the 4-byte timestamp): classic CAN (MAX_DTO 8) cannot carry one, and the
+slave refuses its ODT entry (``WRITE_DAQ`` of 8 bytes: ``ERR_OUT_OF_RANGE``, the entry
+exceeds ``MAX_ODT_ENTRY_SIZE_DAQ`` = 7 of ``GET_DAQ_RESOLUTION_INFO``).  Splitting the
+value over two ODTs is not offered: a master would have to reassemble it, and a DAQ
+list's ODTs are only consistent together where the event promises it.  The master says
+so before any DAQ traffic.
 
 Reference: ASAM MCD-1 XCP 1.x (protocol layer, XCP on CAN); pyxcp's ``Master`` and
 ``DaqOnlinePolicy``.
@@ -28,7 +36,7 @@ from pathlib import Path
 
 from mbd.errors import MbdError
 
-__all__ = ["A2lDescription", "A2lItem", "XcpError", "XcpSession", "read_a2l"]
+__all__ = ["A2lDescription", "A2lEvent", "A2lItem", "XcpError", "XcpSession", "read_a2l"]
 
 _MAX_A2L_BYTES = 64 << 20  # an mbd A2L is a few kB per hundred variables
 _CONNECT_ATTEMPTS = 3
@@ -36,6 +44,8 @@ _MAX_DAQ_VALUES = 50_000_000  # samples x signals kept in memory by one `daq` (4
 _MIN_FLUSH_INTERVAL = 1.0  # [s] between two writes of what a `daq` measured so far
 _BLOCK = re.compile(r"/begin (CHARACTERISTIC|MEASUREMENT) (\S+) \"[^\"]*\"(.*?)/end \1", re.DOTALL)
 _COMPU = re.compile(r'/begin COMPU_METHOD (\S+) "[^"]*"\s+RAT_FUNC "[^"]*" "([^"]*)"')
+_EVENT = re.compile(r'/begin EVENT "([^"]*)" "[^"]*" (\d+) DAQ \d+ (\d+) (\d+)')
+_DAQ_HEADER = 1 + 4  # PID and the DWORD timestamp of a DAQ list's first ODT
 
 
 class XcpError(MbdError):
@@ -56,6 +66,15 @@ class A2lItem:
 
 
 @dataclass(frozen=True)
+class A2lEvent:
+    """One DAQ event channel of the A2L (a rate group of the target)."""
+
+    number: int
+    name: str
+    period: float  # [s]; 0 when not periodic
+
+
+@dataclass(frozen=True)
 class A2lDescription:
     """What a master needs of an mbd A2L."""
 
@@ -65,7 +84,17 @@ class A2lDescription:
     can_id_master: int
     can_id_slave: int
     max_cto: int
-    period: float  # of the DAQ event "step" [s]; 0 when the A2L gives none
+    period: float  # of event 0, the fastest rate group [s]; 0 when the A2L gives none
+    events: tuple[A2lEvent, ...] = ()
+
+    def event(self, name: str | None = None) -> A2lEvent:
+        """The event called ``name`` (None: event 0, the fastest rate group); raises
+        :class:`XcpError` naming the choices."""
+        for e in self.events:
+            if name is None or e.name == name:
+                return e
+        choices = ", ".join(e.name for e in self.events) or "none"
+        raise XcpError(f"'{self.path.name}' has no DAQ event '{name}'; it has {choices}")
 
     def item(self, name: str, *, writable: bool = False) -> A2lItem:
         """The item called ``name``; raises :class:`XcpError` naming the choices."""
@@ -108,8 +137,10 @@ def read_a2l(path: str | Path) -> A2lDescription:
             f"'{path}' is not an A2L of an mbd target (no MODULE, PROTOCOL_LAYER or "
             "XCP_ON_CAN identifiers); rebuild the target with `mbd build`"
         )
-    event = re.search(r'/begin EVENT "step" "step" 0 DAQ \d+ (\d+) (\d+)', text)
-    period = int(event.group(1)) * 10.0 ** (int(event.group(2)) - 9) if event else 0.0
+    events = tuple(
+        A2lEvent(int(number), name, int(cycle) * 10.0 ** (int(unit) - 9))
+        for name, number, cycle, unit in _EVENT.findall(text)
+    )
     units = dict(_COMPU.findall(text))
     items: dict[str, A2lItem] = {}
     for kind, name, body in _BLOCK.findall(text):
@@ -133,7 +164,8 @@ def read_a2l(path: str | Path) -> A2lDescription:
         int(master.group(1), 16),
         int(slave.group(1), 16),
         int(layer.group(1).split()[8], 0),
-        period,
+        events[0].period if events else 0.0,
+        events,
     )
 
 
@@ -247,42 +279,90 @@ class XcpSession:
                 ) from None
             raise
 
+    def start_daq(self, lists: list[tuple[A2lEvent, list[str]]]) -> list[list[A2lItem]]:
+        """Configure one dynamic DAQ list per ``(event, names)`` and start them all
+        (``START_STOP_SYNCH``); the samples come in on pyxcp's listener thread
+        (:meth:`columns`).  Returns the items of each list."""
+        from pyxcp.daq_stim import DaqList
+
+        measured = [[self.a2l.item(n) for n in names] for _, names in lists]
+        if self.a2l.max_cto < _DAQ_HEADER + 8:
+            raise XcpError(
+                f"DAQ of {', '.join(i.name for items in measured for i in items)}: a float64 "
+                f"MEASUREMENT does not fit one DTO of {self.a2l.max_cto} bytes (classic CAN: "
+                "the PID, the timestamp and 8 bytes need 13), and target "
+                f"'{self.a2l.module}' refuses the ODT entry (ERR_OUT_OF_RANGE); measure on "
+                "a CAN FD bus"
+            )
+        self._lists = measured
+        self._policy.daq_lists = [
+            DaqList(
+                name=event.name,
+                event_num=event.number,
+                stim=False,
+                enable_timestamps=True,
+                measurements=[(i.name, i.address, 0, "F64") for i in items],
+            )
+            for (event, _), items in zip(lists, measured)
+        ]
+        self._policy.is_predefined = [False] * len(lists)
+        self._policy.reset(len(lists))
+        self._call("DAQ setup", self._policy.setup)
+        self._call("START_STOP_SYNCH", self._policy.start)
+        return measured
+
+    def stop_daq(self, period: float) -> None:
+        """Stop every DAQ list; wait (at most 0.5 s) for the DTOs still on their way."""
+        self._call("START_STOP_SYNCH", self._policy.stop)
+        time.sleep(min(0.5, 50 * period))
+
+    def columns(self, index: int = 0, start: int = 0) -> dict[str, list[float]]:
+        """Samples ``start`` .. of DAQ list ``index`` so far: ``{"time": the target's
+        DAQ timestamps [s] from the list's first sample on, name: values}``."""
+        rows = self._policy.rows[index][start:]  # the listener appends while this copies
+        return self._as_columns(rows, self._lists[index])
+
+    @staticmethod
+    def _as_columns(rows, items: list[A2lItem]) -> dict[str, list[float]]:
+        out: dict[str, list[float]] = {"time": [1e-9 * t for t, _ in rows]}
+        for k, item in enumerate(items):
+            out[item.name] = [values[k] for _, values in rows]
+        return out
+
+    def take(self, index: int = 0) -> dict[str, list[float]]:
+        """The samples of DAQ list ``index`` that came since the last :meth:`take`, as
+        :meth:`columns`; they are no longer kept (a long measurement stays bounded)."""
+        rows = self._policy.rows[index]
+        n = len(rows)  # the listener appends after these n; each list step is atomic
+        taken = rows[:n]
+        del rows[:n]
+        return self._as_columns(taken, self._lists[index])
+
     def daq(
         self,
         names: list[str],
         duration: float,
         period: float,
         *,
+        event: A2lEvent | None = None,
         flush: Callable[[dict[str, list[float]]], None] | None = None,
     ) -> dict[str, list[float]]:
-        """Measure ``names`` on the step event for ``duration`` seconds: ``{"time": target
-        timestamps [s], name: values}``.  ``period`` (the step's) bounds the memory.
+        """Measure ``names`` on ``event`` (default: event 0, the fastest rate group) for
+        ``duration`` seconds: ``{"time": target timestamps [s], name: values}``.
+        ``period`` (the event's) bounds the memory.
 
         ``flush`` is given what was measured so far while measuring (at least a second
         apart, and at most 5 % of the wall time), and once more at the end, also when
         the measurement is interrupted (Ctrl-C): a recording never loses more than the
         last interval."""
-        from pyxcp.daq_stim import DaqList
-
-        items = [self.a2l.item(n) for n in names]
-        expected = (duration / period + 1) * (len(items) + 1)
+        event = event or self.a2l.event()
+        expected = (duration / period + 1) * (len(names) + 1)
         if expected > _MAX_DAQ_VALUES:
             raise XcpError(
-                f"daq of {len(items)} signals for {duration:g} s at {1 / period:g} Hz keeps "
+                f"daq of {len(names)} signals for {duration:g} s at {1 / period:g} Hz keeps "
                 f"{expected:.3g} values, more than {_MAX_DAQ_VALUES}; measure fewer or shorter"
             )
-        daq = DaqList(
-            name="step",
-            event_num=0,
-            stim=False,
-            enable_timestamps=True,
-            measurements=[(i.name, i.address, 0, "F64") for i in items],
-        )
-        self._policy.daq_lists = [daq]
-        self._policy.is_predefined = [False]
-        self._policy.rows = []
-        self._call("DAQ setup", self._policy.setup)
-        self._call("START_STOP_SYNCH", self._policy.start)
+        self.start_daq([(event, names)])
         deadline = time.monotonic() + duration
         interval = _MIN_FLUSH_INTERVAL
         try:
@@ -290,43 +370,40 @@ class XcpSession:
                 time.sleep(min(left, interval))
                 if flush is not None and time.monotonic() < deadline:
                     t0 = time.monotonic()
-                    flush(self._columns(items))
+                    flush(self.columns())
                     interval = max(_MIN_FLUSH_INTERVAL, 20 * (time.monotonic() - t0))
         finally:
             try:
-                self._call("START_STOP_SYNCH", self._policy.stop)
-                time.sleep(min(0.5, 50 * period))  # the DTOs still on their way
+                self.stop_daq(period)
             finally:
                 if flush is not None:
-                    flush(self._columns(items))
-        return self._columns(items)
-
-    def _columns(self, items: list[A2lItem]) -> dict[str, list[float]]:
-        rows = list(self._policy.rows)  # the listener thread appends while this copies
-        out: dict[str, list[float]] = {"time": [1e-9 * t for t, _ in rows]}
-        for k, item in enumerate(items):
-            out[item.name] = [values[k] for _, values in rows]
-        return out
+                    flush(self.columns())
+        return self.columns()
 
 
 def _daq_collector_class():
     from pyxcp.daq_stim import DaqOnlinePolicy
 
     class Collector(DaqOnlinePolicy):
-        """Keeps every sample of the one DAQ list: (target timestamp [ns], values)."""
+        """Keeps every sample of each DAQ list: (target timestamp [ns], values)."""
 
         def __init__(self):
             # a logger of its own: pyxcp then does not parse a command line for its
             # application config, whose one DAQ setting (PID_OFF on CAN) mbd leaves off
             super().__init__([], logger=logging.getLogger("pyxcp.daq_stim"))
             self.pid_off = False
-            self.rows: list[tuple[int, list[float]]] = []
+            self.reset(0)
+
+        def reset(self, n_lists: int) -> None:
+            self.rows: list[list[tuple[int, list[float]]]] = [[] for _ in range(n_lists)]
 
         def initialize(self):
-            self.rows = []
+            pass
 
         def on_daq_list(self, daq_list, timestamp0, timestamp1, payload):
-            self.rows.append((timestamp1, list(payload)))
+            # timestamp1: the target's DAQ timestamp [ns], counted by pyxcp from the list's
+            # first sample, its DWORD's wraps (every 71.6 minutes) undone
+            self.rows[daq_list].append((timestamp1, list(payload)))
 
         def finalize(self):
             pass

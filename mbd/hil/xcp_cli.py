@@ -7,10 +7,11 @@ running mbd target.  ``MODEL`` is the target's A2L file, or its build directory
 - ``info``: the target's GET_ID and every CHARACTERISTIC with its value and limits;
 - ``upload NAME``: one value;
 - ``download NAME=VALUE``: set a CHARACTERISTIC (refused outside its A2L limits);
-- ``daq SIGNALS --duration S --out F.mf4``: synchronous DAQ of the comma-separated
-  signals on the target's step event, written as MF4 (asammdf) with the target's
-  timestamps and the A2L's units; the file is rewritten while measuring (at least a
-  second apart), so a Ctrl-C or a kill keeps what was measured up to the last write.
+- ``daq SIGNALS --duration S --out F.mf4 [--event EVENT]``: synchronous DAQ of the
+  comma-separated signals on one event of the target (a rate group; default event 0, the
+  fastest), written as MF4 (asammdf) with the target's timestamps and the A2L's units;
+  the file is rewritten while measuring (at least a second apart), so a Ctrl-C or a kill
+  keeps what was measured up to the last write.
 
 On udp_multicast the command must run inside the target's private network namespace
 (as `mbd hil` sets one up); it refuses to send on the host's network.
@@ -40,7 +41,7 @@ def _write_mf4(path: Path, data: dict[str, list[float]], units: dict[str, str]) 
         if n != "time"
     ]
     if len(t):
-        mdf.append(signals, comment="mbd xcp daq: target timestamps, step event")
+        mdf.append(signals, comment="mbd xcp daq: the target's DAQ timestamps")
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.mf4")
     try:
         os.replace(mdf.save(tmp, overwrite=True), path)
@@ -74,9 +75,11 @@ def _request(args: argparse.Namespace, a2l) -> dict:
             raise XcpError("daq: give the signals as NAME[,NAME...]")
         if not (0 < args.duration <= 86400):
             raise XcpError(f"daq --duration {args.duration:g}: give 0 < S <= 86400 seconds")
-        if a2l.period <= 0:
-            raise XcpError(f"'{a2l.path.name}' gives no period for its step event")
-        return {"names": names, "out": output_file(args.out, "--out", suffixes=(".mf4",))}
+        event = a2l.event(args.event)
+        if event.period <= 0:
+            raise XcpError(f"'{a2l.path.name}' gives no period for its event '{event.name}'")
+        out = output_file(args.out, "--out", suffixes=(".mf4",))
+        return {"names": names, "event": event, "out": out}
     return {}
 
 
@@ -113,7 +116,8 @@ def _cmd_xcp(args: argparse.Namespace) -> int:
                 data = x.daq(
                     req["names"],
                     args.duration,
-                    a2l.period,
+                    req["event"].period,
+                    event=req["event"],
                     flush=lambda so_far: _write_mf4(req["out"], so_far, units),
                 )
                 print(
@@ -148,4 +152,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     daq.add_argument("signals", metavar="SIGNALS", help="comma-separated names")
     daq.add_argument("--duration", type=float, required=True, help="seconds")
     daq.add_argument("--out", type=Path, required=True, help="the MF4 file to write")
+    daq.add_argument(
+        "--event", help="the A2L's DAQ event (a rate group; default: event 0, the fastest)"
+    )
     p.set_defaults(func=_cmd_xcp)
