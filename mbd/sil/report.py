@@ -1,4 +1,7 @@
-"""SIL reports: JSON and JUnit XML for CI, PNG plots and an HTML index for people.
+"""SIL reports: JSON and JUnit XML for CI, PNG plots and an HTML index for people, and
+both runs as data: ``mil.csv`` and ``sil.csv`` (:meth:`~mbd.simulation.SimulationResult.
+to_csv`) and ``results.mf4`` (ASAM MDF 4, channel groups ``MIL`` and ``SIL`` with every
+signal and its unit, :func:`mbd.mdf_export.write_results_mf4`).
 
 Each report has the signal verdicts, the parameter checks and the counts of the
 controller's guard (:mod:`mbd.guard`) in the model and in the code, one JUnit test case
@@ -15,6 +18,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from mbd.codegen import toolchain
+from mbd.mdf_export import write_results_mf4
 
 if TYPE_CHECKING:
     from mbd.sil.runner import SilResult
@@ -90,12 +94,20 @@ def _junit(result: SilResult) -> str:
 
 
 def write_report(result: SilResult, outdir: str | Path, *, plots: bool = True) -> Path:
-    """Write summary.json, junit.xml, plots and index.html into ``outdir``; return the index."""
+    """Write summary.json, junit.xml, the runs (mil.csv, sil.csv, results.mf4), plots and
+    index.html into ``outdir``; return the index."""
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     summary = result.summary()
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     (out / "junit.xml").write_text(_junit(result))
+    result.mil.to_csv(out / "mil.csv")
+    result.sil.to_csv(out / "sil.csv")
+    write_results_mf4(
+        {"MIL": result.mil, "SIL": result.sil},
+        out / "results.mf4",
+        comment=f"mbd SIL of model '{result.model}': the model (MIL) and its generated code (SIL)",
+    )
     figures = []
     if plots:
         # Failing signals first, then the rest, at most 12 figures.
