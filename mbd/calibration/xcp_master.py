@@ -285,7 +285,7 @@ class XcpSession:
         (:meth:`columns`).  Returns the items of each list."""
         from pyxcp.daq_stim import DaqList
 
-        measured = [[self.a2l.item(n) for n in names] for _, names in lists]
+        measured = [[self.a2l.item(n) for n in dict.fromkeys(names)] for _, names in lists]
         if self.a2l.max_cto < _DAQ_HEADER + 8:
             raise XcpError(
                 f"DAQ of {', '.join(i.name for items in measured for i in items)}: a float64 "
@@ -308,6 +308,11 @@ class XcpSession:
         self._policy.is_predefined = [False] * len(lists)
         self._policy.reset(len(lists))
         self._call("DAQ setup", self._policy.setup)
+        # pyxcp packs the entries into ODTs by address and size: a sample's values come in
+        # that order (the list's headers), not in the order asked
+        self._positions = [
+            {name: k for k, (name, _) in enumerate(d.headers)} for d in self._policy.daq_lists
+        ]
         self._call("START_STOP_SYNCH", self._policy.start)
         return measured
 
@@ -320,12 +325,13 @@ class XcpSession:
         """Samples ``start`` .. of DAQ list ``index`` so far: ``{"time": the target's
         DAQ timestamps [s] from the list's first sample on, name: values}``."""
         rows = self._policy.rows[index][start:]  # the listener appends while this copies
-        return self._as_columns(rows, self._lists[index])
+        return self._as_columns(rows, self._lists[index], self._positions[index])
 
     @staticmethod
-    def _as_columns(rows, items: list[A2lItem]) -> dict[str, list[float]]:
+    def _as_columns(rows, items: list[A2lItem], positions: dict[str, int]):
         out: dict[str, list[float]] = {"time": [1e-9 * t for t, _ in rows]}
-        for k, item in enumerate(items):
+        for item in items:
+            k = positions[item.name]
             out[item.name] = [values[k] for _, values in rows]
         return out
 
@@ -336,7 +342,7 @@ class XcpSession:
         n = len(rows)  # the listener appends after these n; each list step is atomic
         taken = rows[:n]
         del rows[:n]
-        return self._as_columns(taken, self._lists[index])
+        return self._as_columns(taken, self._lists[index], self._positions[index])
 
     def daq(
         self,

@@ -218,6 +218,8 @@ def _print_text(summary: dict) -> None:
             print(f"  event t={ev['t']} s: {ev['text']}")
     for tu in summary["tuning"]:
         print(f"  tuning: {tu}")
+    for event, n in summary.get("measured", {}).items():
+        print(f"  measured over XCP: {n} DAQ samples on event {event} (xcp_{event}.csv, mf4)")
     prm = summary["parameters"]
     bad = [c for c in prm["checks"] if not c["passed"]]
     print(
@@ -262,6 +264,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     from mbd.hil.report import sil_reference, write_report
     from mbd.hil.session import HilConfig, run_session
     from mbd.hil.tuning import parse_tune
+    from mbd.hil.xcp_measure import parse_measure
     from mbd.user_paths import output_dir
 
     # Ctrl-C (SIGINT) stops the session, even when a shell started us with SIGINT ignored
@@ -275,6 +278,10 @@ def _cmd_hil(args: argparse.Namespace) -> int:
         tuning = [parse_tune(t) for t in args.tune or []]
     with from_option("--format"):
         formats = parse_formats(args.format)
+    with from_option("--measure"):
+        measure = [parse_measure(m) for m in args.measure or []]
+    if measure and "mf4" not in formats:
+        formats = parse_formats(",".join((*formats, "mf4")))  # the DAQ's channels go there
     _check_paths(args)
     if bus.kind == "udp_multicast" and not in_private_netns():
         return _in_netns(args)
@@ -314,6 +321,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
         pacing=args.pacing,
         tuning=tuning,
         calibration=args.calibration,
+        measure=measure,
         seed=args.seed,
         plant=args.plant,
         fmu=Path(args.fmu) if args.fmu else None,
@@ -402,6 +410,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="frames",
         help="how --tune reaches the target: mbd's calibration frames (default) or XCP "
         "(pyxcp: DOWNLOAD at the A2L's address, read back with SHORT_UPLOAD)",
+    )
+    p.add_argument(
+        "--measure",
+        action="append",
+        metavar="SIGNALS[@EVENT]",
+        help="measure the comma-separated A2L MEASUREMENTs by XCP DAQ (pyxcp) on the "
+        "target's EVENT (a rate group; default the fastest) into the recording: "
+        "xcp_EVENT.csv and a channel group of recording.mf4 (implies --format mf4); "
+        "repeatable",
     )
     p.add_argument(
         "--plant",

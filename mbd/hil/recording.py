@@ -9,6 +9,11 @@ Files in the recording directory:
   signals and the plant's signals (:mod:`mbd.hil.recording_formats`);
 - ``signals.csv``: the plant simulator's decoded signals, one row per plant step (time,
   plant states and outputs, the commands it applied, the external inputs);
+- ``xcp_<event>.csv`` (with ``mbd hil --measure``): the MEASUREMENTs sampled by XCP DAQ
+  on one event (rate group) of the target, one row per sample: ``target_time`` (the
+  DAQ timestamp, seconds on the target's clock since it started) and the values; with
+  ``mf4`` they are also the channel group ``xcp_<event>`` of ``recording.mf4``
+  (channels ``xcp_<event>.<name>`` with the A2L's units, on the DAQ timestamps);
 - ``session.json``: metadata (versions, model hash, parameters, bus, options), written at
   the start and completed with the outcome at the end;
 - ``target_log.csv``, ``target_stats.json``, ``target_stderr.txt``: the target's own
@@ -25,7 +30,7 @@ import csv
 import json
 import platform
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +71,7 @@ class Recorder:
         formats: Sequence[str] = ("asc",),
         database=None,
         units: dict[str, str] | None = None,
+        daq: Mapping[str, Mapping[str, str]] | None = None,
     ) -> None:
         import can
 
@@ -82,11 +88,19 @@ class Recorder:
         self._csv = csv.writer(self._csv_file)
         self._csv.writerow(["time", *signal_names])
         self.formats = tuple(formats)
+        # XCP DAQ: per event, its measured names and their units (the A2L's)
+        self.daq = {event: dict(names) for event, names in (daq or {}).items()}
+        self._daq_files = {e: (self.dir / f"xcp_{e}.csv").open("w", newline="") for e in self.daq}
+        self._daq_csv = {e: csv.writer(f) for e, f in self._daq_files.items()}
+        for event, names in self.daq.items():
+            self._daq_csv[event].writerow(["target_time", *names])
         self._logs: list = []  # BLF and MF4 beside the ASC log
         if "blf" in self.formats:
             self._logs.append(BlfLog(self.dir / "frames.blf"))
         if "mf4" in self.formats:
-            self.mf4 = Mf4Log(self.dir / "recording.mf4", database, signal_names, units or {})
+            self.mf4 = Mf4Log(
+                self.dir / "recording.mf4", database, signal_names, units or {}, daq=self.daq
+            )
             self._logs.append(self.mf4)
         self.flush_interval = flush_interval
         self._last_flush = time.monotonic()
@@ -122,6 +136,15 @@ class Recorder:
         self.rows += 1
         self._maybe_flush()
 
+    def daq_rows(self, event: str, times: Sequence[float], columns: Sequence[Sequence[float]]):
+        """Log DAQ samples of ``event``: their target times [s] and one column per name."""
+        writer = self._daq_csv[event]
+        for k, t in enumerate(times):
+            writer.writerow([repr(t), *(repr(c[k]) for c in columns)])
+        if "mf4" in self.formats and len(times):
+            self.mf4.daq_rows(event, times, columns)
+        self._maybe_flush()
+
     def _maybe_flush(self) -> None:
         now = time.monotonic()
         if now - self._last_flush >= self.flush_interval:
@@ -131,6 +154,8 @@ class Recorder:
     def flush(self) -> None:
         self._asc.file.flush()
         self._csv_file.flush()
+        for f in self._daq_files.values():
+            f.flush()
         for log in self._logs:
             log.flush()
 
@@ -144,6 +169,8 @@ class Recorder:
         """Flush and close both logs, complete the metadata with ``outcome``."""
         self._asc.stop()
         self._csv_file.close()
+        for f in self._daq_files.values():
+            f.close()
         for log in self._logs:
             log.close()
         if "mf4" in self.formats and self.mf4.error:

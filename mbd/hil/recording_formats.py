@@ -9,13 +9,15 @@
   ``CAN_DataFrame.ID``, ``.IDE``, ``.DLC``, ``.DataLength``, ``.DataBytes``, ``.Dir``,
   ``.EDL``, ``.BRS``, ``.ESI``), one channel group per DBC message with its signals
   decoded (``<message>.<signal>``, the DBC's units), on wall time since the recording
-  started; and the group ``plant`` with the plant simulator's signals and their units on
-  simulated time.  MDF files are written whole, so a flush writes a new file beside the
-  old and renames it over it (atomic: a kill leaves the previous complete file).  A
-  rewrite costs the whole file, so rewrites are spaced by at least ``min_interval`` and a
-  quarter of the time recorded so far (total work linear in the file's size); a kill loses
-  at most that much.  Conversion and writing run on a thread of their own, off the plant
-  loop.
+  started; the group ``plant`` with the plant simulator's signals and their units on
+  simulated time; and with XCP DAQ (``mbd hil --measure``) a group ``xcp_<event>`` per
+  DAQ event, its MEASUREMENTs as ``xcp_<event>.<name>`` with the A2L's units on the DAQ
+  timestamps (the target's clock).  MDF files are written whole, so a flush writes a new
+  file beside the old and renames it over it (atomic: a kill leaves the previous complete
+  file).  A rewrite costs the whole file, so rewrites are spaced by at least
+  ``min_interval`` and a quarter of the time recorded so far (total work linear in the
+  file's size); a kill loses at most that much.  Conversion and writing run on a thread
+  of their own, off the plant loop.
 
 Reference: ASAM MDF 4.1 (bus logging: ASAM MDF 4 Associated Standard "Bus Logging").
 
@@ -109,6 +111,8 @@ class Mf4Log:
         The plant's recorded signals (in row order) and their units.
     min_interval:
         Shortest wall time between two rewrites of the file [s].
+    daq:
+        XCP DAQ recorded beside: per event, the measured names and their units.
     """
 
     def __init__(
@@ -119,6 +123,7 @@ class Mf4Log:
         units: Mapping[str, str],
         *,
         min_interval: float = 1.0,
+        daq: Mapping[str, Mapping[str, str]] | None = None,
     ) -> None:
         from asammdf import MDF, Signal
         from asammdf.blocks import v4_constants as v4c
@@ -174,6 +179,19 @@ class Mf4Log:
             common_timebase=True,
         )
         self._plant_group = len(self._mdf.groups) - 1
+        self._daq_groups: dict[str, int] = {}
+        for event, names in (daq or {}).items():
+            self._mdf.append(
+                [
+                    Signal(name=f"xcp_{event}.{n}", samples=empty, timestamps=empty, unit=unit)
+                    for n, unit in names.items()
+                ],
+                acq_name=f"xcp_{event}",
+                comment=f"XCP DAQ on event '{event}'; time is the target's DAQ timestamp [s]",
+                common_timebase=True,
+            )  # fmt: skip
+            self._daq_groups[event] = len(self._mdf.groups) - 1
+        self._daq: list[tuple[int, np.ndarray, np.ndarray]] = []
         self._n_signals = len(signal_names)
         self._frames: list[tuple] = []
         self._rows: list[tuple[float, np.ndarray]] = []
@@ -203,25 +221,33 @@ class Mf4Log:
     def row(self, t: float, values: np.ndarray) -> None:
         self._rows.append((t, np.array(values, dtype=float)))
 
+    def daq_rows(self, event: str, times, columns) -> None:
+        """DAQ samples of ``event``: target times [s], one column per measured name."""
+        self._daq.append(
+            (self._daq_groups[event], np.array(times, dtype="<f8"), np.array(columns, "<f8"))
+        )
+
     def flush(self) -> None:
         """Hand what was recorded since the last flush to the writer thread."""
-        if self._frames or self._rows:
-            self._queue.put((self._frames, self._rows, False))
-            self._frames, self._rows = [], []
+        if self._frames or self._rows or self._daq:
+            self._queue.put((self._frames, self._rows, self._daq, False))
+            self._frames, self._rows, self._daq = [], [], []
 
     def close(self) -> None:
         """Write everything and the final file; wait for the writer thread."""
-        self._queue.put((self._frames, self._rows, True))
-        self._frames, self._rows = [], []
+        self._queue.put((self._frames, self._rows, self._daq, True))
+        self._frames, self._rows, self._daq = [], [], []
         self._thread.join()
         self._mdf.close()
 
     # -- writer thread ---------------------------------------------------------------
     def _work(self) -> None:
         while True:
-            frames, rows, last = self._queue.get()
+            frames, rows, daq, last = self._queue.get()
             try:
                 self._extend(frames, rows)
+                for group, t, columns in daq:
+                    self._mdf.extend(group, [(t, None), *((c, None) for c in columns)])
                 now = time.monotonic()
                 due = max(self.min_interval, 0.25 * (now - self._started))
                 if last or now - self._last_save >= due:

@@ -305,6 +305,7 @@ def summarize(result: HilResult, sil: SimulationResult | None = None) -> dict[st
                 target_tx
                 - result.frames["command_received"]
                 - result.frames["calibration_status_received"]
+                - result.frames.get("xcp_received", 0)
                 if target_tx is not None
                 else None
             ),
@@ -315,6 +316,7 @@ def summarize(result: HilResult, sil: SimulationResult | None = None) -> dict[st
         "watchdog": _watchdog(result),
         "actuator_saturations": result.actuator_saturations,
         "tuning": result.tuning,
+        **({"measured": result.measured} if result.measured else {}),
         "parameters": {
             "passed": all(p.passed for p in result.parameters),
             "checked": len(result.parameters),

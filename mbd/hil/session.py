@@ -50,7 +50,7 @@ from mbd.hil.lifecycle import announce_record_dir, die_with_parent, parent_exite
 from mbd.hil.plant import FmuPlant, Pacer, PlantSimulator, Sensors, plant_fmu
 from mbd.hil.recording import Recorder
 from mbd.hil.timing import TimingHistogram
-from mbd.hil.tuning import CAL_ID
+from mbd.hil.tuning import CAL_ID, LiveTuningError
 from mbd.sil.deployed import ParameterVerdict, compare_parameters
 from mbd.simulation import InputSpec, SimulationResult
 from mbd.system import System
@@ -124,6 +124,7 @@ class HilConfig:
     silence_timeout: float = 0.5  # real time: seconds without commands => target lost
     tuning: Sequence[Any] = ()  # mbd.hil.tuning.Tune: parameter changes over CAN
     calibration: str = "frames"  # how tuning reaches the target: mbd's frames, or "xcp"
+    measure: Sequence[Any] = ()  # mbd.hil.xcp_measure.Measurement: XCP DAQ into the recording
     seed: int = 0
     keep_trace: bool = True  # False (soaks): rows only in the recording, bounded memory
     plant: str = "casadi"  # or "fmu": the plant FMU through fmpy
@@ -163,6 +164,7 @@ class HilResult:
     parent_exited: bool = False  # interrupted because the command that started it died
     error: str | None = None  # what ended a session with exit_reason "error"
     wall_cap: float = math.inf  # the wall-clock cap the session ran under [s]
+    measured: dict[str, int] = field(default_factory=dict)  # XCP DAQ samples per event
 
     @property
     def completed(self) -> bool:
@@ -382,6 +384,7 @@ def _metadata(system: System, cfg: HilConfig, period: float, cap: float) -> dict
         pacing=cfg.pacing,
         seed=cfg.seed,
         formats=list(cfg.formats),
+        measure=[asdict(m) for m in cfg.measure],
     )
     return {
         "model": system.name,
@@ -497,6 +500,7 @@ class Session:
             self._resources.callback(self._restore_link)
             self.t_wall = time.monotonic()
             self._start_target()
+            self._start_measuring()
         except BaseException:
             self._resources.close()
             raise
@@ -532,11 +536,18 @@ class Session:
 
         system, cfg, plant = self.system, self.cfg, self.plant
         self.target = prepare_target(system, self.workdir / "target")
-        if cfg.calibration == "xcp":
+        self.measurer = None
+        if cfg.calibration == "xcp" or cfg.measure:
+            from mbd.hil.xcp_measure import XcpMeasurer
             from mbd.hil.xcp_tuning import XcpTuner
 
-            self.tuner = XcpTuner(system, self.target, cfg.tuning, cfg.bus)
-            self._resources.callback(self.tuner.close)
+            xcp = self._xcp_connection()  # one master for tuning and measurement
+            if cfg.measure:
+                self.measurer = XcpMeasurer(
+                    system.name, xcp, cfg.measure, cfg.duration, plant.period
+                )
+        if cfg.calibration == "xcp":
+            self.tuner = XcpTuner(system, cfg.tuning, xcp)
         else:
             self.tuner = Tuner(system, self.target, cfg.tuning)
         disc = self.system.discrete
@@ -558,6 +569,7 @@ class Session:
             "command_received": 0,
             "other_received": 0,
             "malformed_received": 0,
+            **({"xcp_received": 0} if self.measurer is not None else {}),
         }
         # (measured, last frame sent) wall-clock times of the newest complete sensor sets
         self.recent_sets: deque[tuple[float, float]] = deque(maxlen=4096)
@@ -574,6 +586,20 @@ class Session:
         self.recorded_rows = 0
         self.tuning_log: list[dict[str, Any]] = []
 
+    def _xcp_connection(self):
+        """The XCP master's connection to the target, through its A2L (opened at first use)."""
+        from mbd.calibration.xcp_master import read_a2l
+        from mbd.hil.xcp_measure import XcpConnection
+
+        if self.target.a2l is None:
+            raise LiveTuningError(
+                f"target of '{self.system.name}' has no A2L (not an ELF executable); XCP "
+                "needs its addresses; use --calibration frames and no --measure"
+            )
+        xcp = XcpConnection(read_a2l(self.target.a2l), self.cfg.bus)
+        self._resources.callback(xcp.close)
+        return xcp
+
     def _open_recording(self) -> None:
         rec_dir = self.record_dir
         self.rec = Recorder(
@@ -583,10 +609,26 @@ class Session:
             formats=self.cfg.formats,
             database=self.target.layout.database,
             units=dict(self.plant.units),
+            daq=self._daq_channels(),
         )
         self._resources.callback(self._close_recording)
         (rec_dir / "summary.json").unlink(missing_ok=True)  # an earlier session's
         announce_record_dir(rec_dir)
+
+    def _daq_channels(self) -> dict[str, dict[str, str]]:
+        """Per XCP event measured, the names and their A2L units."""
+        if self.measurer is None:
+            return {}
+        units = self.measurer.units
+        return {e: {n: units[n] for n in names} for e, names in self.measurer.daq.items()}
+
+    def _start_measuring(self) -> None:
+        """Start the XCP DAQ before the first sensor frames; stop it before the target."""
+        if self.measurer is not None:
+            self._resources.callback(self.measurer.stop, self.rec)
+            self.measurer.start()
+            names = ", ".join(f"{n}@{e}" for e, ns in self.measurer.daq.items() for n in ns)
+            self.event("plant", f"measuring over XCP: {names}")
 
     def _catch_signals(self) -> None:
         """SIGINT/SIGTERM/SIGHUP set a flag that the loops check between steps: an
@@ -746,6 +788,10 @@ class Session:
         if m.arbitration_id in self.codec.sensor_ids or m.arbitration_id == CAL_ID:
             return False  # our own frame coming back (udp_multicast loops back)
         self.rec.frame(m, sent=False)
+        if self.measurer is not None and self.measurer.on_frame(m):
+            if m.arbitration_id == self.measurer.ids[1]:
+                self.frames["xcp_received"] += 1  # the slave's DAQ packets and responses
+            return False
         if self.tuner.on_frame(m, self):
             self.frames["calibration_status_received"] += 1
             return False
@@ -768,6 +814,8 @@ class Session:
         self.recorded_rows = first + len(rows)
         if not self.cfg.keep_trace:
             self.plant.forget_rows()
+        if self.measurer is not None:
+            self.measurer.record(self.rec)
 
     # -- loops -----------------------------------------------------------------------
     def session_faults(self, t: float) -> str | None:
@@ -965,6 +1013,7 @@ class Session:
             parent_exited=self.parent_exited,
             error=self.error,
             wall_cap=self.cap,
+            measured=dict(self.measurer.samples) if self.measurer is not None else {},
         )
 
 

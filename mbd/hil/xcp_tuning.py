@@ -15,8 +15,8 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from mbd.hil.bus import BusSpec, open_bus
 from mbd.hil.tuning import LiveTuningError, tunable_parameters
+from mbd.hil.xcp_measure import XcpConnection
 from mbd.system import System
 
 __all__ = ["XcpTuner"]
@@ -27,9 +27,7 @@ _REFUSED = -1  # the acknowledgement status of a write the target refused
 class XcpTuner:
     """Sends scheduled calibrations as XCP downloads and reads each one back."""
 
-    def __init__(self, system: System, target, steps: Sequence[Any], bus: BusSpec) -> None:
-        from mbd.calibration.xcp_master import read_a2l
-
+    def __init__(self, system: System, steps: Sequence[Any], connection: XcpConnection) -> None:
         names = tunable_parameters(system)
         for s in steps:
             if s.name not in names:
@@ -37,26 +35,11 @@ class XcpTuner:
                     f"model '{system.name}': '{s.name}' is not a tunable parameter of the "
                     f"controller; tunable: {', '.join(names) or '(none)'}"
                 )
-        if target.a2l is None:
-            raise LiveTuningError(
-                f"target of '{system.name}' has no A2L (not an ELF executable); XCP needs "
-                "its addresses; use --calibration frames"
-            )
-        self.a2l = read_a2l(target.a2l)
+        self.connection = connection
+        self.a2l = connection.a2l
         self.names = names
-        self.spec = bus
         self.pending = sorted(steps, key=lambda s: s.at)
         self.log: list[dict[str, Any]] = []
-        self._bus = None
-        self._xcp = None
-
-    def _connect(self) -> None:
-        from mbd.calibration.xcp_master import XcpSession
-
-        self._bus = open_bus(self.spec)
-        self._xcp = XcpSession(
-            self.a2l, self._bus, interface=self.spec.kind, label=str(self.spec)
-        ).__enter__()
 
     def poll(self, session) -> None:
         """Download every calibration whose time has come (blocking until answered)."""
@@ -64,8 +47,7 @@ class XcpTuner:
 
         while self.pending and session.plant.t >= self.pending[0].at - 1e-12:
             step = self.pending.pop(0)
-            if self._xcp is None:
-                self._connect()
+            xcp = self.connection.session()
             entry = {
                 "name": step.name,
                 "index": self.names.index(step.name),
@@ -77,7 +59,7 @@ class XcpTuner:
                 "via": "xcp",
             }
             try:
-                self._xcp.download(step.name, step.value)
+                xcp.download(step.name, step.value)
                 status, error = 0, None
             except XcpError as exc:
                 status, error = _REFUSED, str(exc)
@@ -85,7 +67,7 @@ class XcpTuner:
             entry["acknowledged"] = {
                 "status": status,
                 "index": entry["index"],
-                "value": self._xcp.upload(step.name),  # what the controller holds now
+                "value": xcp.upload(step.name),  # what the controller holds now
                 "sim_t": session.plant.t,
                 "t": round(time.monotonic() - session.t_start, 6),
                 **({"error": error} if error else {}),
@@ -98,14 +80,3 @@ class XcpTuner:
     def on_frame(self, m, session) -> bool:
         """XCP responses seen on the session's own bus are the tuner's; False otherwise."""
         return m.arbitration_id in (self.a2l.can_id_master, self.a2l.can_id_slave)
-
-    def close(self) -> None:
-        """DISCONNECT and release the tuner's bus (idempotent)."""
-        try:
-            if self._xcp is not None:
-                self._xcp.__exit__(None, None, None)
-        finally:
-            self._xcp = None
-            if self._bus is not None:
-                self._bus.shutdown()
-                self._bus = None
