@@ -259,6 +259,9 @@ def summarize(result: HilResult, sil: SimulationResult | None = None) -> dict[st
         - frames.get("unknown_id", 0)
         - frames.get("bad_frame", 0)
         - frames.get("calibration", 0)
+        # XCP commands the target received (a master's, not the plant's sensor frames)
+        - st.get("xcp", {}).get("commands", 0)
+        - st.get("xcp", {}).get("ignored", 0)
     )
     target_tx = frames.get("tx")
     out: dict[str, Any] = {

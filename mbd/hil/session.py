@@ -591,6 +591,12 @@ class Session:
         from mbd.calibration.xcp_master import read_a2l
         from mbd.hil.xcp_measure import XcpConnection
 
+        if self.cfg.bus.kind == "virtual":
+            raise SessionConfigError(
+                f"model '{self.system.name}': XCP (--calibration xcp, --measure) talks to "
+                "the target executable's slave; the virtual bus runs the controller in "
+                "process without one; use udp_multicast or socketcan"
+            )
         if self.target.a2l is None:
             raise LiveTuningError(
                 f"target of '{self.system.name}' has no A2L (not an ELF executable); XCP "

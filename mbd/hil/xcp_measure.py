@@ -24,7 +24,7 @@ from mbd.hil.bus import BusSpec, open_bus
 
 __all__ = ["MeasureError", "Measurement", "XcpConnection", "XcpMeasurer", "parse_measure"]
 
-_MAX_VALUES = 50_000_000  # samples x columns a session's DAQ may produce (400 MB of CSV rows)
+_MAX_VALUES = 50_000_000  # samples x columns of a session's DAQ: the MF4 holds them (400 MB)
 
 
 class MeasureError(MbdError, ValueError):

@@ -19,6 +19,7 @@ import pytest
 
 from mbd.calibration.xcp_master import A2lDescription, A2lEvent, A2lItem
 from mbd.hil.bus import parse_bus
+from mbd.hil.report import summarize
 from mbd.hil.session import HilConfig, run_session
 from mbd.hil.xcp_measure import (
     MeasureError,
@@ -52,6 +53,8 @@ def test_four_signals_at_1_khz_for_5_s_equal_the_recording(servo, work):
     assert result.measured == {"step": 5000}
     assert result.frames["xcp_received"] >= 5000  # the DAQ packets were on the bus
     assert result.target_stats["xcp"]["dtos"] == 5000 and result.target_stats["xcp"]["errors"] == 0
+    frames = summarize(result)["frames"]  # XCP traffic is not counted as lost frames
+    assert frames["sensor_frames_lost"] == 0 and frames["command_frames_lost"] == 0
 
     recorded = np.genfromtxt(rec / "signals.csv", delimiter=",", names=True)
     csv = np.genfromtxt(rec / "xcp_step.csv", delimiter=",", names=True)
@@ -131,3 +134,17 @@ def test_each_rate_group_of_the_cascade_is_measured_at_its_rate(work):
     speed = np.genfromtxt(rec / "xcp_speed.csv", delimiter=",", names=True)
     assert len(speed) == 40 and np.all(np.diff(speed["target_time"]) > 0)
     assert len(np.genfromtxt(rec / "xcp_position.csv", delimiter=",", names=True)) == 20
+
+
+def test_xcp_on_the_virtual_bus_is_refused_in_one_line(servo, work):
+    from mbd.hil.session import SessionConfigError
+
+    cfg = HilConfig(
+        bus=parse_bus("virtual"),
+        duration=0.1,
+        workdir=work / "servo",
+        record_dir=work / "virtual_measure",
+        measure=[parse_measure("u")],
+    )
+    with pytest.raises(SessionConfigError, match="virtual bus runs the controller in process"):
+        run_session(servo, cfg)
