@@ -427,6 +427,12 @@ def _check_config(cfg: HilConfig) -> None:
             f"fault(s) {', '.join(lossy)} would leave a lock-step sensor set incomplete or "
             "step the controller twice; run them in real time, not lock-step (delay works in both)"
         )
+    if cfg.bus.kind == "virtual" and (cfg.calibration == "xcp" or cfg.measure):
+        raise SessionConfigError(
+            "XCP (calibration xcp, measure) talks to the target executable's slave; the "
+            "virtual bus runs the controller in process without one; use udp_multicast or "
+            "socketcan"
+        )
     if cfg.plant not in ("casadi", "fmu"):
         raise SessionConfigError(f"plant {cfg.plant!r} is not 'casadi' or 'fmu'")
 
@@ -591,12 +597,6 @@ class Session:
         from mbd.calibration.xcp_master import read_a2l
         from mbd.hil.xcp_measure import XcpConnection
 
-        if self.cfg.bus.kind == "virtual":
-            raise SessionConfigError(
-                f"model '{self.system.name}': XCP (--calibration xcp, --measure) talks to "
-                "the target executable's slave; the virtual bus runs the controller in "
-                "process without one; use udp_multicast or socketcan"
-            )
         if self.target.a2l is None:
             raise LiveTuningError(
                 f"target of '{self.system.name}' has no A2L (not an ELF executable); XCP "
