@@ -506,7 +506,7 @@ class Session:
             self._resources.callback(self._restore_link)
             self.t_wall = time.monotonic()
             self._start_target()
-            self._start_measuring()
+            self._start_xcp()
         except BaseException:
             self._resources.close()
             raise
@@ -542,12 +542,12 @@ class Session:
 
         system, cfg, plant = self.system, self.cfg, self.plant
         self.target = prepare_target(system, self.workdir / "target")
-        self.measurer = None
+        self.measurer = self.xcp = None
         if cfg.calibration == "xcp" or cfg.measure:
             from mbd.hil.xcp_measure import XcpMeasurer
             from mbd.hil.xcp_tuning import XcpTuner
 
-            xcp = self._xcp_connection()  # one master for tuning and measurement
+            xcp = self.xcp = self._xcp_connection()  # one master: tuning and measurement
             if cfg.measure:
                 self.measurer = XcpMeasurer(
                     system.name, xcp, cfg.measure, cfg.duration, plant.period
@@ -628,8 +628,13 @@ class Session:
         units = self.measurer.units
         return {e: {n: units[n] for n in names} for e, names in self.measurer.daq.items()}
 
-    def _start_measuring(self) -> None:
-        """Start the XCP DAQ before the first sensor frames; stop it before the target."""
+    def _start_xcp(self) -> None:
+        """Connect the XCP master and start its DAQ before the first sensor frames (a
+        connect mid-session would hold a lock-step plant for as long as it takes, up to
+        the target's watchdog); stop the DAQ before the target."""
+        if self.xcp is None:
+            return
+        self.xcp.session()
         if self.measurer is not None:
             self._resources.callback(self.measurer.stop, self.rec)
             self.measurer.start()
