@@ -94,7 +94,8 @@ class A2lDescription:
             if name is None or e.name == name:
                 return e
         choices = ", ".join(e.name for e in self.events) or "none"
-        raise XcpError(f"'{self.path.name}' has no DAQ event '{name}'; it has {choices}")
+        which = f" '{name}'" if name is not None else ""
+        raise XcpError(f"'{self.path.name}' has no DAQ event{which}; it has {choices}")
 
     def item(self, name: str, *, writable: bool = False) -> A2lItem:
         """The item called ``name``; raises :class:`XcpError` naming the choices."""
