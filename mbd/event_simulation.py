@@ -65,7 +65,14 @@ from mbd.simulation import (
 )
 from mbd.system import System
 
-__all__ = ["ChatteringError", "EventRecord", "SOLVERS", "simulate_events"]
+__all__ = [
+    "ChatteringError",
+    "EventRecord",
+    "SOLVERS",
+    "check_event_bounds",
+    "chattering_error",
+    "simulate_events",
+]
 
 #: The step-by-step solvers an event model can use (``method``).
 SOLVERS = {"dop853": DOP853, "rk45": RK45, "radau": Radau, "bdf": BDF, "lsoda": LSODA}
@@ -111,6 +118,40 @@ class EventRecord:
         what = ", ".join(changes) or "no mode change"
         return f"t = {self.t:.9g} s  {self.kind:<7} {', '.join(self.causes):<24} {what}" + (
             f"  reinit {', '.join(reinit)}" if reinit else ""
+        )
+
+
+def chattering_error(
+    model: str, recent: Sequence[tuple[float, tuple[str, ...]]], events: Sequence[EventRecord]
+) -> ChatteringError:
+    """The error of a run of state events ``recent`` (time, causes), each within the
+    chatter window of the one before, the last ``events`` of the log with them: it names
+    the indicator that crossed most often and the modes taken."""
+    t, first = recent[-1][0], recent[0][0]
+    counts = Counter(c for _, cs in recent for c in cs)
+    culprit = counts.most_common(1)[0][0]
+    seen = sorted({v for e in events for v in e.modes_after.values()})
+    modes = f", modes taking {seen}" if seen and len(seen) <= 4 else ""
+    return ChatteringError(
+        f"model '{model}' chatters at t = {t:.9g} s: {len(recent)} events within "
+        f"{t - first:.3g} s on indicator '{culprit}'{modes}; the switching law has no "
+        "consistent mode there (a Coulomb law without a stuck mode, or Zeno behaviour): "
+        "add the missing mode or stop before it"
+    )
+
+
+def check_event_bounds(
+    model: str, max_iterations: int, chatter_events: int, chatter_window: float, max_events: int
+) -> None:
+    """Raise :class:`~mbd.simulation.SimulationError` unless the event bounds of
+    :func:`simulate_events` are usable (counts >= 1, a finite window >= 0)."""
+    limits = {"max_event_iterations": max_iterations, "chatter_events": chatter_events}
+    for label, v in {**limits, "max_events": max_events}.items():
+        if int(v) < 1:
+            raise SimulationError(f"model '{model}': {label} must be >= 1, got {v}")
+    if not (chatter_window >= 0 and math.isfinite(chatter_window)):
+        raise SimulationError(
+            f"model '{model}': chatter_window must be >= 0 s, got {chatter_window}"
         )
 
 
@@ -230,14 +271,7 @@ class _Run:
         self.events: list[EventRecord] = []
 
     def bounds(self, max_iterations, chatter_events, chatter_window, max_events) -> None:
-        limits = {"max_event_iterations": max_iterations, "chatter_events": chatter_events}
-        for label, v in {**limits, "max_events": max_events}.items():
-            if int(v) < 1:
-                raise SimulationError(f"model '{self.name}': {label} must be >= 1, got {v}")
-        if not (chatter_window >= 0 and math.isfinite(chatter_window)):
-            raise SimulationError(
-                f"model '{self.name}': chatter_window must be >= 0 s, got {chatter_window}"
-            )
+        check_event_bounds(self.name, max_iterations, chatter_events, chatter_window, max_events)
         self.max_iterations, self.max_events = int(max_iterations), int(max_events)
         self.chatter_window = float(chatter_window)
         # the latest run of state events, each within chatter_window of the one before
@@ -345,17 +379,7 @@ class _Run:
         self.recent.append((t, causes))
         if len(self.recent) < self.recent.maxlen:
             return
-        first = self.recent[0][0]
-        counts = Counter(c for _, cs in self.recent for c in cs)
-        culprit = counts.most_common(1)[0][0]
-        seen = sorted({v for e in self.events[-len(self.recent) :] for v in e.modes_after.values()})
-        modes = f", modes taking {seen}" if seen and len(seen) <= 4 else ""
-        raise ChatteringError(
-            f"model '{self.name}' chatters at t = {t:.9g} s: {len(self.recent)} events within "
-            f"{t - first:.3g} s on indicator '{culprit}'{modes}; the switching law has no "
-            "consistent mode there (a Coulomb law without a stuck mode, or Zeno behaviour): "
-            "add the missing mode or stop before it"
-        )
+        raise chattering_error(self.name, list(self.recent), self.events[-len(self.recent) :])
 
     def _crossed(self, za: np.ndarray, zb: np.ndarray) -> np.ndarray:
         """Which indicators crossed zero from ``za`` to ``zb`` in their direction.

@@ -24,12 +24,14 @@ of :data:`CHUNK` steps, between which Ctrl-C and the progress line are served.
 
 from __future__ import annotations
 
+import csv
 import ctypes
 import math
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -53,11 +55,16 @@ from mbd.simulation import (
 )
 from mbd.system import ModelError, System
 
+if TYPE_CHECKING:
+    from mbd.codegen.event_loop import EventLoopEngine
+
 __all__ = [
     "CHUNK",
     "INPUT_CACHE_BYTES",
     "InputSampler",
     "LoopEngine",
+    "RowsInMemory",
+    "RowsToCsv",
     "compiled_engine_refusal",
     "mil_engine",
     "recorded_units",
@@ -104,22 +111,92 @@ class InputSampler:
         return out
 
 
+class RowsInMemory:
+    """The rows of a compiled run held in memory: one contiguous array per signal,
+    allocated up front for ``capacity`` rows (:func:`mbd.simulation.result_size`)."""
+
+    def __init__(self, names: Sequence[str], capacity: int) -> None:
+        self.names = list(names)
+        self._t = np.empty(capacity)
+        self._data = np.empty((len(self.names), capacity))
+        self.rows = 0
+
+    def add(self, t: np.ndarray, data: np.ndarray) -> None:
+        """Append the rows ``data`` (one column per name) recorded at times ``t``."""
+        r0, r1 = self.rows, self.rows + len(t)
+        self._t[r0:r1] = t
+        self._data[:, r0:r1] = data.T
+        self.rows = r1
+
+    def result(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The recorded times and the columns by name."""
+        n = self.rows
+        return self._t[:n], {name: self._data[j, :n] for j, name in enumerate(self.names)}
+
+    def close(self) -> None:
+        """Nothing to release (the interface of :class:`RowsToCsv`)."""
+
+
+class RowsToCsv:
+    """The rows of a compiled run written to a CSV file as they come, in the format of
+    :meth:`mbd.simulation.SimulationResult.to_csv` (a header of names, one of units, then
+    ``repr`` of every double): constant memory, and every chunk is flushed to the file as
+    soon as it is computed, so a kill keeps the rows until then.  Only the last row is
+    held (:meth:`result`)."""
+
+    def __init__(self, path: str | Path, names: Sequence[str], units: Sequence[str]) -> None:
+        self.names = list(names)
+        self.rows = 0
+        self._last_t, self._last = np.zeros(0), np.zeros((0, len(self.names)))
+        # open for the whole run; close() closes it, on Ctrl-C too
+        self._file = Path(path).open("w", newline="")  # noqa: SIM115
+        header = csv.writer(self._file)  # its quoting for names and units, its line ends
+        header.writerow(["time", *self.names])
+        header.writerow(["s", *units])
+        self._file.flush()
+
+    def add(self, t: np.ndarray, data: np.ndarray) -> None:
+        """Write the rows ``data`` (one column per name) recorded at times ``t``."""
+        if not len(t):
+            return
+        table = np.column_stack([t, data]).tolist()  # Python floats: repr as to_csv writes
+        self._file.write("".join(",".join(map(repr, row)) + "\r\n" for row in table))
+        self._file.flush()
+        self.rows += len(t)
+        self._last_t, self._last = t[-1:].copy(), data[-1:].copy()
+
+    def result(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The last row written: its time and its columns by name."""
+        return self._last_t, {name: self._last[:, j] for j, name in enumerate(self.names)}
+
+    def close(self) -> None:
+        """Close the file (its rows are on disk already)."""
+        if not self._file.closed:
+            self._file.close()
+
+
 def sample_inputs(system: System, inputs: Mapping[str, InputSpec], t: np.ndarray) -> np.ndarray:
     """External inputs of ``system`` at times ``t`` (:class:`InputSampler`)."""
     return InputSampler(system, inputs)(t)
 
 
 def compiled_engine_refusal(
-    system: System, *, method: str = "rk4", multi_rate_refused: bool = True
+    system: System,
+    *,
+    method: str = "rk4",
+    multi_rate_refused: bool = True,
+    events_refused: bool = False,
 ) -> str | None:
     """Why the compiled engine cannot simulate ``system`` (``None`` when it can).
     ``multi_rate_refused``: whether rate groups are refused (they are where the controller
-    is the model's own ``F`` and ``G``; a generated ``step()`` schedules its groups)."""
+    is the model's own ``F`` and ``G``; a generated ``step()`` schedules its groups).
+    ``events_refused``: whether state and time events are (MIL runs them on
+    :class:`mbd.codegen.event_loop.EventLoopEngine`; the SIL loop and the HIL plant do not)."""
     events = getattr(system.continuous, "events", None)
-    if events is not None:
+    if events is not None and events_refused:
         return (
             f"model '{system.name}' has state/time events ({events.summary()}), which the "
-            "compiled engine does not locate yet"
+            "compiled SIL loop and HIL plant do not locate yet"
         )
     if method != "rk4":
         return f"the compiled engine integrates by rk4 only, not '{method}'"
@@ -153,7 +230,7 @@ class LoopEngine:
         build_dir: str | Path | None = None,
     ) -> None:
         refusal = compiled_engine_refusal(
-            system, multi_rate_refused=generated is None and not plant_only
+            system, multi_rate_refused=generated is None and not plant_only, events_refused=True
         )
         if refusal:
             raise SimulationError(refusal)
@@ -234,7 +311,7 @@ class LoopEngine:
         self._start.argtypes = [_DP, _DP, ci, ip, _DP]
         self._start.restype = ci
         self._run = lib.mbd_loop_run
-        self._run.argtypes = [cl, cl, cl, ci, ci, _DP, _DP, _DP, _DP, _DP, _DP]
+        self._run.argtypes = [cl, cl, cl, ci, ci, cl, _DP, _DP, _DP, _DP, _DP, _DP]
         self._run.restype = ci
         self._guard = lib.mbd_loop_guard
         self._guard.argtypes = [ctypes.POINTER(ctypes.c_ulong)]
@@ -281,28 +358,34 @@ class LoopEngine:
         every: int = 1,
         progress=None,
         requests=None,
+        stream_to: str | Path | None = None,
     ) -> tuple[np.ndarray, dict[str, np.ndarray], int]:
         """Run from 0 to ``stop`` from the state :meth:`start` left: the recorded times,
         the columns by signal name (those of :func:`mbd.simulation.simulate`, in its
-        order) and the rows recorded.  Between chunks ``requests.check()`` raises
-        ``KeyboardInterrupt`` on Ctrl-C (with the rows so far in ``self.partial``) and
-        ``progress.update(t)`` runs."""
+        order) and the rows recorded.  ``stream_to`` writes the rows to that CSV file chunk
+        by chunk as they are computed (:class:`RowsToCsv`; the columns returned are then the
+        last row only).  Between chunks ``requests.check()`` raises ``KeyboardInterrupt`` on
+        Ctrl-C (with the rows so far in ``self.partial``) and ``progress.update(t)`` runs."""
         system, dt = self.system, self.dt
         if self.plant_only:
             raise ModelError(f"the plant-only engine of '{system.name}' runs no closed loop")
         cont, disc = system.continuous, system.discrete
         n = result_size(system, stop, dt).steps
-        rows = n // every + 1
+        names, units, columns = self._layout()
+        sink = (
+            RowsInMemory(names, n // every + 1)
+            if stream_to is None
+            else RowsToCsv(stream_to, names, units)
+        )
+        chunk_rows = (CHUNK + every - 1) // every + 1
         rec = {
-            "x": np.empty((rows, len(cont.states) if cont else 0)),
-            "yc": np.empty((rows, len(cont.outputs) if cont else 0)),
-            "z": np.empty((rows, len(disc.states) if disc else 0)),
-            "yd": np.empty((rows, len(disc.outputs) if disc else 0)),
+            "x": np.empty((chunk_rows, len(cont.states) if cont else 0)),
+            "yc": np.empty((chunk_rows, len(cont.outputs) if cont else 0)),
+            "z": np.empty((chunk_rows, len(disc.states) if disc else 0)),
+            "yd": np.empty((chunk_rows, len(disc.outputs) if disc else 0)),
         }
-        ext_rec = np.empty((rows, len(system.inputs)))
         p = np.ascontiguousarray(system.parameter_vector(params))
         sample = InputSampler(system, inputs)
-        done = 0  # grid points done
         try:
             for k0 in range(0, n + 1, CHUNK):
                 if requests is not None:
@@ -310,9 +393,9 @@ class LoopEngine:
                 k1 = min(k0 + CHUNK, n + 1)
                 ext = self._inputs_of_chunk(sample, k0, k1, k1 == n + 1, cache=not inputs)
                 kept = np.arange(k0 + (-k0) % every, k1, every)
-                ext_rec[kept // every] = ext[kept - k0, 0]
+                row0 = int(kept[0]) // every if kept.size else 0
                 rc = self._run(
-                    k0, k1, n, self.sub, every, _ptr(ext), _ptr(p),
+                    k0, k1, n, self.sub, every, row0, _ptr(ext), _ptr(p),
                     *(_ptr(rec[key]) for key in ("x", "yc", "z", "yd")),
                 )  # fmt: skip
                 if rc > 0:
@@ -320,14 +403,34 @@ class LoopEngine:
                         f"model '{system.name}': the state became non-finite at "
                         f"t = {(k0 + rc - 1) * dt + dt:.6g} s"
                     )
-                done = k1
+                data = np.hstack([rec[key][: kept.size] for key in ("x", "yc", "z", "yd")])
+                data = np.hstack([data, ext[kept - k0, 0]])
+                sink.add(kept * dt, data[:, columns])  # the Python loop's k * dt
                 if progress is not None:
                     progress.update((k1 - 1) * dt)
         except KeyboardInterrupt:
-            kept_rows = (done + every - 1) // every
-            self.partial = self._columns(rec, ext_rec, kept_rows, every)
+            sink.close()
+            self.partial = sink.result()
             raise
-        return *self._columns(rec, ext_rec, rows, every), rows
+        finally:
+            sink.close()
+        return *sink.result(), sink.rows
+
+    def _layout(self) -> tuple[list[str], list[str], list[int]]:
+        """The recorded names in the order and with the merging of
+        :func:`mbd.simulation.simulate` (a name in two groups: the later group's values,
+        the first group's unit), their units, and the column of each in the rows the C
+        loop records (x, g, z, y of the controller, the external inputs)."""
+        system = self.system
+        cont, disc = system.continuous, system.discrete
+        signals = [*(cont.states if cont else []), *(cont.outputs if cont else [])]
+        signals += [*(disc.states if disc else []), *(disc.outputs if disc else [])]
+        signals += list(system.inputs)
+        column: dict[str, int] = {}
+        for j, s in enumerate(signals):
+            column[s.name] = j
+        units = recorded_units(system)
+        return list(column), [units[n] for n in column], list(column.values())
 
     def _inputs_of_chunk(
         self, sample: InputSampler, k0: int, k1: int, last: bool, *, cache: bool
@@ -348,25 +451,6 @@ class LoopEngine:
             self._input_cache[key] = ext
             self._input_cache_bytes += ext.nbytes
         return ext
-
-    def _columns(
-        self, rec: dict[str, np.ndarray], ext_rec: np.ndarray, rows: int, every: int
-    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """The recorded columns by name, in the order and with the merging of
-        :func:`mbd.simulation.simulate` (a name in two groups: the later group's values)."""
-        system = self.system
-        cont, disc = system.continuous, system.discrete
-        groups = []
-        if cont:
-            groups += [(cont.states, rec["x"]), (cont.outputs, rec["yc"])]
-        if disc:
-            groups += [(disc.states, rec["z"]), (disc.outputs, rec["yd"])]
-        groups.append((system.inputs, ext_rec))
-        signals: dict[str, np.ndarray] = {}
-        for sigs, data in groups:
-            for j, s in enumerate(sigs):
-                signals[s.name] = data[:rows, j]
-        return (np.arange(rows) * every) * self.dt, signals  # the Python loop's k * dt
 
 
 def _outputs_and_update(disc) -> ca.Function:
@@ -389,15 +473,23 @@ def _bounds(values: np.ndarray, infinite: str) -> list[str]:
 
 
 #: The engines built in this process: (model hash, dt, plant only) -> engine.
-_ENGINES: dict[tuple[str, float, bool], LoopEngine] = {}
+_ENGINES: dict[tuple[str, float, bool], LoopEngine | EventLoopEngine] = {}
 
 
-def mil_engine(system: System, dt: float, *, plant_only: bool = False) -> LoopEngine:
+def mil_engine(
+    system: System, dt: float, *, plant_only: bool = False
+) -> LoopEngine | EventLoopEngine:
     """The engine of ``system`` at step ``dt`` with the model's own controller (or none,
-    ``plant_only``), built once per process."""
+    ``plant_only``), built once per process: a model with events gets the
+    :class:`~mbd.codegen.event_loop.EventLoopEngine`."""
+    from mbd.codegen.event_loop import EventLoopEngine
+
     key = (system.hash, float(dt), plant_only)
     if key not in _ENGINES:
-        _ENGINES[key] = LoopEngine(system, dt, plant_only=plant_only)
+        if getattr(system.continuous, "events", None) is not None and not plant_only:
+            _ENGINES[key] = EventLoopEngine(system, dt)
+        else:
+            _ENGINES[key] = LoopEngine(system, dt, plant_only=plant_only)
     return _ENGINES[key]
 
 
@@ -410,16 +502,27 @@ def simulate_compiled(
     params: Mapping[str, float] | None = None,
     x0: Sequence[float] | Mapping[str, float] | None = None,
     z0: Sequence[float] | Mapping[str, float] | None = None,
+    m0: Sequence[float] | Mapping[str, float] | None = None,
     output_step: float | None = None,
+    stream_to: str | Path | None = None,
     progress: bool = False,
+    **event_bounds: float,
 ) -> SimulationResult:
     """:func:`mbd.simulation.simulate` (``method="rk4"``, the model's own controller) on
     the compiled engine: the same options, the same result to rounding (see the module),
-    much faster.  Models with events are refused (:func:`compiled_engine_refusal`); the
+    much faster.  ``stream_to`` writes the rows to that CSV file as they are computed
+    (constant memory; the result holds the last row, as ``simulate``'s does), else the
     result is held in memory (the size check of :func:`~mbd.simulation.simulate` applies).
     ``result.meta["guard"]`` holds the controller guard's counts.
+
+    A model with state or time events runs on :mod:`mbd.codegen.event_loop` (RK4 with
+    event location inside the step; its accuracy against
+    :func:`mbd.event_simulation.simulate_events` is stated there): ``m0`` gives initial
+    modes, ``event_bounds`` the bounds of ``simulate_events`` (``max_event_iterations``,
+    ``chatter_events``, ``chatter_window``, ``max_events``), ``result.events`` the log.
     """
-    from mbd.budget import check_memory
+    from mbd.budget import check_disk, check_memory
+    from mbd.event_simulation import _initial
     from mbd.interrupts import stop_requests
     from mbd.progress import Progress
 
@@ -428,37 +531,58 @@ def simulate_compiled(
     refusal = compiled_engine_refusal(system)
     if refusal:
         raise SimulationError(refusal)
+    cont, disc = system.continuous, system.discrete
+    events = getattr(cont, "events", None)
+    if events is None and (m0 is not None or event_bounds):
+        given = ", ".join(["m0"] * (m0 is not None) + sorted(event_bounds))
+        raise SimulationError(f"model '{system.name}' has no events; {given} do not apply")
     dt, _ = step_size(system, dt)
     size = result_size(system, stop, dt, output_step)
-    check_memory(
-        size.memory_bytes,
-        f"simulating '{system.name}' for {stop:g} s at dt = {dt:g} s ({size.describe()})",
-        "record fewer samples (a coarser output step) or simulate a shorter time",
-    )
-    cont, disc = system.continuous, system.discrete
+    what = f"simulating '{system.name}' for {stop:g} s at dt = {dt:g} s ({size.describe()})"
+    if stream_to is None:
+        check_memory(
+            size.memory_bytes,
+            what,
+            "record fewer samples (a coarser output step), simulate a shorter time, or "
+            "stream the result to a CSV file",
+        )
+    else:
+        check_disk(size.csv_bytes, stream_to, what, "use a coarser output step or a shorter time")
     x = initial_state(system, cont, x0, "state") if cont else np.zeros(0)
     z = initial_state(system, disc, z0, "discrete state") if disc else np.zeros(0)
     InputSampler(system, inputs)  # refuses bad inputs before the build
     engine = mil_engine(system, dt)
-    engine.start(x, z)
-    meta = {"method": "rk4", "dt": dt, "hash": system.hash, "engine": "compiled"}
+    method = "rk4"
+    if events is not None:
+        engine.start(x, z, _initial(events.mode_names, events.m0, m0, "mode", system.name))
+        method = "rk4 with event location"
+    else:
+        engine.start(x, z)
+    meta = {"method": method, "dt": dt, "hash": system.hash, "engine": "compiled"}
+    units = engine.units if events is not None else recorded_units(system)
     bar = Progress(stop, f"simulate {system.name}", unit="s") if progress else None
     try:
         with stop_requests() as requests:
-            t, signals, _ = engine.run(
+            t, signals, rows = engine.run(
                 stop, inputs=inputs, params=params, every=size.every, progress=bar,
-                requests=requests,
+                requests=requests, stream_to=stream_to, **event_bounds,
             )  # fmt: skip
     except KeyboardInterrupt as interrupt:
         t, signals = engine.partial
         meta["interrupted_at"] = float(t[-1]) if t.size else 0.0
-        partial = SimulationResult(system.name, t, signals, recorded_units(system), meta)
+        logged = list(engine.events) if events is not None else []
+        partial = SimulationResult(system.name, t, signals, units, meta, logged)
         raise SimulationInterrupted(partial) from interrupt
     finally:
         if bar is not None:
             bar.close()
     meta["guard"] = engine.guard
-    return SimulationResult(system.name, t, signals, recorded_units(system), meta)
+    if stream_to is not None:
+        meta.update(csv=str(stream_to), rows=rows)
+    logged = list(engine.events) if events is not None else []
+    if events is not None:
+        meta["events"] = len(logged)
+    return SimulationResult(system.name, t, signals, units, meta, logged)
 
 
 def recorded_units(system: System) -> dict[str, str]:

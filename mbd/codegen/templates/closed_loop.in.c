@@ -176,16 +176,16 @@ int mbd_loop_start(const double *x0, const double *z0, int ntun, const int *tun_
 
 /* Grid points k0 <= k < k1 of a run of n steps of dt (the controller every sub steps):
  * ext holds 3 x NE inputs per grid point (at t_k, t_k + dt/2, t_k + dt) from k0 on.
- * Records the points with k % every == 0 in row k / every of rec_x, rec_yc, rec_z, rec_yd.
- * Returns 0, or k - k0 + 1 when the state became non-finite in the step from k. */
-int mbd_loop_run(long k0, long k1, long n, int sub, int every, const double *ext,
+ * Records the points with k % every == 0 in row k / every - row0 of rec_x, rec_yc, rec_z,
+ * rec_yd.  Returns 0, or k - k0 + 1 when the state became non-finite in the step from k. */
+int mbd_loop_run(long k0, long k1, long n, int sub, int every, long row0, const double *ext,
                  const double *p, double *rec_x, double *rec_yc, double *rec_z, double *rec_yd) {
     double uc[NUC + 1], um[NUC + 1], u1[NUC + 1], ud[NUD + 1], xn[NX + 1];
     long k;
     int i;
     for (k = k0; k < k1; ++k) {
         const double *e0 = ext + (size_t)(k - k0) * 3 * NE;
-        size_t row = (size_t)(k / every);
+        size_t row = (size_t)(k / every - row0);
 {% if cont %}
         gather(src_c_kind, src_c_idx, NUC, e0, yd, yc, uc);
         plant_g(x, uc, p, yc);
