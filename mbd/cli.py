@@ -214,19 +214,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
         return modelica_result(sys_, res, args.variables)
 
-    engine = _simulation_engine(sys_, args, stop, options, stream)
-    # the compiled engine holds the result in memory; its CSV is written after the run
-    # (or, on Ctrl-C, with the rows until then), with the row count a stream reports
-    rows_written = engine == "compiled" and stream is not None
-    if engine == "compiled":
-        stream = None
+    engine = _simulation_engine(sys_, args, options)
+    if engine == "python" and getattr(sys_.continuous, "events", None) is not None:
+        stream = None  # the Python event loop holds its result: the CSV is written after it
     try:
-        if engine == "compiled":
+        if engine == "compiled":  # it streams the CSV chunk by chunk as it is computed
             from mbd.codegen import simulate_compiled
 
             res = simulate_compiled(
                 sys_, stop, params=params, output_step=args.output_step, progress=True,
-                dt=options["dt"],
+                dt=options["dt"], stream_to=stream,
             )  # fmt: skip
         else:
             res = simulate(
@@ -262,9 +259,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if stream is not None:
         print(f"wrote {out} ({res.meta['rows']} rows)")
     elif out:
-        print(
-            f"wrote {_write_result(res, out)}" + (f" ({len(res.t)} rows)" if rows_written else "")
-        )
+        print(f"wrote {_write_result(res, out)}")
     if plot:
         print(f"wrote {res.plot(plot)}")
     if not (out or plot):
@@ -273,14 +268,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-#: The largest result [bytes] the compiled engine holds before ``mbd simulate`` writes its
-#: CSV; a larger one is streamed by the Python loop (64 MB: a second or two to write).
-_COMPILED_CSV_BYTES = 64 << 20
-
-
-def _simulation_engine(
-    system: System, args: argparse.Namespace, stop: float, options: dict, stream: Path | None
-) -> str:
+def _simulation_engine(system: System, args: argparse.Namespace, options: dict) -> str:
     """The engine ``mbd simulate`` runs: ``--engine``, or for ``auto`` the compiled engine
     where it can take the model (else the Python loop, with a one-line note on stderr)."""
     asked = args.engine
@@ -289,20 +277,6 @@ def _simulation_engine(
     from mbd.codegen import compiled_engine_refusal
 
     refusal = compiled_engine_refusal(system, method=options["method"])
-    if refusal is None and stream is not None:
-        # the compiled engine holds its result in memory and writes the CSV after the run:
-        # a large result is streamed by the Python loop instead, in constant memory and
-        # with every row on disk as it is computed (a kill keeps them)
-        from mbd.budget import memory_budget
-        from mbd.simulation import result_size, step_size
-
-        dt, _ = step_size(system, options["dt"])
-        size = result_size(system, stop, dt, args.output_step)
-        if size.memory_bytes > min(memory_budget(), _COMPILED_CSV_BYTES):
-            refusal = (
-                f"the result ({size.describe()}) is streamed to disk as it is computed, "
-                "which the compiled engine does not do"
-            )
     if refusal is None:
         from mbd.codegen import CodegenError, mil_engine
         from mbd.simulation import step_size
@@ -411,9 +385,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--engine",
         choices=["auto", "compiled", "python"],
         default="auto",
-        help="compiled: the model's functions generated to C and looped in C; python: the "
-        "reference loop; auto (default): compiled where the model allows it (no events, "
-        "rk4), else python with a note",
+        help="compiled: the model's functions generated to C and looped in C (events "
+        "located inside the RK4 step); python: the reference loop (a model with events: an "
+        "error-controlled SciPy solver); auto (default): compiled where the model allows it "
+        "(rk4, a single-rate controller), else python with a note",
     )
     p.add_argument(
         "--variables",

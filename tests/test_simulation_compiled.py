@@ -165,9 +165,7 @@ def test_ctrl_c_between_chunks_keeps_the_rows_simulated_until_then(monkeypatch):
     assert np.array_equal(part["q"], full["q"][:48])
 
 
-def test_models_with_events_or_rate_groups_are_refused_by_name():
-    with pytest.raises(SimulationError, match="'bouncing_ball' has state/time events"):
-        simulate_compiled(load("bouncing_ball"), 1.0)
+def test_models_with_rate_groups_are_refused_by_name():
     with pytest.raises(SimulationError, match="'scara_cascade_multirate' has a multi-rate"):
         simulate_compiled(load("scara_cascade_multirate"), 0.01)
 
@@ -179,7 +177,8 @@ def _mbd(*args):
 @pytest.mark.slow
 def test_mbd_simulate_engines(tmp_path):
     """``--engine compiled`` and ``python`` write the same CSV; ``auto`` falls back to
-    the Python loop for a model with events with a one-line note; ``compiled`` refuses."""
+    the Python loop for a model with a multi-rate controller with a one-line note;
+    ``compiled`` refuses it."""
     done = {}
     for engine in ("compiled", "python"):
         out = tmp_path / f"{engine}.csv"
@@ -188,10 +187,11 @@ def test_mbd_simulate_engines(tmp_path):
         assert run.returncode == 0, run.stderr
         done[engine] = out.read_bytes()
     assert done["compiled"] == done["python"]
-    auto = _mbd("simulate", "bouncing_ball", "--stop", "0.5")
+    auto = _mbd("simulate", "scara_cascade_multirate", "--stop", "0.002")
     assert auto.returncode == 0, auto.stderr
     [note] = [line for line in auto.stderr.splitlines() if line.startswith("note:")]
-    assert "events" in note and "Python loop" in note
-    refused = _mbd("simulate", "bouncing_ball", "--stop", "0.5", "--engine", "compiled")
+    assert "multi-rate" in note and "Python loop" in note
+    refused = _mbd("simulate", "scara_cascade_multirate", "--stop", "0.002", "--engine",
+                   "compiled")  # fmt: skip
     assert refused.returncode != 0 and "Traceback" not in refused.stderr
-    assert "--engine compiled" in refused.stderr and "events" in refused.stderr
+    assert "--engine compiled" in refused.stderr and "multi-rate" in refused.stderr

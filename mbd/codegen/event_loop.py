@@ -362,6 +362,16 @@ class EventLoopEngine:
             run = int(err[1])
             recent = [(e.t, e.causes) for e in self.events if e.kind == "state"][-run:]
             return chattering_error(name, recent, self.events[-run:])
+        if code == -6:
+            return SimulationError(
+                f"model '{name}': indicator '{ev.indicator_names[int(err[1])]}' is not finite "
+                f"at t = {t:.9g} s"
+            )
+        if code == -7:
+            return SimulationError(
+                f"model '{name}': more than {STEP_EVENTS} events in the step of dt = "
+                f"{self.dt:g} s that holds t = {t:.9g} s; choose a smaller dt"
+            )
         nm, nx = len(ev.modes), len(cont.states)
         kind = _EVENT_KINDS[int(err[1])]
         flags = err[4 + nm + nx :]
@@ -393,15 +403,7 @@ class EventLoopEngine:
                 f"model '{name}': re-initialisation r made state "
                 f"'{cont.state_names[int(err[2])]}' non-finite at t = {t:.9g} s ({causes})"
             )
-        if code == -6:
-            return SimulationError(
-                f"model '{name}': indicator '{ev.indicator_names[int(err[1])]}' is not finite "
-                f"at t = {t:.9g} s"
-            )
-        return SimulationError(
-            f"model '{name}': more than {STEP_EVENTS} events in the step of dt = {self.dt:g} s "
-            f"that holds t = {t:.9g} s; choose a smaller dt"
-        )
+        raise AssertionError(f"unknown stop code {code} of the compiled event loop")
 
 
 def _inputs(sample: InputSampler, k0: int, k1: int, last: bool, dt: float) -> np.ndarray:

@@ -144,7 +144,7 @@ static void inputs_at(const double *e3, double s, double *e) {
 
 /* The plant's inputs at time t inside the step [tk, tk + dt] whose samples are e3. */
 static void plant_inputs(const double *e3, double tk, double dt, double t, double *uc) {
-    double e[NE + 1];
+    double e[NE + 1] = {0.0}; /* an entry even without inputs */
     inputs_at(e3, (t - tk) / dt, e);
     gather(src_c_kind, src_c_idx, NUC, e, yd, yc, uc);
 }
