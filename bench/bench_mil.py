@@ -1,6 +1,7 @@
 """MIL speed: the compiled engine against the Python MIL loop and the compiled SIL loop.
 
     .venv/bin/python bench/bench_mil.py [--duration 10] [--model scara_pick_place]
+    .venv/bin/python bench/bench_mil.py --model stick_slip --duration 100   # with events
 
 Same model, same run: wall times of MIL in the Python loop (the reference), MIL on the
 compiled engine (:mod:`mbd.codegen.compiled_loop`, the model's own CasADi functions in C)
@@ -9,6 +10,11 @@ each against real time and against the Python loop, and the largest difference o
 MIL results (relative to each signal's range).  The compiled runs are timed at their best
 of ``--repeat`` (after a first run that builds or fetches the library from the compile
 cache, timed apart).  The goal of issue 17 for the SCARA cell: compiled MIL >= 300x real time.
+
+A model with state or time events runs the Python event loop (DOP853 with event location,
+the reference) against the compiled event engine (:mod:`mbd.codegen.event_loop`, RK4 with
+event location inside the step) and reports events per second of each, the largest
+difference of their event times and whether their event logs name the same events.
 """
 
 from __future__ import annotations
@@ -45,6 +51,9 @@ def main() -> None:
     args = ap.parse_args()
     system, d = load(args.model), args.duration
     _ = system.hash  # computed once (it is cached), outside every timing
+    if getattr(system.continuous, "events", None) is not None:
+        _bench_events(system, args)
+        return
     runs = {}
     runs["MIL, Python loop (reference)"] = _timed(
         lambda: runs.setdefault("ref", simulate(system, d))
@@ -73,6 +82,43 @@ def main() -> None:
     print(f"  compiled MIL, first run (build or cache hit): {first:.2f} s")
     print(f"  compiled MIL against the Python loop: max |difference| / range = {worst:.3e}")
     print("  goal (issue 17): compiled MIL of the SCARA cell >= 300x real time")
+
+
+def _bench_events(system, args) -> None:
+    """The Python event loop against the compiled event engine: events per second."""
+    d, runs = args.duration, {}
+    runs["MIL, Python event loop (reference)"] = _timed(
+        lambda: runs.setdefault("ref", simulate(system, d))
+    )
+    reference = runs.pop("ref")
+    first, _ = _timed(lambda: runs.setdefault("compiled", simulate_compiled(system, d)))
+    compiled = runs.pop("compiled")
+    runs[f"MIL, compiled (best of {args.repeat})"] = _timed(
+        lambda: simulate_compiled(system, d), args.repeat
+    )
+    n_ref, n_compiled = len(reference.events), len(compiled.events)
+    same = [(e.kind, e.causes) for e in compiled.events] == [
+        (e.kind, e.causes) for e in reference.events
+    ]
+    python_wall, python_cpu = runs["MIL, Python event loop (reference)"]
+    print(
+        f"{args.model}, {d:g} s simulated, dt = {compiled.meta['dt']:g} s, events: Python "
+        f"{n_ref}, compiled {n_compiled}; wall | CPU time"
+    )
+    for name, (wall, cpu) in runs.items():
+        events = n_ref if "Python" in name else n_compiled
+        print(
+            f"  {name:<36} {wall:8.4f} s {d / wall:8.1f}x real time {events / wall:10.0f} "
+            f"events/s {python_wall / wall:7.1f}x Python | {cpu:8.4f} s "
+            f"{python_cpu / cpu:7.1f}x Python"
+        )
+    print(f"  compiled MIL, first run (build or cache hit): {first:.2f} s")
+    if same:
+        worst = max((abs(a.t - b.t) for a, b in zip(compiled.events, reference.events)),
+                    default=0.0)  # fmt: skip
+        print(f"  the same events in both logs; max |event time difference| = {worst:.3e} s")
+    else:
+        print("  the two event logs differ (the RK4 step is too coarse for this model: use --dt)")
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ integrator; mbd/codegen/event_loop.py states the semantics).
 """
 
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -194,8 +195,6 @@ def test_chattering_is_reported_by_name_as_the_python_loop_does():
         simulate(stick_slip(stiction=False), 3.0)
     shape = r"'coulomb_slip' chatters at t = ([0-9.e-]+) s: 50 events within .* 'slip_velocity'"
     assert "modes taking [-1.0, 1.0]" in str(compiled.value) and "\n" not in str(compiled.value)
-    import re
-
     times = [float(re.search(shape, str(v.value)).group(1)) for v in (compiled, reference)]
     assert times[0] == pytest.approx(times[1], abs=1e-6)
 

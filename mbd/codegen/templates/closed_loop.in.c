@@ -1,4 +1,4 @@
-{% import "codegen/templates/guard.in.c" as guard %}
+{% import "codegen/templates/mil_controller.in.c" as mil %}
 /* The closed loop of model '{{ name }}' in C, written by mbd.codegen.compiled_loop from the
  * algorithm of mbd.simulation.simulate: the plant by RK4 (the model's own f and g as
  * generated kernels), the controller every sub steps, the inputs sampled at t_k,
@@ -61,30 +61,10 @@ static void plant_step(const double *x, const double *u0, const double *um, cons
 static double x[NX + 1], yc[NYC + 1], yd[NYD + 1], zk[NZ + 1];
 {% if generated %}
 static {{ name }}_t mbd_loop_m;
-{% elif disc %}
-typedef struct {
-{{ guard.counters("    ") }}
-} loop_guard_t;
-
-static double z[NZ + 1];
-static loop_guard_t mbd_loop_guard_counts;
-static const double input_lo[NUD + 1] = { {{ guard_lo|join(", ") if guard_lo else "0.0" }} };
-static const double input_hi[NUD + 1] = { {{ guard_hi|join(", ") if guard_hi else "0.0" }} };
-static const double input_fallback[NUD + 1] = { {{ fallback|map("c_double")|join(", ") if fallback else "0.0" }} };
-static const double output_safe[NYD + 1] = { {{ safe|map("c_double")|join(", ") if safe else "0.0" }} };
-
-{{ guard.input_rule("loop_guard_t") }}
-
-{{ guard.output_rule("loop_guard_t") }}
-
-{{ guard.state_rule() }}
-{% endif %}
-{% if disc %}
 
 /* One controller sample: zk becomes the state that produces the outputs, yd the outputs. */
 static void controller_step(const double *ud, const double *p) {
     int i;
-{% if generated %}
     {{ name }}_inputs_t in;
     {{ name }}_outputs_t out;
     (void)p;
@@ -96,33 +76,9 @@ static void controller_step(const double *ud, const double *p) {
 {% for s in outputs %}
     yd[{{ loop.index0 }}] = out.{{ s }};
 {% endfor %}
-{% else %}
-    double u[NUD + 1], y[NYD + 1], zn[NZ + 1];
-    for (i = 0; i < NZ; ++i) zk[i] = z[i];
-    for (i = 0; i < NUD; ++i) {
-        u[i] = guard_input(ud[i], input_lo[i], input_hi[i], input_fallback[i],
-                           &mbd_loop_guard_counts);
-    }
-    {
-        const casadi_real *arg[{{ name }}_loop_FG_SZ_ARG + 1];
-        casadi_real *res[{{ name }}_loop_FG_SZ_RES + 1];
-        int iw[{{ name }}_loop_FG_SZ_IW + 1];
-        casadi_real w[{{ name }}_loop_FG_SZ_W + 1];
-        arg[0] = z;
-        arg[1] = u;
-        arg[2] = p;
-        res[0] = y;
-        res[1] = zn;
-        {{ name }}_loop_FG(arg, res, iw, w, 0); /* y = G(z, u, p), zn = F(z, u, p) */
-    }
-    if (all_finite(zn, NZ)) {
-        for (i = 0; i < NZ; ++i) z[i] = zn[i];
-    } else {
-        mbd_loop_guard_counts.states_held++;
-    }
-    for (i = 0; i < NYD; ++i) yd[i] = guard_output(y[i], output_safe[i], &mbd_loop_guard_counts);
-{% endif %}
 }
+{% elif disc %}
+{{ mil.controller(name, guard_lo, guard_hi, fallback, safe) }}
 {% endif %}
 {% if generated %}
 
@@ -162,13 +118,10 @@ int mbd_loop_start(const double *x0, const double *z0, int ntun, const int *tun_
     (void)ntun;
     (void)tun_index;
     (void)tun_value;
-    for (i = 0; i < NZ; ++i) zk[i] = z0[i];
 {% if disc %}
-    for (i = 0; i < NZ; ++i) z[i] = z0[i];
-    mbd_loop_guard_counts.inputs_replaced = 0;
-    mbd_loop_guard_counts.inputs_clamped = 0;
-    mbd_loop_guard_counts.states_held = 0;
-    mbd_loop_guard_counts.outputs_replaced = 0;
+    controller_start(z0);
+{% else %}
+    for (i = 0; i < NZ; ++i) zk[i] = z0[i];
 {% endif %}
 {% endif %}
     return 0;
@@ -261,6 +214,8 @@ int mbd_loop_plant_advance(int m, const double *ext, const double *yd_in, const 
 
 {% endif %}
 
+{% if not disc or generated %}
+
 /* The counts of the controller's guard (mbd.guard) since mbd_loop_start, in the order of
  * mbd.guard.GuardCounts: inputs replaced, inputs clamped, states held, outputs replaced. */
 void mbd_loop_guard(unsigned long *counts) {
@@ -269,13 +224,9 @@ void mbd_loop_guard(unsigned long *counts) {
     counts[1] = mbd_loop_m.guard.inputs_clamped;
     counts[2] = mbd_loop_m.guard.states_held;
     counts[3] = mbd_loop_m.guard.outputs_replaced;
-{% elif disc %}
-    counts[0] = mbd_loop_guard_counts.inputs_replaced;
-    counts[1] = mbd_loop_guard_counts.inputs_clamped;
-    counts[2] = mbd_loop_guard_counts.states_held;
-    counts[3] = mbd_loop_guard_counts.outputs_replaced;
 {% else %}
     int i;
     for (i = 0; i < 4; ++i) counts[i] = 0;
 {% endif %}
 }
+{% endif %}
