@@ -70,6 +70,7 @@ __all__ = [
     "EventRecord",
     "SOLVERS",
     "check_event_bounds",
+    "initial_vector",
     "chattering_error",
     "simulate_events",
 ]
@@ -188,7 +189,11 @@ def simulate_events(
     return run.execute()
 
 
-def _initial(names: list[str], start: np.ndarray, given: Any, label: str, model: str):
+def initial_vector(
+    names: list[str], start: np.ndarray, given: Any, label: str, model: str
+) -> np.ndarray:
+    """The initial values of ``names`` (``label`` in errors: "state", "mode"): ``start``,
+    with the values ``given`` by name or as a whole vector."""
     v = np.array(start, dtype=float)
     if given is None:
         return v
@@ -279,10 +284,12 @@ class _Run:
 
     def initial_values(self, x0, z0, m0) -> None:
         cont, disc, name = self.cont, self.disc, self.name
-        self.x = _initial(cont.state_names, cont.x0, x0, "state", name)
-        self.m = _initial(self.ev.mode_names, self.ev.m0, m0, "mode", name)
+        self.x = initial_vector(cont.state_names, cont.x0, x0, "state", name)
+        self.m = initial_vector(self.ev.mode_names, self.ev.m0, m0, "mode", name)
         self._check_modes(self.m, 0.0, "the initial modes")
-        self.z = _initial(disc.state_names, disc.x0, z0, "discrete state", name) if disc else []
+        self.z = (
+            initial_vector(disc.state_names, disc.x0, z0, "discrete state", name) if disc else []
+        )
         self.yd = np.array([s.start for s in disc.outputs], dtype=float) if disc else []
         self.z_k = np.asarray(self.z, dtype=float)
         if disc:

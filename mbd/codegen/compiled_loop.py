@@ -522,7 +522,7 @@ def simulate_compiled(
     ``chatter_events``, ``chatter_window``, ``max_events``), ``result.events`` the log.
     """
     from mbd.budget import check_disk, check_memory
-    from mbd.event_simulation import _initial
+    from mbd.event_simulation import initial_vector
     from mbd.interrupts import stop_requests
     from mbd.progress import Progress
 
@@ -554,7 +554,7 @@ def simulate_compiled(
     engine = mil_engine(system, dt)
     method = "rk4"
     if events is not None:
-        engine.start(x, z, _initial(events.mode_names, events.m0, m0, "mode", system.name))
+        engine.start(x, z, initial_vector(events.mode_names, events.m0, m0, "mode", system.name))
         method = "rk4 with event location"
     else:
         engine.start(x, z)
