@@ -251,3 +251,28 @@ def test_mbd_simulate_prints_the_events_of_the_compiled_engine(tmp_path):
                    "--stop", "1")  # fmt: skip
     assert refused.returncode != 0 and "Traceback" not in refused.stderr
     assert "rk4 only, not 'dop853'" in refused.stderr
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_the_streamed_rows_of_an_event_model(tmp_path):
+    """``--out run.csv`` of a model with events streams from the compiled engine: a long
+    run stopped by SIGINT leaves every row computed until then, on the dt grid."""
+    import signal
+    import time
+
+    out = tmp_path / "long.csv"
+    proc = subprocess.Popen(
+        [str(MBD), "simulate", "stick_slip", "--stop", "1e5", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 200_000):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    stdout, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and b"Traceback" not in err, err
+    assert b"keeps the rows computed until then" in stdout
+    rows = out.read_text().splitlines()
+    assert rows[0].startswith("time,") and rows[1].startswith("s,")
+    times = [float(r.split(",")[0]) for r in rows[2:]]
+    assert len(times) > 1000 and times == [k * 0.001 for k in range(len(times))]
