@@ -18,7 +18,8 @@ Public API (each name is imported on first use):
   with the model's own functions generated to C and looped in C; :class:`LoopEngine`, the
   C loop that the compiled SIL loop and the HIL plant run on; :func:`mil_engine`, one per
   model and step in a process; :func:`compiled_engine_refusal`, why a model cannot run on it;
-  :func:`recorded_units`, the units of the signals a run records;
+  :func:`recorded_units`, the units of the signals a run records; a model with events runs
+  on :mod:`mbd.codegen.event_loop` (events located inside the RK4 step);
 - errors (:mod:`mbd.codegen.errors`): :class:`CodegenError` and its children
   :class:`BuildError` (and its :class:`CompileError`), :class:`NoSuchPartition`,
   :class:`NotACIdentifier`.

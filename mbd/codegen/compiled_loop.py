@@ -19,7 +19,10 @@ in the last bits.
 
 The library is built once per model, step and controller (the compile cache of
 :mod:`mbd.codegen.toolchain` serves a rebuild) and kept per process; a run goes in chunks
-of :data:`CHUNK` steps, between which Ctrl-C and the progress line are served.
+of :data:`CHUNK` steps, between which Ctrl-C and the progress line are served; each
+chunk's rows go to a sink, held (:class:`RowsInMemory`) or written to a CSV file as they
+are computed (:class:`RowsToCsv`).  A model with state or time events runs on
+:mod:`mbd.codegen.event_loop`, the same loop with the events located inside the step.
 """
 
 from __future__ import annotations
