@@ -33,14 +33,14 @@
 enum { KIND_INITIAL, KIND_STATE, KIND_TIME, KIND_SAMPLE };
 /* what stops a run (negative returns of mbd_loop_run; err[] says where) */
 enum {
-    STOP_NONFINITE_STATE = -1, /* err: t */
-    STOP_CHATTERING = -2,      /* err: t, events in the run of state events */
-    STOP_UNSETTLED = -3,       /* err: t, kind, -, -, NM + NX flags of what still changes */
-    STOP_MODE_NOT_WHOLE = -4,  /* err: t, kind, mode index, its value */
-    STOP_REINIT_NONFINITE = -5, /* err: t, kind, state index */
+    STOP_NONFINITE_STATE = -1,     /* err: t */
+    STOP_CHATTERING = -2,          /* err: t, events in the run of state events */
     /* the three errors of the event iteration give its causes too, from err[ERR_CAUSES] */
+    STOP_UNSETTLED = -3,           /* err: t, kind, -, -, NM + NX flags of what changes */
+    STOP_MODE_NOT_WHOLE = -4,      /* err: t, kind, mode index, its value */
+    STOP_REINIT_NONFINITE = -5,    /* err: t, kind, state index */
     STOP_INDICATOR_NONFINITE = -6, /* err: t, indicator index */
-    STOP_STEP_EVENTS = -7      /* err: t, events in the step */
+    STOP_STEP_EVENTS = -7          /* err: t, events in the step */
 };
 
 /* where each plant / controller input comes from: 0 external, 1 controller, 2 plant */
@@ -266,22 +266,22 @@ static int locate(const double *xs, double ta, double tb, const double *za, cons
     return 0;
 }
 
+/* The pending instant of time event i (HUGE_VAL: none left). */
+static double time_event_instant(int i) {
+    if (te_period[i] > 0.0) return te_start[i] + (double)te_k[i] * te_period[i];
+    return te_k[i] == 0 ? te_start[i] : HUGE_VAL;
+}
+
 /* The next time-event instant after the last one fired (HUGE_VAL: none), and the flags
  * of the time events due at it. */
 static double next_time_event(unsigned char *due) {
     double first = HUGE_VAL;
     int i;
     for (i = 0; i < NT; ++i) {
-        double tt = te_period[i] > 0.0 ? te_start[i] + (double)te_k[i] * te_period[i]
-                                       : (te_k[i] == 0 ? te_start[i] : HUGE_VAL);
-        due[i] = 0;
+        double tt = time_event_instant(i);
         if (tt < first) first = tt;
     }
-    for (i = 0; i < NT; ++i) {
-        double tt = te_period[i] > 0.0 ? te_start[i] + (double)te_k[i] * te_period[i]
-                                       : (te_k[i] == 0 ? te_start[i] : HUGE_VAL);
-        due[i] = tt == first && first < HUGE_VAL;
-    }
+    for (i = 0; i < NT; ++i) due[i] = first < HUGE_VAL && time_event_instant(i) == first;
     return first;
 }
 
