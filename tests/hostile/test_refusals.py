@@ -37,14 +37,20 @@ def test_simulate_refuses_a_result_larger_than_memory_with_the_size_and_a_way_ou
 
 
 def test_a_model_with_events_is_sized_and_written_whole(tmp_path):
-    """Event models have no output step and no streaming: the size is checked with a way
-    out that applies, and --out writes the complete result (first impact of the ball
-    dropped from 1 m: t = sqrt(2 h / g), free fall)."""
+    """The size of an event model's run is checked with a way out; the Python event loop
+    has no output step (the compiled engine has), and --out writes the complete result
+    (first impact of the ball dropped from 1 m: t = sqrt(2 h / g), free fall)."""
     run = run_mbd("simulate", "bouncing_ball", "--stop", "1e9")
     line = assert_one_line_error(run, "'bouncing_ball' for 1e+09 s", "1e+12 samples")
-    assert "--output-step" not in line and "shorter time" in line
-    run = run_mbd("simulate", "bouncing_ball", "--stop", "1", "--output-step", "0.01")
+    assert "shorter time" in line
+    run = run_mbd("simulate", "bouncing_ball", "--stop", "1", "--output-step", "0.01",
+                  "--engine", "python")  # fmt: skip
     assert_one_line_error(run, "has events", "output step is not supported")
+    out = tmp_path / "every_10ms.csv"
+    run = run_mbd("simulate", "bouncing_ball", "--stop", "1", "--output-step", "0.01",
+                  "--out", str(out))  # fmt: skip
+    assert run.status == 0, run.err
+    assert len(out.read_text().splitlines()) - 2 == 101
     out = tmp_path / "ball.csv"
     run = run_mbd("simulate", "bouncing_ball", "--stop", "1", "--events", "--out", str(out))
     assert run.status == 0, run.err
