@@ -155,6 +155,8 @@ def test_time_events_and_a_sampled_controller_are_hit_exactly():
         # within 2.5e-4 of the range, at 20 us within 1e-7 (fourth order)
         ("backlash_drive", 0.2, 2e-5, 1e-6),
         ("scara_stiction", 0.5, 1e-3, 1e-6),
+        # the stiction arm under its sampled computed-torque controller
+        ("scara_stiction_pick_place", 0.5, 1e-3, 1e-9),
     ],
 )
 def test_the_compiled_engine_agrees_with_the_python_event_loop(name, stop, dt, tolerance):
