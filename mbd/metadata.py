@@ -13,7 +13,9 @@ gives the keys that stages read as typed, validated properties:
 - ``equations``: ``{section: ["line", ...]}``, printable equations;
 - ``equation_counts``: ``{kind: integer}``;
 - ``paths``: ``{IR name: "dotted.component.path"}`` of flattened names;
-- ``tracking_error_bound``: ``{"y_s - y_ref": number}``, bounds a design guarantees.
+- ``tracking_error_bound``: ``{"y_s - y_ref": number}``, bounds a design guarantees;
+- ``nonlinear_loops``: ``[["t", "a", ...], ...]``, the unknowns of each torn nonlinear
+  algebraic loop, its tearing variables first (:mod:`mbd.models.tearing`).
 
 Every other key is kept as it is (read-only) and reaches the JSON unchanged.  Changing
 metadata means building a new System (:meth:`~mbd.system.System.with_metadata`).
@@ -203,6 +205,18 @@ def _table(key: str, check: Any, what: str) -> Any:
     return read
 
 
+def _nonlinear_loops(value: Any) -> tuple[tuple[str, ...], ...]:
+    if not (
+        isinstance(value, tuple)
+        and all(isinstance(loop, tuple) and loop for loop in value)
+        and all(isinstance(name, str) for loop in value for name in loop)
+    ):
+        raise MetadataError(
+            f"metadata['nonlinear_loops'] must be a list of lists of names, got {value!r}"
+        )
+    return value
+
+
 _TYPED = {
     "stimuli": _stimuli,
     "duration": _duration,
@@ -219,6 +233,7 @@ _TYPED = {
     "tracking_error_bound": _table(
         "tracking_error_bound", lambda v: _number(v) and math.isfinite(v), "a finite number"
     ),
+    "nonlinear_loops": _nonlinear_loops,
 }
 
 
@@ -308,3 +323,8 @@ class Metadata(Mapping[str, Any]):
     def tracking_error_bound(self) -> Mapping[str, float]:
         """Bounds the model's designer guarantees on tracking errors, by error expression."""
         return self._typed.get("tracking_error_bound", _EMPTY)
+
+    @property
+    def nonlinear_loops(self) -> tuple[tuple[str, ...], ...]:
+        """The unknowns of each torn nonlinear loop, its tearing variables first."""
+        return self._typed.get("nonlinear_loops", ())

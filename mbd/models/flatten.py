@@ -78,8 +78,9 @@ from mbd.models.structure import (
     dummy_derivatives,
     maximum_matching,
     pantelides,
-    solve_linear_blocks,
+    solve_blocks,
 )
+from mbd.models.tearing import ITERATIONS, TOLERANCE
 from mbd.system import Continuous, Discrete, Parameter, Requirements, Signal, System
 
 __all__ = ["flatten", "ir_name"]
@@ -242,6 +243,7 @@ class _Flattener:
         self.top_inputs = [c for c in model._subs.values() if isinstance(c, RealInput)]
         self.top_input_h = {_hash(c.s) for c in self.top_inputs}
         self.sections: dict[str, list[str]] = {}
+        self.nonlinear_loops: list[list[str]] = []  # metadata "nonlinear_loops"
         self.all_vars: dict[int, Variable] = {}
         self.initial_eqs: list[_Eq] = []
         self.wire_sources: dict[str, Variable] = {}  # inter-partition wire -> its output
@@ -342,6 +344,9 @@ class _Flattener:
             if part is not None:
                 names |= {s.name for s in (*part.states, *part.inputs, *part.outputs)}
         paths = {k: v for k, v in self.names.items() if k in names and k != v}
+        metadata = {"equations": self.sections, "equation_counts": counts, "paths": paths}
+        if self.nonlinear_loops:
+            metadata["nonlinear_loops"] = self.nonlinear_loops
         return System(
             self.name,
             parameters=params,
@@ -349,7 +354,7 @@ class _Flattener:
             discrete=discrete,
             outputs=list(dict.fromkeys(system_outputs)),
             description=description,
-            metadata={"equations": self.sections, "equation_counts": counts, "paths": paths},
+            metadata=metadata,
             requirements=requirements,
         )
 
@@ -854,17 +859,10 @@ class _Flattener:
         if bad:
             raise self._singular(SingularityError("no matching", bad), eqs, unknowns)
         blocks = blt(incidence, e2v)
-        loops = [b for b in blocks if len(b) > 1]
-        if loops:
-            self.sections.setdefault("algebraic loops", []).extend(
-                f"{len(b)} equations, linear in "
-                + ", ".join(self.pr(*[unknowns[e2v[e]] for e in b]))
-                + " (solved symbolically)"
-                for b in loops
-            )
+        guesses = [float(getattr(lookup(u), "start", 0.0) or 0.0) for u in unknowns]
         try:
-            return solve_linear_blocks(
-                [e.residual for e in eqs], unknowns, blocks, e2v, self.mode_values
+            sol, torn = solve_blocks(
+                [e.residual for e in eqs], unknowns, blocks, e2v, self.mode_values, guesses
             )
         except LinearityError as exc:
             block = blocks[exc.block]
@@ -876,11 +874,30 @@ class _Flattener:
                     f"(dependent equations); remove the redundant one:\n  " + "\n  ".join(lines)
                 ) from None
             raise NonlinearLoop(
-                f"model '{self.name}': an algebraic loop in {names} is nonlinear, and mbd "
-                f"solves algebraic loops symbolically only when they are linear; break it "
-                f"with a state (e.g. a small inertia or a FirstOrder) or reformulate:\n  "
-                + "\n  ".join(lines)
+                f"model '{self.name}': an algebraic loop in {names} is nonlinear and cannot be "
+                f"torn ({exc}); break it with a state (e.g. a small inertia or a FirstOrder) "
+                f"or reformulate:\n  " + "\n  ".join(lines)
             ) from None
+        lines = self.sections.setdefault("algebraic loops", [])
+        for b, block in enumerate(blocks):
+            if len(block) == 1 and b not in torn:
+                continue
+            names = self.pr(*[unknowns[e2v[e]] for e in block])
+            if b in torn:
+                tearing = [names[k] for k in torn[b].tearing]
+                lines.append(
+                    f"{len(block)} equations, nonlinear in {', '.join(names)}: torn at "
+                    f"{', '.join(tearing)}, {len(torn[b].residuals)} residuals solved by "
+                    f"damped Newton ({ITERATIONS} iterations, step tolerance {TOLERANCE:g})"
+                )
+                rest = [n for n in names if n not in tearing]
+                self.nonlinear_loops.append([ir_name(n) for n in tearing + rest])
+            else:
+                lines.append(f"{len(block)} equations, linear in {', '.join(names)} "
+                             "(solved symbolically)")  # fmt: skip
+        if not lines:
+            del self.sections["algebraic loops"]
+        return sol
 
     def _initial(self, part, U, states, expr_of, inputs) -> np.ndarray:
         """Initial state vector meeting every fixed start value (others are guesses)."""

@@ -5,7 +5,8 @@ Theory and sources: docs/THEORY.md §1.2.
 Equations and variables are numbered; an equation's *incidence* is the set of variables
 it contains.  The algorithms here are purely structural, except the dummy-derivative
 selection (which ranks numeric Jacobians given by a callback) and
-:func:`solve_linear_blocks` (symbolic solution of BLT blocks with CasADi).
+:func:`solve_blocks` (symbolic solution of BLT blocks with CasADi, nonlinear ones torn
+and solved by a damped Newton method unrolled in the graph, :mod:`mbd.models.tearing`).
 
 - :func:`maximum_matching`: augmenting paths (each equation to one variable);
 - :func:`blt`: Tarjan's strongly connected components of the matched dependency
@@ -24,13 +25,14 @@ import casadi as ca
 import numpy as np
 
 from mbd.models.errors import ModelingError
+from mbd.models.tearing import TearingError, TornBlock, solve_torn
 
 __all__ = [
     "blt",
     "dummy_derivatives",
     "maximum_matching",
     "pantelides",
-    "solve_linear_blocks",
+    "solve_blocks",
     "LinearityError",
     "SingularityError",
 ]
@@ -281,19 +283,23 @@ def dummy_derivatives(
 MAX_MODE_COMBINATIONS = 64
 
 
-def solve_linear_blocks(
+def solve_blocks(
     residuals: Sequence[ca.SX],
     unknowns: Sequence[ca.SX],
     blocks: Sequence[Sequence[int]],
     eq_to_var: Sequence[int],
     modes: Sequence[tuple[ca.SX, Sequence[float]]] = (),
-) -> list[ca.SX]:
-    """Solve the BLT blocks in order; return the explicit solution of every unknown.
+    guesses: Sequence[float] | None = None,
+) -> tuple[list[ca.SX], dict[int, TornBlock]]:
+    """Solve the BLT blocks in order; return every unknown's solution and the torn blocks.
 
-    Each block's equations are linear in its own unknowns (else :class:`LinearityError`);
-    scalar blocks are divided out, larger ones solved by symbolic Gaussian elimination
-    (:func:`_gauss`).  Results are expressed in the knowns only (earlier blocks
-    substituted).  ``modes`` are symbols with their finite sets of values (the modes of a
+    A block linear in its own unknowns is solved exactly: scalar blocks are divided out,
+    larger ones solved by symbolic Gaussian elimination (:func:`_gauss`).  A nonlinear
+    block is torn and solved by damped Newton iterations from ``guesses`` (the unknowns'
+    start values; :func:`mbd.models.tearing.solve_torn`), its tearing returned by block
+    position; without ``guesses`` it raises :class:`LinearityError`, as does a block
+    with too many tearing variables.  Results are expressed in the knowns only (earlier
+    blocks substituted).  ``modes`` are symbols with their finite sets of values (the modes of a
     hybrid model): a block whose matrix depends on some of them is solved for each
     combination of their values and the solutions selected by ``if_else``, since which
     unknown an equation determines may change with the mode (a stuck friction element
@@ -301,6 +307,7 @@ def solve_linear_blocks(
     """
     by_hash = {sym.element_hash(): (sym, tuple(values)) for sym, values in modes}
     sol: list[ca.SX | None] = [None] * len(unknowns)
+    torn: dict[int, TornBlock] = {}
     known_syms: list[ca.SX] = []
     known_vals: list[ca.SX] = []
     for b, block in enumerate(blocks):
@@ -311,7 +318,21 @@ def solve_linear_blocks(
         x = ca.vertcat(*(unknowns[v] for v in vs))
         A = ca.jacobian(res, x)
         if ca.depends_on(A, x):
-            raise LinearityError("nonlinear in its unknowns", b)
+            if guesses is None:
+                raise LinearityError("nonlinear in its unknowns", b)
+            try:
+                torn[b], values = solve_torn(
+                    [res[k] for k in range(len(vs))],
+                    [unknowns[v] for v in vs],
+                    [guesses[v] for v in vs],
+                )
+            except TearingError as exc:
+                raise LinearityError(str(exc), b) from None
+            for v, val in zip(vs, values):
+                sol[v] = val
+                known_syms.append(unknowns[v])
+                known_vals.append(val)
+            continue
         rhs = -ca.substitute(res, x, ca.DM.zeros(x.shape))
         switching = [by_hash[s.element_hash()] for s in ca.symvar(A) if s.element_hash() in by_hash]
         if switching:
@@ -322,7 +343,7 @@ def solve_linear_blocks(
             sol[v] = val[k]
             known_syms.append(unknowns[v])
             known_vals.append(val[k])
-    return sol  # type: ignore[return-value]
+    return sol, torn  # type: ignore[return-value]
 
 
 def _per_mode(
