@@ -61,6 +61,7 @@ from mbd.simulation import (
     input_function,
     input_sources,
     input_specs,
+    non_finite_state,
     step_size,
 )
 from mbd.system import System
@@ -475,9 +476,7 @@ class _Run:
                     )
                 t_new, x_new = solver.t, solver.y
                 if not np.all(np.isfinite(x_new)):
-                    raise SimulationError(
-                        f"model '{self.name}': the state became non-finite at t = {t_new:.6g} s"
-                    )
+                    raise non_finite_state(self.system, t_new)
                 sol = solver.dense_output()
                 t_prev, k = solver.t_old, self.k_rec
                 while k <= self.n and self.grid[k] < t_new:

@@ -48,6 +48,7 @@ __all__ = [
     "input_function",
     "input_sources",
     "input_specs",
+    "non_finite_state",
     "result_size",
     "step_size",
     "rk4_step_function",
@@ -167,6 +168,26 @@ class ModelController:
         self.y, self.z = self.guard.outputs(held), z
         self.tick = (self.tick + 1) % self._hyperperiod
         return z_k, self.y
+
+
+def non_finite_state(
+    system: System, t: float, what: str = "the state became non-finite"
+) -> SimulationError:
+    """The error of a run that met a non-finite value at ``t``, naming the nonlinear loops.
+
+    A torn nonlinear loop that does not converge makes its unknowns NaN
+    (:mod:`mbd.models.tearing`), so with such loops the message names them.
+    """
+    message = f"model '{system.name}': {what} at t = {t:.6g} s"
+    loops = system.metadata.nonlinear_loops
+    if loops:
+        listed = "; ".join(f"in {', '.join(loop)} (torn at {loop[0]})" for loop in loops)
+        message += (
+            "; the damped Newton iteration of a nonlinear algebraic loop gives NaN where it "
+            f"does not converge (no solution near the start values), and this model has "
+            f"{len(loops)}: {listed}"
+        )
+    return SimulationError(message)
 
 
 def input_function(name: str, spec: InputSpec) -> Callable[[float], float]:
@@ -305,12 +326,13 @@ def simulate(
                 if cont and k < n:
                     um = _gather(src_c, ext_at(tk + dt / 2), yd, yc)
                     u1 = _gather(src_c, ext_at(tk + dt), yd, yc)
-                    x = np.asarray(stepper(x, uc, um, u1, p), dtype=float).ravel()
+                    try:
+                        x = np.asarray(stepper(x, uc, um, u1, p), dtype=float).ravel()
+                    except RuntimeError:  # CVODES refuses a non-finite right-hand side
+                        what = "CVODES failed on the step that starts"
+                        raise non_finite_state(system, tk, what) from None
                     if not np.all(np.isfinite(x)):
-                        raise SimulationError(
-                            f"model '{system.name}': the state became non-finite at "
-                            f"t = {tk + dt:.6g} s"
-                        )
+                        raise non_finite_state(system, tk + dt)
                 if bar is not None:
                     bar.update(tk)
     except KeyboardInterrupt as interrupt:

@@ -83,20 +83,22 @@ def _linear_coefficient(res: ca.SX, x: ca.SX) -> ca.SX | None:
     return a
 
 
-def tear(residuals: Sequence[ca.SX], unknowns: Sequence[ca.SX]) -> TornBlock:
+def tear(
+    residuals: Sequence[ca.SX], unknowns: Sequence[ca.SX], guesses: Sequence[float]
+) -> TornBlock:
     """Choose tearing variables and a causal order for one square block.
 
     Greedy, after Elmqvist and Otter (1994): solve explicitly what one equation linear in
     one remaining unknown gives, else tear the unknown that occurs in the most unused
-    equations (ties: the first).  Raises :class:`TearingError` beyond
-    :data:`MAX_TEARING_VARIABLES`.
+    equations; ties go to an unknown with a start value (not 0: the modeller said where
+    its solution is, and Newton's method starts there), then to the first.  Raises
+    :class:`TearingError` beyond :data:`MAX_TEARING_VARIABLES`.
     """
     n = len(unknowns)
     x = ca.vertcat(*unknowns)
     incidence = []
     for r in residuals:
-        rows, cols = ca.jacobian(r, x).sparsity().get_triplet()
-        incidence.append(set(cols))
+        incidence.append(set(ca.jacobian(r, x).sparsity().get_triplet()[1]))
     known: set[int] = set()
     unused = set(range(len(residuals)))
     causal: list[tuple[int, int]] = []
@@ -119,7 +121,7 @@ def tear(residuals: Sequence[ca.SX], unknowns: Sequence[ca.SX]) -> TornBlock:
         if len(known) == n:
             break
         candidates = [v for v in range(n) if v not in known]
-        v = max(candidates, key=lambda c: sum(c in incidence[e] for e in unused))
+        v = max(candidates, key=lambda c: (sum(c in incidence[e] for e in unused), guesses[c] != 0))
         tearing.append(v)
         known.add(v)
         if len(tearing) > MAX_TEARING_VARIABLES:
@@ -139,7 +141,7 @@ def solve_torn(
     ``residuals`` may hold any symbols besides ``unknowns`` (the knowns of the block);
     the expressions returned hold only those.  ``guesses`` are the unknowns' start values.
     """
-    torn = tear(residuals, unknowns)
+    torn = tear(residuals, unknowns, guesses)
     t = ca.vertcat(*(unknowns[v] for v in torn.tearing))
     # the explicit unknowns as expressions of the tearing variables and the knowns
     explicit_syms: list[ca.SX] = []

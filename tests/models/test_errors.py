@@ -126,18 +126,22 @@ def test_required_input_left_unconnected():
         flatten(Undriven(), "undriven")
 
 
-class Cubic(Component):
+class DenseLoop(Component):
+    """Nine equations, each nonlinear in all nine unknowns: more tearing variables than
+    mbd.models.tearing unrolls Newton's method for."""
+
     def build(self):
-        self.u = RealInput()
-        x = self.variable("x")
+        xs = [self.variable(f"x{k}") for k in range(9)]
         self.y = RealOutput()
-        self.equation(x**3 + x == self.u.s)
-        self.equation(self.y.s == x)
+        squares = sum(x**2 for x in xs)
+        for k, x in enumerate(xs):
+            self.equation(x**3 + squares == k)
+        self.equation(self.y.s == xs[0])
 
 
 def test_nonlinear_algebraic_loop():
-    with pytest.raises(NonlinearLoop, match=r"algebraic loop in x is nonlinear"):
-        flatten(Cubic())
+    with pytest.raises(NonlinearLoop, match=r"algebraic loop in x0, .* cannot be torn"):
+        flatten(DenseLoop())
 
 
 class Rigid(Component):

@@ -161,11 +161,20 @@ class Pendulum(Component):
         self.equation(x**2 + y**2 == 1.0)
 
 
-def test_nonlinear_constraint_after_index_reduction_is_reported():
-    from mbd.models.errors import NonlinearLoop
-
-    with pytest.raises(NonlinearLoop, match="nonlinear"):
-        flatten(Pendulum(), outputs=["x"])
+def test_nonlinear_constraint_after_index_reduction_is_torn():
+    """x from x**2 + y**2 = 1 by Newton's method (mbd.models.tearing): the constraint holds
+    along the run and the energy 1/2 |v|**2 + g y is conserved (RK4 at 1 ms).  The run
+    stops before the lowest point, where x = 0 is a double root in the state y chosen
+    (the static state selection's limit, not the loop's)."""
+    system = flatten(Pendulum(), outputs=["x", "der(x)"])
+    assert system.metadata.nonlinear_loops == (("x",),)
+    assert system.continuous.state_names == ("y", "der_y")
+    res = simulate(system, 0.4, dt=1e-3, x0={"y": -0.6, "der_y": 0.0})
+    x, vx, y, vy = res["x"], res["der_x"], res["y"], res["der_y"]
+    assert x**2 + y**2 == pytest.approx(1.0, abs=1e-12)
+    energy = 0.5 * (vx**2 + vy**2) + 9.81 * y
+    assert energy == pytest.approx(energy[0], abs=1e-9)
+    assert y.min() < -0.6 - 0.3  # it swings
 
 
 class RigidPair(Component):

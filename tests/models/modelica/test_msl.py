@@ -21,7 +21,6 @@ from pathlib import Path
 
 import pytest
 
-from mbd.models.errors import NonlinearLoop
 from mbd.models.modelica import ModelicaSourceError, UnsupportedConstruct, import_class
 from mbd.models.modelica.compare import read_result_csv, read_signal_list, tube_check
 from mbd.simulation import SimulationError, simulate
@@ -44,12 +43,6 @@ EXPECTED: dict[str, Expected] = {
         "fixed point of mbd.events",
         SimulationError,
         r"event iteration at t = 0\.0418\d* s \(modelica_indicator_1\) did not settle",
-    ),
-    "Modelica.Electrical.Analog.Examples.Resistor": (
-        "a nonlinear algebraic loop (the heated resistor's R_actual(T) i with T from its "
-        "losses) and mbd has no tearing with a Newton solver yet",
-        NonlinearLoop,
-        r"loop in resistor_T_heatPort, resistor_R_actual",
     ),
     "Modelica.Blocks.Examples.Filter": (
         "rumoca 0.10.2 does not lower the while loop of "
@@ -96,8 +89,22 @@ STATE_EVENTS: dict[str, int] = {
     "Modelica.Mechanics.Rotational.Examples.Backlash": 1,
     "Modelica.Blocks.Examples.PID_Controller": 4,
 }
+#: The examples with nonlinear algebraic loops, torn and solved by Newton's method
+#: (mbd.models.tearing): the unknowns of each loop, the tearing variable first.
+NONLINEAR_LOOPS: dict[str, tuple[tuple[str, ...], ...]] = {
+    "Modelica.Electrical.Analog.Examples.Resistor": (
+        (
+            "resistor_T_heatPort",
+            "resistor_R_actual",
+            "resistor_i",
+            "thermalConductor_dT",
+            "resistor_LossPower",
+        ),
+    ),
+}
 PASSING = (
     *TIME_EVENTS,
+    "Modelica.Electrical.Analog.Examples.Resistor",  # a nonlinear loop, torn (NONLINEAR_LOOPS)
     "Modelica.Mechanics.Rotational.Examples.Backlash",
     "Modelica.Mechanics.Rotational.Examples.First",
     "Modelica.Mechanics.Rotational.Examples.FirstGrounded",
@@ -131,6 +138,7 @@ def _reproduce(name: str, msl_path: Path, folder: Path) -> None:
     settings = _creation(folder)
     system = import_class(name, modelica_path=[msl_path])
     assert system.metadata["modelica"]["experiment"].get("StopTime") == settings["StopTime"]
+    assert system.metadata.nonlinear_loops == NONLINEAR_LOOPS.get(name, ())
     events = system.continuous.events
     res = simulate(
         system,

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from mbd.cli import main
-from mbd.models.errors import NonlinearLoop
 from mbd.models.modelica import (
     ClassNotFound,
     DaeFormatError,
@@ -386,15 +385,21 @@ def test_unknown_classes_and_files(tmp_path, monkeypatch, capsys):
     assert "no package 'Nolib'" in capsys.readouterr().err
 
 
-def test_nonlinear_algebraic_loops_are_refused(tmp_path):
+def test_nonlinear_algebraic_loops_are_torn(tmp_path):
+    """z from z^3 + z = x by Newton's method (mbd.models.tearing), checked against the
+    real root of the cubic by Cardano's formula."""
     spec, _ = _mo(
         tmp_path,
         "model M\n  Real x(start = 1, fixed = true);\n  Real z;\nequation\n"
         "  der(x) = -z;\n  z^3 + z = x;\nend M;\n",
         "M",
     )
-    with pytest.raises(NonlinearLoop, match="nonlinear"):
-        import_class(spec)
+    system = import_class(spec)
+    assert system.metadata.nonlinear_loops == (("z",),)
+    x = 1.0
+    q = np.sqrt(x**2 / 4 + 1 / 27)
+    z = np.cbrt(x / 2 + q) + np.cbrt(x / 2 - q)
+    assert float(system.continuous.f([x], [], system.p0)) == pytest.approx(-z, rel=1e-14)
 
 
 def test_another_dae_schema_is_refused():

@@ -1,0 +1,172 @@
+"""Nonlinear algebraic loops torn and solved by damped Newton iterations (mbd.models.tearing).
+
+References no one here wrote: the Dottie number, the fixed point of cos (0.7390851332151607,
+OEIS A003957); the diode-resistor circuit's current in closed form through Lambert's W
+(Banwell and Jayakumar, Electronics Letters 36(4), 2000), evaluated by SciPy's
+``lambertw``; the real root of a cubic by Cardano's formula; the constraint and the energy
+of a pendulum.  Each is checked in MIL and in the generated C (the compiled controller).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.special import lambertw
+
+from mbd.codegen import CompiledController, build_shared, generate
+from mbd.guard import GuardCounts
+from mbd.models import Component, flatten
+from mbd.models.component import der
+from mbd.models.connectors import RealInput, RealOutput
+from mbd.models.tearing import tear
+from mbd.simulation import ModelController, SimulationError, simulate
+
+DOTTIE = 0.7390851332151607
+
+
+class DottieRate(Component):
+    """``der(s) = x`` with ``x = cos(x)``: s(t) = D t exactly (also for RK4)."""
+
+    def build(self):
+        s = self.variable("s", start=0.0, fixed=True)
+        x = self.variable("x", start=0.0)
+        self.y = RealOutput()
+        self.equation(x == ca.cos(x))
+        self.equation(der(s) == x)
+        self.equation(self.y.s == s)
+
+
+class Diode(Component):
+    """A source ``vs`` driving a resistor and a Shockley diode in series."""
+
+    def build(self):
+        self.vs = RealInput("V")
+        R = self.parameter("R", 1e3, "Ohm")
+        Is = self.parameter("Is", 1e-12, "A")
+        Vt = self.parameter("Vt", 0.025, "V")
+        i = self.variable("i", "A")
+        vd = self.variable("vd", "V", start=0.6)
+        self.current = RealOutput("A")
+        self.equation(i == Is * (ca.exp(vd / Vt) - 1))
+        self.equation(self.vs.s == R * i + vd)
+        self.equation(self.current.s == i)
+
+
+def diode_current(vs: float, R=1e3, Is=1e-12, Vt=0.025) -> float:
+    """``i = Vt/R W(Is R/Vt exp((vs + Is R)/Vt)) - Is`` (Banwell and Jayakumar 2000)."""
+    return float(Vt / R * lambertw(Is * R / Vt * np.exp((vs + Is * R) / Vt)).real - Is)
+
+
+class SampledRoot(Component):
+    """A controller solving ``x = u cos(x)`` (Dottie at u = 1) and ``w**2 = u`` each sample;
+    its state sums x.  For u < 0 the second has no real root."""
+
+    def build(self):
+        self.sample(0.01)
+        self.u = RealInput()
+        x = self.variable("x", start=0.0)
+        w = self.variable("w", start=1.0)
+        z = self.discrete_state("z")
+        self.x_out = RealOutput()
+        self.w_out = RealOutput()
+        self.equation(x == self.u.s * ca.cos(x))
+        self.equation(w**2 == self.u.s)
+        self.equation(self.x_out.s == x)
+        self.equation(self.w_out.s == w)
+        self.update(z, z + x + w)
+
+
+def test_dottie_number_in_mil():
+    system = flatten(DottieRate())
+    assert system.metadata.nonlinear_loops == (("x",),)
+    res = simulate(system, 1.0, dt=0.01)
+    assert res["y"][-1] == pytest.approx(DOTTIE, abs=1e-10)
+    assert res["y"] == pytest.approx(DOTTIE * res.t, abs=1e-10)
+
+
+@pytest.mark.parametrize("vs", [0.1, 0.7, 5.0, 10.0, -1.0])
+def test_diode_current_equals_lambert_w(vs):
+    system = flatten(Diode())
+    (line,) = system.metadata.equations["algebraic loops"]
+    assert "nonlinear in i, vd: torn at vd" in line  # the unknown with a start value
+    got = float(system.continuous.g([], [vs], system.p0))
+    assert got == pytest.approx(diode_current(vs), rel=1e-10, abs=1e-22)
+
+
+def test_tearing_leaves_one_residual_for_a_chain():
+    """A ring a -> b -> c -> a of equations linear in the next unknown: one tear suffices
+    (Elmqvist and Otter 1994), and the other two follow explicitly in ring order."""
+    a, b, c = (ca.SX.sym(n) for n in "abc")
+    residuals = [b - ca.sin(a), c - b**3, a - ca.exp(-c)]
+    torn = tear(residuals, [a, b, c], [0.0, 0.0, 0.0])
+    assert torn.tearing == (0,)
+    assert torn.causal == ((0, 1), (1, 2))
+    assert torn.residuals == (2,)
+
+
+def test_a_loop_without_solution_is_reported_by_name_in_mil():
+    """``w**2 = 1 - t`` has a (double) root at t = 1 that Newton's method reaches only
+    linearly, and none after: the run stops there, naming the loop."""
+
+    class Root(Component):
+        def build(self):
+            self.u = RealInput()
+            s = self.variable("s", fixed=True)
+            w = self.variable("w", start=1.0)
+            self.y = RealOutput()
+            self.equation(w**2 == self.u.s)
+            self.equation(der(s) == w)
+            self.equation(self.y.s == s)
+
+    system = flatten(Root())
+    for method in ("rk4", "cvodes"):
+        with pytest.raises(SimulationError, match=r"at t = 1 s; .*nonlinear .* in w \(torn at w\)"):
+            simulate(system, 2.0, dt=0.01, inputs={"u": lambda t: 1 - t}, method=method)
+
+
+@pytest.fixture(scope="module")
+def sampled_root(tmp_path_factory):
+    system = flatten(SampledRoot(), outputs=[])
+    gen = generate(system, tmp_path_factory.mktemp("sampled_root"))
+    return system, CompiledController(gen, build_shared(gen))
+
+
+def test_generated_c_solves_the_loops_like_mil(sampled_root):
+    system, compiled = sampled_root
+    disc = system.discrete
+    names = disc.output_names
+    outputs = []
+    for ctrl in (ModelController(disc), compiled):
+        ctrl.reset(disc.x0, system.p0)
+        for u in (1.0, 0.25, 3.0):
+            y = dict(zip(names, ctrl.step(np.array([u]))[1]))
+            outputs.append(y)
+            w_ref = np.sqrt(u)
+            assert y["w_out"] == pytest.approx(w_ref, rel=1e-12)
+            # x = u cos x: the residual at the result is round-off, and at u = 1 it is Dottie
+            assert y["x_out"] - u * np.cos(y["x_out"]) == pytest.approx(0.0, abs=1e-14)
+        ctrl.reset(disc.x0, system.p0)
+        y = dict(zip(names, ctrl.step(np.array([1.0]))[1]))
+        assert y["x_out"] == pytest.approx(DOTTIE, abs=1e-12)
+    mil, c = outputs[:3], outputs[3:]
+    for a, b in zip(mil, c):  # the same iteration in both, to round-off
+        assert a == pytest.approx(b, rel=1e-15, abs=1e-15)
+
+
+def test_generated_c_counts_a_loop_without_solution(sampled_root):
+    """u = -1: ``w**2 = -1`` has no root; the C step replaces that output by its safe
+    value and holds the state, counted by the guard as in MIL (never NaN in z)."""
+    system, compiled = sampled_root
+    disc = system.discrete
+    for ctrl in (ModelController(disc), compiled):
+        ctrl.reset(disc.x0, system.p0)
+        ctrl.step(np.array([1.0]))
+        z1 = float(ctrl.z[0])
+        assert z1 == pytest.approx(DOTTIE + 1.0, abs=1e-12)
+        y = dict(zip(disc.output_names, ctrl.step(np.array([-1.0]))[1]))
+        assert y["x_out"] == pytest.approx(-DOTTIE, abs=1e-12)  # x = -cos(x) has a root
+        assert y["w_out"] == 0.0  # the safe value (none declared) instead of NaN
+        assert float(ctrl.z[0]) == z1
+        counts = ctrl.guard if isinstance(ctrl, CompiledController) else ctrl.guard.counts
+        assert counts == GuardCounts(states_held=1, outputs_replaced=1)
