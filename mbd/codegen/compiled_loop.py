@@ -52,6 +52,7 @@ from mbd.simulation import (
     input_function,
     input_sources,
     input_specs,
+    non_finite_state,
     result_size,
     rk4_step_function,
     step_size,
@@ -402,10 +403,7 @@ class LoopEngine:
                     *(_ptr(rec[key]) for key in ("x", "yc", "z", "yd")),
                 )  # fmt: skip
                 if rc > 0:
-                    raise SimulationError(
-                        f"model '{system.name}': the state became non-finite at "
-                        f"t = {(k0 + rc - 1) * dt + dt:.6g} s"
-                    )
+                    raise non_finite_state(system, (k0 + rc - 1) * dt + dt)
                 data = np.hstack([rec[key][: kept.size] for key in ("x", "yc", "z", "yd")])
                 data = np.hstack([data, ext[kept - k0, 0]])
                 sink.add(kept * dt, data[:, columns])  # the Python loop's k * dt

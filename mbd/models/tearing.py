@@ -41,6 +41,7 @@ __all__ = [
     "HALVINGS",
     "ITERATIONS",
     "MAX_TEARING_VARIABLES",
+    "MAX_UNROLLED_OPERATIONS",
     "TOLERANCE",
     "TornBlock",
     "TearingError",
@@ -54,12 +55,14 @@ ITERATIONS = 20
 HALVINGS = 3
 #: Convergence: the last Newton step is below TOLERANCE * (1 + |t|) (infinity norm).
 TOLERANCE = 1e-10
-#: Most tearing variables of one loop: the unrolled graph grows with their square.
+#: Most tearing variables of one loop: the unrolled graph grows with their cube.
 MAX_TEARING_VARIABLES = 8
+#: Most operations the unrolled iteration of one loop may hold (estimated before unrolling).
+MAX_UNROLLED_OPERATIONS = 2_000_000
 
 
 class TearingError(ValueError):
-    """A loop that cannot be torn within :data:`MAX_TEARING_VARIABLES`."""
+    """A loop beyond :data:`MAX_TEARING_VARIABLES` or :data:`MAX_UNROLLED_OPERATIONS`."""
 
 
 @dataclass(frozen=True)
@@ -140,6 +143,8 @@ def solve_torn(
 
     ``residuals`` may hold any symbols besides ``unknowns`` (the knowns of the block);
     the expressions returned hold only those.  ``guesses`` are the unknowns' start values.
+    The size of the unrolled iteration is estimated first (:class:`TearingError` beyond
+    :data:`MAX_UNROLLED_OPERATIONS`).
     """
     torn = tear(residuals, unknowns, guesses)
     t = ca.vertcat(*(unknowns[v] for v in torn.tearing))
@@ -161,6 +166,13 @@ def solve_torn(
     k = ca.vertcat(*knowns) if knowns else ca.SX(0, 1)
     residual_fn = ca.Function("torn_residual", [t, k], [R])
     newton_fn = ca.Function("torn_newton", [t, k], [R, ca.jacobian(R, t)])
+    per_iteration = HALVINGS * residual_fn.n_instructions() + newton_fn.n_instructions()
+    estimate = (ITERATIONS + 1) * (per_iteration + t.numel() ** 3)  # with the linear solves
+    if estimate > MAX_UNROLLED_OPERATIONS:
+        raise TearingError(
+            f"its unrolled Newton iteration would hold about {estimate:.3g} operations, more "
+            f"than {MAX_UNROLLED_OPERATIONS:.3g}"
+        )
     ti = ca.SX(ca.DM([guesses[v] for v in torn.tearing]))
     for _ in range(ITERATIONS):
         r, J = newton_fn(ti, k)

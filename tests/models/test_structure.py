@@ -13,7 +13,7 @@ from mbd.models.structure import (
     dummy_derivatives,
     maximum_matching,
     pantelides,
-    solve_linear_blocks,
+    solve_blocks,
 )
 
 
@@ -132,12 +132,16 @@ def test_linear_blocks_are_solved_like_numpy():
     inc = [[j for j in range(n) if A[i, j] != 0] for i in range(n)]
     e2v, _ = maximum_matching(n, inc)
     blocks = blt(inc, e2v)
-    sol = solve_linear_blocks(res, x, blocks, e2v)
+    sol, torn = solve_blocks(res, x, blocks, e2v)
+    assert torn == {}
     f = ca.Function("f", [p], [ca.vertcat(*sol)])
     assert np.allclose(np.array(f(2.0)).ravel(), np.linalg.solve(A, 2.0 * b), rtol=1e-12)
 
 
-def test_nonlinear_block_is_refused():
+def test_nonlinear_block_is_refused_without_start_values_and_torn_with_them():
     x = ca.SX.sym("x")
     with pytest.raises(LinearityError):
-        solve_linear_blocks([x * x - 2], [x], [[0]], [0])
+        solve_blocks([x * x - 2], [x], [[0]], [0])
+    (sol,), torn = solve_blocks([x * x - 2], [x], [[0]], [0], guesses=[1.0])
+    assert float(ca.evalf(sol)) == pytest.approx(np.sqrt(2), rel=1e-15)
+    assert list(torn) == [0] and torn[0].tearing == (0,)

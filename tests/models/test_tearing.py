@@ -4,7 +4,8 @@ References no one here wrote: the Dottie number, the fixed point of cos (0.73908
 OEIS A003957); the diode-resistor circuit's current in closed form through Lambert's W
 (Banwell and Jayakumar, Electronics Letters 36(4), 2000), evaluated by SciPy's
 ``lambertw``; the real root of a cubic by Cardano's formula; the constraint and the energy
-of a pendulum.  Each is checked in MIL and in the generated C (the compiled controller).
+of a pendulum.  Each is checked in MIL and in generated C: the compiled controller, the
+compiled MIL engine (the plant's C) and FMUs run by fmpy.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import pytest
 from scipy.special import lambertw
 
 from mbd.codegen import CompiledController, build_shared, generate
+from mbd.codegen.compiled_loop import simulate_compiled
+from mbd.codegen.fmu import export_fmu
 from mbd.guard import GuardCounts
 from mbd.models import Component, flatten
 from mbd.models.component import der
@@ -92,6 +95,43 @@ def test_diode_current_equals_lambert_w(vs):
     assert "nonlinear in i, vd: torn at vd" in line  # the unknown with a start value
     got = float(system.continuous.g([], [vs], system.p0))
     assert got == pytest.approx(diode_current(vs), rel=1e-10, abs=1e-22)
+
+
+def test_diode_conductance_is_the_implicit_functions_derivative():
+    """d i / d vs through the unrolled iteration equals implicit differentiation of the
+    circuit, 1 / (R + Vt / (i + Is)), which linearisation and FMU derivatives rely on."""
+    system = flatten(Diode())
+    u = ca.SX.sym("vs")
+    di = ca.Function("di", [u], [ca.jacobian(system.continuous.g([], u, system.p0), u)])
+    for vs in (0.7, 5.0):
+        i = diode_current(vs)
+        assert float(di(vs)) == pytest.approx(1 / (1e3 + 0.025 / (i + 1e-12)), rel=1e-9)
+
+
+def test_compiled_engine_solves_the_loops():
+    """The plant's generated C in the compiled MIL engine, against Dottie and Lambert W."""
+    dottie = flatten(DottieRate())
+    res = simulate_compiled(dottie, 1.0, dt=0.01)
+    assert res["y"] == pytest.approx(DOTTIE * res.t, abs=1e-12)
+    diode = flatten(Diode())
+    res = simulate_compiled(diode, 1.0, dt=0.01, inputs={"vs": lambda t: 10 * t})
+    ref = [diode_current(10 * t) for t in res.t]
+    assert res["current"] == pytest.approx(ref, rel=1e-12, abs=1e-22)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmus_solve_the_loops(fmi, tmp_path):
+    """FMI 2 and 3 FMUs run by fmpy (Co-Simulation and Model Exchange)."""
+    import fmpy
+
+    path = str(export_fmu(flatten(DottieRate()), tmp_path / "dottie.fmu", fmi=fmi))
+    for kind in ("CoSimulation", "ModelExchange"):
+        out = fmpy.simulate_fmu(path, stop_time=1.0, output_interval=0.01, fmi_type=kind)
+        assert out["y"][-1] == pytest.approx(DOTTIE, abs=1e-12)
+    path = str(export_fmu(flatten(Diode()), tmp_path / "diode.fmu", fmi=fmi))
+    for vs in (0.7, 5.0):
+        out = fmpy.simulate_fmu(path, stop_time=0.1, output_interval=0.01, start_values={"vs": vs})
+        assert out["current"] == pytest.approx(diode_current(vs), rel=1e-12)
 
 
 def test_tearing_leaves_one_residual_for_a_chain():
