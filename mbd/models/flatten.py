@@ -924,6 +924,8 @@ class _Flattener:
         for _ in range(50):
             r, J = (np.array(a, dtype=float) for a in fn(xk, u0, p0))
             r = r.ravel()
+            if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
+                raise self._non_finite_initial(rows, r, xk)
             if np.max(np.abs(r), initial=0.0) < 1e-12:
                 break
             step = np.linalg.lstsq(J.reshape(len(rows), len(states)), -r, rcond=None)[0]
@@ -944,6 +946,20 @@ class _Flattener:
             )
         self.sections["initial"] = [text for text, _ in rows]
         return xk
+
+    def _non_finite_initial(self, rows, r: np.ndarray, xk: np.ndarray) -> InitializationError:
+        """The error of initial equations that are not finite (or not differentiable) at
+        the states ``xk``: the rows named, and the torn loops, whose unknowns are NaN where
+        their Newton iteration does not converge."""
+        bad = [text for i, (text, _) in enumerate(rows) if not np.isfinite(r[i])]
+        loops = "; ".join(", ".join(loop) for loop in self.nonlinear_loops)
+        if loops:
+            loops = f"; the nonlinear loops in {loops} are NaN where they have no solution"
+        return InitializationError(
+            f"model '{self.name}': the initial equations are not finite at the states "
+            f"{np.array2string(xk, precision=6)}: {'; '.join(bad) or 'their derivatives'}"
+            f"{loops}; change the start values or the initial equations"
+        )
 
     # -- discrete partition
     def _discrete(self, part: _Partition, Ts: float, counts: dict[str, int]) -> Discrete:

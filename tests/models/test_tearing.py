@@ -22,8 +22,10 @@ from mbd.guard import GuardCounts
 from mbd.models import Component, flatten
 from mbd.models.component import der
 from mbd.models.connectors import RealInput, RealOutput
+from mbd.models.errors import InitializationError
 from mbd.models.tearing import tear
 from mbd.simulation import ModelController, SimulationError, simulate
+from mbd.system import InconsistentSystem, System
 
 DOTTIE = 0.7390851332151607
 
@@ -210,3 +212,32 @@ def test_generated_c_counts_a_loop_without_solution(sampled_root):
         assert float(ctrl.z[0]) == z1
         counts = ctrl.guard if isinstance(ctrl, CompiledController) else ctrl.guard.counts
         assert counts == GuardCounts(states_held=1, outputs_replaced=1)
+
+
+def test_a_torn_loop_survives_the_ir_json_and_its_record_is_checked():
+    system = flatten(Diode())
+    again = System.from_json(system.to_json())
+    assert again.hash == system.hash
+    assert again.metadata.nonlinear_loops == (("vd", "i"),)
+    for vs in (0.7, 5.0):
+        assert float(again.continuous.g([], [vs], again.p0)) == float(
+            system.continuous.g([], [vs], system.p0)
+        )
+    with pytest.raises(InconsistentSystem, match=r"metadata\[.nonlinear_loops.\] must be a list"):
+        system.with_metadata(nonlinear_loops=[["vd", 1]])
+
+
+def test_initial_equations_through_a_loop_without_solution_are_refused_by_name():
+    class Start(Component):
+        def build(self):
+            c = self.parameter("c", -1.0)
+            s = self.variable("s")
+            w = self.variable("w", start=1.0)
+            self.y = RealOutput()
+            self.equation(w**2 == c)  # no real root for c < 0
+            self.equation(der(s) == -s)
+            self.equation(self.y.s == s + w)
+            self.initial_equation(s == w)
+
+    with pytest.raises(InitializationError, match=r"s = w \(initial equation\).* loops in w "):
+        flatten(Start())
