@@ -320,14 +320,16 @@ def solve_blocks(
         if ca.depends_on(A, x):
             if guesses is None:
                 raise LinearityError("nonlinear in its unknowns", b)
-            try:
+            try:  # earlier unknowns stay symbols inside the iteration, substituted once after
                 torn[b], values = solve_torn(
-                    [res[k] for k in range(len(vs))],
+                    [residuals[e] for e in block],
                     [unknowns[v] for v in vs],
                     [guesses[v] for v in vs],
                 )
             except TearingError as exc:
                 raise LinearityError(str(exc), b) from None
+            if known_syms:
+                values = ca.substitute(values, known_syms, known_vals)
             for v, val in zip(vs, values):
                 sol[v] = val
                 known_syms.append(unknowns[v])

@@ -241,3 +241,29 @@ def test_initial_equations_through_a_loop_without_solution_are_refused_by_name()
 
     with pytest.raises(InitializationError, match=r"s = w \(initial equation\).* loops in w "):
         flatten(Start())
+
+
+def test_a_chain_of_loops_grows_linearly_and_matches_brent():
+    """Six scalar loops in a row, x_k - cos(x_k) = x_(k-1): each iteration takes the
+    previous loop's result as one shared node, so the graph holds six iterations, not
+    80**6; every root equals SciPy's Brent solution."""
+    from scipy.optimize import brentq
+
+    from mbd.models.structure import blt, maximum_matching, solve_blocks
+
+    n = 6
+    xs = [ca.SX.sym(f"x{k}") for k in range(n)]
+    u = ca.SX.sym("u")
+    res = [xs[k] - ca.cos(xs[k]) - (xs[k - 1] if k else u) for k in range(n)]
+    incidence = [[k - 1, k] if k else [0] for k in range(n)]
+    e2v, _ = maximum_matching(n, incidence)
+    sol, torn = solve_blocks(res, xs, blt(incidence, e2v), e2v, guesses=[0.0] * n)
+    chain = ca.Function("chain", [u], [ca.vertcat(*sol)])
+    single = ca.Function("single", [u], [sol[0]])
+    assert len(torn) == n
+    assert chain.n_instructions() <= n * single.n_instructions() + 10 * n
+    prev = 0.3
+    for k, got in enumerate(np.array(chain(0.3)).ravel()):
+        ref = brentq(lambda x, c=prev: x - np.cos(x) - c, -10.0, 10.0, xtol=1e-15)
+        assert got == pytest.approx(ref, abs=1e-12), k
+        prev = ref
