@@ -859,7 +859,7 @@ class _Flattener:
         if bad:
             raise self._singular(SingularityError("no matching", bad), eqs, unknowns)
         blocks = blt(incidence, e2v)
-        guesses = [float(getattr(lookup(u), "start", 0.0) or 0.0) for u in unknowns]
+        guesses = [lookup(u).start for u in unknowns]  # where a torn loop's Newton starts
         try:
             sol, torn = solve_blocks(
                 [e.residual for e in eqs], unknowns, blocks, e2v, self.mode_values, guesses

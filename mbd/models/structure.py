@@ -299,11 +299,12 @@ def solve_blocks(
     start values; :func:`mbd.models.tearing.solve_torn`), its tearing returned by block
     position; without ``guesses`` it raises :class:`LinearityError`, as does a block
     with too many tearing variables.  Results are expressed in the knowns only (earlier
-    blocks substituted).  ``modes`` are symbols with their finite sets of values (the modes of a
-    hybrid model): a block whose matrix depends on some of them is solved for each
-    combination of their values and the solutions selected by ``if_else``, since which
-    unknown an equation determines may change with the mode (a stuck friction element
-    fixes an acceleration, a sliding one a force) and no single pivot order fits all.
+    blocks substituted).  ``modes`` are symbols with their finite sets of values (the
+    modes of a hybrid model): a block whose matrix depends on some of them is solved for
+    each combination of their values and the solutions selected by ``if_else``, since
+    which unknown an equation determines may change with the mode (a stuck friction
+    element fixes an acceleration, a sliding one a force) and no single pivot order fits
+    all.
     """
     by_hash = {sym.element_hash(): (sym, tuple(values)) for sym, values in modes}
     sol: list[ca.SX | None] = [None] * len(unknowns)

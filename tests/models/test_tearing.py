@@ -121,6 +121,7 @@ def test_compiled_engine_solves_the_loops():
     assert res["current"] == pytest.approx(ref, rel=1e-12, abs=1e-22)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmus_solve_the_loops(fmi, tmp_path):
     """FMI 2 and 3 FMUs run by fmpy (Co-Simulation and Model Exchange)."""
