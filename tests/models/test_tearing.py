@@ -3,9 +3,9 @@
 References no one here wrote: the Dottie number, the fixed point of cos (0.7390851332151607,
 OEIS A003957); the diode-resistor circuit's current in closed form through Lambert's W
 (Banwell and Jayakumar, Electronics Letters 36(4), 2000), evaluated by SciPy's
-``lambertw``; the real root of a cubic by Cardano's formula; the constraint and the energy
-of a pendulum.  Each is checked in MIL and in generated C: the compiled controller, the
-compiled MIL engine (the plant's C) and FMUs run by fmpy.
+``lambertw``; SciPy's Brent root finder.
+Each is checked in MIL and in generated C: the compiled controller, the compiled MIL
+engine (the plant's C) and FMUs run by fmpy.
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ def diode_current(vs: float, R=1e3, Is=1e-12, Vt=0.025) -> float:
 
 class SampledRoot(Component):
     """A controller solving ``x = u cos(x)`` (Dottie at u = 1) and ``w**2 = u`` each sample;
-    its state sums x.  For u < 0 the second has no real root."""
+    its state sums x + w.  For u < 0 the second has no real root."""
 
     def build(self):
         self.sample(0.01)
