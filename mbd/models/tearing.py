@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from mbd.models.errors import ModelingError
+
 __all__ = [
     "HALVINGS",
     "ITERATIONS",
@@ -61,7 +63,7 @@ MAX_TEARING_VARIABLES = 8
 MAX_UNROLLED_OPERATIONS = 2_000_000
 
 
-class TearingError(ValueError):
+class TearingError(ModelingError):
     """A loop beyond :data:`MAX_TEARING_VARIABLES` or :data:`MAX_UNROLLED_OPERATIONS`."""
 
 
