@@ -17,71 +17,121 @@ makes them its modes ``m``: ``f(x, u, p, m)``, ``g(x, u, p, m)``, and
   output of the flattened partition, so a function of ``x, u, p, m``), crossings in either
   direction, and ``h`` giving the relation its value at the located crossing (with a
   hysteresis of :data:`~mbd.models.modelica.translate.HYSTERESIS`, so that the value
-  holds when the indicator is re-evaluated in the new mode).
+  holds when the indicator is re-evaluated in the new mode);
+- for a ``when`` clause (a :class:`~mbd.models.modelica.translate.WhenClause`), a fired
+  flag: ``h`` sets it where the clause's condition, evaluated with the relations' values
+  at the event (``h``'s own update of their modes), holds and did not hold with their
+  values before it (its rising edge, Modelica's ``edge``); never at the initial event
+  unless the condition is ``initial()`` (spec 3.6, section 8.6: when-clauses are not
+  active during initialisation);
+- for a discrete Integer or Boolean (a
+  :class:`~mbd.models.modelica.translate.DiscreteMode`), its value from the first clause
+  that fires, evaluated with the values before the event (``pre(v)`` is ``v`` there)
+  and the relations' values at it;
+- ``r`` re-initialises the targets of ``reinit`` and the discrete Reals (states with
+  ``der = 0``) of the clauses that fired, with the values before the event and the modes
+  after it.
 
-This is the Modelica semantics of relations outside ``noEvent``: their value changes at
-events only (Modelica Language Specification 3.6, section 8.5, "Events and
-Synchronization").  The event iteration of :mod:`mbd.event_simulation` evaluates ``h``
-at ``t = 0`` too, which gives every mode its initial value.  No state is re-initialised
-(``r`` is the identity).
+This is the Modelica semantics of relations outside ``noEvent`` and of when-clauses:
+relations change their value at events only (Modelica Language Specification 3.6,
+section 8.5, "Events and Synchronization"), and at an event the equations are solved
+with the ``pre`` values of the previous pass until no discrete variable changes (the
+event iteration of :mod:`mbd.event_simulation`, which evaluates ``h`` at ``t = 0`` too
+and so gives every relation its initial value).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import casadi as ca
 
 from mbd.events import Indicator, TimeEvent, hybrid_continuous
-from mbd.models.modelica.translate import StateRelation, TimeRelation
-from mbd.system import Signal, System
+from mbd.models.modelica.translate import Translation
+from mbd.system import InconsistentSystem, Signal, System
 
 __all__ = ["with_events"]
 
 
-def with_events(
-    system: System,
-    time_relations: Sequence[TimeRelation],
-    state_relations: Sequence[StateRelation] = (),
-) -> System:
-    """``system`` with the parameters named by the relations turned into modes, and the
-    time events and indicators that switch them (see the module docs).
+def with_events(system: System, tr: Translation) -> System:
+    """``system`` with the parameters that stand for relations, discrete variables and
+    fired flags turned into modes, and the time events, indicators, mode update and
+    re-initialisation of the translation ``tr`` (see the module docs).
 
     ``system`` is the flattened System of the translated class; its continuous partition
-    has no events yet, and its outputs include the indicator variables of
-    ``state_relations``, which the result drops from them.  The states, inputs, other
-    outputs and the metadata stay as they are.
+    has no events yet, and its outputs include the variables of ``tr.event_variables``
+    (indicators, conditions, values), which the result drops from them.  The states,
+    inputs, other outputs and the metadata stay as they are.
     """
     cont = system.continuous
     names = system.parameter_names
-    relations = [*time_relations, *state_relations]
-    mode_names = [r.name for r in relations]
+    relations = [*tr.time_relations, *tr.state_relations]
+    modes = [Signal(r.name, "1", r.value, f"{r.text} ({r.where})") for r in relations]
+    modes += [Signal(d.name, "1", d.value, f"the discrete variable {d.text} ({d.where})")
+              for d in tr.discrete_modes]  # fmt: skip
+    modes += [Signal(w.name, "1", 0.0, f"when {w.text} fired ({w.where})") for w in tr.whens]
+    mode_names = [s.name for s in modes]
     kept = [p for p in system.parameters if p.name not in mode_names]
     nx, nu = len(cont.states), len(cont.inputs)
     x, u = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
-    p, m, t = ca.SX.sym("p", len(kept)), ca.SX.sym("m", len(relations)), ca.SX.sym("t")
+    p, m, t = ca.SX.sym("p", len(kept)), ca.SX.sym("m", len(modes)), ca.SX.sym("t")
     by_name = {q.name: p[k] for k, q in enumerate(kept)}
-    by_name.update({r.name: m[k] for k, r in enumerate(relations)})
-    full = ca.vertcat(*[by_name[n] for n in names]) if names else ca.SX(0, 1)
-    xdot = cont.f(x, u, full)
-    y_all = cont.g(x, u, full)
+    by_name.update({name: m[k] for k, name in enumerate(mode_names)})
+
+    def full(values: dict[str, ca.SX]) -> ca.SX:
+        merged = {**by_name, **values}
+        return ca.vertcat(*[merged[n] for n in names]) if names else ca.SX(0, 1)
+
+    xdot = cont.f(x, u, full({}))
+    y_all = cont.g(x, u, full({}))
     out_index = {n: k for k, n in enumerate(cont.output_names)}
-    indicator_names = {r.indicator for r in state_relations}
-    outputs = [s for s in cont.outputs if s.name not in indicator_names]
+    hidden = set(tr.event_variables)
+    outputs = [s for s in cont.outputs if s.name not in hidden]
     y = [y_all[out_index[s.name]] for s in outputs]
     m_next, time_events, zc, indicators = [], [], [], []
-    for r in time_relations:
+    for r in tr.time_relations:
         instant = by_name[r.instant] if isinstance(r.instant, str) else ca.SX(r.instant)
         m_next.append(r.after(t, instant))
         time_events.append(
             TimeEvent(f"{r.name}_event", r.instant, None, f"{r.text} changes ({r.where})")
         )
-    for k, r in enumerate(state_relations, start=len(time_relations)):
+    for k, r in enumerate(tr.state_relations, start=len(tr.time_relations)):
         z = y_all[out_index[r.indicator]]
         zc.append(r.crossing(z, m[k]))
         m_next.append(r.after(z, m[k]))
         indicators.append(Indicator(r.indicator, 0, f"{r.text} ({r.where})"))
-    modes = [Signal(r.name, "1", r.value, f"{r.text} ({r.where})") for r in relations]
+    # the partition's variables with the relations at their values at the event
+    fresh = cont.g(x, u, full({r.name: v for r, v in zip(relations, m_next)}))
+    initial = by_name[tr.initial] if tr.initial else ca.SX(0.0)
+    edges = []
+    for w in tr.whens:
+        cond = out_index[w.condition]
+        if w.initial:
+            edges.append(initial)
+        else:
+            rising = ca.logic_and(fresh[cond] != 0, ca.logic_not(y_all[cond] != 0))
+            edges.append(ca.if_else(ca.logic_and(rising, initial == 0), 1.0, 0.0))
+    for d in tr.discrete_modes:
+        value = by_name[d.name]
+        for k, var in reversed(d.updates):  # the first clause that fires wins
+            value = ca.if_else(edges[k] != 0, fresh[out_index[var]], value)
+        m_next.append(value)
+    m_next += edges
+    # r: the values before the event (x), with the modes after it
+    m_after = ca.SX.sym("m_after", len(modes))
+    after = cont.g(x, u, full({n: m_after[k] for k, n in enumerate(mode_names)}))
+    flags = {w.name: m_after[mode_names.index(w.name)] for w in tr.whens}
+    state_index = {n: k for k, n in enumerate(cont.state_names)}
+    x_next = [x[k] for k in range(nx)]
+    for ri in reversed(tr.reinits):  # where two clauses fire at once, the first wins
+        k = state_index.get(ri.state)
+        if k is None:
+            raise InconsistentSystem(
+                f"{ri.where}: '{system.metadata.get('paths', {}).get(ri.state, ri.state)}' is "
+                f"re-initialised but is no state of the flattened model (its states: "
+                f"{', '.join(cont.state_names)}); give it stateSelect = StateSelect.always"
+            )
+        flag = flags[tr.whens[ri.when].name]
+        x_next[k] = ca.if_else(flag != 0, after[out_index[ri.value]], x_next[k])
+    x_next = ca.substitute([ca.vertcat(*x_next) if nx else ca.SX(0, 1)], [m_after], [m])[0]
     hybrid = hybrid_continuous(
         states=cont.states,
         inputs=cont.inputs,
@@ -96,6 +146,7 @@ def with_events(
         y=y,
         zc=zc,
         m_next=m_next,
+        x_next=x_next,
         t=t,
         time_events=time_events,
     )

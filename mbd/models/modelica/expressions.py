@@ -134,9 +134,11 @@ class Scope:
     function_values: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
     literal: bool = False  # inside noEvent()/smooth(): relations are evaluated as written
     depth: int = 0
-    #: The value of a discrete-valued variable (by index) that the translator defines by
-    #: an expression; None where there is none.
-    discrete: Callable[[int], np.ndarray | None] | None = None
+    #: The value of a reference to a discrete-time variable or a ``pre()`` value: called
+    #: with the reference's kind (``discrete_value``, ``discrete_real``, ``pre_state``,
+    #: ``pre_discrete_value``, ``pre_discrete_real``) and the variable's index; None where
+    #: the translator has no value for it.
+    discrete: Callable[[str, int], np.ndarray | None] | None = None
 
     def child(self, **changes: Any) -> Scope:
         fields = dict(self.__dict__)
@@ -155,7 +157,10 @@ class ExpressionBuilder:
     # ------------------------------------------------------------------ entry
     def build(self, node: int, scope: Scope) -> np.ndarray:
         """The value of ``node`` in ``scope``; memoised where the scope is the model's."""
+        # a scope at the start (time a number, discrete variables at their start values)
+        # is not the model's: its values are not memoised
         plain = not (scope.binders or scope.arguments or scope.function_values)
+        plain = plain and not scope.time.is_constant()
         key = (node, int(scope.literal))
         if plain and key in self._memo:
             return self._memo[key]
@@ -226,11 +231,13 @@ class ExpressionBuilder:
             if isinstance(entry, Mapping) and entry.get("node") == "initial":
                 return value_of(self.policy.initial(node))
             self.unsupported(node, "an event condition (a relation that needs events)")
-        if kind == "discrete_value" and scope.discrete is not None:
-            value = scope.discrete(int(ref))
+        discrete_kinds = ("discrete_value", "discrete_real", "pre_state", "pre_discrete_value",
+                          "pre_discrete_real")  # fmt: skip
+        if kind in discrete_kinds and scope.discrete is not None:
+            value = scope.discrete(kind, int(ref))
             if value is not None:
                 return value
-        if kind in ("discrete_value", "discrete_real", "pre_discrete_value"):
+        if kind in discrete_kinds:
             name = self.dae.variables[int(ref)]["name"]
             self.unsupported(node, f"the discrete-time variable '{name}' (needs events)")
         self.unsupported(node, f"a reference of kind '{kind}'")

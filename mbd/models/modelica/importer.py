@@ -25,7 +25,13 @@ from mbd.models.modelica.dae import DaeDocument
 from mbd.models.modelica.errors import ModelicaError, UnsupportedConstruct
 from mbd.models.modelica.events import with_events
 from mbd.models.modelica.library import experiment, load_dae_json, parse_class_spec
-from mbd.models.modelica.translate import TIME_STATE, modelica_ir_name, translate
+from mbd.models.modelica.translate import (
+    TIME_STATE,
+    StateRelation,
+    TimeRelation,
+    modelica_ir_name,
+    translate,
+)
 from mbd.system import System
 
 __all__ = ["import_class", "import_component", "is_modelica_spec"]
@@ -59,11 +65,13 @@ def import_component(spec: str, *, modelica_path: Sequence[str | os.PathLike] = 
     """
     cls = parse_class_spec(spec, modelica_path)
     tr = translate(DaeDocument(load_dae_json(cls), cls.name))
-    if tr.time_relations or tr.state_relations:
+    if tr.time_relations or tr.state_relations or tr.whens or tr.discrete_modes:
         # the component stands each relation for a parameter; only import_class turns
         # them back into events, as mbd's components have no events of their own yet
-        first = (tr.time_relations or tr.state_relations)[0]
-        what = "time event" if tr.time_relations else "state event"
+        first = (tr.time_relations or tr.state_relations or tr.whens or tr.discrete_modes)[0]
+        what = {TimeRelation: "time event", StateRelation: "state event"}.get(
+            type(first), "when-clause or discrete variable"
+        )
         raise UnsupportedConstruct(
             f"{first.where}: class {cls.name} has the {what} {first.text}, and an "
             f"imported component cannot carry events into an mbd model yet; import the "
@@ -118,16 +126,17 @@ def import_class(
             chosen += hits
         observed = list(dict.fromkeys(chosen))
     ports = set(tr.component.subcomponents)  # top-level inputs and outputs: the interface
+    modes = {d.name for d in tr.discrete_modes}  # recorded as modes, not outputs
     system = flatten(
         tr.component,
         name or modelica_ir_name(cls.name.rsplit(".", 1)[-1]),
-        observe=[ir for ir in observed if ir not in ports]
-        + [r.indicator for r in tr.state_relations],
+        observe=[ir for ir in observed if ir not in ports and ir not in modes]
+        + tr.event_variables,
         description=f"Modelica class {cls.name}",
         prune_states=False,
     )
-    if tr.time_relations or tr.state_relations:
-        system = with_events(system, tr.time_relations, tr.state_relations)
+    if tr.time_relations or tr.state_relations or tr.whens or tr.discrete_modes:
+        system = with_events(system, tr)
     paths = dict(system.metadata.get("paths", {}))
     paths.update({ir: tr.names[ir] for ir in observed if ir in tr.names})
     paths[TIME_STATE] = "time"
@@ -146,6 +155,7 @@ def import_class(
             f"{r.name}: {r.text} at t = {r.instant} ({r.where})" for r in tr.time_relations
         ],
         "state_events": [f"{r.name}: {r.text} ({r.where})" for r in tr.state_relations],
+        "when_clauses": [f"{w.name}: when {w.text} ({w.where})" for w in tr.whens],
         "unchecked_asserts": tr.unchecked_asserts,
     }
     if exp.get("StartTime", 0.0) != 0.0:
@@ -173,7 +183,8 @@ def modelica_result(system: System, result, variables: Sequence[str] | None = No
 
     paths = system.metadata.get("paths", {})
     events = system.continuous.events if system.continuous is not None else None
-    internal = {TIME_STATE, *(events.mode_names if events is not None else ())}
+    # the modes of relations and fired flags are internal; discrete variables are not
+    internal = {TIME_STATE, *(n for n in (events.mode_names if events else ()) if n not in paths)}
     signals, units = {}, {}
     for ir, values in result.signals.items():
         if ir in internal:

@@ -45,7 +45,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from mbd.models.component import Component, der
+from mbd.models.component import Component, der, lookup
 from mbd.models.connectors import RealInput, RealOutput
 from mbd.models.modelica.dae import DaeDocument
 from mbd.models.modelica.errors import UnsupportedConstruct
@@ -66,6 +66,11 @@ TIME_STATE = "modelica_time"
 RELATION_PREFIX = "modelica_relation_"
 #: The IR names of the indicators of state relations start with this.
 INDICATOR_PREFIX = "modelica_indicator_"
+#: The IR names of the fired flags of when-clauses start with this (``modelica_when_1``).
+WHEN_PREFIX = "modelica_when_"
+#: The IR names of the variables that carry a when-clause's condition and the values of
+#: its equations (outputs of the flattened partition) start with this.
+EVENT_VALUE_PREFIX = "modelica_event_value_"
 #: The hysteresis of a state relation, in its indicator's unit: ``a < b`` turns true
 #: where ``a - b`` crosses ``-HYSTERESIS`` and false where it crosses ``+HYSTERESIS``.
 #: Without it, a relation whose indicator jumps with the mode (the ideal diode's curve
@@ -78,10 +83,7 @@ _VARIABLE_ROLES = ("state", "algebraic", "output", "input")
 _PARAMETER_ROLES = ("parameter", "constant")
 #: Parts of the DAE that exist only for models with events or clocks.
 _EVENT_PARTS = {
-    "discrete_real_equations": "a discrete-time (when) equation",
-    "model_event_transactions": "a when clause",
-    "discrete_value_owners": "a discrete-valued variable (Boolean, Integer or when-assigned)",
-    "initial_discrete_values": "a discrete start value",
+    "model_event_transactions": "a when clause with event transactions",
     "clocks": "a clock",
     "clock_ownerships": "a clocked partition",
     "previous_values": "pre()/previous()",
@@ -173,6 +175,43 @@ class StateRelation:
 
 
 @dataclass
+class WhenClause:
+    """A ``when`` clause: the fired flag ``name`` (a mode, 1 at the event pass where the
+    condition becomes true) and the variable ``condition`` that carries its condition (an
+    output of the flattened partition, a function of the relations' modes).  ``initial``:
+    the condition is ``initial()``, true at the initial event only."""
+
+    name: str
+    condition: str
+    text: str
+    where: str
+    initial: bool = False
+
+
+@dataclass
+class DiscreteMode:
+    """A discrete Integer or Boolean variable assigned in when-clauses: a mode, with the
+    value variable of each clause that assigns it (``(clause, variable)``, first wins)."""
+
+    name: str
+    value: float
+    text: str
+    where: str
+    updates: list[tuple[int, str]] = field(default_factory=list)
+
+
+@dataclass
+class Reinitialisation:
+    """A state that clause ``when`` re-initialises: a ``reinit(x, e)`` or the equation of
+    a discrete Real (a state with ``der = 0``); ``value`` names the variable of ``e``."""
+
+    state: str
+    when: int
+    value: str
+    where: str
+
+
+@dataclass
 class Translation:
     """The translated component and what the System's metadata needs about it."""
 
@@ -185,6 +224,13 @@ class Translation:
     uses_time: bool = False
     time_relations: list[TimeRelation] = field(default_factory=list)
     state_relations: list[StateRelation] = field(default_factory=list)
+    whens: list[WhenClause] = field(default_factory=list)
+    discrete_modes: list[DiscreteMode] = field(default_factory=list)
+    reinits: list[Reinitialisation] = field(default_factory=list)
+    initial: str | None = None  # the mode of initial(), where there is one
+    #: IR names of the variables added for events (indicators, conditions, values): what
+    #: the flattened partition must compute besides the class's own variables
+    event_variables: list[str] = field(default_factory=list)
 
 
 class _EventPolicy:
@@ -210,7 +256,9 @@ class _EventPolicy:
         decided = self._time_relation(op, lhs, rhs, node, text, literal)
         if decided is not None:
             return decided
-        if literal:
+        tr = self.tr
+        if literal or (tr.parameter_only(lhs, modes=True) and tr.parameter_only(rhs, modes=True)):
+            # of modes and parameters, a relation changes at the modes' events only
             return ca.SX(_RELATIONS[op](lhs, rhs))
         if op not in ("less", "less_equal", "greater", "greater_equal"):
             raise UnsupportedConstruct(
@@ -284,7 +332,9 @@ class _Translator:
         self.values: dict[int, float] = {}  # SX hash -> numeric value of a parameter
         self.bindings: dict[int, ca.SX] = {}  # SX hash -> binding of a parameter
         self.structural: set[int] = set()
-        self.mode_syms: set[int] = set()  # SX hashes of the modes of relations
+        #: SX hashes of what changes at events only: the modes of relations, the discrete
+        #: variables and their pre() symbols
+        self.mode_syms: set[int] = set()
         self.indicator_equations: list[tuple[ca.SX, str]] = []  # z_k = lhs - rhs
         self._initial: ca.SX | None = None  # the mode of initial(), once used
         self.evaluated: set[int] = set()  # parameters annotated Evaluate = true, and more
@@ -294,6 +344,20 @@ class _Translator:
         self.scope = Scope(self.symbols, self.derivatives, self.time, discrete=self.discrete)
         self.discrete_values: dict[int, int] = {}  # variable index -> its value's node
         self._discrete_built: dict[int, np.ndarray] = {}
+        # discrete variables assigned at events: modes (Integer, Boolean) and discrete
+        # Reals (states with der = 0), by variable index; their pre() symbols
+        self.mode_index: dict[int, ca.SX] = {}
+        self.held_index: dict[int, ca.SX] = {}
+        self.pre_syms: dict[int, np.ndarray] = {}
+        self._pre_pairs: list[tuple[ca.SX, ca.SX]] = []
+        self._modes: dict[int, DiscreteMode] = {}
+        self._mode_list: list[ca.SX] = []
+        self._assigned: set[int] = set()
+        self._whens: dict[int, int] = {}  # condition index -> clause
+        self.value_equations: list[tuple[ca.SX, str]] = []
+        self.initial_values: dict[int, int] = {}  # variable -> node of its initial value
+        self._starts: dict[int, float] = {}
+        self._starting: set[int] = set()
 
     # ------------------------------------------------------------ helpers
     def describe(self, node: int) -> str:
@@ -331,21 +395,23 @@ class _Translator:
         self.indicator_equations.append((z - (lhs - rhs), where))
         sym = self.comp.parameter(name, 0.0, "1", f"{text} at {where}", tunable=False)
         self.mode_syms.add(sym.element_hash())
+        self.out.event_variables.append(indicator)
         self.out.state_relations.append(StateRelation(name, op, indicator, 0.0, text, where))
         return sym
 
-    def initial_mode(self, node: int) -> ca.SX:
+    def initial_mode(self, node: int, where: str | None = None) -> ca.SX:
         """``initial()`` as the mode of the relation ``time < 0``: 1 while
         :func:`mbd.models.flatten` initialises (its parameter value), 0 from the event at
         ``t = 0`` on (Modelica spec 3.6, section 3.7.4: true during initialisation only)."""
         if self._initial is None:
             name = self._relation_name()
-            where = self.dae.node_where(node)
+            where = where or self.dae.node_where(node)
             self._initial = self.comp.parameter(name, 1.0, "1", f"initial() at {where}",
                                                 tunable=False)  # fmt: skip
             self.mode_syms.add(self._initial.element_hash())
             rel = TimeRelation(name, "less", ca.SX(0.0), 1.0, "`initial()`", where, 0.0)
             self.out.time_relations.append(rel)
+            self.out.initial = name
         return self._initial
 
     def time_relation(self, op: str, threshold: ca.SX, p: float, node: int, text: str) -> ca.SX:
@@ -402,6 +468,9 @@ class _Translator:
     def declare(self) -> None:
         for index, var in enumerate(self.dae.variables):
             role = var["role"]
+            if role in ("discrete_real", "discrete_value") and index not in self.discrete_values:
+                self._declare_discrete(index, var)
+                continue
             if role not in _VARIABLE_ROLES + _PARAMETER_ROLES:
                 continue
             scalar_type = self.dae.scalar_type(var)
@@ -419,9 +488,42 @@ class _Translator:
                     self.param_syms[h] = index
                     self.param_elem[h] = (index, idx)
 
+    def _declare_discrete(self, index: int, var: Mapping[str, Any]) -> None:
+        """A discrete variable assigned at events: an Integer or Boolean becomes a mode
+        (while flattening, a parameter that is no IR parameter, as a relation's mode), a
+        Real a state with ``der = 0`` that its when-equations re-initialise (modes are
+        whole numbers); ``pre(v)`` gets its own symbol until it is used."""
+        where = self.dae.where(var.get("declaration"))
+        if self.dae.dimensions(var):
+            self.refuse(where, f"the discrete array '{var['name']}'")
+        attrs = var["attributes"]
+        ir = self._ir_name(var["name"])
+        desc = attrs.get("description") or ""
+        if var["role"] == "discrete_real":
+            sym = self.comp.variable(ir, attrs.get("unit") or "", desc, fixed=True)
+            self.held_index[index] = sym
+            self.comp.equation(der(sym) == 0)
+            self.comp._equations[-1].source = where
+        else:
+            sym = self.comp.parameter(ir, 0.0, "1", desc, tunable=False)
+            self.decls[sym.element_hash()] = self.comp._params[ir]
+            self.mode_syms.add(sym.element_hash())
+            self.mode_index[index] = sym
+            self._mode_list.append(sym)
+            self._modes[index] = DiscreteMode(ir, 0.0, f"'{var['name']}'", where)
+            self.out.discrete_modes.append(self._modes[index])
+        self.out.observed.append(ir)
+        self._assigned.add(index)
+        pre = ca.SX.sym(f"pre({ir})")
+        self.pre_syms[index] = np.array(pre, dtype=object).reshape(())
+        self._pre_pairs.append((pre, sym))
+        # both change at events only: relations of them and parameters need no event
+        self.mode_syms |= {sym.element_hash(), pre.element_hash()}
+
     def _ir_name(self, name: str) -> str:
         ir = modelica_ir_name(name)
-        reserved = ir == TIME_STATE or ir.startswith((RELATION_PREFIX, INDICATOR_PREFIX))
+        prefixes = (RELATION_PREFIX, INDICATOR_PREFIX, WHEN_PREFIX, EVENT_VALUE_PREFIX)
+        reserved = ir == TIME_STATE or ir.startswith(prefixes)
         if hasattr(Component, ir) or reserved:
             ir += "_"
         if ir in self.out.names:
@@ -554,8 +656,6 @@ class _Translator:
             attrs = var["attributes"]
             fixed = attrs.get("fixed")
             for k, sym in enumerate(syms.reshape(-1)):
-                from mbd.models.component import lookup
-
                 v = lookup(sym)
                 start = self.element(index, attrs.get("start"), k, f"the start of '{var['name']}'")
                 if start is not None:
@@ -568,15 +668,42 @@ class _Translator:
                         setattr(v, bound, self.numeric(e, int(attrs[bound]), bound))
 
     # ------------------------------------------------------------ equations
-    def discrete(self, index: int) -> np.ndarray | None:
-        """The value of a discrete-valued variable defined by one expression at all times
-        (``off = s < 0``: its relation becomes a mode), built once; None for others."""
+    def discrete(self, kind: str, index: int) -> np.ndarray | None:
+        """A reference to a discrete-time variable or a ``pre()`` value (see the module
+        docs): an always-defined variable is its expression (built once), a mode its
+        parameter, a discrete Real its state; ``pre(v)`` of a mode or a discrete Real a
+        separate symbol (replaced where it is used, :meth:`without_pre`), ``pre(x)`` of a
+        continuous state the state (its value at the event, before any reinit)."""
+        if kind == "pre_state":
+            return self.symbols.get(index)
+        if kind in ("pre_discrete_value", "pre_discrete_real"):
+            return self.pre_syms.get(index)
         node = self.discrete_values.get(index)
         if node is None:
-            return None
+            held = self.mode_index.get(index, self.held_index.get(index))
+            return None if held is None else np.array(held, dtype=object).reshape(())
         if index not in self._discrete_built:
             self._discrete_built[index] = self.builder.build(node, self.scope)
         return self._discrete_built[index]
+
+    def discrete_at_start(self, kind: str, index: int) -> np.ndarray | None:
+        """The same references during initialisation: start values (``pre(v) = v``)."""
+        if kind == "pre_state":
+            return self.symbols.get(index)
+        if index in self.discrete_values and kind == "discrete_value":
+            return self.discrete(kind, index)
+        if index in self.mode_index or index in self.held_index:
+            return np.array(ca.SX(self.discrete_start(index)), dtype=object).reshape(())
+        return None
+
+    def without_pre(self, e: ca.SX) -> ca.SX:
+        """``e`` with ``pre(v)`` replaced by ``v``: equal between events, and the value
+        before the event wherever the event functions read ``e`` with the modes and
+        states before it."""
+        if not self._pre_pairs:
+            return e
+        pre, now = zip(*self._pre_pairs)
+        return ca.substitute([ca.SX(e)], list(pre), list(now))[0]
 
     def _always_defined(self, owner: Mapping[str, Any]) -> tuple[int, int] | None:
         """``(variable, value node)`` of a discrete-value owner that assigns one scalar the
@@ -598,28 +725,239 @@ class _Translator:
             return None
         return index, value
 
+    def refuse(self, where: str, what: str) -> None:
+        raise UnsupportedConstruct(
+            f"{where}: class {self.dae.class_name} has {what}, which mbd's Modelica import "
+            f"does not translate yet"
+        )
+
     def refuse_events(self) -> None:
+        """Sort the discrete parts: always-defined variables are their expressions, the
+        others are declared as modes or discrete Reals (:meth:`declare`); what has no
+        translation (clocks, delays, ...) is refused with its file and line."""
         storage = self.dae.storage
         for owner in storage.get("discrete_value_owners") or []:
             defined = self._always_defined(owner)
-            if defined is None:
-                break  # refused below, with its file and line
-            self.discrete_values[defined[0]] = defined[1]
-        else:
-            storage = {k: v for k, v in storage.items() if k != "discrete_value_owners"}
+            if defined is not None:
+                self.discrete_values[defined[0]] = defined[1]
+                continue
+            where = self.dae.where(owner.get("provenance"))
+            targets = owner.get("targets") or []
+            if owner.get("structure") is not None or not targets:
+                self.refuse(where, "a structured discrete assignment")
+            for branch in owner.get("branches") or []:
+                if len(branch.get("values") or []) != len(targets):
+                    self.refuse(where, "a when-branch that does not assign each of its targets")
+                if branch.get("activation") == "always":
+                    self.refuse(where, "a discrete variable defined by an equation that "
+                                "also has when-branches")  # fmt: skip
+        for item in storage.get("initial_discrete_values") or []:
+            self.initial_values[int(item["target"])] = int(item["value"])
         for key, what in _EVENT_PARTS.items():
             items = storage.get(key) or []
             if items:
                 first = items[0]
                 prov = first.get("provenance") if isinstance(first, Mapping) else None
-                detail = ""
-                if key == "time_events" and isinstance(first.get("instant"), Mapping):
-                    inst = first["instant"]
-                    detail = f" at t = {inst['num'] / inst['den']:g} s"
-                raise UnsupportedConstruct(
-                    f"{self.dae.where(prov)}: class {self.dae.class_name} has {what}{detail}, "
-                    f"which needs events; mbd's Modelica import does not translate them yet"
-                )
+                self.refuse(self.dae.where(prov), f"{what} (needs events)")
+
+    def discrete_starts(self) -> None:
+        """The start values of the modes (whole numbers) and of the discrete Reals."""
+        for index, sym in self.held_index.items():
+            lookup(sym).start = self.discrete_start(index)
+        for index, mode in self._modes.items():
+            value = self.discrete_start(index)
+            if value != round(value):
+                self.refuse(mode.where, f"the Integer or Boolean {mode.text} starting at {value}")
+            mode.value = value
+            self.decls[self.mode_index[index].element_hash()].value = value
+
+    def discrete_start(self, index: int) -> float:
+        """The start value of a mode or a discrete Real: its initial algorithm's or
+        initial equation's value, else its ``start`` attribute, at the parameters' values
+        and ``time = 0`` (Modelica spec 3.6, section 8.6)."""
+        if index in self._starts:
+            return self._starts[index]
+        var = self.dae.variables[index]
+        if index in self._starting:
+            self.refuse(self.dae.where(var.get("declaration")),
+                        f"a start value of '{var['name']}' that depends on itself")  # fmt: skip
+        self._starting.add(index)
+        node = self.initial_values.get(index, var["attributes"].get("start"))
+        value = 0.0
+        if node is not None:
+            scope = self.scope.child(time=ca.SX(0.0), discrete=self.discrete_at_start)
+            e = scalar(self.builder.build(int(node), scope), f"the start of '{var['name']}'")
+            if not self.parameter_only(e):
+                self.refuse(self.dae.node_where(int(node)),
+                            f"a start value of '{var['name']}' that is not known before "
+                            "simulation")  # fmt: skip
+            value = self.fold(e, int(node), f"the start of '{var['name']}'")
+        self._starting.discard(index)
+        self._starts[index] = value
+        return value
+
+    def fold(self, e: ca.SX, node: int, what: str) -> float:
+        value = self.numeric(e, node, what)
+        self.make_structural(e)
+        return value
+
+    # ------------------------------------------------------------ when clauses
+    def when_clause(self, trigger: int, guard: int, where: str) -> int:
+        """The index of the clause of condition ``trigger`` (made once per condition)."""
+        if trigger != guard:
+            self.refuse(where, "an elsewhen or a guarded when-branch")
+        if trigger in self._whens:
+            return self._whens[trigger]
+        conditions = self.dae.storage.get("conditions") or []
+        if not (isinstance(trigger, int) and 0 <= trigger < len(conditions)):
+            raise UnsupportedConstruct(f"{where}: a when-clause without its condition")
+        entry = conditions[trigger]
+        cond_where = self.dae.where(entry.get("provenance")) if isinstance(entry, Mapping) else where
+        initial = isinstance(entry, Mapping) and entry.get("node") == "initial"
+        cond = self.condition_value(trigger, cond_where, 0)
+        if not initial and not self.parameter_only(cond, modes=True):
+            self.refuse(cond_where, "a when-condition that is not a relation or a Boolean "
+                        "of relations")  # fmt: skip
+        self.initial_mode(-1, cond_where)  # no clause fires at the initial event
+        k = len(self.out.whens)
+        flag = f"{WHEN_PREFIX}{k + 1}"
+        sym = self.comp.parameter(flag, 0.0, "1", f"when at {cond_where} fired", tunable=False)
+        self.mode_syms.add(sym.element_hash())
+        name = self.event_value(cond, f"the condition of the when-clause at {cond_where}")
+        text = self._condition_text(trigger, 0)
+        self.out.whens.append(WhenClause(flag, name, text, cond_where, initial))
+        self._whens[trigger] = k
+        return k
+
+    def condition_value(self, k: int, where: str, depth: int) -> ca.SX:
+        """The value of entry ``k`` of rumoca's condition table."""
+        conditions = self.dae.storage.get("conditions") or []
+        if depth > 64 or not (isinstance(k, int) and 0 <= k < len(conditions)):
+            raise UnsupportedConstruct(f"{where}: a malformed event condition")
+        node = conditions[k].get("node") if isinstance(conditions[k], Mapping) else None
+        if node == "initial":
+            return self.initial_mode(-1, where)
+        if node == "always":
+            return ca.SX(1.0)
+        if isinstance(node, Mapping) and len(node) == 1:
+            ((kind, ref),) = node.items()
+            if kind == "relation":
+                relations = self.dae.storage.get("relations") or []
+                rel = relations[int(ref)] if 0 <= int(ref) < len(relations) else None
+                body = rel.get("relation") if isinstance(rel, Mapping) else None
+                if isinstance(body, Mapping) and isinstance(body.get("expression"), int):
+                    value = self.builder.build(body["expression"], self.scope)
+                    return scalar(value, "a when-condition")
+            if kind == "not":
+                return 1.0 - self.condition_value(int(ref), where, depth + 1)
+            if kind == "discrete" and isinstance(ref, int):  # a Boolean expression
+                return scalar(self.builder.build(ref, self.scope), "a when-condition")
+        self.refuse(where, f"the event condition {node!r}")
+        raise AssertionError  # unreachable
+
+    def _condition_text(self, k: int, depth: int) -> str:
+        conditions = self.dae.storage.get("conditions") or []
+        node = conditions[k].get("node")
+        if node in ("initial", "always") or depth > 8:
+            return f"`{node}()`" if node == "initial" else "`true`"
+        ((kind, ref),) = node.items()
+        if kind == "not":
+            return f"`not {self._condition_text(int(ref), depth + 1).strip('`')}`"
+        if kind == "discrete":
+            return self.describe(int(ref))
+        return self.describe(self.dae.storage["relations"][int(ref)]["relation"]["expression"])
+
+    def event_value(self, e: ca.SX, what: str) -> str:
+        """A variable of the component equal to ``e`` (so that the flattened partition
+        computes it from the states, inputs, parameters and modes); its IR name."""
+        name = f"{EVENT_VALUE_PREFIX}{len(self.out.event_variables) + 1}"
+        z = self.comp.variable(name, "", what)
+        self.value_equations.append((z - e, what))
+        self.out.event_variables.append(name)
+        return name
+
+    def _check_reads(self, e: ca.SX, where: str, what: str, in_r: bool) -> None:
+        """Refuse a value the event functions cannot evaluate as Modelica means it: ``h``
+        reads the modes and states before the event pass, ``r`` the states before it and
+        the modes after it (see the module docs)."""
+        hashes = {s.element_hash() for s in ca.symvar(e)}
+        for index, sym in {**self.mode_index, **self.held_index}.items():
+            name = self.dae.variables[index]["name"]
+            assigned = index in self._assigned
+            pre = self.pre_syms[index].item().element_hash() in hashes
+            now = sym.element_hash() in hashes
+            is_mode = index in self.mode_index
+            if now and assigned and (not in_r or not is_mode):
+                self.refuse(where, f"{what} that reads the new value of '{name}' (assigned at "
+                            "events too); mbd's import evaluates it with the values before the "
+                            "event: write pre(" + name + ")")  # fmt: skip
+            if pre and in_r and is_mode:
+                self.refuse(where, f"{what} that reads pre({name}) where a state is "
+                            "re-initialised (evaluated with the modes after the event)")  # fmt: skip
+
+    def when_equations(self) -> None:
+        """The when-clauses: assignments of modes (discrete Integer/Boolean), equations of
+        discrete Reals and ``reinit`` into the clause's fired flag and value variables."""
+        storage = self.dae.storage
+        for owner in storage.get("discrete_value_owners") or []:
+            targets = owner.get("targets") or []
+            if targets[0] in self.discrete_values:
+                continue
+            for branch in owner.get("branches") or []:
+                where = self.dae.where(branch.get("provenance"))
+                act = branch.get("activation")
+                when = act.get("when") if isinstance(act, Mapping) else None
+                if not isinstance(when, Mapping):
+                    self.refuse(where, f"the discrete activation {act!r}")
+                k = self.when_clause(when.get("trigger"), when.get("guard"), where)
+                for index, item in zip(targets, branch["values"]):
+                    mode = self._modes.get(index)
+                    at = self.dae.where(item.get("provenance"))
+                    if mode is None:
+                        self.refuse(at, "a when-equation of a variable that is no Integer or "
+                                    "Boolean")  # fmt: skip
+                    e = scalar(self.builder.build(int(item["value"]), self.scope), at)
+                    self._check_reads(e, at, "a when-equation", in_r=False)
+                    what = f"the value of {mode.text} at {at}"
+                    mode.updates.append((k, self.event_value(e, what)))
+        for eq in storage.get("discrete_real_equations") or []:
+            where = self.dae.where(eq.get("provenance"))
+            act = eq.get("activation")
+            when = act.get("when") if isinstance(act, Mapping) else None
+            if not isinstance(when, Mapping):
+                self.refuse(where, f"a discrete Real equation activated by {act!r}")
+            k = self.when_clause(when.get("trigger"), when.get("guard"), where)
+            res = scalar(self.builder.build(int(eq["residual"]), self.scope), where)
+            targets = [i for i, s in self.held_index.items() if ca.depends_on(res, s)]
+            if len(targets) != 1:
+                self.refuse(where, "a when-equation that does not name one discrete Real")
+            sym = self.held_index[targets[0]]
+            slope = ca.jacobian(res, sym)
+            if not self.parameter_only(slope) or self.numeric(slope, -1, where) == 0.0:
+                self.refuse(where, "a when-equation that is not linear in its discrete Real")
+            e = -ca.substitute(res, sym, ca.SX(0.0)) / slope
+            self._check_reads(e, where, "a when-equation", in_r=True)
+            name = lookup(sym).name
+            value = self.event_value(e, f"the value of {name} at {where}")
+            self.out.reinits.append(Reinitialisation(name, k, value, where))
+        for action in storage.get("event_actions") or []:
+            kind = action.get("kind")
+            where = self.dae.where(action.get("provenance"))
+            if isinstance(kind, Mapping) and "assert" in kind:
+                self.out.unchecked_asserts.append(where)
+                continue
+            if not (isinstance(kind, Mapping) and "reinitialize" in kind):
+                self.refuse_action(action)
+            body = kind["reinitialize"]
+            k = self.when_clause(action.get("trigger"), action.get("guard"), where)
+            state = self.symbols.get(int(body["state"]))
+            if state is None or state.size != 1:
+                self.refuse(where, "a reinit() of an array or of a non-continuous variable")
+            e = scalar(self.builder.build(int(body["value"]), self.scope), where)
+            self._check_reads(e, where, "a reinit()", in_r=True)
+            name = lookup(ca.SX(state.item())).name
+            value = self.event_value(e, f"the reinit value of {name} at {where}")
+            self.out.reinits.append(Reinitialisation(name, k, value, where))
 
     def equations(self) -> tuple[list[tuple[ca.SX, str]], list[tuple[ca.SX, str]]]:
         eqs = [self._residuals(op) for op in self.dae.storage["continuous_equation_operations"]]
@@ -657,14 +995,6 @@ class _Translator:
             f"supported by mbd's Modelica import yet"
         )
 
-    def asserts(self) -> None:
-        for action in self.dae.storage.get("event_actions", []):
-            kind = action.get("kind")
-            if isinstance(kind, Mapping) and "assert" in kind:
-                self.out.unchecked_asserts.append(self.dae.where(action.get("provenance")))
-            else:
-                self.refuse_action(action)
-
     def refuse_action(self, action: Mapping[str, Any]) -> None:
         kind = action.get("kind")
         name = next(iter(kind)) if isinstance(kind, Mapping) else kind
@@ -698,9 +1028,12 @@ class _Translator:
         self.declare()
         self.parameters()
         self.variables()
+        self.discrete_starts()
         eqs, init = self.equations()
-        eqs += self.indicator_equations
-        self.asserts()
+        self.when_equations()
+        eqs += self.indicator_equations + self.value_equations
+        eqs = [(self.without_pre(e), where) for e, where in eqs]
+        init = [(self.without_pre(e), where) for e, where in init]
         self.instants()
         for h in self.structural:  # evaluated parameters: constants of the model
             decl = self.decls[h]

@@ -147,20 +147,6 @@ def test_a_modelica_class_records_every_output_step_and_is_not_streamed(tmp_path
 
 
 REFUSED = {
-    "when": (
-        """\
-        model M
-          Real x(start = 1, fixed = true);
-          discrete Real c(start = 0, fixed = true);
-        equation
-          der(x) = -x;
-          when x < 0.5 then
-            c = pre(c) + 1;
-          end when;
-        end M;
-        """,
-        r"M\.mo:\d+: .*(when|discrete).*needs events",
-    ),
     "external C": (
         """\
         model M

@@ -1,0 +1,176 @@
+"""``when`` clauses, ``pre``, ``reinit`` and discrete variables imported from Modelica onto
+the events of :mod:`mbd.events`, checked against analytic solutions and against the
+same model written with mbd's own event API."""
+
+from __future__ import annotations
+
+import math
+import textwrap
+
+import numpy as np
+import pytest
+
+from mbd.cli import main
+from mbd.models.hybrid import bouncing_ball
+from mbd.models.modelica import UnsupportedConstruct, import_class
+from mbd.models.modelica.importer import modelica_result
+from mbd.simulation import simulate
+
+BALL = """\
+model Ball
+  parameter Real e = 0.8 "coefficient of restitution";
+  parameter Real g = 9.81;
+  Real h(start = 1, fixed = true);
+  Real v(start = 0, fixed = true);
+  Integer n(start = 0, fixed = true) "impacts so far";
+  discrete Real t_impact(start = -1, fixed = true) "time of the last impact";
+equation
+  der(h) = v;
+  der(v) = -g;
+  when h <= 0 then
+    reinit(v, -e*pre(v));
+    n = pre(n) + 1;
+    t_impact = time;
+  end when;
+  annotation(experiment(StopTime = 3));
+end Ball;
+"""
+
+#: Trapezoid's period counter (Modelica.Blocks.Sources, MSL 4.1.0): an initial algorithm
+#: sets the discrete start values, a when-equation with pre() counts the periods.
+SAWTOOTH = """\
+model Saw
+  parameter Real period = 0.3;
+  parameter Real startTime = -0.1;
+  Integer count;
+  discrete Real T_start;
+  Real y;
+initial algorithm
+  count := integer((time - startTime)/period);
+  T_start := startTime + count*period;
+equation
+  when time >= (pre(count) + 1)*period + startTime then
+    count = pre(count) + 1;
+    T_start = time;
+  end when;
+  y = if time < T_start + 0.5*period then 1 else 0;
+end Saw;
+"""
+
+
+def _mo(tmp_path, text: str, name: str) -> str:
+    path = tmp_path / f"{name}.mo"
+    path.write_text(textwrap.dedent(text))
+    return f"{path}:{name}"
+
+
+def _impacts(h0: float, e: float, g: float, n: int) -> list[float]:
+    """Impact instants of a ball dropped from rest: t1 = sqrt(2 h0 / g), then flights of
+    2 e^k v1 / g (v1 = g t1)."""
+    t, v, out = math.sqrt(2 * h0 / g), math.sqrt(2 * g * h0), []
+    for _ in range(n):
+        out.append(t)
+        v *= e
+        t += 2 * v / g
+    return out
+
+
+def test_bouncing_ball_meets_the_analytic_impacts_and_mbds_own_model(tmp_path):
+    system = import_class(_mo(tmp_path, BALL, "Ball"))
+    assert [s.name for s in system.states][:3] == ["h", "v", "t_impact"]
+    res = simulate(system, 3.0, dt=0.01, method="dop853", rtol=1e-10, atol=1e-12)
+    fired = [ev.t for ev in res.events if "n" in ev.line() and "reinit v" in ev.line()]
+    expected = _impacts(1.0, 0.8, 9.81, len(fired))
+    assert len(fired) == 6
+    np.testing.assert_allclose(fired, expected, atol=1e-6)
+    # the counter and the discrete Real keep their values between events
+    final = {k: res.signals[k][-1] for k in ("n", "t_impact")}
+    assert final == {"n": 6.0, "t_impact": pytest.approx(expected[-1], abs=1e-6)}
+    before = res.t < expected[0]
+    assert np.all(res["n"][before] == 0) and np.all(res["t_impact"][before] == -1)
+    # mbd's own bouncing ball (written with the event IR by hand) on the same grid
+    own = simulate(bouncing_ball(1.0, 0.8, 9.81), 3.0, dt=0.01, method="dop853",
+                   rtol=1e-10, atol=1e-12)  # fmt: skip
+    theirs = [ev.t for ev in own.events if ev.kind == "state"]
+    np.testing.assert_allclose(fired, theirs[: len(fired)], atol=1e-6)
+    np.testing.assert_allclose(res["h"], own["h"], atol=1e-6)
+    np.testing.assert_allclose(res["v"], own["v"], atol=1e-6)
+    # recorded under their Modelica names; the fired flags and relations are internal
+    assert set(modelica_result(system, res).signals) == {"h", "v", "n", "t_impact"}
+
+
+def test_an_initial_algorithm_and_pre_count_periods_as_the_trapezoid_does(tmp_path):
+    system = import_class(_mo(tmp_path, SAWTOOTH, "Saw"))
+    res = simulate(system, 1.0, dt=0.001, method="dop853", rtol=1e-10, atol=1e-12)
+    period, start = 0.3, -0.1
+    # at t = 0: integer(0.1 / 0.3) = 0 periods, T_start = -0.1; then one per period
+    assert res["count"][0] == 0 and res["T_start"][0] == pytest.approx(start)
+    counts = [ev.t for ev in res.events if "count" in ev.line()]
+    np.testing.assert_allclose(counts, [start + k * period for k in (1, 2, 3)], atol=1e-6)
+    k = np.floor((res.t - start) / period)
+    # a sample at an event instant may be taken on either side of it
+    off = np.min(np.abs(res.t[:, None] - np.array(counts)[None, :]), axis=1) > 1e-6
+    np.testing.assert_array_equal(res["count"][off], k[off])
+    np.testing.assert_allclose(res["T_start"][off], (start + k * period)[off], atol=1e-6)
+    phase = res.t - (start + k * period)
+    away = off & (np.abs(phase - 0.5 * period) > 1e-6)  # the pulse's falling edges too
+    np.testing.assert_array_equal(res["y"][away], (phase < 0.5 * period)[away].astype(float))
+
+
+REFUSED = {
+    "sample": (
+        """\
+        model M
+          Real x(start = 1, fixed = true);
+          Integer k(start = 0, fixed = true);
+        equation
+          der(x) = -x;
+          when sample(0, 0.1) then
+            k = pre(k) + 1;
+          end when;
+        end M;
+        """,
+        r"^\S*M\.mo:6: class M has a clock",
+    ),
+    "vector condition": (
+        """\
+        model M
+          Real x(start = 1, fixed = true);
+          Integer k(start = 0, fixed = true);
+        equation
+          der(x) = -x;
+          when {x < 0.5, x < 0.2} then
+            k = pre(k) + 1;
+          end when;
+        end M;
+        """,
+        r"^\S*M\.mo:6: class M has the event condition .*any_rise",
+    ),
+    "new value in a when-equation": (
+        """\
+        model M
+          Real x(start = 1, fixed = true);
+          Integer j(start = 0, fixed = true);
+          Integer k(start = 0, fixed = true);
+        equation
+          der(x) = -x;
+          when x < 0.5 then
+            j = pre(j) + 1;
+            k = j + 1;
+          end when;
+        end M;
+        """,
+        r"^\S*M\.mo:9: .*reads the new value of 'j'",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(REFUSED))
+def test_unsupported_event_constructs_name_the_file_and_line(tmp_path, case, capsys):
+    text, pattern = REFUSED[case]
+    spec = _mo(tmp_path, text, "M")
+    with pytest.raises(UnsupportedConstruct, match=pattern):
+        import_class(spec)
+    assert main(["info", spec]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "M.mo:" in err and "Traceback" not in err
