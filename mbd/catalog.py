@@ -198,15 +198,24 @@ def load(name: str, **kwargs) -> System:
     return getattr(importlib.import_module(module), func)(**kwargs)
 
 
-def load_model(spec: str, *, modelica_path: Sequence[str] | None = None) -> System:
+def load_model(
+    spec: str,
+    *,
+    modelica_path: Sequence[str] | None = None,
+    modelica_parameters: Mapping[str, float] | None = None,
+) -> System:
     """The MODEL of a command: an IR JSON file (a name ending in ``.json``, see
     :func:`load_ir`), else a library model or a Modelica class (:func:`load`;
-    ``modelica_path`` adds Modelica path entries)."""
+    ``modelica_path`` adds Modelica path entries, ``modelica_parameters`` are applied to
+    a Modelica class before it is flattened, so that start values bound to them follow)."""
+    from mbd.models.modelica.importer import is_modelica_spec
+
     if spec.lower().endswith(".json"):
         return load_ir(spec)
-    if modelica_path:
-        return load(spec, modelica_path=modelica_path)
-    return load(spec)
+    kwargs: dict = {"modelica_path": modelica_path} if modelica_path else {}
+    if modelica_parameters and spec not in CATALOG and is_modelica_spec(spec):
+        kwargs["parameters"] = dict(modelica_parameters)
+    return load(spec, **kwargs)
 
 
 def load_ir(path: str | Path) -> System:

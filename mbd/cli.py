@@ -88,9 +88,15 @@ def _fmt_range(lo, hi) -> str:
 
 
 def _load(args: argparse.Namespace):
+    from mbd.arguments import parse_assignments
     from mbd.catalog import load_model
 
-    return load_model(args.model, modelica_path=getattr(args, "modelica_path", None))
+    return load_model(
+        args.model,
+        modelica_path=getattr(args, "modelica_path", None),
+        # a Modelica class takes --set as modifiers too: starts bound to them follow
+        modelica_parameters=parse_assignments(getattr(args, "set", None)),
+    )
 
 
 def _cmd_info(args: argparse.Namespace) -> int:

@@ -27,7 +27,8 @@ makes them its modes ``m``: ``f(x, u, p, m)``, ``g(x, u, p, m)``, and
 - for a discrete Integer or Boolean (a
   :class:`~mbd.models.modelica.translate.DiscreteMode`), its value from the first clause
   that fires, evaluated with the values before the event (``pre(v)`` is ``v`` there)
-  and the relations' values at it;
+  and the relations' values at it; ``pre(v)`` of a variable ``v`` defined at all times
+  is a mode that takes ``v`` at every pass, so the iteration ends where ``pre(v) = v``;
 - ``r`` re-initialises the targets of ``reinit`` and the discrete Reals (states with
   ``der = 0``) of the clauses that fired, with the values before the event and the modes
   after it.
@@ -110,7 +111,7 @@ def with_events(system: System, tr: Translation) -> System:
             rising = ca.logic_and(fresh[cond] != 0, ca.logic_not(y_all[cond] != 0))
             edges.append(ca.if_else(ca.logic_and(rising, initial == 0), 1.0, 0.0))
     for d in tr.discrete_modes:
-        value = by_name[d.name]
+        value = fresh[out_index[d.always]] if d.always else by_name[d.name]
         for k, var in reversed(d.updates):  # the first clause that fires wins
             value = ca.if_else(edges[k] != 0, fresh[out_index[var]], value)
         m_next.append(value)

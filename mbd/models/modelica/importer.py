@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import fnmatch
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 from mbd.models.component import Component
 from mbd.models.flatten import flatten
@@ -86,6 +86,7 @@ def import_class(
     modelica_path: Sequence[str | os.PathLike] = (),
     name: str | None = None,
     variables: Sequence[str] | None = None,
+    parameters: Mapping[str, float] | None = None,
 ) -> System:
     """The System of a Modelica class.
 
@@ -100,6 +101,12 @@ def import_class(
     variables:
         Modelica names or patterns (``inertia*.w``) of the variables recorded as
         partition outputs; default all of them.
+    parameters:
+        Values of parameters (Modelica or IR names), applied as modifiers before the
+        class is flattened: start values bound to them (``x(start = x0)``), the bindings
+        and relations that read them follow.  The System's start values are numbers;
+        ``metadata["modelica"]["start_parameters"]`` lists the parameters each was
+        computed from, as a later ``simulate(params=...)`` does not move them.
 
     Raises
     ------
@@ -111,7 +118,7 @@ def import_class(
     """
     cls = parse_class_spec(spec, modelica_path)
     dae = DaeDocument(load_dae_json(cls), cls.name)
-    tr = translate(dae)
+    tr = translate(dae, parameters)
     observed = tr.observed
     if variables is not None:
         chosen = []
@@ -130,8 +137,7 @@ def import_class(
     system = flatten(
         tr.component,
         name or modelica_ir_name(cls.name.rsplit(".", 1)[-1]),
-        observe=[ir for ir in observed if ir not in ports and ir not in modes]
-        + tr.event_variables,
+        observe=[ir for ir in observed if ir not in ports and ir not in modes] + tr.event_variables,
         description=f"Modelica class {cls.name}",
         prune_states=False,
     )
@@ -155,6 +161,7 @@ def import_class(
             f"{r.name}: {r.text} at t = {r.instant} ({r.where})" for r in tr.time_relations
         ],
         "state_events": [f"{r.name}: {r.text} ({r.where})" for r in tr.state_relations],
+        "start_parameters": tr.start_parameters,
         "when_clauses": [f"{w.name}: when {w.text} ({w.where})" for w in tr.whens],
         "unchecked_asserts": tr.unchecked_asserts,
     }

@@ -48,7 +48,7 @@ import numpy as np
 from mbd.models.component import Component, der, lookup
 from mbd.models.connectors import RealInput, RealOutput
 from mbd.models.modelica.dae import DaeDocument
-from mbd.models.modelica.errors import UnsupportedConstruct
+from mbd.models.modelica.errors import ModelicaError, UnsupportedConstruct
 from mbd.models.modelica.expressions import ExpressionBuilder, Scope, scalar
 
 __all__ = [
@@ -71,6 +71,8 @@ WHEN_PREFIX = "modelica_when_"
 #: The IR names of the variables that carry a when-clause's condition and the values of
 #: its equations (outputs of the flattened partition) start with this.
 EVENT_VALUE_PREFIX = "modelica_event_value_"
+#: The IR names of the modes that hold ``pre(v)`` of a variable defined at all times.
+PREVIOUS_PREFIX = "modelica_pre_"
 #: The hysteresis of a state relation, in its indicator's unit: ``a < b`` turns true
 #: where ``a - b`` crosses ``-HYSTERESIS`` and false where it crosses ``+HYSTERESIS``.
 #: Without it, a relation whose indicator jumps with the mode (the ideal diode's curve
@@ -191,13 +193,17 @@ class WhenClause:
 @dataclass
 class DiscreteMode:
     """A discrete Integer or Boolean variable assigned in when-clauses: a mode, with the
-    value variable of each clause that assigns it (``(clause, variable)``, first wins)."""
+    value variable of each clause that assigns it (``(clause, variable)``, first wins);
+    or ``pre(v)`` of a variable ``v`` defined at all times, which takes ``v`` (the
+    variable ``always``) at every event pass."""
 
     name: str
     value: float
     text: str
     where: str
     updates: list[tuple[int, str]] = field(default_factory=list)
+    #: the value variable taken at every event pass (``pre(v)`` of an always-defined v)
+    always: str | None = None
 
 
 @dataclass
@@ -228,6 +234,8 @@ class Translation:
     discrete_modes: list[DiscreteMode] = field(default_factory=list)
     reinits: list[Reinitialisation] = field(default_factory=list)
     initial: str | None = None  # the mode of initial(), where there is one
+    #: IR name of a variable -> the parameters its start value was computed from
+    start_parameters: dict[str, list[str]] = field(default_factory=dict)
     #: IR names of the variables added for events (indicators, conditions, values): what
     #: the flattened partition must compute besides the class's own variables
     event_variables: list[str] = field(default_factory=list)
@@ -319,8 +327,9 @@ class _EventPolicy:
 
 
 class _Translator:
-    def __init__(self, dae: DaeDocument) -> None:
+    def __init__(self, dae: DaeDocument, parameters: Mapping[str, float] | None = None) -> None:
         self.dae = dae
+        self.overrides = dict(parameters or {})
         self.comp = ModelicaClass()
         self.out = Translation(self.comp)
         self.decided = self.out.decided
@@ -358,6 +367,8 @@ class _Translator:
         self.initial_values: dict[int, int] = {}  # variable -> node of its initial value
         self._starts: dict[int, float] = {}
         self._starting: set[int] = set()
+        self._overridden: set[str] = set()
+        self._previous: dict[int, DiscreteMode] = {}  # pre() of always-defined variables
 
     # ------------------------------------------------------------ helpers
     def describe(self, node: int) -> str:
@@ -522,7 +533,8 @@ class _Translator:
 
     def _ir_name(self, name: str) -> str:
         ir = modelica_ir_name(name)
-        prefixes = (RELATION_PREFIX, INDICATOR_PREFIX, WHEN_PREFIX, EVENT_VALUE_PREFIX)
+        prefixes = (RELATION_PREFIX, INDICATOR_PREFIX, WHEN_PREFIX, EVENT_VALUE_PREFIX,
+                    PREVIOUS_PREFIX)  # fmt: skip
         reserved = ir == TIME_STATE or ir.startswith(prefixes)
         if hasattr(Component, ir) or reserved:
             ir += "_"
@@ -594,7 +606,12 @@ class _Translator:
         values = [self.element(index, node, k, f"the binding of '{var['name']}'")
                   for k in range(syms.size)]  # fmt: skip
         self._building.discard(index)
-        for sym, e in zip(syms.reshape(-1), values):
+        names = _element_names(var["name"], self.dae.dimensions(var))
+        for sym, e, name in zip(syms.reshape(-1), values, names):
+            given = self.overrides.get(name, self.overrides.get(modelica_ir_name(name)))
+            if given is not None:  # a modifier of the import: its value replaces the binding
+                e = ca.SX(float(given))
+                self._overridden.add(name)
             self.bindings[sym.element_hash()] = ca.SX(0.0) if e is None else e
 
     def evaluate_annotated(self) -> None:
@@ -628,6 +645,20 @@ class _Translator:
             if self.dae.variables[index]["role"] in _PARAMETER_ROLES:
                 self.binding(index)
         self.evaluate_annotated()
+        unknown = sorted(set(self.overrides) - self._overridden
+                         - {modelica_ir_name(n) for n in self._overridden})  # fmt: skip
+        if unknown:
+            raise ModelicaError(
+                f"class {self.dae.class_name} has no parameter '{unknown[0]}' to set; its "
+                f"parameters: "
+                + ", ".join(
+                    sorted(
+                        self.out.names[d.name]
+                        for d in self.decls.values()
+                        if d.name in self.out.names
+                    )[:12]
+                )  # fmt: skip
+            )
         for index, syms in self.symbols.items():
             var = self.dae.variables[index]
             if var["role"] not in _PARAMETER_ROLES:
@@ -660,6 +691,10 @@ class _Translator:
                 start = self.element(index, attrs.get("start"), k, f"the start of '{var['name']}'")
                 if start is not None:
                     v.start = self.numeric(start, int(attrs["start"]), f"start of '{var['name']}'")
+                    read = sorted(self.decls[q.element_hash()].name for q in ca.symvar(start)
+                                  if q.element_hash() in self.decls)  # fmt: skip
+                    if read:
+                        self.out.start_parameters[v.name] = read
                 if isinstance(fixed, list) and fixed:
                     v.fixed = bool(fixed[k] if len(fixed) == syms.size else fixed[0])
                 for bound in ("min", "max"):
@@ -676,6 +711,8 @@ class _Translator:
         continuous state the state (its value at the event, before any reinit)."""
         if kind == "pre_state":
             return self.symbols.get(index)
+        if kind == "pre_discrete_value" and index in self.discrete_values:
+            return self.previous(index)
         if kind in ("pre_discrete_value", "pre_discrete_real"):
             return self.pre_syms.get(index)
         node = self.discrete_values.get(index)
@@ -685,6 +722,25 @@ class _Translator:
         if index not in self._discrete_built:
             self._discrete_built[index] = self.builder.build(node, self.scope)
         return self._discrete_built[index]
+
+    def previous(self, index: int) -> np.ndarray:
+        """``pre(v)`` of a variable ``v`` defined by an expression at all times (a
+        friction element's ``mode = f(pre(mode), ...)``): a mode that takes the value of
+        the expression at every pass of the event iteration, so that the iteration ends
+        where ``pre(v) = v`` (Modelica spec 3.6, section 8.6)."""
+        if index not in self._previous:
+            var = self.dae.variables[index]
+            where = self.dae.where(var.get("declaration"))
+            name = PREVIOUS_PREFIX + modelica_ir_name(var["name"])
+            sym = self.comp.parameter(name, 0.0, "1", f"pre({var['name']})", tunable=False)
+            self.decls[sym.element_hash()] = self.comp._params[name]
+            self.mode_syms.add(sym.element_hash())
+            self.mode_index[index] = sym
+            self._previous[index] = DiscreteMode(name, 0.0, f"pre({var['name']})", where)
+            self._modes[index] = self._previous[index]
+            self.out.discrete_modes.append(self._previous[index])
+            self.pre_syms[index] = np.array(sym, dtype=object).reshape(())
+        return self.pre_syms[index]
 
     def discrete_at_start(self, kind: str, index: int) -> np.ndarray | None:
         """The same references during initialisation: start values (``pre(v) = v``)."""
@@ -764,7 +820,7 @@ class _Translator:
         """The start values of the modes (whole numbers) and of the discrete Reals."""
         for index, sym in self.held_index.items():
             lookup(sym).start = self.discrete_start(index)
-        for index, mode in self._modes.items():
+        for index, mode in list(self._modes.items()):
             value = self.discrete_start(index)
             if value != round(value):
                 self.refuse(mode.where, f"the Integer or Boolean {mode.text} starting at {value}")
@@ -812,7 +868,8 @@ class _Translator:
         if not (isinstance(trigger, int) and 0 <= trigger < len(conditions)):
             raise UnsupportedConstruct(f"{where}: a when-clause without its condition")
         entry = conditions[trigger]
-        cond_where = self.dae.where(entry.get("provenance")) if isinstance(entry, Mapping) else where
+        prov = entry.get("provenance") if isinstance(entry, Mapping) else None
+        cond_where = self.dae.where(prov) if prov else where
         initial = isinstance(entry, Mapping) and entry.get("node") == "initial"
         cond = self.condition_value(trigger, cond_where, 0)
         if not initial and not self.parameter_only(cond, modes=True):
@@ -892,13 +949,24 @@ class _Translator:
                             "events too); mbd's import evaluates it with the values before the "
                             "event: write pre(" + name + ")")  # fmt: skip
             if pre and in_r and is_mode:
-                self.refuse(where, f"{what} that reads pre({name}) where a state is "
-                            "re-initialised (evaluated with the modes after the event)")  # fmt: skip
+                self.refuse(where, f"{what} that reads pre({name}) where a state is re-"
+                            "initialised (evaluated with the modes after the event)")  # fmt: skip
 
     def when_equations(self) -> None:
         """The when-clauses: assignments of modes (discrete Integer/Boolean), equations of
-        discrete Reals and ``reinit`` into the clause's fired flag and value variables."""
+        discrete Reals and ``reinit`` into the clause's fired flag and value variables;
+        the values the ``pre()`` modes of always-defined variables take."""
         storage = self.dae.storage
+        done: set[int] = set()
+        for _ in range(len(self.dae.variables) + 1):  # building a value may need more
+            todo = [i for i in self._previous if i not in done]
+            if not todo:
+                break
+            for index in todo:
+                done.add(index)
+                value = scalar(self.discrete("discrete_value", index), "a discrete value")
+                mode = self._previous[index]
+                mode.always = self.event_value(value, f"the value of {mode.text[4:-1]}")
         for owner in storage.get("discrete_value_owners") or []:
             targets = owner.get("targets") or []
             if targets[0] in self.discrete_values:
@@ -1028,9 +1096,9 @@ class _Translator:
         self.declare()
         self.parameters()
         self.variables()
-        self.discrete_starts()
         eqs, init = self.equations()
         self.when_equations()
+        self.discrete_starts()
         eqs += self.indicator_equations + self.value_equations
         eqs = [(self.without_pre(e), where) for e, where in eqs]
         init = [(self.without_pre(e), where) for e, where in init]
@@ -1102,8 +1170,13 @@ class _Printer:
         return kind
 
 
-def translate(dae: DaeDocument) -> Translation:
+def translate(dae: DaeDocument, parameters: Mapping[str, float] | None = None) -> Translation:
     """Translate a DAE document into a :class:`Translation` (see the module docs).
+
+    ``parameters`` (Modelica or IR names) replace the bindings of those parameters, as
+    modifiers of the class would: every binding, start value and relation that reads
+    them is evaluated with the given values (``x(start = x0)`` starts at the ``x0``
+    given).
 
     Raises
     ------
@@ -1111,4 +1184,4 @@ def translate(dae: DaeDocument) -> Translation:
         For every construct that needs events, external C code or something else mbd does
         not translate yet, with the file and line of the construct.
     """
-    return _Translator(dae).run()
+    return _Translator(dae, parameters).run()

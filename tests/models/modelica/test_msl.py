@@ -7,9 +7,9 @@ yet are expected failures with their reason, checked: the import must fail with 
 exception and the construct named in :data:`EXPECTED`, so one that starts passing (or
 fails for another reason) fails the suite until the table is updated.  The import turns
 relations of time into time events of :mod:`mbd.events` (:data:`TIME_EVENTS`) and
-relations of variables into state events; ``when`` clauses, ``pre`` and discrete variables
-other than ``b = relation`` are "not imported yet".  An expected failure may come from the
-import or from the run (:func:`_reproduce` is checked as a whole).
+relations of variables into state events, ``when`` clauses with ``pre`` and ``reinit``
+into fired flags, mode updates and re-initialisations.  An expected failure may come from
+the import or from the run (:func:`_reproduce` is checked as a whole).
 rumoca parses the library once per process (its session is cached), so the examples
 share that cost.
 """
@@ -31,10 +31,11 @@ from mbd.simulation import SimulationError, simulate
 Expected = tuple[str, type[Exception], str]
 EXPECTED: dict[str, Expected] = {
     "Modelica.Electrical.Analog.Examples.OpAmps.Integrator": (
-        "the Trapezoid source counts its periods in a when-equation with pre() (Sources.mo:921) "
-        "from an initial algorithm; when clauses and pre() are not imported yet",
-        UnsupportedConstruct,
-        r"Blocks/Sources.mo:923: .* a discrete-time \(when\) equation",
+        "its Trapezoid source (a when-equation with pre() from an initial algorithm) imports "
+        "now, but the limited op amp's noEvent(if V0*v_in > vps ...) output closes a "
+        "nonlinear algebraic loop, and mbd has no tearing with a Newton solver yet",
+        NonlinearLoop,
+        r"loop in integrator_c_n_v, vOut_v",
     ),
     "Modelica.Electrical.Analog.Examples.Rectifier": (
         "its ideal diodes (`off = s < 0`, s depending on off) are state events now, but the "
@@ -52,20 +53,22 @@ EXPECTED: dict[str, Expected] = {
     ),
     "Modelica.Mechanics.Rotational.Examples.CoupledClutches": (
         "rumoca 0.10.2 finds it unbalanced after its when-equations (115 equations, 112 "
-        "unknowns); its friction elements' when/pre() mode logic is not imported yet either",
+        "unknowns); its friction elements define their modes at all times from pre() (mode = f(pre(mode))), "
+        "which mbd's import does not translate yet either",
         ModelicaSourceError,
         r"unbalanced model: 115 equations, 112 unknowns",
     ),
     "Modelica.Mechanics.Rotational.Examples.Friction": (
         "rumoca 0.10.2 finds it unbalanced after its when-equations (104 equations, 102 "
-        "unknowns); its friction elements' when/pre() mode logic is not imported yet either",
+        "unknowns); its friction elements define their modes at all times from pre() (mode = f(pre(mode))), "
+        "which mbd's import does not translate yet either",
         ModelicaSourceError,
         r"unbalanced model: 104 equations, 102 unknowns",
     ),
     "Modelica.Mechanics.Translational.Examples.Friction": (
         "rumoca 0.10.2 refuses a reference to a non-constant variable from a nested class "
-        "(its reading of MLS 5.3.1); its friction's when/pre() mode logic is not imported "
-        "yet either",
+        "(its reading of MLS 5.3.1); its friction defines its mode at all times from pre(), which "
+        "mbd's import does not translate yet either",
         ModelicaSourceError,
         r"reference to non-constant variable 's' from a lexically nested class",
     ),

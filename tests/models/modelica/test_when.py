@@ -20,7 +20,8 @@ BALL = """\
 model Ball
   parameter Real e = 0.8 "coefficient of restitution";
   parameter Real g = 9.81;
-  Real h(start = 1, fixed = true);
+  parameter Real h0 = 1 "drop height";
+  Real h(start = h0, fixed = true);
   Real v(start = 0, fixed = true);
   Integer n(start = 0, fixed = true) "impacts so far";
   discrete Real t_impact(start = -1, fixed = true) "time of the last impact";
@@ -115,6 +116,54 @@ def test_an_initial_algorithm_and_pre_count_periods_as_the_trapezoid_does(tmp_pa
     phase = res.t - (start + k * period)
     away = off & (np.abs(phase - 0.5 * period) > 1e-6)  # the pulse's falling edges too
     np.testing.assert_array_equal(res["y"][away], (phase < 0.5 * period)[away].astype(float))
+
+
+@pytest.mark.parametrize("h0", [1.0, 2.5])
+def test_a_start_bound_to_a_parameter_follows_set(tmp_path, h0, capsys):
+    """``h(start = h0)``: ``--set h0=...`` moves the initial state and so the impacts."""
+    spec = _mo(tmp_path, BALL, "Ball")
+    out = tmp_path / "ball.csv"
+    args = ["simulate", spec, "--stop", "2", "--dt", "0.001", "--out", str(out)]
+    assert main([*args, "--set", f"h0={h0}"]) == 0, capsys.readouterr().err
+    header, _, *rows = out.read_text().splitlines()
+    table = np.array([[float(v) for v in r.split(",")] for r in rows])
+    col = {n: k for k, n in enumerate(header.split(","))}
+    t, h, n = table[:, 0], table[:, col["h"]], table[:, col["n"]]
+    assert h[0] == pytest.approx(h0, abs=1e-12)
+    first = _impacts(h0, 0.8, 9.81, 1)[0]
+    np.testing.assert_allclose(h[t < first], h0 - 9.81 / 2 * t[t < first] ** 2, atol=1e-5)
+    assert np.all(n[t < first - 1e-3] == 0) and n[np.searchsorted(t, first + 1e-3)] == 1
+    system = import_class(spec, parameters={"h0": h0})
+    assert system.states[0].start == h0 and system.parameter("h0").value == h0
+    assert list(system.metadata["modelica"]["start_parameters"]["h"]) == ["h0"]
+
+
+#: A two-point controller with hysteresis written as friction elements write their modes:
+#: the discrete variable defined at all times from its own pre().
+THERMOSTAT = """\
+model Thermo
+  parameter Real Tlow = 19;
+  parameter Real Thigh = 21;
+  Real T(start = 20, fixed = true);
+  Boolean on(start = true);
+equation
+  on = if pre(on) then T < Thigh else T < Tlow;
+  der(T) = if on then 2 else -1;
+end Thermo;
+"""
+
+
+def test_a_mode_defined_from_its_own_pre_switches_at_the_analytic_instants(tmp_path):
+    system = import_class(_mo(tmp_path, THERMOSTAT, "Thermo"))
+    res = simulate(system, 10.0, dt=0.01, method="dop853", rtol=1e-10, atol=1e-12)
+    switched = [ev.t for ev in res.events if "modelica_pre_on" in ev.line()]
+    # heating at 2 K/s from 20 to 21 K, then cooling at 1 K/s to 19, heating to 21, ...
+    expected = sorted([0.5 + 3 * k for k in range(4)] + [2.5 + 3 * k for k in range(3)])
+    np.testing.assert_allclose(switched, expected, atol=1e-6)
+    phase = np.mod(res.t - 0.5, 3.0)
+    analytic = np.where(res.t < 0.5, 20 + 2 * res.t,
+                        np.where(phase < 2, 21 - phase, 19 + 2 * (phase - 2)))  # fmt: skip
+    np.testing.assert_allclose(res["T"], analytic, atol=1e-6)
 
 
 REFUSED = {
