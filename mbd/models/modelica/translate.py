@@ -29,9 +29,20 @@ What a relation becomes is decided here (:class:`_EventPolicy`):
   :class:`StateRelation`, a mode in the same way, with the variable ``a - b`` added as its
   indicator and a small hysteresis (:data:`HYSTERESIS`);
 - a discrete-valued variable that one expression defines at all times (``off = s < 0``)
-  is that expression; ``when`` clauses, ``pre``, other discrete variables and clocks are
-  refused with the construct, the file and the line: this import does not translate them
-  yet.
+  is that expression; ``pre(v)`` of it is a mode that takes the expression's value at
+  every pass of the event iteration (a friction element's ``mode = f(pre(mode))``);
+- a discrete Integer or Boolean assigned in ``when`` clauses is a mode, a discrete Real a
+  state with ``der = 0``; each clause gets a fired flag (a mode) and a variable carrying
+  its condition, each assignment, equation and ``reinit`` a variable carrying its value
+  (:class:`WhenClause`, :class:`DiscreteMode`, :class:`Reinitialisation`), which
+  :func:`~mbd.models.modelica.events.with_events` turns into the mode update and the
+  re-initialisation; ``pre(v)`` of a discrete variable is ``v`` where those are evaluated
+  with the values before the event, and a value that would need the new value of
+  another discrete variable is refused; initial algorithms and initial equations of
+  discrete variables give their start values (at ``time = 0``);
+- ``sample``, ``edge``, ``change``, vector conditions, ``elsewhen`` with guards, clocks
+  and delays are refused with the construct, the file and the line: this import does
+  not translate them yet.
 """
 
 from __future__ import annotations
@@ -53,9 +64,12 @@ from mbd.models.modelica.expressions import ExpressionBuilder, Scope, scalar
 
 __all__ = [
     "TIME_STATE",
+    "DiscreteMode",
+    "Reinitialisation",
     "StateRelation",
     "TimeRelation",
     "Translation",
+    "WhenClause",
     "modelica_ir_name",
     "translate",
 ]

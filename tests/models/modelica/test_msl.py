@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from mbd.models.modelica import ModelicaSourceError, UnsupportedConstruct, import_class
+from mbd.models.modelica import ModelicaSourceError, import_class
 from mbd.models.modelica.compare import read_result_csv, read_signal_list, tube_check
 from mbd.simulation import SimulationError, simulate
 
@@ -30,13 +30,6 @@ from mbd.simulation import SimulationError, simulate
 #: that construct, so a changed reason fails the suite as a passing example does.
 Expected = tuple[str, type[Exception], str]
 EXPECTED: dict[str, Expected] = {
-    "Modelica.Electrical.Analog.Examples.OpAmps.Integrator": (
-        "its Trapezoid source (a when-equation with pre() from an initial algorithm) imports "
-        "now, but the limited op amp's noEvent(if V0*v_in > vps ...) output closes a "
-        "nonlinear algebraic loop, and mbd has no tearing with a Newton solver yet",
-        NonlinearLoop,
-        r"loop in integrator_c_n_v, vOut_v",
-    ),
     "Modelica.Electrical.Analog.Examples.Rectifier": (
         "its ideal diodes (`off = s < 0`, s depending on off) are state events now, but the "
         "event iteration finds no consistent set of diode modes at t = 41.8 ms: a mixed "
@@ -53,22 +46,19 @@ EXPECTED: dict[str, Expected] = {
     ),
     "Modelica.Mechanics.Rotational.Examples.CoupledClutches": (
         "rumoca 0.10.2 finds it unbalanced after its when-equations (115 equations, 112 "
-        "unknowns); its friction elements define their modes at all times from pre() (mode = f(pre(mode))), "
-        "which mbd's import does not translate yet either",
+        "unknowns), one equation too many per friction element, before mbd sees the DAE",
         ModelicaSourceError,
         r"unbalanced model: 115 equations, 112 unknowns",
     ),
     "Modelica.Mechanics.Rotational.Examples.Friction": (
         "rumoca 0.10.2 finds it unbalanced after its when-equations (104 equations, 102 "
-        "unknowns); its friction elements define their modes at all times from pre() (mode = f(pre(mode))), "
-        "which mbd's import does not translate yet either",
+        "unknowns), one equation too many per friction element, before mbd sees the DAE",
         ModelicaSourceError,
         r"unbalanced model: 104 equations, 102 unknowns",
     ),
     "Modelica.Mechanics.Translational.Examples.Friction": (
         "rumoca 0.10.2 refuses a reference to a non-constant variable from a nested class "
-        "(its reading of MLS 5.3.1); its friction defines its mode at all times from pre(), which "
-        "mbd's import does not translate yet either",
+        "(its reading of MLS 5.3.1) before mbd sees the DAE",
         ModelicaSourceError,
         r"reference to non-constant variable 's' from a lexically nested class",
     ),
@@ -104,10 +94,13 @@ NONLINEAR_LOOPS: dict[str, tuple[tuple[str, ...], ...]] = {
             "resistor_LossPower",
         ),
     ),
+    "Modelica.Electrical.Analog.Examples.OpAmps.Integrator": (("integrator_c_n_v", "vOut_v"),),
 }
 PASSING = (
     *TIME_EVENTS,
     "Modelica.Electrical.Analog.Examples.Resistor",  # a nonlinear loop, torn (NONLINEAR_LOOPS)
+    # when-clauses with pre() (its Trapezoid source) and a torn loop (the limited op amp)
+    "Modelica.Electrical.Analog.Examples.OpAmps.Integrator",
     "Modelica.Mechanics.Rotational.Examples.Backlash",
     "Modelica.Mechanics.Rotational.Examples.First",
     "Modelica.Mechanics.Rotational.Examples.FirstGrounded",

@@ -12,7 +12,7 @@ import pytest
 
 from mbd.cli import main
 from mbd.models.hybrid import bouncing_ball
-from mbd.models.modelica import UnsupportedConstruct, import_class
+from mbd.models.modelica import ModelicaError, UnsupportedConstruct, import_class
 from mbd.models.modelica.importer import modelica_result
 from mbd.simulation import simulate
 
@@ -136,6 +136,8 @@ def test_a_start_bound_to_a_parameter_follows_set(tmp_path, h0, capsys):
     system = import_class(spec, parameters={"h0": h0})
     assert system.states[0].start == h0 and system.parameter("h0").value == h0
     assert list(system.metadata["modelica"]["start_parameters"]["h"]) == ["h0"]
+    with pytest.raises(ModelicaError, match="class Ball has no parameter 'h1' to set; its "):
+        import_class(spec, parameters={"h1": h0})
 
 
 #: A two-point controller with hysteresis written as friction elements write their modes:
