@@ -120,6 +120,9 @@ class RelationPolicy(Protocol):
     def initial(self, node: int) -> ca.SX:
         """The value of ``initial()``: true while initialising, false after."""
 
+    def parameter_only(self, expr: ca.SX) -> bool:
+        """Whether ``expr`` reads parameters only (it is known before simulation)."""
+
 
 @dataclass
 class Scope:
@@ -398,6 +401,12 @@ class ExpressionBuilder:
         args = [self.build(k, scope) for k in ops]
         if name in _MATH1 and len(args) == 1:
             return _map(_MATH1[name], args[0])
+        if (
+            name == "sign"
+            and len(args) == 1
+            and not all(self.policy.parameter_only(a) for a in args[0].ravel())
+        ):  # of variables, noEvent(if v > 0 then 1 ...) (spec 3.6, section 3.7.1)
+            return _map(ca.sign, args[0])
         if name in _DISCONTINUOUS1 and len(args) == 1:
             fn = _DISCONTINUOUS1[name]
             return _map(lambda a: fn(self.policy.fold(a, node, f"{name}()")), args[0])

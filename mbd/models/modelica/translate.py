@@ -263,6 +263,13 @@ class _EventPolicy:
         self.tr = tr
 
     def fold(self, expr: ca.SX, node: int, what: str) -> float:
+        if not self.tr.parameter_only(expr):
+            raise UnsupportedConstruct(
+                f"{self.tr.dae.node_where(node)}: {self.tr.describe(node)} in class "
+                f"{self.tr.dae.class_name} reads variables, so {what} changes during "
+                f"simulation (an event-triggering function, Modelica spec 3.6, section 3.7.2); "
+                f"mbd's Modelica import takes it of parameters only"
+            )
         value = self.tr.numeric(expr, node, what)
         self.tr.make_structural(expr)
         return value
@@ -325,6 +332,9 @@ class _EventPolicy:
 
     def initial(self, node: int) -> ca.SX:
         return self.tr.initial_mode(node)
+
+    def parameter_only(self, expr: ca.SX) -> bool:
+        return self.tr.parameter_only(expr)
 
     def condition(self, cond: ca.SX, node: int, literal: bool) -> float | None:
         if cond.is_constant():

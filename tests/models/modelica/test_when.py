@@ -197,6 +197,18 @@ REFUSED = {
         """,
         r"^\S*M\.mo:6: class M has the event condition .*any_rise",
     ),
+    "integer() of a variable": (
+        """\
+        model M
+          Real x(start = 1, fixed = true);
+          Real y;
+        equation
+          der(x) = -x;
+          y = integer(10*x);
+        end M;
+        """,
+        r"^\S*M\.mo:6: `integer\(10 \* x\)` in class M reads variables, so integer\(\) ",
+    ),
     "new value in a when-equation": (
         """\
         model M
