@@ -15,7 +15,8 @@ What each part provides:
   the error-controlled Dormand-Prince integrator, directional (and FMI 3 adjoint)
   derivatives, FMU state get/set/serialize; a plant with state events
   (:mod:`mbd.events`) adds its event indicators, modes and event iteration to Model
-  Exchange, and its Co-Simulation locates the events inside a step
+  Exchange (time events as ``nextEventTime``), and its Co-Simulation locates the state
+  events inside a step and ends steps on the time events' instants
   (:mod:`~mbd.codegen.fmu.events` has its kernel functions);
 - controller: Co-Simulation stepping whole sample periods;
 - loop: plant and controller as one Co-Simulation FMU, reproducing the MIL simulation.

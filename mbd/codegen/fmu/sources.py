@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import shutil
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -86,6 +87,7 @@ def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dic
         "adaptive": int(adaptive),
         "events": int(f"{table.model_identifier}_zc" in table.functions),
         "directions": list(table.directions),
+        "time_events": [asdict(te) for te in table.time_events],
         "vr_step": table.layout["step"] if plant or loop else len(table.variables),
         "period": float(table.period) if table.period is not None else 0.0,
         "nscratch": nscratch + 1,

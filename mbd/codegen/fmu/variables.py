@@ -59,6 +59,7 @@ from mbd.system import Discrete, Signal, System
 __all__ = [
     "GUARD_PREFIX",
     "FmuVariable",
+    "TimeEventSlots",
     "Unknown",
     "VariableTable",
     "select_part",
@@ -136,6 +137,19 @@ class Unknown:
 
 
 @dataclass(frozen=True)
+class TimeEventSlots:
+    """A time event of a hybrid plant (:class:`mbd.events.TimeEvent`) as the C runtime
+    reads it: instants ``start + k period``; each of the two is a number, or the value of
+    the parameter at value reference ``*_vr`` (0: the number).  ``period`` 0: once."""
+
+    name: str
+    start: float
+    start_vr: int
+    period: float
+    period_vr: int
+
+
+@dataclass(frozen=True)
 class VariableTable:
     """Everything the FMU writers need about one exported partition."""
 
@@ -164,6 +178,8 @@ class VariableTable:
     event_indicators: tuple[Unknown, ...] = ()
     # multi-rate controller: its groups and the group of each output and state row
     rates: dict[str, Any] | None = None
+    # hybrid plant: the time events (see TimeEventSlots)
+    time_events: tuple[TimeEventSlots, ...] = ()
 
     @property
     def declared(self) -> list[FmuVariable]:
@@ -430,6 +446,25 @@ def _used_parameters(*functions: ca.Function) -> set[int]:
     return used
 
 
+def _time_event_parameters(events) -> set[str]:
+    """The parameters that time the time events of ``events``."""
+    return {v for te in events.time_events for v in (te.start, te.period) if isinstance(v, str)}
+
+
+def _time_events(system: System, events, first_parameter: int) -> tuple[TimeEventSlots, ...]:
+    """The time events of ``events`` with their parameters as value references."""
+    nominal = dict(zip(system.parameter_names, (float(p.value) for p in system.parameters)))
+
+    def slot(v: float | str | None) -> tuple[float, int]:
+        if isinstance(v, str):
+            return nominal[v], first_parameter + system.parameter_names.index(v)
+        return (0.0 if v is None else float(v)), 0
+
+    return tuple(
+        TimeEventSlots(te.name, *slot(te.start), *slot(te.period)) for te in events.time_events
+    )
+
+
 def _sub_step(step: float | None) -> float:
     step = DEFAULT_STEP if step is None else float(step)
     if not (math.isfinite(step) and step > 0):
@@ -534,12 +569,6 @@ def variable_table(
     plant = part == "plant"
     partition = system.continuous if plant else system.discrete
     events = partition.events if hybrid else None
-    if events is not None and events.time_events:
-        raise UnsupportedFeature(
-            f"model '{system.name}' has time events "
-            f"({', '.join(e.name for e in events.time_events)}), which the FMU runtime "
-            "does not schedule yet (issue 17); simulate it with `mbd simulate`"
-        )
     if events is not None:
         kernels = event_kernel_functions(partition, len(system.parameters))
         fa, fb = kernels["f"], kernels["g"]
@@ -579,7 +608,14 @@ def variable_table(
     for i, s in enumerate(partition.outputs):
         slots.signal(s, "none" if i in merged else "output", discrete=not plant, start=False)
     slots.mark("p")
-    slots.parameters(_used_parameters(fa, fb), discrete=not plant)
+    used = _used_parameters(fa, fb)
+    if events is not None:
+        # the event functions' parameters and those timing the time events are the
+        # FMU's too (a restitution read only by the re-initialisation is tunable)
+        n_p = len(system.parameters)
+        used |= {j for j in _used_parameters(*(kernels[n] for n in ("zc", "h", "r"))) if j < n_p}
+        used |= {system.parameter_names.index(v) for v in _time_event_parameters(events)}
+    slots.parameters(used, discrete=not plant)
     if events is not None:
         slots.events(events)
     slots.mark("step")
@@ -651,6 +687,7 @@ def variable_table(
         event_indicators=tuple(unknowns(kernels["zc"], layout["zi"], initial=False))
         if events is not None
         else (),
+        time_events=_time_events(system, events, layout["p"]) if events is not None else (),
     )
 
 

@@ -14,7 +14,9 @@
  * is located by the Illinois variant of regula falsi on the step length (each trial a
  * Dormand-Prince step from the step's start), the state is advanced to the crossed end
  * of the bracket and the event iteration (model_event_update) runs there, as mbd's MIL
- * simulation handles events.  Controllers
+ * simulation handles events; the steps end on every time event's instant, where the event
+ * iteration runs too (one at a communication point belongs to the step that ends there,
+ * so its outputs are the right limit, as in MIL).  Controllers
  * run h / Ts samples, so a master stepping at the sample period gets one update per
  * step.  Closed loops integrate the plant between the controller's sample instants
  * (equal RK4 sub-steps per segment) and take the sample at each instant, so that with
@@ -33,9 +35,10 @@
 
 #define TIME_TOLERANCE 1e-9
 
-static int time_matches(double a, double b) {
+int model_time_matches(double a, double b) {
     double scale = fabs(a) > 1.0 ? fabs(a) : 1.0;
-    return fabs(a - b) <= TIME_TOLERANCE * scale;
+    /* finite only: HUGE_VAL (no next time event) matches nothing, not even itself */
+    return isfinite(a) && isfinite(b) && fabs(a - b) <= TIME_TOLERANCE * scale;
 }
 
 int model_check_time(ModelData *m, double t) {
@@ -45,7 +48,7 @@ int model_check_time(ModelData *m, double t) {
         snprintf(m->message, sizeof m->message, "time %g must be finite", t);
         return -1;
     }
-    if (t < m->start_time && !time_matches(t, m->start_time)) {
+    if (t < m->start_time && !model_time_matches(t, m->start_time)) {
         snprintf(m->message, sizeof m->message, "time %.17g s is before the start time %.17g s",
                  t, m->start_time);
         return -1;
@@ -84,7 +87,7 @@ static double work(const ModelData *m, double h) {
 }
 
 int model_check_step(ModelData *m, double t, double h) {
-    if (!isfinite(t) || !time_matches(t, m->v[0])) {
+    if (!isfinite(t) || !model_time_matches(t, m->v[0])) {
         snprintf(m->message, sizeof m->message,
                  "communication point t = %.17g s does not match the FMU's time %.17g s", t,
                  m->v[0]);
@@ -95,7 +98,7 @@ int model_check_step(ModelData *m, double t, double h) {
                  "communication step %g s must be finite and > 0 (and t + h finite)", h);
         return -1;
     }
-    if (t + h > m->stop_time && !time_matches(t + h, m->stop_time)) {
+    if (t + h > m->stop_time && !model_time_matches(t + h, m->stop_time)) {
         snprintf(m->message, sizeof m->message,
                  "the step would end at %.17g s, past the stop time %.17g s the importer "
                  "defined",
@@ -105,7 +108,7 @@ int model_check_step(ModelData *m, double t, double h) {
 #if MODEL_SAMPLED && !MODEL_HYBRID
     {
         double samples = h / MODEL_PERIOD, n = floor(samples + 0.5);
-        if (n < 1.0 || !time_matches(samples, n)) {
+        if (n < 1.0 || !model_time_matches(samples, n)) {
             snprintf(m->message, sizeof m->message,
                      "communication step %g s is not a multiple of the sample period %g s", h,
                      MODEL_PERIOD);
@@ -314,14 +317,28 @@ static int integrate_adaptive(ModelData *m, double t_end) {
     double hs = m->cs_step > 0.0 && m->cs_step < hmax ? m->cs_step : hmax;
     long work = 0, events = 0;
     int have_k1 = 0; /* the inputs may have changed since the last call */
+#if MODEL_EVENTS
+    double t_time; /* the next time event: the steps end on it */
+#endif
     if (model_check_tolerance(m) != 0) return -1;
 #if MODEL_EVENTS
     if (model_indicators(m, x, m->v[0], ZA) != 0) return -1;
+    if (model_next_time_event(m, m->v[0], &t_time) != 0) return -1;
 #endif
-    while (m->v[0] < t_end && !time_matches(m->v[0], t_end)) {
-        double t = m->v[0], left = t_end - t, s = hs < left ? hs : left, err, grow;
-        int truncated = hs >= left;
-        if (time_matches(t + s, t_end)) s = left;
+    while (m->v[0] < t_end && !model_time_matches(m->v[0], t_end)) {
+        double t = m->v[0], goal = t_end, left, s, err, grow;
+        int truncated, timed = 0;
+#if MODEL_EVENTS
+        /* a time event at the step's end (within the tolerance) is handled in this step */
+        if (t_time < t_end || model_time_matches(t_time, t_end)) {
+            goal = t_time;
+            timed = 1;
+        }
+#endif
+        left = goal - t;
+        s = hs < left ? hs : left;
+        truncated = hs >= left;
+        if (model_time_matches(t + s, goal)) s = left;
         if (++work > MODEL_STEP_BUDGET) {
             snprintf(m->message, sizeof m->message,
                      "the integrator took more than %ld steps in one communication step at "
@@ -354,8 +371,8 @@ static int integrate_adaptive(ModelData *m, double t_end) {
             int found = locate(m, s, &reach, &work), x_changed;
             if (found < 0) return -1;
             memcpy(x, XS, MODEL_NX * sizeof(double));
-            m->v[0] = found ? t + reach : (s == left ? t_end : t + s);
-            if (!found) {
+            m->v[0] = found ? t + reach : (s == left ? goal : t + s);
+            if (!found && !(timed && s == left)) {
                 memcpy(ZA, ZB, MODEL_NI * sizeof(double));
                 memcpy(STAGE(0), STAGE(6), MODEL_NX * sizeof(double));
                 continue;
@@ -371,11 +388,13 @@ static int integrate_adaptive(ModelData *m, double t_end) {
             }
             if (model_event_update(m, &x_changed) != 0) return -1;
             if (model_indicators(m, x, m->v[0], ZA) != 0) return -1;
+            if (model_next_time_event(m, m->v[0], &t_time) != 0) return -1;
         }
 #else
         memcpy(x, XS, MODEL_NX * sizeof(double));
         memcpy(STAGE(0), STAGE(6), MODEL_NX * sizeof(double));
         m->v[0] = s == left ? t_end : t + s;
+        (void)timed;
 #endif
     }
     m->cs_step = hs;
@@ -398,14 +417,14 @@ int model_do_step(ModelData *m, double t, double h) {
     {
         double now = t, t_end = t + h;
         if (m->sample_due && model_sample(m) != 0) return -1; /* the master's inputs are set */
-        while (now < t_end && !time_matches(now, t_end)) {
+        while (now < t_end && !model_time_matches(now, t_end)) {
             double next = (double)m->samples * MODEL_PERIOD;
-            double end = (next < t_end && !time_matches(next, t_end)) ? next : t_end;
+            double end = (next < t_end && !model_time_matches(next, t_end)) ? next : t_end;
             if (integrate(m, end - now, substeps(m, end - now)) != 0) return -1;
             now = end;
             m->v[0] = now;
-            if (time_matches(now, next)) {
-                if (time_matches(now, t_end))
+            if (model_time_matches(now, next)) {
+                if (model_time_matches(now, t_end))
                     m->sample_due = 1;
                 else if (model_sample(m) != 0)
                     return -1;

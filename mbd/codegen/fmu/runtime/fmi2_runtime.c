@@ -351,20 +351,25 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
 }
 
 /* The event iteration runs to its end in one call (model_event_update), so a second
- * call is never needed; a chattering model fails here with the reason. */
+ * call is never needed; a chattering model fails here with the reason.  The next time
+ * event is told to the importer (nextEventTime). */
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
     int x_changed = 0;
+    double next = HUGE_VAL;
     ENTER("fmi2NewDiscreteStates", S_EVENT, IF_ME);
     ARG(info != NULL, "fmi2eventInfo");
 #if MODEL_EVENTS
-    if (model_event_update(inst->base.m, &x_changed) != 0) return model_failed(inst, fn);
+    if (model_event_update(inst->base.m, &x_changed) != 0 ||
+        model_next_time_event(inst->base.m, inst->base.m->v[0], &next) != 0)
+        return model_failed(inst, fn);
+    inst->base.m->next_time_event = next;
 #endif
     info->newDiscreteStatesNeeded = fmi2False;
     info->terminateSimulation = fmi2False;
     info->nominalsOfContinuousStatesChanged = fmi2False;
     info->valuesOfContinuousStatesChanged = x_changed ? fmi2True : fmi2False;
-    info->nextEventTimeDefined = fmi2False;
-    info->nextEventTime = 0.0;
+    info->nextEventTimeDefined = next < HUGE_VAL ? fmi2True : fmi2False;
+    info->nextEventTime = next < HUGE_VAL ? next : 0.0;
     return fmi2OK;
 }
 
@@ -382,7 +387,11 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c,
     (void)noSetFMUStatePriorToCurrentPoint;
     ARG(enterEventMode != NULL && terminateSimulation != NULL,
         "enterEventMode' or 'terminateSimulation");
-    *enterEventMode = fmi2False;
+    /* an importer that stepped onto (or past) the next time event handles it now */
+    *enterEventMode = inst->base.m->v[0] >= inst->base.m->next_time_event ||
+                              model_time_matches(inst->base.m->v[0], inst->base.m->next_time_event)
+                          ? fmi2True
+                          : fmi2False;
     *terminateSimulation = fmi2False;
     return fmi2OK;
 }

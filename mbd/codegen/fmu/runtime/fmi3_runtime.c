@@ -624,6 +624,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
     int x_changed = 0;
+    double next = HUGE_VAL;
     ENTER("fmi3UpdateDiscreteStates", S_EVENT, IF_ANY);
     ARG(discreteStatesNeedUpdate != NULL && terminateSimulation != NULL &&
             nominalsOfContinuousStatesChanged != NULL &&
@@ -631,15 +632,19 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
             nextEventTime != NULL,
         "discreteStatesNeedUpdate' or another output");
 #if MODEL_EVENTS
-    /* the event iteration runs to its end in one call: no second call is needed */
-    if (model_event_update(inst->base.m, &x_changed) != 0) return model_failed(inst, fn);
+    /* the event iteration runs to its end in one call: no second call is needed; the
+     * next time event is told to the importer */
+    if (model_event_update(inst->base.m, &x_changed) != 0 ||
+        model_next_time_event(inst->base.m, inst->base.m->v[0], &next) != 0)
+        return model_failed(inst, fn);
+    inst->base.m->next_time_event = next;
 #endif
     *discreteStatesNeedUpdate = fmi3False;
     *terminateSimulation = fmi3False;
     *nominalsOfContinuousStatesChanged = fmi3False;
     *valuesOfContinuousStatesChanged = x_changed ? fmi3True : fmi3False;
-    *nextEventTimeDefined = fmi3False;
-    *nextEventTime = 0.0;
+    *nextEventTimeDefined = next < HUGE_VAL ? fmi3True : fmi3False;
+    *nextEventTime = next < HUGE_VAL ? next : 0.0;
     return fmi3OK;
 }
 
@@ -659,7 +664,11 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
     UNUSED(noSetFMUStatePriorToCurrentPoint);
     ARG(enterEventMode != NULL && terminateSimulation != NULL,
         "enterEventMode' or 'terminateSimulation");
-    *enterEventMode = fmi3False;
+    /* an importer that stepped onto (or past) the next time event handles it now */
+    *enterEventMode = inst->base.m->v[0] >= inst->base.m->next_time_event ||
+                              model_time_matches(inst->base.m->v[0], inst->base.m->next_time_event)
+                          ? fmi3True
+                          : fmi3False;
     *terminateSimulation = fmi3False;
     return fmi3OK;
 }

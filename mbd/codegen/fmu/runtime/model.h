@@ -74,6 +74,7 @@ typedef struct {
     long chatter;                        /* events in a row, each close to the one before */
     double last_event;                   /* time of the latest event */
     double zside[MODEL_NI + 1];          /* each indicator's sign after the latest event */
+    double next_time_event;              /* Model Exchange: as told at the latest event */
     char message[MODEL_MESSAGE_SIZE];    /* reason of the last failure */
 } ModelData;
 
@@ -106,6 +107,13 @@ int model_vjp(ModelData *m, const double *w, double *out);
  * MODEL_EVENT_ITERATIONS passes, else -1 naming the chattering. */
 int model_indicators(ModelData *m, const double *x, double t, double *z);
 int model_event_update(ModelData *m, int *x_changed);
+/* Hybrid plants with time events: into *next the earliest instant of a time event after
+ * t (one within the runtime's time tolerance of t is due at t, not next), HUGE_VAL if
+ * none; -1 with the reason if a period (a tunable parameter) is not > 0 or too short to
+ * advance from t in double precision.  The event update evaluates h and r at the
+ * instant of a time event due at the model's time, so that a relation of time sees the
+ * instant itself however the importer rounded its time. */
+int model_next_time_event(ModelData *m, double t, double *next);
 /* Closed loops: one controller sample at v[0] (plant outputs with the held controller
  * outputs, then y_d = G(z, u_d), z <- F(z, u_d)), as mbd's MIL simulation orders it. */
 int model_sample(ModelData *m);
@@ -161,6 +169,9 @@ double model_step_reach(const ModelData *m, double t, double h);
  * (a sample at the step's end waits for the master's inputs, until the next read or
  * step).  A state or output that becomes non-finite fails the step. */
 int model_do_step(ModelData *m, double t, double h);
+/* 1 if the times a and b are equal within the runtime's tolerance (a relative 1e-9, at
+ * least 1e-9 s): a communication point, a step's end or a time event's instant. */
+int model_time_matches(double a, double b);
 /* Adaptive integrator: 0 if its tolerance lies in [1e-14, 1e-2], else -1 with the reason. */
 int model_check_tolerance(ModelData *m);
 /* 0 if t is a time the model may be set to (Model Exchange fmi*SetTime): finite and not

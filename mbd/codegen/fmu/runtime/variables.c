@@ -40,6 +40,7 @@ void model_reset(ModelData *m) {
     m->chatter = 0;
     m->last_event = 0.0;
     memset(m->zside, 0, sizeof m->zside);
+    m->next_time_event = HUGE_VAL;
     m->message[0] = '\0';
 }
 
@@ -168,7 +169,7 @@ int model_validate(ModelData *m) {
         m->samples < 0 || !isfinite(m->start_time) || isnan(m->stop_time) ||
         m->stop_time < m->start_time || !(m->cs_step >= 0.0) || !isfinite(m->cs_step) ||
         m->events < 0 || m->chatter < 0 || !isfinite(m->last_event) ||
-        !sides_valid(m)) {
+        isnan(m->next_time_event) || !sides_valid(m)) {
         snprintf(m->message, sizeof m->message,
                  "holds bookkeeping no FMU state of this runtime has (flags, sample count or "
                  "experiment times out of range)");

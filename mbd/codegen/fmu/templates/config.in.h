@@ -21,6 +21,7 @@
 #define MODEL_NM {{ nm }}  /* modes of a hybrid plant (after the parameters: q = [p; m]) */
 #define MODEL_NI {{ ni }}  /* event indicators of a hybrid plant */
 #define MODEL_EVENTS {{ events }}  /* 1: a hybrid plant (indicators, mode update, reinit) */
+#define MODEL_NTE {{ time_events | length }}  /* time events of a hybrid plant */
 /* each indicator's direction: -1 falling, +1 rising, 0 either */
 #define MODEL_INDICATOR_DIRECTIONS {% raw %}{{% endraw %}{% for d in directions %}{{ d }}, {% endfor %}0}
 

@@ -218,17 +218,114 @@ static int chattering(ModelData *m) {
     return -1;
 }
 
+{% if time_events %}
+/* The time events (mbd.events.TimeEvent): instants start + k period, k = 0, 1, ... (period
+ * 0: once, at start); a start or period whose value reference is not 0 is the value of
+ * that parameter (tunable), else the number beside it. */
+typedef struct {
+    double start;
+    unsigned int start_vr;
+    double period;
+    unsigned int period_vr;
+} TimeEvent;
+
+static const TimeEvent time_events[MODEL_NTE] = {
+{% for te in time_events %}
+    {{ "{" }}{{ te.start | c_double }}, {{ te.start_vr }}, {{ te.period | c_double }}, {{ te.period_vr }}{{ "}" }}, /* {{ te.name | c_comment }} */
+{% endfor %}
+};
+
+/* Time event i's instant due at t (*due, if one matches t) and its first instant after
+ * t (*next, HUGE_VAL if none); -1 if its period is not > 0 or too short to tell the
+ * instants apart near t.  The instants k0 - 1 ... k0 + 2 around (t - start) / period
+ * cover the rounding of the division; a k below 0 is no instant. */
+static int time_event_near(ModelData *m, int i, double t, double *due, double *next) {
+    const TimeEvent *e = &time_events[i];
+    double start = e->start_vr ? m->v[e->start_vr] : e->start;
+    double period = e->period_vr ? m->v[e->period_vr] : e->period, k, k0;
+    *next = HUGE_VAL;
+    if (e->period_vr == 0 && period == 0.0) { /* once */
+        if (model_time_matches(start, t))
+            *due = start;
+        else if (start > t)
+            *next = start;
+        return 0;
+    }
+    if (!(period > 0.0)) {
+        snprintf(m->message, sizeof m->message,
+                 "the period '%s' = %g s of a time event must be > 0", model_name[e->period_vr],
+                 period);
+        return -1;
+    }
+    k0 = floor((t - start) / period);
+    for (k = k0 - 1.0; k <= k0 + 2.0; k += 1.0) {
+        double instant = start + k * period;
+        if (k < 0.0) continue;
+        if (model_time_matches(instant, t))
+            *due = instant;
+        else if (instant > t) {
+            *next = instant;
+            return 0;
+        }
+    }
+    if (start > t && !model_time_matches(start, t)) {
+        *next = start; /* t long before the first instant */
+        return 0;
+    }
+    snprintf(m->message, sizeof m->message,
+             "the time event period %g s is too short to advance from t = %.17g s", period, t);
+    return -1;
+}
+
+int model_next_time_event(ModelData *m, double t, double *next) {
+    int i;
+    *next = HUGE_VAL;
+    for (i = 0; i < MODEL_NTE; i++) {
+        double due, after;
+        if (time_event_near(m, i, t, &due, &after) != 0) return -1;
+        if (after < *next) *next = after;
+    }
+    return 0;
+}
+
+/* The time of the event update at t: the instant of a time event due at t, else t. */
+static int event_time(ModelData *m, double t, double *te) {
+    int i;
+    *te = t;
+    for (i = 0; i < MODEL_NTE; i++) {
+        double after;
+        if (time_event_near(m, i, t, te, &after) != 0) return -1;
+    }
+    return 0;
+}
+{% else %}
+
+int model_next_time_event(ModelData *m, double t, double *next) {
+    (void)m;
+    (void)t;
+    *next = HUGE_VAL;
+    return 0;
+}
+
+static int event_time(ModelData *m, double t, double *te) {
+    (void)m;
+    *te = t;
+    return 0;
+}
+{% endif %}
+
 int model_event_update(ModelData *m, int *x_changed) {
-    double *x = m->v + MODEL_VR_X, *mode = m->v + MODEL_VR_M;
+    double *x = m->v + MODEL_VR_X, *mode = m->v + MODEL_VR_M, t;
     int pass, modes, states, any = 0;
     *x_changed = 0;
+    if (event_time(m, m->v[0], &t) != 0) return -1;
     for (pass = 0; pass < MODEL_EVENT_ITERATIONS; pass++) {
-        if (call_event(m, {{ identifier }}_h, "the mode update h(x, u, p, m, t)", x, m->v[0],
-                       NEXT_M) != 0)
+        if (call_event(m, {{ identifier }}_h, "the mode update h(x, u, p, m, t)", x, t, NEXT_M) !=
+            0)
             return -1;
         if ((modes = adopt(m, mode, NEXT_M, MODEL_NM, MODEL_VR_M)) < 0) return -1;
-        if (call_event(m, {{ identifier }}_r, "the re-initialisation r(x, u, p, m, t)", x,
-                       m->v[0], NEXT_X) != 0)
+        if (call_event(m, {{ identifier }}_r, "the re-initialisation r(x, u, p, m, t)", x, t,
+                       NEXT_X) != 0)
             return -1;
         if ((states = adopt(m, x, NEXT_X, MODEL_NX, MODEL_VR_X)) < 0) return -1;
         *x_changed |= states;
