@@ -185,8 +185,9 @@ def _structure(root: ET.Element, table: VariableTable, fmi: int, position: dict[
     def entry(parent: ET.Element, tag: str, u: Unknown) -> None:
         key = "index" if fmi == 2 else "valueReference"
         attrs = {key: ref(u.value_reference)}
-        if u.dependencies is not None:
-            attrs["dependencies"] = " ".join(ref(d) for d in u.dependencies)
+        dependencies = u.dependencies_for(fmi)
+        if dependencies is not None:
+            attrs["dependencies"] = " ".join(ref(d) for d in dependencies)
         ET.SubElement(parent, tag, attrs)
 
     sections = (

@@ -6,7 +6,8 @@
   causality/variability combinations, units);
 - :func:`model_description_problems` on the parsed modelDescription.xml: every
   ``derivative`` attribute points at a continuous state; Outputs and Derivatives depend
-  only on states and inputs (InitialUnknowns also on ``initial="exact"`` variables); the
+  only on states and inputs (FMI 3: also tunable parameters and discrete states;
+  InitialUnknowns also on ``initial="exact"`` variables); the
   Derivatives order equals the state order; value references are unique; Unknowns are
   sorted (FMI 2 by position, FMI 3 by value reference);
 - :func:`binary_problems` on the platform binary: every function of fmpy's FMI header is
@@ -83,9 +84,23 @@ def model_description_problems(md: ModelDescription) -> list[str]:
     inputs = {id(v) for v in variables if v.causality == "input"}
     state_ids = {id(s) for s in states}
     exact = {id(v) for v in variables if v.initial == "exact"}
+    # FMI 3 knowns also include the tunable parameters and the discrete states
+    changing = set()
+    if not fmi2:
+        changing = {
+            id(v)
+            for v in variables
+            if (v.causality, v.variability) == ("parameter", "tunable")
+            or (
+                v.causality in ("local", "output")
+                and v.variability == "discrete"
+                and v.initial == "exact"
+            )
+        }
+    knowns = state_ids | inputs | changing
     sections = (
-        ("Outputs", md.outputs, state_ids | inputs),
-        ("Derivatives", md.derivatives, state_ids | inputs),
+        ("Outputs", md.outputs, knowns),
+        ("Derivatives", md.derivatives, knowns),
         ("InitialUnknowns", md.initialUnknowns, state_ids | inputs | exact),
     )
     for name, unknowns, allowed in sections:
@@ -100,6 +115,7 @@ def model_description_problems(md: ModelDescription) -> list[str]:
                         f"ModelStructure/{name}: '{u.variable.name}' depends on '{d.name}', "
                         f"which is not a state or an input"
                         + (" or an initial='exact' variable" if name == "InitialUnknowns" else "")
+                        + (" or a tunable parameter or discrete state" if changing else "")
                     )
 
     order = [u.variable.derivative for u in md.derivatives]

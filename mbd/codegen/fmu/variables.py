@@ -34,7 +34,9 @@ outputs that a closed loop feeds to its controller.
 
 Declared variables appear in the modelDescription.xml in value-reference order, so
 FMI 2 positions and FMI 3 value references sort the same way.  The ModelStructure
-dependencies come from the structural sparsity of the CasADi functions.
+dependencies come from the structural sparsity of the CasADi functions: on inputs and
+continuous states, and in FMI 3 also on the tunable parameters and discrete states
+(modes, a controller's states), which FMI 3 counts as knowns (:attr:`Unknown.fmi3_knowns`).
 """
 
 from __future__ import annotations
@@ -134,6 +136,16 @@ class Unknown:
 
     value_reference: int
     dependencies: tuple[int, ...] | None  # None: depends on every known (not listed)
+    # what FMI 3 also counts as knowns outside initialization (FMI 3.0 section 2.4.8):
+    # the tunable parameters and the discrete states (modes) the unknown depends on;
+    # FMI 2's knowns are the inputs and continuous states only
+    fmi3_knowns: tuple[int, ...] = ()
+
+    def dependencies_for(self, fmi: int) -> tuple[int, ...] | None:
+        """The ``dependencies`` attribute of FMI ``fmi``."""
+        if self.dependencies is None or fmi == 2:
+            return self.dependencies
+        return tuple(sorted({*self.dependencies, *self.fmi3_knowns}))
 
 
 @dataclass(frozen=True)
@@ -481,10 +493,14 @@ def _unknowns(
     plant: bool,
     with_states: bool,
     initial: bool,
+    changing: set[int],
 ) -> list[Unknown]:
     """ModelStructure entries of the rows of ``fn``'s output (value references from
     ``first``): what each depends on among inputs, states (``with_states`` or
-    ``initial``) and parameters (``initial``).  Rows in ``merged`` are states (output i
+    ``initial``) and parameters (``initial``); outside initialization, the FMI 3 knowns
+    besides (:attr:`Unknown.fmi3_knowns`): the discrete states (a controller's, unless
+    ``with_states``) and the parameters whose index in ``fn``'s ``p`` is in ``changing``
+    (tunable ones, a hybrid plant's modes).  Rows in ``merged`` are states (output i
     -> state j): at initialization they are exact, so they are no initial unknowns."""
     dx, du, dp = (_depends(fn, 0, k) for k in range(3))
     out = []
@@ -499,7 +515,12 @@ def _unknowns(
             deps += [layout["x"] + j for j in dx[i]]
         if initial:
             deps += [layout["p"] + j for j in dp[i]]
-        out.append(Unknown(first + i, tuple(sorted(deps))))
+            out.append(Unknown(first + i, tuple(sorted(deps))))
+            continue
+        knowns = [layout["p"] + j for j in dp[i] if j in changing]
+        if not with_states:
+            knowns += [layout["x"] + j for j in dx[i]]
+        out.append(Unknown(first + i, tuple(sorted(deps)), tuple(sorted(knowns))))
     return out
 
 
@@ -626,6 +647,16 @@ def variable_table(
     variables = slots.checked()
     layout = slots.layout
 
+    # FMI 3 knowns beside states and inputs: the tunable parameters (and a hybrid plant's
+    # modes after them, q = [p; m]), by their index in the kernels' p
+    changing = {
+        j
+        for j, v in enumerate(variables[layout["p"] : layout["p"] + len(system.parameters)])
+        if v.kind == "tunable"
+    }
+    if events is not None:
+        changing |= set(range(len(system.parameters), len(system.parameters) + len(events.modes)))
+
     def unknowns(fn: ca.Function, first: int, *, initial: bool) -> list[Unknown]:
         return _unknowns(
             fn,
@@ -635,6 +666,7 @@ def variable_table(
             plant=plant,
             with_states=plant,
             initial=initial,
+            changing=changing,
         )
 
     outputs = sorted(unknowns(fb, layout["y"], initial=False), key=lambda u: u.value_reference)
