@@ -54,6 +54,7 @@ from mbd.codegen.fmu.errors import UnsupportedFeature
 from mbd.codegen.fmu.events import event_kernel_functions
 from mbd.codegen.fmu.features import discontinuities
 from mbd.codegen.fmu.sensitivities import sensitivity_functions
+from mbd.codegen.fmu.units import modelica_unit
 from mbd.events import require_no_events
 from mbd.guard import COUNTER_DESCRIPTIONS, GuardCounts, StepGuard
 from mbd.system import Discrete, Signal, System
@@ -270,13 +271,8 @@ def _rate_rows(disc: Any) -> dict[str, Any] | None:
 
 
 def _derivative_unit(unit: str) -> str:
-    if not unit:
-        return "1/s"
-    for power in range(2, 9):
-        suffix = "/s" if power == 2 else f"/s{power - 1}"
-        if unit.endswith(suffix):
-            return unit[: -len(suffix)] + f"/s{power}"
-    return f"{unit}/s"
+    """The unit of a state's derivative (written in Modelica's spelling by the table)."""
+    return f"{unit}/s" if unit else "1/s"
 
 
 def _range(lo: float | None, hi: float | None, start: float | None) -> dict:
@@ -344,6 +340,9 @@ class _Slots:
             self.layout[block] = len(self.variables)
 
     def add(self, **attributes: Any) -> None:
+        """The next variable; its unit in the one spelling of every FMU (Modelica's)."""
+        if attributes.get("unit"):
+            attributes["unit"] = modelica_unit(attributes["unit"])
         self.variables.append(FmuVariable(value_reference=len(self.variables), **attributes))
 
     def signal(
