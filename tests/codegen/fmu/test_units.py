@@ -101,6 +101,7 @@ def test_every_library_fmu_spells_its_units_in_the_modelica_grammar():
     MSL, and their units come from Modelica already)."""
     from mbd.catalog import CATALOG, load
     from mbd.codegen.fmu import UnsupportedFeature, variable_table
+    from mbd.events import EventsNotSupported
 
     seen: dict[str, str] = {}
     for name in CATALOG:
@@ -114,7 +115,7 @@ def test_every_library_fmu_spells_its_units_in_the_modelica_grammar():
         for part in parts:
             try:
                 table = variable_table(system, part)
-            except UnsupportedFeature:  # a multi-rate controller, a loop with events
+            except (UnsupportedFeature, EventsNotSupported):  # a loop with events
                 continue
             for v in table.declared:
                 if v.unit:
