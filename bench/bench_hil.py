@@ -40,6 +40,7 @@ from mbd.hil.bus import (  # noqa: E402
 from mbd.hil.faults import parse_fault  # noqa: E402
 from mbd.hil.plant import PlantSimulator  # noqa: E402
 from mbd.hil.report import summarize  # noqa: E402
+from mbd.hil.scheduling import PLANT_PRIORITY_REALTIME  # noqa: E402
 from mbd.hil.session import HilConfig, run_session  # noqa: E402
 from mbd.simulation import simulate  # noqa: E402
 
@@ -86,18 +87,23 @@ def plant_cost(system, steps: int) -> None:
     )
 
 
-def plant_deadlines(system, seconds: float, rate: float = 1000.0) -> None:
-    """The plant alone paced at ``rate`` Hz (normal scheduling, catch-up pacing) for
-    ``seconds``, commands replayed from MIL: the share of periods whose work ended
-    before their deadline, compiled engine against Python, in the same run."""
+def plant_deadlines(
+    system, seconds: float, rate: float, engine: str = "compiled", priority: int = 0
+) -> dict:
+    """The plant alone paced at ``rate`` Hz (catch-up pacing) for ``seconds``, commands
+    replayed from MIL, as the session's real-time loop runs it: at normal scheduling
+    (``priority`` 0) or under the session's SCHED_FIFO setup
+    (:class:`~mbd.hil.scheduling.PlantScheduling`, with its keep-up guard).  The share of
+    periods whose work ended before their deadline, and the wake latency."""
     from mbd.hil.plant import Pacer
+    from mbd.hil.scheduling import PlantScheduling
 
     period = 1.0 / rate
     steps = int(seconds * rate)
     commands = _commands(system, seconds, period)
-    for engine in ("python", "compiled"):
-        plant = PlantSimulator(system, engine=engine, period=period, dt=period)
-        plant.measure()
+    plant = PlantSimulator(system, engine=engine, period=period, dt=period)
+    plant.measure()
+    with PlantScheduling(priority, period=period) as rt:
         pacer = Pacer(period)
         for k in range(steps):
             pacer.wait()
@@ -106,13 +112,49 @@ def plant_deadlines(system, seconds: float, rate: float = 1000.0) -> None:
             plant.advance()
             plant.forget_rows()
             pacer.done()
-        met = 1.0 - pacer.misses / steps
-        e = pacer.exec_time.summary_us()
+            rt.guard(pacer.last_sleep_ns)
+    got = rt.report()
+    met = 1.0 - pacer.misses / steps
+    w, e = pacer.wake_latency.summary_us(), pacer.exec_time.summary_us()
+    how = f"SCHED_FIFO {got['priority']}" if got["sched_fifo"] else "normal scheduling"
+    why = got["refused"] or got["demoted"]
+    print(
+        f"plant {system.name} at {rate:g} Hz for {seconds:g} s, {engine:>8}, {how:>17}: "
+        f"{met * 100:6.2f} % of deadlines met ({pacer.misses} missed of {steps}); wake "
+        f"p50/p99/max {w['p50']:.0f}/{w['p99']:.0f}/{w['max']:.0f} us; exec p50/p99/max "
+        f"{e['p50']:.0f}/{e['p99']:.0f}/{e['max']:.0f} us" + (f" [{why}]" if why else "")
+    )
+    return {
+        "rate_hz": rate,
+        "engine": engine,
+        "scheduling": got,
+        "met": met,
+        "misses": pacer.misses,
+        "periods": steps,
+        "wake_latency_us": w,
+        "exec_time_us": e,
+    }
+
+
+def plant_deadline_table(system, seconds: float) -> None:
+    """:func:`plant_deadlines` at 1 kHz (the controllers' rate) and 10 kHz (the cascade's
+    current loop): the compiled plant at normal scheduling and under SCHED_FIFO, the
+    Python plant at normal scheduling as the reference, all in this run; the ratio of
+    missed deadlines FIFO / normal; figures into ``out/bench_hil/plant_deadlines.json``."""
+    from mbd.hil.scheduling import PLANT_PRIORITY_REALTIME
+
+    rows = []
+    for rate in (1000.0, 10000.0):
+        normal = plant_deadlines(system, seconds, rate)
+        fifo = plant_deadlines(system, seconds, rate, priority=PLANT_PRIORITY_REALTIME)
+        rows += [normal, fifo, plant_deadlines(system, seconds, rate, engine="python")]
         print(
-            f"plant {system.name} at {rate:g} Hz for {seconds:g} s, {engine:>8}: "
-            f"{met * 100:6.2f} % of deadlines met; exec p50/p99/max "
-            f"{e['p50']:.0f}/{e['p99']:.0f}/{e['max']:.0f} us"
+            f"  {rate:g} Hz: missed deadlines SCHED_FIFO / normal scheduling "
+            f"{fifo['misses']}/{normal['misses']} (load average {os.getloadavg()[0]:.1f})"
         )
+    WORK.mkdir(parents=True, exist_ok=True)
+    out = {"model": system.name, "seconds": seconds, "load_average": os.getloadavg()}
+    (WORK / "plant_deadlines.json").write_text(json.dumps(out | {"runs": rows}, indent=1) + "\n")
 
 
 _ECHO = """
@@ -189,10 +231,17 @@ def _children() -> list[int]:
 
 
 def realtime(
-    duration: float, faults: list[str], label: str, every: float = 1.0, pacing: str = "catch-up"
+    duration: float,
+    faults: list[str],
+    label: str,
+    every: float = 1.0,
+    pacing: str = "catch-up",
+    plant_priority: int = PLANT_PRIORITY_REALTIME,
 ) -> dict:
-    """One real-time session of the servo loop at 1 kHz; RSS and open file descriptors of
-    the plant (this process) and the target sampled every ``every`` seconds."""
+    """One real-time session of the servo loop at 1 kHz, the plant loop under SCHED_FIFO
+    (``plant_priority``, 0: normal scheduling); RSS and open file descriptors of the
+    plant (this process) and the target, and the load average, sampled every ``every``
+    seconds."""
     system = servo_loop()
     cfg = HilConfig(
         bus=UDP,
@@ -202,6 +251,7 @@ def realtime(
         record_dir=WORK / f"rt_{label}",
         faults=[parse_fault(f) for f in faults],
         priority=80,
+        plant_priority=plant_priority,
         pacing=pacing,
         keep_trace=label != "soak",
     )
@@ -216,6 +266,7 @@ def realtime(
             row["plant_fds"] = _fds(os.getpid())
             row["target_rss_kb"] = _rss_kb(kids[0]) if kids else None
             row["target_fds"] = _fds(kids[0]) if kids else None
+            row["load_average"] = round(os.getloadavg()[0], 2)
             samples.append(row)
 
     watcher = threading.Thread(target=sample, daemon=True)
@@ -228,13 +279,17 @@ def realtime(
     met = 1.0 - (st["overruns"] + st["skipped_cycles"]) / max(cycles, 1)
     plant_met = 1.0 - result.plant_misses / max(len(result.plant_exec), 1)
     t, p = s["timing"]["target"], s["timing"]["plant"]
+    sched = p["scheduling"]
+    how = f"SCHED_FIFO {sched['priority']}" if sched["sched_fifo"] else "normal scheduling"
+    why = sched["refused"] or sched["demoted"]
     print(
         f"real time 1 kHz, {duration:g} s ({label}): target SCHED_FIFO "
         f"{st['realtime']['sched_fifo']}, cycles meeting the 1 ms deadline {met * 100:.2f} % "
         f"(wake latency p50/p99/max {t['wake_latency_us']['p50']}/"
-        f"{t['wake_latency_us']['p99']}/{t['wake_latency_us']['max']} us); plant (Python, "
-        f"normal scheduling) {plant_met * 100:.2f} % (wake p50/p99 "
-        f"{p['wake_latency_us']['p50']}/{p['wake_latency_us']['p99']} us)"
+        f"{t['wake_latency_us']['p99']}/{t['wake_latency_us']['max']} us); plant ({how}"
+        + (f": {why}" if why else "")
+        + f") {plant_met * 100:.2f} % (wake p50/p99/max {p['wake_latency_us']['p50']}/"
+        f"{p['wake_latency_us']['p99']}/{p['wake_latency_us']['max']} us)"
     )
     return {"summary": s, "samples": samples, "result": result}
 
@@ -288,6 +343,10 @@ def soak(duration: float) -> None:
         "load_average_at_end": os.getloadavg(),
         "plant_periods": len(result.plant_exec),
         "plant_wake_latency_us": s["timing"]["plant"]["wake_latency_us"],
+        "plant_exec_time_us": s["timing"]["plant"]["exec_time_us"],
+        "plant_scheduling": s["timing"]["plant"]["scheduling"],
+        "target_realtime": st.get("realtime"),
+        "watchdog": s["watchdog"],
         "end_to_end_latency_us": f["end_to_end_latency_us"],
         "recording": {
             "complete": meta["complete"],
@@ -326,8 +385,7 @@ def main() -> int:
 
         scara = load("scara_pick_place")
         plant_cost(scara, 1000)
-        for rate in (1000.0, 10000.0):  # the controller's rate; the cascade's current loop
-            plant_deadlines(scara, args.duration, rate)
+        plant_deadline_table(scara, args.duration)
         return 0
     bus = parse_bus(args.latency) if args.latency else UDP
     if bus.kind == "udp_multicast" and not in_private_netns():

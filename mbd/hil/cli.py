@@ -186,6 +186,11 @@ def _print_text(summary: dict) -> None:
         f"{summary['wall_cap_s']:g} s): "
         f"{summary['exit_reason']}"
     )
+    sched = t["plant"].get("scheduling") or {}
+    if sched.get("requested_priority"):
+        got = f"SCHED_FIFO {sched['priority']}" if sched["sched_fifo"] else "normal scheduling"
+        why = sched["refused"] or sched["demoted"]
+        print(f"  plant loop: {got}" + (f" ({why})" if why else ""))
     for side in ("plant", "target"):
         w = t[side].get("wake_latency_us") or {}
         if w.get("count"):
@@ -317,6 +322,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
         sensors=sensors,
         actuator_limits=_limits(args.actuator_limit),
         priority=args.priority,
+        plant_priority=args.plant_priority,
         cpu=args.cpu,
         pacing=args.pacing,
         tuning=tuning,
@@ -439,7 +445,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=_priority,
         help="target SCHED_FIFO priority 1..99 (0: normal scheduling)",
     )
-    p.add_argument("--cpu", type=non_negative_int, help="pin the target to this CPU")
+    p.add_argument(
+        "--plant-priority",
+        type=_priority,
+        metavar="N",
+        help="SCHED_FIFO priority 1..99 of the plant loop, with its memory locked and the "
+        "target's --cpu avoided (default: 70 real time, 0 lock-step; 0: normal scheduling); "
+        "what it got is in summary.json",
+    )
+    p.add_argument(
+        "--cpu", type=non_negative_int, help="pin the target to this CPU (the plant avoids it)"
+    )
     p.add_argument(
         "--seed", type=non_negative_int, default=0, help="seed of faults and sensor noise"
     )

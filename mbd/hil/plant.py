@@ -499,6 +499,7 @@ class Pacer:
         self.misses = 0
         self.skipped = 0
         self._woke = self.t0
+        self.last_sleep_ns = 0  # how long the latest wait() slept
 
     @property
     def deadline_ns(self) -> int:
@@ -511,10 +512,11 @@ class Pacer:
     def wait(self) -> None:
         """Sleep until the current deadline; record the wake latency."""
         deadline = self.deadline_ns
-        left = deadline - time.monotonic_ns()
-        if left > 0:
-            time.sleep(left * 1e-9)
+        before = time.monotonic_ns()
+        if deadline > before:
+            time.sleep((deadline - before) * 1e-9)
         self._woke = time.monotonic_ns()
+        self.last_sleep_ns = self._woke - before if deadline > before else 0
         self.wake_latency.add(self._woke - deadline)
 
     def done(self) -> None:

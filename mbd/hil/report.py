@@ -286,6 +286,7 @@ def summarize(result: HilResult, sil: SimulationResult | None = None) -> dict[st
                 "deadline_misses": result.plant_misses,
                 "skipped": result.plant_skipped,
                 "policy": result.config.pacing,
+                "scheduling": result.plant_scheduling,
             },
             "target": {
                 k: {q: st[k].get(q) for q in ("count", "p50", "p99", "max", "mean")}

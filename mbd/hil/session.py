@@ -49,6 +49,7 @@ from mbd.hil.faults import Fault, FaultInjector
 from mbd.hil.lifecycle import announce_record_dir, die_with_parent, parent_exited
 from mbd.hil.plant import FmuPlant, Pacer, PlantSimulator, Sensors, plant_fmu
 from mbd.hil.recording import Recorder
+from mbd.hil.scheduling import PlantScheduling, default_plant_priority
 from mbd.hil.timing import TimingHistogram
 from mbd.hil.tuning import CAL_ID, LiveTuningError
 from mbd.sil.deployed import ParameterVerdict, compare_parameters
@@ -118,6 +119,7 @@ class HilConfig:
     inputs: Mapping[str, InputSpec] = field(default_factory=dict)
     watchdog: int | None = None  # target cycles; default 10 (real time), 2 s (lock-step)
     priority: int | None = None  # target SCHED_FIFO priority; default 80 real time, 0 lock-step
+    plant_priority: int | None = None  # the plant loop's (mbd.hil.scheduling); 70 rt, 0 ls
     cpu: int | None = None
     pacing: str = "catch-up"
     reply_timeout: float = 2.0  # lock-step: seconds to wait for the commands of one step
@@ -165,6 +167,7 @@ class HilResult:
     error: str | None = None  # what ended a session with exit_reason "error"
     wall_cap: float = math.inf  # the wall-clock cap the session ran under [s]
     measured: dict[str, int] = field(default_factory=dict)  # XCP DAQ samples per event
+    plant_scheduling: dict[str, Any] = field(default_factory=dict)  # PlantScheduling.report
 
     @property
     def completed(self) -> bool:
@@ -381,6 +384,7 @@ def _metadata(system: System, cfg: HilConfig, period: float, cap: float) -> dict
         inputs={k: v for k, v in cfg.inputs.items() if isinstance(v, (int, float))},
         watchdog=cfg.watchdog,
         priority=cfg.priority,
+        plant_priority=_plant_priority(cfg),
         pacing=cfg.pacing,
         seed=cfg.seed,
         formats=list(cfg.formats),
@@ -394,6 +398,13 @@ def _metadata(system: System, cfg: HilConfig, period: float, cap: float) -> dict
         "config": c,
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
+
+
+def _plant_priority(cfg: HilConfig) -> int:
+    """The plant loop's SCHED_FIFO priority: ``cfg.plant_priority`` or the mode's default."""
+    if cfg.plant_priority is None:
+        return default_plant_priority(cfg.lockstep)
+    return cfg.plant_priority
 
 
 def _session_cap(cfg: HilConfig) -> float:
@@ -432,6 +443,10 @@ def _check_config(cfg: HilConfig) -> None:
             "XCP (calibration xcp, measure) talks to the target executable's slave; the "
             "virtual bus runs the controller in process without one; use udp_multicast or "
             "socketcan"
+        )
+    if not 0 <= _plant_priority(cfg) <= 99:
+        raise SessionConfigError(
+            f"plant priority {cfg.plant_priority} is not in 0..99 (0: normal scheduling)"
         )
     if cfg.plant not in ("casadi", "fmu"):
         raise SessionConfigError(f"plant {cfg.plant!r} is not 'casadi' or 'fmu'")
@@ -493,6 +508,7 @@ class Session:
         self.target_stats: dict[str, Any] = {}
         self.parameters: list[ParameterVerdict] = []
         self.pacer: Pacer | None = None  # real time only
+        self.scheduling = PlantScheduling(0, period=1.0)  # replaced by run()
         self.plant_running = True
         self.link_down = False  # a bus-off fault set the SocketCAN interface down
         self._resources = contextlib.ExitStack()
@@ -715,8 +731,15 @@ class Session:
     # -- run -------------------------------------------------------------------------
     def run(self) -> str:
         """Run the session until it ends; why it ended (also ``self.reason``)."""
+        cfg = self.cfg
+        self.scheduling = PlantScheduling(
+            _plant_priority(cfg), period=self.period, avoid_cpu=cfg.cpu
+        )
         try:
-            self.reason = self.run_lockstep() if self.cfg.lockstep else self.run_realtime()
+            with self.scheduling as rt:
+                if rt.requested and not rt.active:
+                    self.event("plant", f"normal scheduling: {rt.refused}")
+                self.reason = self.run_lockstep() if cfg.lockstep else self.run_realtime()
         except _BusDown as exc:
             self.reason = "bus off"
             self.event("plant", f"send failed: {exc}; the plant stops")
@@ -910,6 +933,9 @@ class Session:
             if not self.proc.alive:
                 return self.lost_target("the target process exited")
             pacer.done()
+            demoted = self.scheduling.guard(pacer.last_sleep_ns)
+            if demoted:
+                self.event("plant", f"SCHED_FIFO given up: {demoted}")
         if self.stop_signal:
             return "interrupted"
         return "duration" if self.plant_running else "duration (plant stopped)"
@@ -1025,6 +1051,7 @@ class Session:
             error=self.error,
             wall_cap=self.cap,
             measured=dict(self.measurer.samples) if self.measurer is not None else {},
+            plant_scheduling=self.scheduling.report(),
         )
 
 
