@@ -166,6 +166,8 @@ class PlantSimulator:
             self._step_fn = _fused_step(cont, self.dt)
             self.source = "casadi rk4"
         self._yc_at = -1  # the step index at which self.yc holds the measurement outputs
+        # new commands change the measurement only through a direct feedthrough
+        self._feedthrough = _outputs_read_commands(system)
         src_d = input_sources(system, disc)
         self.command_names = disc.output_names
         self.input_names = disc.input_names
@@ -274,7 +276,7 @@ class PlantSimulator:
         y = np.asarray(commands, dtype=float)
         clipped = np.clip(y, self._lo, self._hi)
         self.actuator_saturations += int(np.count_nonzero(clipped != y))
-        if not np.array_equal(clipped, self.yd):
+        if self._feedthrough and not np.array_equal(clipped, self.yd):
             self._yc_at = -1
         self.yd = clipped
 
@@ -455,6 +457,28 @@ def plant_fmu(system: System, path, dt: float = 1e-3):
     from mbd.codegen.fmu import export_fmu
 
     return export_fmu(system, path, fmi=2, part="plant", step=dt, validate=False)
+
+
+def _outputs_read_commands(system: System) -> bool:
+    """Whether the plant outputs ``g`` may read a plant input that the controller drives
+    (a direct feedthrough), so that new commands change the measurement at the same
+    instant.  False only when the expression graph of ``g`` evaluated on symbols holds
+    none of those inputs (``casadi.symvar``: every symbol the graph contains, a
+    condition's too, unlike a Jacobian's sparsity)."""
+    import casadi as ca
+
+    cont = system.continuous
+    driven = [i for i, (kind, _) in enumerate(input_sources(system, cont)) if kind == "disc"]
+    if not driven:
+        return False
+    try:
+        args = [ca.SX.sym(f"in{i}", cont.g.sparsity_in(i)) for i in range(cont.g.n_in())]
+        y = cont.g(*args)
+    except (RuntimeError, NotImplementedError):  # not expressible on SX symbols: assume so
+        return True
+    held = {str(v) for v in ca.symvar(y if isinstance(y, ca.SX) else ca.vertcat(*y))}
+    u = ca.vertsplit(args[1])
+    return any(str(u[i]) in held for i in driven)
 
 
 def _fused_step(cont, dt: float):

@@ -22,9 +22,11 @@ loop:
 - **the target's CPU**: with the target pinned (``--cpu N``), the plant thread is kept on
   the other CPUs.
 
-Nothing is silent: :meth:`PlantScheduling.report` says what was requested, what was
-obtained and, for each measure refused, the kernel's reason (``summary.json``,
-``timing.plant.scheduling``).  Everything is undone when the loop ends.
+The measures after the first come with SCHED_FIFO only: where the kernel refuses it,
+the loop runs exactly as at priority 0.  Nothing is silent: :meth:`PlantScheduling.report`
+says what was requested, what was obtained and, for each measure refused, the kernel's
+reason (``summary.json``, ``timing.plant.scheduling``).  Everything is undone when the
+loop ends.
 
 A ``SCHED_FIFO`` thread that never sleeps would take its CPU from every normal process.
 The plant loop sleeps until each deadline (:class:`mbd.hil.plant.Pacer`); a plant that
@@ -72,15 +74,17 @@ def default_plant_priority(lockstep: bool) -> int:
     return 0 if lockstep else PLANT_PRIORITY_REALTIME
 
 
-def _reason(exc: OSError) -> str:
-    code = errno.errorcode.get(exc.errno, str(exc.errno))
-    hint = ""
-    if exc.errno == errno.EPERM:
-        hint = (
-            " (needs CAP_SYS_NICE in the initial user namespace, or an RLIMIT_RTPRIO of at "
-            "least the priority: ulimit -r)"
-        )
-    return f"{code}: {os.strerror(exc.errno)}{hint}"
+_FIFO_HINT = (
+    "needs CAP_SYS_NICE in the initial user namespace, or an RLIMIT_RTPRIO of at least "
+    "the priority: ulimit -r"
+)
+_MLOCK_HINT = "needs CAP_IPC_LOCK or an RLIMIT_MEMLOCK above the process size: ulimit -l"
+
+
+def _reason(code: int, hint: str = "", *, when: tuple[int, ...] = (errno.EPERM,)) -> str:
+    """``EPERM: Operation not permitted (hint)``, the hint for the errors in ``when``."""
+    name = errno.errorcode.get(code, str(code))
+    return f"{name}: {os.strerror(code)}" + (f" ({hint})" if hint and code in when else "")
 
 
 def _libc():
@@ -143,6 +147,17 @@ class PlantScheduling:
         self._undo.close()
 
     def _enter(self) -> None:
+        try:
+            # pid 0: the calling thread (sched_setscheduler(2) acts on one thread on Linux)
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.requested))
+        except OSError as exc:  # the loop runs as at priority 0: nothing else changed
+            why = _reason(exc.errno, _FIFO_HINT)
+            self.refused = f"SCHED_FIFO priority {self.requested} refused: {why}"
+            return
+        self.policy, self.priority = "SCHED_FIFO", self.requested
+        self.obtained = self.requested
+        self._undo.callback(self._normal)
+        self._window_start = time.monotonic_ns()
         self._pin()
         self._lock_memory()
         gc.freeze()  # objects made so far are never scanned again while the loop runs
@@ -152,16 +167,6 @@ class PlantScheduling:
         self.switch_interval = min(old, max(self.period / 10, _MIN_SWITCH_INTERVAL_S))
         sys.setswitchinterval(self.switch_interval)
         self._undo.callback(sys.setswitchinterval, old)
-        try:
-            # pid 0: the calling thread (sched_setscheduler(2) acts on one thread on Linux)
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.requested))
-        except OSError as exc:
-            self.refused = f"SCHED_FIFO priority {self.requested} refused: {_reason(exc)}"
-            return
-        self.policy, self.priority = "SCHED_FIFO", self.requested
-        self.obtained = self.requested
-        self._undo.callback(self._normal)
-        self._window_start = time.monotonic_ns()
 
     def _pin(self) -> None:
         if self.avoid_cpu is None:
@@ -177,7 +182,7 @@ class PlantScheduling:
                 return
             os.sched_setaffinity(0, others)
         except OSError as exc:
-            self.cpu_refused = f"sched_setaffinity: {_reason(exc)}"
+            self.cpu_refused = f"sched_setaffinity: {_reason(exc.errno)}"
             return
         self.cpus = sorted(others)
         self._undo.callback(os.sched_setaffinity, 0, old)
@@ -185,7 +190,9 @@ class PlantScheduling:
     def _lock_memory(self) -> None:
         libc = _libc()
         if libc.mlockall(_MCL_CURRENT | _MCL_FUTURE | _MCL_ONFAULT) != 0:
-            self.memory_refused = f"mlockall: {_reason(OSError(ctypes.get_errno(), ''))}"
+            code = ctypes.get_errno()
+            why = _reason(code, _MLOCK_HINT, when=(errno.ENOMEM, errno.EPERM))
+            self.memory_refused = f"mlockall: {why}"
             return
         self.memory_locked = True
         self._undo.callback(libc.munlockall)

@@ -140,3 +140,64 @@ def test_pacer_catch_up_and_skip_policies():
             assert pacer.skipped >= 4 and pacer.k == 6 + pacer.skipped
         else:
             assert pacer.skipped == 0 and pacer.k == 6
+
+
+def _servo_measuring(system, measured):
+    """The servo loop with ``theta_meas = measured(theta, w, u)``."""
+    import casadi as ca
+
+    from mbd.system import Continuous, System
+
+    cont = system.continuous
+    th, w, u = ca.SX.sym("theta"), ca.SX.sym("w"), ca.SX.sym("u")
+    p = ca.SX.sym("p", len(system.parameters))
+    plant = Continuous.from_sx(
+        states=list(cont.states),
+        inputs=list(cont.inputs),
+        outputs=list(cont.outputs),
+        x=[th, w],
+        u=[u],
+        p=[p[i] for i in range(p.numel())],
+        xdot=list(ca.vertsplit(cont.f(ca.vertcat(th, w), u, p))),
+        y=[measured(th, w, u), w],
+    )
+    return System(
+        "servo_feedthrough",
+        parameters=list(system.parameters),
+        continuous=plant,
+        discrete=system.discrete,
+        metadata=dict(system.metadata),
+    )
+
+
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_a_measurement_with_feedthrough_sees_the_new_commands(servo, engine):
+    """A real-time session applies the newest commands, then measures: the plant skips
+    re-evaluating its outputs after new commands only when they cannot read them.  With a
+    direct feedthrough (also through a condition only) the measurement is the formula's
+    at the new command, and the lock-step order still equals MIL bit for bit."""
+    import casadi as ca
+
+    from mbd.hil.plant import _outputs_read_commands
+
+    assert not _outputs_read_commands(servo)
+    loops = {
+        "sum": (lambda th, w, u: th + 1e-3 * u, lambda th, u: th + 1e-3 * u),
+        "condition": (
+            lambda th, w, u: ca.if_else(u > 1.0, th, 0.9 * th),
+            lambda th, u: th if u > 1.0 else 0.9 * th,
+        ),
+    }
+    commands = np.random.default_rng(1).uniform(-3.0, 3.0, 200)
+    for name, (measured, formula) in loops.items():
+        system = _servo_measuring(servo, measured)
+        assert _outputs_read_commands(system), name
+        plant = PlantSimulator(system, engine=engine)
+        for u in commands:  # the real-time order: actuate, measure, advance
+            plant.actuate([u])
+            assert plant.measure()[1] == formula(plant.x[0], u), name
+            plant.advance()
+        trace = _closed_loop(system, PlantSimulator(system, engine=engine), 300)
+        mil = simulate(system, 0.3)
+        for signal in ("theta_meas", "u", "theta"):
+            np.testing.assert_array_equal(trace[signal], mil[signal][:300], err_msg=name)
