@@ -189,3 +189,22 @@ def test_the_guard_returns_a_plant_that_cannot_keep_up_to_normal_scheduling():
     assert out["kept"] is None and out["fifo"] == os.SCHED_FIFO
     assert "slept 5.0 % of 1.00 s" in out["gave_up"] and out["after"] == os.SCHED_OTHER
     assert out["report"]["sched_fifo"] and out["report"]["demoted"] == out["gave_up"]
+
+
+def test_the_plant_thread_leaves_the_targets_cpu_and_gets_it_back_after():
+    cpus = os.sched_getaffinity(0)
+    if not _fifo_permitted() or len(cpus) < 2:
+        pytest.skip("needs SCHED_FIFO and two CPUs")
+    target_cpu = min(cpus)
+    out = {}
+
+    def loop() -> None:
+        with PlantScheduling(10, period=1e-3, avoid_cpu=target_cpu) as rt:
+            out["inside"] = os.sched_getaffinity(0)
+        out["after"], out["report"] = os.sched_getaffinity(0), rt.report()
+
+    t = threading.Thread(target=loop)
+    t.start()
+    t.join(30)
+    assert out["inside"] == cpus - {target_cpu} and out["after"] == cpus
+    assert out["report"]["cpus"] == sorted(cpus - {target_cpu})
