@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 import re
 import sys
 import types
@@ -270,40 +269,21 @@ def test_a_can_backend_from_the_page_carries_the_targets_frames(tmp_path):
     """The page's C file and registry line, added to a copy of the package (nothing else
     changed), give a target that runs on that bus: every frame it sends comes back."""
     import json
-    import shutil
     import subprocess
 
-    import mbd
+    from rt_support import build_from_copy, copy_with_backend
 
     ((source,),) = [(code,) for lang, code in sections()["A CAN backend"] if lang == "c"]
     ((_, line),) = registry_lines("A CAN backend")
     entry = line.split("\n", 1)[1].strip()
-    package = tmp_path / "pkg" / "mbd"
-    shutil.copytree(
-        Path(mbd.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__")
+    package = copy_with_backend(tmp_path, "rt_pipe.c", source, entry)
+    _, exe = build_from_copy(
+        package,
+        "load('dc_motor_speed_pi')",
+        tmp_path / "out",
+        imports="from mbd.catalog import load\n",
     )
-    (package / "targets" / "posix" / "rt_pipe.c").write_text(source)
-    registry = package / "targets" / "posix" / "backends.py"
-    text = registry.read_text()
-    registry.write_text(text.rstrip().removesuffix(")") + f"    {entry},\n)\n")
-    script = (
-        "import sys\n"
-        "from mbd.catalog import load\n"
-        "from mbd.targets.posix.build import build\n"
-        "print(build(load('dc_motor_speed_pi'), sys.argv[1]).executable)\n"
-    )
-    env = {**os.environ, "PYTHONPATH": str(package.parent)}
-    built = subprocess.run(
-        [sys.executable, "-c", script, str(tmp_path / "out")],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=tmp_path,
-        timeout=600,
-    )
-    assert built.returncode == 0, built.stderr
-    exe = built.stdout.split()[-1]
-    assert Path(exe).is_relative_to(tmp_path / "out")
+    assert exe.is_relative_to(tmp_path / "out")
     stats_path = tmp_path / "stats.json"
     run = subprocess.run(
         [exe, "--bus", "pipe", "--duration", "0.2", "--priority", "0", "--stats", stats_path],

@@ -3,18 +3,24 @@
 from __future__ import annotations
 
 import csv
+import os
+import shutil
 import subprocess
+import sys
 import time
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+import mbd
 from mbd.system import Discrete, Parameter, Signal, System
 
 __all__ = [
     "USER_DBC",
     "Peer",
+    "build_from_copy",
+    "copy_with_backend",
     "pi_controller",
     "read_log",
     "reference_outputs",
@@ -193,3 +199,50 @@ def reference_outputs(system, inputs: list[list[float]]) -> list[float]:
 def read_log(path) -> list[dict[str, float]]:
     with open(path) as f:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def copy_with_backend(root: Path, c_file: str, c_source: str, entry: str) -> Path:
+    """A copy of the ``mbd`` package under ``root / "pkg"`` with one more CAN backend and
+    nothing else changed: ``c_source`` as ``targets/posix/<c_file>`` beside the shipped
+    backends and ``entry`` (a ``BusBackend(...)`` call) appended to ``BUS_BACKENDS``.
+
+    Returns the copy's ``mbd`` directory (its parent goes on ``PYTHONPATH``).
+    """
+    package = root / "pkg" / "mbd"
+    shutil.copytree(
+        Path(mbd.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    (package / "targets" / "posix" / c_file).write_text(c_source)
+    registry = package / "targets" / "posix" / "backends.py"
+    text = registry.read_text()
+    registry.write_text(text.rstrip().removesuffix(")") + f"    {entry},\n)\n")
+    return package
+
+
+def build_from_copy(
+    package: Path, system: str, out: Path, *, imports: str = "", path: tuple[Path, ...] = ()
+) -> tuple[Path, Path]:
+    """Build the POSIX target of ``system`` (a Python expression, after ``imports``) into
+    ``out`` in a fresh interpreter that imports ``mbd`` from ``package`` (and modules
+    from ``path``).
+
+    Returns the ``mbd`` package that interpreter imported and the executable it built.
+    """
+    script = (
+        f"import sys, mbd\n{imports}"
+        "from mbd.targets.posix.build import build\n"
+        "print(mbd.__file__)\n"
+        f"print(build({system}, sys.argv[1]).executable)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(map(str, (package.parent, *path)))}
+    built = subprocess.run(
+        [sys.executable, "-c", script, str(out)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=out.parent,
+        timeout=600,
+    )
+    assert built.returncode == 0, built.stderr
+    lines = built.stdout.splitlines()
+    return Path(lines[0]), Path(lines[-1])

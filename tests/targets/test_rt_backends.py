@@ -5,14 +5,12 @@ from __future__ import annotations
 
 import difflib
 import json
-import os
 import re
-import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from rt_support import build_from_copy, copy_with_backend
 
 import mbd
 from mbd.targets.posix.backends import BUS_BACKENDS
@@ -46,39 +44,21 @@ def test_a_new_backend_is_one_c_file_and_one_registry_entry(tmp_path):
     """A copy of the package gets the loopback backend's C file and one line in
     BUS_BACKENDS, nothing else; the target built from it runs on that bus, and the
     frames it counts are the ones the backend carried."""
-    package = tmp_path / "pkg" / "mbd"
-    shutil.copytree(
-        Path(mbd.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__")
-    )
-    shutil.copy(LOOPBACK_C, package / "targets" / "posix" / "rt_loopback.c")
-    registry = package / "targets" / "posix" / "backends.py"
-    before = registry.read_text()
-    entry = '    BusBackend("loopback", "rt_loopback.c", "rt_loopback_backend"),\n'
-    after = before.rstrip().removesuffix(")") + entry + ")\n"
-    registry.write_text(after)
+    entry = 'BusBackend("loopback", "rt_loopback.c", "rt_loopback_backend")'
+    package = copy_with_backend(tmp_path, "rt_loopback.c", LOOPBACK_C.read_text(), entry)
+    before = (Path(mbd.__file__).parent / "targets" / "posix" / "backends.py").read_text()
+    after = (package / "targets" / "posix" / "backends.py").read_text()
     changed = [d for d in difflib.ndiff(before.splitlines(), after.splitlines()) if d[:1] in "+-"]
-    assert changed == ["+ " + entry.rstrip("\n")]
+    assert changed == [f"+     {entry},"]
 
-    out = tmp_path / "out"
-    script = (
-        "import sys, mbd\n"
-        "from rt_support import pi_controller\n"
-        "from mbd.targets.posix.build import build\n"
-        "print(mbd.__file__)\n"
-        "print(build(pi_controller(), sys.argv[1]).executable)\n"
+    imported, exe = build_from_copy(
+        package,
+        "pi_controller()",
+        tmp_path / "out",
+        imports="from rt_support import pi_controller\n",
+        path=(HERE,),
     )
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(package.parent), str(HERE)])}
-    built = subprocess.run(
-        [sys.executable, "-c", script, str(out)],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=tmp_path,
-        timeout=600,
-    )
-    assert built.returncode == 0, built.stderr
-    imported, exe = built.stdout.split()
-    assert Path(imported).is_relative_to(package)  # the copy was built, not the repository
+    assert imported.is_relative_to(package)  # the copy was built, not the repository
 
     stats_path = tmp_path / "stats.json"
     run = subprocess.run(
