@@ -55,15 +55,10 @@ const char *const {{ M }}_{{ kind }}_names[] = {
 
 {% endif %}
 {% macro bound(x, missing) %}{{ missing if x is none else x | c_double }}{% endmacro %}
-{% if rates %}
-const {{ M }}_rate_group_t {{ M }}_rate_groups[] = {
-{% for g in rates %}
-    { {{ g.name | c_string }}, {{ g.every }}ul, {{ g.offset }}ul, {{ g.period | c_double }} },
-{% endfor %}
-};
-
-{{ c_prototype("void " ~ M ~ "_step_begin", [M ~ "_t *m", "const " ~ M ~ "_inputs_t *u"], "") }}
-{
+{# The kernels' arguments at a step's start: the state, the guarded inputs and the
+    parameters, as casadi_real (one block for the single-rate step and the multi-rate
+    step_begin). #}
+{% macro load_arguments() %}
     {{ M }}_work_t *k = &m->work;
 
 {% for s in states %}
@@ -87,6 +82,17 @@ const {{ M }}_rate_group_t {{ M }}_rate_groups[] = {
     k->arg[0] = k->z;
     k->arg[1] = k->u;
     k->arg[2] = k->p;
+{%- endmacro %}
+{% if rates %}
+const {{ M }}_rate_group_t {{ M }}_rate_groups[] = {
+{% for g in rates %}
+    { {{ g.name | c_string }}, {{ g.every }}ul, {{ g.offset }}ul, {{ g.period | c_double }} },
+{% endfor %}
+};
+
+{{ c_prototype("void " ~ M ~ "_step_begin", [M ~ "_t *m", "const " ~ M ~ "_inputs_t *u"], "") }}
+{
+{{ load_arguments() }}
     k->res[0] = k->yg;
     k->res[1] = k->zg;
 }
@@ -157,29 +163,7 @@ const {{ M }}_rate_group_t {{ M }}_rate_groups[] = {
 {% else %}
 {{ c_prototype("void " ~ M ~ "_step", [M ~ "_t *m", "const " ~ M ~ "_inputs_t *u", M ~ "_outputs_t *y"], "") }}
 {
-    {{ M }}_work_t *k = &m->work;
-
-{% for s in states %}
-    k->z[{{ s.index }}] = (casadi_real)m->z[{{ s.index }}]; /* {{ s.name | c_comment }} */
-{% endfor %}
-{% for s in inputs %}
-{% set call = "guard_input(u->" ~ s.name ~ ", " ~ bound(s.min, "-HUGE_VAL") ~ ", " ~ bound(s.max, "HUGE_VAL") ~ ", " ~ (s.fallback | c_double) ~ ", &m->guard);" %}
-{% set head = "    k->u[" ~ s.index ~ "] = (casadi_real)" %}
-{% if (head ~ call) | length <= 96 %}
-{{ head ~ call }}
-{% else %}
-{{ head }}
-        {{ call }}
-{% endif %}
-{% else %}
-    (void)u;
-{% endfor %}
-{% for p in params %}
-    k->p[{{ p.index }}] = (casadi_real)m->params.{{ p.name }};
-{% endfor %}
-    k->arg[0] = k->z;
-    k->arg[1] = k->u;
-    k->arg[2] = k->p;
+{{ load_arguments() }}
 
     /* One kernel evaluates y = G(z, u, p) and z_next = F(z, u, p), sharing their
      * common subexpressions; the state advances after the outputs are taken. */
