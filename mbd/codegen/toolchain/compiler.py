@@ -10,8 +10,9 @@ loop, sanitizer and fuzzer builds) compiles through :func:`compile`:
   the caller's (default ``-O2``), ``$CFLAGS`` (last, so a user's ``-O0 -g`` wins), the
   include directories, the sources, ``-o OUT``; when linking, ``$LDFLAGS``, the caller's
   libraries and ``-lm``.
-- **Cache:** the key is the compiler's identity (resolved path, size, modification
-  time, ``--version``), the command line without its output and every source's
+- **Cache:** the key is the compiler's identity (resolved path, the SHA-256 of that
+  file, what ``--version``, ``-dumpmachine`` and ``-dumpversion`` print), the command
+  line without its output and every source's
   preprocessed text (``-E``: the headers it includes and the macros in effect), so a
   header that changed is a miss and a rewritten identical file a hit.  The line markers
   of the preprocessed text carry the files' paths, which object files record: a tree
@@ -164,25 +165,43 @@ def _executable(cc: Sequence[str], argv: Sequence[str], what: str) -> str:
     return os.path.realpath(path)
 
 
+# What the compiler prints about itself: a wrapper that runs another compiler, or one
+# updated in place under the same driver, says so here.
+_SELF_DESCRIPTIONS = ("--version", "-dumpmachine", "-dumpversion")
+
+
 @functools.lru_cache(maxsize=32)
-def _identity(cc: tuple[str, ...], path: str, size: int, mtime_ns: int) -> str:
-    try:
-        version = subprocess.run(
-            [*cc, "--version"], capture_output=True, text=True, timeout=60
-        ).stdout
-    except (OSError, subprocess.TimeoutExpired):
-        version = ""
-    return json.dumps([list(cc), path, size, mtime_ns, version])
+def _identity(cc: tuple[str, ...], path: str, file_state: tuple[int, ...]) -> str:
+    """The identity of ``cc`` resolved to ``path``, computed once per process and file
+    state (``file_state`` only tells when to compute it again: it is not part of it)."""
+    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    printed = []
+    for flag in _SELF_DESCRIPTIONS:
+        try:
+            proc = subprocess.run([*cc, flag], capture_output=True, text=True, timeout=60)
+            printed.append(proc.stdout)
+        except (OSError, subprocess.TimeoutExpired):
+            printed.append("")
+    return json.dumps([list(cc), path, digest, printed])
 
 
 def compiler_identity(cc: str | None = None) -> str:
-    """What identifies the compiler in cache keys: its words, resolved path, size and
-    modification time, and what ``--version`` prints (a rebuilt or updated compiler, or
-    a changed wrapper script, is a different one)."""
+    """What identifies the compiler in cache keys: its words, its resolved path, the
+    SHA-256 of that file and what it prints for ``--version``, ``-dumpmachine`` and
+    ``-dumpversion`` (a rebuilt or updated compiler, or a changed wrapper script, is a
+    different one).
+
+    The content, not the modification time, identifies the file: an identical compiler
+    copied, reinstalled or seen through another mount (the vcan VM sees the host's
+    ``/usr`` through an overlay, on another device) is the same one.  It is read once per
+    process and file state (device, inode, size, modification and change times), so a
+    build pays one ``stat``.
+    """
     words = compiler(cc)
     path = _executable(words, words, "finding the C compiler")
     st = os.stat(path)
-    return _identity(tuple(words), path, st.st_size, st.st_mtime_ns)
+    state = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+    return _identity(tuple(words), path, state)
 
 
 def _digest_source(cmd: _Command, source: str) -> str | None:
@@ -282,7 +301,7 @@ def compile(
         The compiler is missing or failed.
     """
     kind = Kind(kind)
-    if kind is Kind.OBJECT and len(sources) != 1:
+    if kind is Kind.OBJECT and len(sources) != 1:  # a stage's mistake, not a user's
         raise ValueError(f"an object file is compiled from one source, got {len(sources)}")
     out = Path(out)
     what = what or f"building {out.name}"

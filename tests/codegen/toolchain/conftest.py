@@ -25,8 +25,10 @@ class RecordingCompiler:
         return [call.split("\n")[:-1] for call in self.log.read_text().split("\0") if call]
 
     def builds(self) -> list[list[str]]:
-        """The calls that compile (not ``--version`` or ``-E``)."""
-        return [c for c in self.calls() if "-E" not in c and c != ["--version"]]
+        """The calls that compile (not ``-E``, nor the compiler describing itself:
+        ``--version``, ``-dumpmachine``, ``-dumpversion``)."""
+        about = (["--version"], ["-dumpmachine"], ["-dumpversion"])
+        return [c for c in self.calls() if "-E" not in c and c not in about]
 
 
 def recording_compiler(directory: Path, name: str = "recording-cc") -> RecordingCompiler:

@@ -164,6 +164,25 @@ def test_a_changed_header_flag_or_compiler_misses(
     assert len(other.builds()) == 1
 
 
+def test_the_compiler_is_known_by_its_content_not_its_modification_time(tree, tmp_path, recorder):
+    """A reinstall or a copy of the compiler, or another mount of it: an identical file
+    with another modification time and inode is the same compiler; a changed file (one
+    more line in the wrapper script) is another one."""
+    _shared(tree, tmp_path / "a" / "libanswer.so")
+    script = recorder.path.read_bytes()
+    copy = recorder.path.with_name("copy")
+    copy.write_bytes(script)
+    copy.chmod(recorder.path.stat().st_mode)
+    os.utime(copy, ns=(1_000_000_000, 1_000_000_000))  # 1970: another modification time
+    os.replace(copy, recorder.path)  # the same path, an identical file
+    _shared(tree, tmp_path / "b" / "libanswer.so")
+    assert len(recorder.builds()) == 1  # a hit
+    recorder.path.write_bytes(script + b"# rebuilt\n")
+    _shared(tree, tmp_path / "c" / "libanswer.so")
+    assert len(recorder.builds()) == 2  # a miss
+    assert _answer(tmp_path / "c" / "libanswer.so") == 42
+
+
 def test_builds_with_side_outputs_and_a_zero_bound_are_not_cached(
     tree, tmp_path, recorder, monkeypatch, private_cache
 ):
