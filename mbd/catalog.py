@@ -303,7 +303,8 @@ _FIELD_TYPES: dict[str, tuple[type, ...]] = {
 def _check_fields(doc: Mapping[str, Any]) -> None:
     """Each parameter and signal of ``doc`` has the JSON type of its field, the sample
     period is a number and the metadata an object (a string where a number belongs would
-    reach the numerics, far from the file)."""
+    reach the numerics, far from the file).  The TypeErrors raised here become the one
+    ModelFileError of :func:`load_ir` that names the file."""
 
     def records(kind: type, items: Any, where: str) -> None:
         if not isinstance(items, list):

@@ -357,7 +357,7 @@ def as_sympy(value: Any):
         return sp.Rational(int(value.numerator), int(value.denominator))
     v = float(value)
     if not math.isfinite(v):
-        raise ValueError(f"expected a finite number, got {v}")
+        raise ModelError(f"expected a finite number, got {v}")
     return sp.Float(v)
 
 
@@ -371,6 +371,8 @@ def is_identifier(name: str) -> bool:
 def _check_declarations(
     names: Collection[str], functions: Collection[str], constants: Collection[str]
 ) -> None:
+    # The declarations come from mbd's code, not from the text: a wrong one is the
+    # programmer's ValueError (the user's names are checked below, as ExpressionErrors).
     for f in functions:
         if f not in _FUNCTIONS:
             raise ValueError(f"{f!r} is not one of the functions {', '.join(FUNCTIONS)}")

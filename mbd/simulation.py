@@ -37,6 +37,7 @@ from typing import Any, Protocol
 import casadi as ca
 import numpy as np
 
+from mbd.errors import MbdError
 from mbd.guard import StepGuard
 from mbd.system import Continuous, Discrete, InconsistentSystem, ModelError, Signal, System
 
@@ -56,10 +57,19 @@ __all__ = [
     "SimulationError",
     "SimulationInterrupted",
     "SimulationResult",
+    "UnknownSignal",
     "simulate",
 ]
 
 InputSpec = float | Callable[[float], float] | tuple[Sequence[float], Sequence[float]]
+
+
+class UnknownSignal(MbdError, KeyError):
+    """A signal name that a simulation result does not hold (a :class:`KeyError`, as a
+    mapping's missing key is)."""
+
+    def __str__(self) -> str:  # the message itself, not KeyError's quoted repr of it
+        return str(self.args[0]) if self.args else ""
 
 
 class SimulationError(ModelError):
@@ -82,7 +92,7 @@ class SimulationResult:
         try:
             return self.signals[name]
         except KeyError:
-            raise KeyError(
+            raise UnknownSignal(
                 f"simulation of '{self.model}' has no signal '{name}'; "
                 f"it has: {', '.join(self.signals)}"
             ) from None

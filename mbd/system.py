@@ -611,7 +611,7 @@ class System:
         """
         fields = self._fields()
         unknown = sorted(set(changes) - set(fields))
-        if unknown:
+        if unknown:  # a call with a wrong keyword: the programmer's TypeError, as in dataclasses
             raise TypeError(
                 f"System.replace: unknown field '{unknown[0]}'; the fields are {', '.join(fields)}"
             )

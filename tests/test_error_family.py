@@ -103,6 +103,19 @@ def test_an_unknown_tyre_model_is_a_lookup_error_about_the_model():
     assert isinstance(err.value, ModelError)  # and a bad value given for the model
 
 
+def test_a_signal_a_result_does_not_hold_is_a_key_error_of_the_family():
+    from mbd.catalog import load
+    from mbd.simulation import simulate
+
+    result = simulate(load("dc_motor_speed_pi"), 0.01)
+    with pytest.raises(KeyError) as err:  # a mapping's missing key, as Python code expects
+        result["plant_v"]
+    assert isinstance(err.value, MbdError)
+    message = str(err.value)  # the message itself, not KeyError's quoted repr of it
+    assert message.startswith("simulation of 'dc_motor_speed_pi' has no signal 'plant_v'; it has:")
+    assert "plant_w" in message
+
+
 # -- a bad value is a ValueError -------------------------------------------------------
 
 
@@ -157,6 +170,33 @@ def test_inconsistent_metadata_is_a_value_error_about_the_model():
 
     with pytest.raises(ModelError, match="duration"):
         Metadata({"duration": -1.0})
+
+
+def test_wrong_arguments_of_the_public_analysis_and_robot_functions_are_model_errors():
+    """Each message names the polynomial or the box (the user's names), and each class
+    is a ValueError of the family: what generic code caught before still catches it."""
+    from mbd.analysis import BoxError, ParameterBox, PolynomialError, from_expression
+    from mbd.analysis.boundary import boundary_2d, stability_intervals
+    from mbd.analysis.certificate import BernsteinFamily, exclude_zero
+    from mbd.analysis.kharitonov import coefficient_bounds
+    from mbd.analysis.regions import Hurwitz
+    from mbd.models.robots.transforms import rodrigues, rotation
+
+    two = from_expression("s^2 + k*s + c", ["k", "c"], name="P_two")
+    with pytest.raises(PolynomialError, match=r"P_two: .*exactly one parameter, not 2 \(k, c\)"):
+        stability_intervals(two, Hurwitz(), 0.0, 1.0)
+    one_box = ParameterBox.from_ranges({"k": (1.0, 2.0)})
+    with pytest.raises(BoxError, match=r"box of two parameters, not 1 \(k\)"):
+        boundary_2d(from_expression("s + k", ["k"]), Hurwitz(), one_box)
+    curved = from_expression("s^2 + sin(k)*s + 1", ["k"], name="P_sin")
+    with pytest.raises(PolynomialError, match=r"P_sin: .*affine or multilinear .*\(k\)"):
+        coefficient_bounds(curved, one_box)
+    with pytest.raises(PolynomialError, match="P_sin: coefficients are not polynomial"):
+        exclude_zero(BernsteinFamily(curved), Hurwitz(), [1.0], [2.0])
+    with pytest.raises(ModelError, match="rotation axis 'w': use 'x', 'y' or 'z'"):
+        rotation("w", 0.1)
+    with pytest.raises(ModelError, match="the rotation axis is the zero vector"):
+        rodrigues([0.0, 0.0, 0.0], 0.1)
 
 
 # -- an operation that failed on a valid input is neither ------------------------------

@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from mbd.analysis.box import ParameterBox
-from mbd.analysis.polynomial import CharPoly
+from mbd.analysis.box import BoxError, ParameterBox
+from mbd.analysis.polynomial import CharPoly, PolynomialError
 from mbd.analysis.regions import Region, roots_batch
 
 __all__ = [
@@ -164,7 +164,10 @@ def stability_intervals(
     """For one parameter: the sub-intervals of ``[lo, hi]`` where ``P`` is Gamma-stable,
     and the crossings that bound them."""
     if len(poly.params) != 1:
-        raise ValueError("stability_intervals needs a polynomial in exactly one parameter")
+        raise PolynomialError(
+            f"{poly.name}: stability intervals need a polynomial in exactly one parameter, "
+            f"not {len(poly.params)} ({', '.join(map(str, poly.params))})"
+        )
     cross = segment_crossings(poly, region, [lo], [hi], n)
     cuts = [lo] + [float(c.q[0]) for c in cross] + [hi]
     intervals = []
@@ -256,7 +259,10 @@ def boundary_2d(
     (other cases).
     """
     if box.dim != 2:
-        raise ValueError("boundary_2d needs a two-parameter box")
+        raise BoxError(
+            f"boundary curves in a plane need a box of two parameters, not {box.dim} "
+            f"({', '.join(box.names)})"
+        )
     window = box.scaled(max(view, 1.0))
     notes: list[str] = []
     curves: list[Curve] = []

@@ -66,7 +66,7 @@ from mbd.analysis.bernstein import (
     split_half,
 )
 from mbd.analysis.exact_cover import ExactRootTensor, dyadic
-from mbd.analysis.polynomial import CharPoly
+from mbd.analysis.polynomial import CharPoly, NotAPolynomial
 from mbd.analysis.regions import Intersection, Region
 from mbd.analysis.witness import Witness, certified_witness
 
@@ -248,7 +248,9 @@ def exclude_zero(
     frequency placed at ``t = 1/2`` on unbounded boundary pieces.
     """
     if not family.certifiable:
-        raise ValueError(f"{family.poly.name}: coefficients are not polynomial in the parameters")
+        raise NotAPolynomial(
+            f"{family.poly.name}: coefficients are not polynomial in the parameters"
+        )
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     beta = family.coefficient_tensor(lo, hi)
     size = np.maximum(family.term_size(lo, hi), np.abs(beta).reshape(beta.shape[0], -1).max(axis=1))

@@ -134,7 +134,7 @@ def dyadic(lo: float, hi: float) -> tuple[int, int]:
     mantissa, exponent = math.frexp(hi - lo)
     level = 1 - exponent
     j = math.ldexp(lo, level)  # exact: a power-of-two scaling
-    if mantissa != 0.5 or level < 0 or j != int(j):
+    if mantissa != 0.5 or level < 0 or j != int(j):  # the search's cells are all dyadic
         raise ValueError(f"[{lo}, {hi}] is not a dyadic cell of [0, 1]")
     return level, int(j)
 

@@ -88,7 +88,7 @@ def to_fraction(x: Any) -> Fraction:
     """A finite ``mpmath.mpf`` as the exact rational it is."""
     value = _fraction(x._mpf_)
     if value is None:
-        raise ValueError(f"{x} is not a finite number")
+        raise NotEnclosable(f"{x} is not a finite number, so it has no exact rational value")
     return value
 
 

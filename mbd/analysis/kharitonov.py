@@ -23,7 +23,7 @@ import numpy as np
 
 from mbd.analysis.boundary import Crossing, segment_crossings
 from mbd.analysis.box import ParameterBox
-from mbd.analysis.polynomial import CharPoly
+from mbd.analysis.polynomial import CharPoly, PolynomialError
 from mbd.analysis.regions import Hurwitz, Region
 from mbd.analysis.routh import hurwitz_stable
 
@@ -66,7 +66,10 @@ def coefficient_bounds(poly: CharPoly, box: ParameterBox) -> tuple[np.ndarray, n
     extremes of a multilinear function lie at vertices)."""
     dep = poly.dependence()
     if dep not in ("affine", "multilinear"):
-        raise ValueError(f"coefficient bounds from vertices need affine/multilinear, got {dep}")
+        raise PolynomialError(
+            f"{poly.name}: coefficient bounds from the vertices of the box need an affine or "
+            f"multilinear dependence on ({', '.join(box.names)}), not {dep}"
+        )
     a = poly.coefficients(box.vertices())
     return a.min(axis=0), a.max(axis=0)
 

@@ -146,6 +146,8 @@ def sweep(
     keep:
         Keep the full verdict (and margin) grid if it has at most this many points.
     """
+    # Preconditions of the caller (analyse builds the box from poly.params, and the
+    # command line checks --grid): a programmer's ValueError.
     if tuple(box.names) != tuple(poly.params):
         raise ValueError(f"box {box.names} does not match polynomial parameters {poly.params}")
     if n < 2:

@@ -81,7 +81,7 @@ def environment() -> jinja2.Environment:
 def template_output_name(template: str) -> str:
     """The file name a template renders by default: ``model.in.c`` -> ``model.c``."""
     m = _TEMPLATE_NAME.match(Path(template).name)
-    if m is None:
+    if m is None:  # template names are mbd's own: a programmer's ValueError
         raise ValueError(
             f"template '{template}' is not named <name>.in.<suffix> or <name>.in "
             "(mbd.codegen.toolchain.templates)"
@@ -110,6 +110,7 @@ def _plain(value: Any) -> Any:
         return str(value)
     if hasattr(value, "tolist"):  # numpy scalars and arrays
         return value.tolist()
+    # contexts are built by mbd's stages: anything else is a programmer's TypeError
     raise TypeError(f"a template context holds {type(value).__name__} {value!r}, not JSON")
 
 

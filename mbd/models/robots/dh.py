@@ -37,7 +37,7 @@ def _inertia_matrix(I: Any) -> np.ndarray:
     if a.shape == (6,):  # Robotics Toolbox order: Ixx Iyy Izz Ixy Iyz Ixz
         xx, yy, zz, xy, yz, xz = a
         return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
-    raise ValueError(f"inertia {I!r}: give a 3x3 matrix, 3 principal or 6 (xx yy zz xy yz xz)")
+    raise InvalidLink(f"inertia {I!r}: give a 3x3 matrix, 3 principal or 6 (xx yy zz xy yz xz)")
 
 
 @dataclass(frozen=True)

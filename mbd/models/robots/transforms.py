@@ -23,9 +23,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mbd.errors import MbdError
+from mbd.errors import MbdError, ModelError
 
 __all__ = [
+    "InvalidTransform",
     "TransformGraph",
     "UnknownFrame",
     "euler_zyz",
@@ -53,6 +54,11 @@ class UnknownFrame(MbdError, LookupError):
     """A transformation-graph query about a frame that is not connected to the others."""
 
 
+class InvalidTransform(ModelError):
+    """A rotation axis or a transform of a robot's geometry that cannot describe a rigid
+    motion."""
+
+
 def skew(v: Sequence[float]) -> np.ndarray:
     """The cross-product matrix ``[v x]`` with ``skew(v) @ w == np.cross(v, w)``."""
     x, y, z = v
@@ -68,7 +74,7 @@ def rotation(axis: str, angle: float) -> np.ndarray:
         return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
     if axis == "z":
         return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    raise ValueError(f"rotation axis {axis!r}: use 'x', 'y' or 'z'")
+    raise InvalidTransform(f"rotation axis {axis!r}: use 'x', 'y' or 'z'")
 
 
 def homogeneous(A: np.ndarray | None = None, p: Sequence[float] | None = None) -> np.ndarray:
@@ -155,7 +161,7 @@ def rodrigues(t: Sequence[float], phi: float) -> np.ndarray:
     t = np.asarray(t, dtype=float)
     norm = np.linalg.norm(t)
     if norm == 0:
-        raise ValueError("rodrigues: the rotation axis is the zero vector")
+        raise InvalidTransform("rodrigues: the rotation axis is the zero vector")
     t = t / norm
     c, s = np.cos(phi), np.sin(phi)
     return c * np.eye(3) + (1 - c) * np.outer(t, t) + s * skew(t)
@@ -235,7 +241,9 @@ class TransformGraph:
         """Record ``T``: the pose of frame ``child`` in frame ``parent``."""
         T = np.asarray(T, dtype=float)
         if T.shape != (4, 4):
-            raise ValueError(f"transform {parent}->{child}: expected a 4x4 matrix, got {T.shape}")
+            raise InvalidTransform(
+                f"transform {parent}->{child}: expected a 4x4 matrix, got {T.shape}"
+            )
         self._edges.setdefault(parent, {})[child] = T
         self._edges.setdefault(child, {})[parent] = inverse_transform(T)
 
