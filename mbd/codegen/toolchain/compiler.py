@@ -17,6 +17,12 @@ loop, sanitizer and fuzzer builds) compiles through :func:`compile`:
   header that changed is a miss and a rewritten identical file a hit.  The line markers
   of the preprocessed text carry the files' paths, which object files record: a tree
   rebuilt where it was built before hits, the same tree elsewhere compiles again.
+  With ``-g``, gcc also writes the working directory into the preprocessed text (and
+  into the debug information, where a debugger resolves relative file names against
+  it).  It is left out of the key when every source and ``-I`` directory is an absolute
+  path, as in every build of mbd's stages: a build started from another directory, as
+  the vcan VM's tests are, then hits, and its debug information names the directory of
+  the first build, which no file name needs.  With a relative path it stays in the key.
   Builds that write files beside their output (``--coverage``, ``-save-temps``,
   dependency files) are never cached.  Where the cache lives and how it is bounded:
   :mod:`mbd.codegen.toolchain.cache`.
@@ -31,6 +37,7 @@ import functools
 import hashlib
 import json
 import os
+import re
 import secrets
 import shlex
 import shutil
@@ -75,6 +82,8 @@ _SIDE_OUTPUTS = (
     "-Wl,-Map",
 )
 _CACHE_FORMAT = "mbd-cc-cache 1"
+# gcc -g -E: the line after the first line marker names the working directory ("/cwd//").
+_WORKING_DIRECTORY = re.compile(rb'\A(# \d+ "[^"\n]*"\n)# \d+ "[^"\n]*//"\n')
 
 
 class Kind(enum.Enum):
@@ -123,6 +132,10 @@ class _Command:
             *(f"-I{d}" for d in include_dirs),
         ]
         link = kind is not Kind.OBJECT
+        # Whether what the compiler reads is independent of the working directory.
+        self.absolute_paths = all(os.path.isabs(s) for s in self.sources) and all(
+            os.path.isabs(f[2:]) for f in self.compile_flags if f.startswith("-I")
+        )
         self.link_flags = [*_env_flags("LDFLAGS"), *libs, *_LINK_LIBS] if link else []
 
     def argv(self, out: str | Path) -> list[str]:
@@ -213,7 +226,10 @@ def _digest_source(cmd: _Command, source: str) -> str | None:
     proc = subprocess.run(cmd.preprocess_argv(source), capture_output=True)
     if proc.returncode != 0:
         return None
-    return hashlib.sha256(proc.stdout).hexdigest()
+    text = proc.stdout
+    if cmd.absolute_paths:
+        text = _WORKING_DIRECTORY.sub(rb"\1", text, count=1)
+    return hashlib.sha256(text).hexdigest()
 
 
 def _cache_key(cmd: _Command) -> str | None:

@@ -183,6 +183,32 @@ def test_the_compiler_is_known_by_its_content_not_its_modification_time(tree, tm
     assert _answer(tmp_path / "c" / "libanswer.so") == 42
 
 
+def test_a_debug_build_from_another_directory_hits_when_its_paths_are_absolute(
+    tree, tmp_path, recorder, monkeypatch
+):
+    """gcc -g puts the working directory into the preprocessed text: the targets built on
+    the host from tests/targets were compiled again in the vcan VM, started from the
+    checkout.  Absolute paths make it irrelevant; a relative source keeps it in the key
+    (the debug information resolves that name against it)."""
+    for cwd in ("one", "two"):
+        (tmp_path / cwd).mkdir()
+        monkeypatch.chdir(tmp_path / cwd)
+        _shared(tree, tmp_path / "abs" / "libanswer.so", flags=("-O2", "-g"))
+    assert len(recorder.builds()) == 1  # the second directory hit
+    for cwd in ("one", "two"):
+        monkeypatch.chdir(tmp_path / cwd)
+        relative = os.path.relpath(tree / "answer.c")
+        toolchain.compile(
+            [relative],
+            tmp_path / "rel" / "libanswer.so",
+            kind="shared",
+            include_dirs=[tree],
+            flags=("-O2", "-g"),
+        )
+    assert len(recorder.builds()) == 3  # each directory compiled
+    assert _answer(tmp_path / "rel" / "libanswer.so") == 42
+
+
 def test_builds_with_side_outputs_and_a_zero_bound_are_not_cached(
     tree, tmp_path, recorder, monkeypatch, private_cache
 ):
