@@ -14,7 +14,10 @@ cache, timed apart).  The goal of issue 17 for the SCARA cell: compiled MIL >= 3
 A model with state or time events runs the Python event loop (DOP853 with event location,
 the reference) against the compiled event engine (:mod:`mbd.codegen.event_loop`, RK4 with
 event location inside the step) and reports events per second of each, the largest
-difference of their event times and whether their event logs name the same events.
+difference of their event times and whether their event logs name the same events; and
+the cost of the compiled engine's local error estimate: the same loop built without it
+(``EventLoopEngine(local_error=False)``, the engine as it was before the estimate), at its
+best of ``--repeat`` in the same run.
 """
 
 from __future__ import annotations
@@ -28,8 +31,9 @@ import numpy as np
 from mbd.catalog import load
 from mbd.codegen import generate
 from mbd.codegen.compiled_loop import simulate_compiled
+from mbd.codegen.event_loop import EventLoopEngine
 from mbd.sil.compiled_loop import CompiledLoop
-from mbd.simulation import simulate
+from mbd.simulation import initial_state, simulate
 
 
 def _timed(fn, repeat: int = 1) -> tuple[float, float]:
@@ -96,6 +100,17 @@ def _bench_events(system, args) -> None:
     runs[f"MIL, compiled (best of {args.repeat})"] = _timed(
         lambda: simulate_compiled(system, d), args.repeat
     )
+    # the estimate's cost: the engine's own run, with and without it (no result wrapping)
+    cont, disc = system.continuous, system.discrete
+    x0 = initial_state(system, cont, None, "state")
+    z0 = initial_state(system, disc, None, "discrete state") if disc else np.zeros(0)
+    loops = {}
+    for checked in (True, False):
+        engine = EventLoopEngine(system, compiled.meta["dt"], local_error=checked)
+        name = f"  engine loop {'with' if checked else 'without'} estimate"
+        loops[checked] = runs[name] = _timed(
+            lambda engine=engine: (engine.start(x0, z0), engine.run(d)), args.repeat
+        )
     n_ref, n_compiled = len(reference.events), len(compiled.events)
     same = [(e.kind, e.causes) for e in compiled.events] == [
         (e.kind, e.causes) for e in reference.events
@@ -113,6 +128,13 @@ def _bench_events(system, args) -> None:
             f"{python_cpu / cpu:7.1f}x Python"
         )
     print(f"  compiled MIL, first run (build or cache hit): {first:.2f} s")
+    error = compiled.meta["local_error"]
+    print(
+        f"  local error estimate: the loop takes {loops[True][0] / loops[False][0]:.2f}x the "
+        f"wall time (CPU {loops[True][1] / loops[False][1]:.2f}x) of the loop without it; largest "
+        f"estimate {error['ratio']:.3g} of its tolerance (rtol {error['rtol']:g}, atol "
+        f"{error['atol']:g}) at t = {error['t']:g} s ({error['state']})"
+    )
     if same:
         worst = max((abs(a.t - b.t) for a, b in zip(compiled.events, reference.events)),
                     default=0.0)  # fmt: skip

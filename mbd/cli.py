@@ -224,14 +224,24 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if engine == "python" and getattr(sys_.continuous, "events", None) is not None:
         stream = None  # the Python event loop holds its result: the CSV is written after it
     try:
+        res = None
         if engine == "compiled":  # it streams the CSV chunk by chunk as it is computed
             from mbd.codegen import simulate_compiled
+            from mbd.codegen.event_loop import LocalErrorExceeded
 
-            res = simulate_compiled(
-                sys_, stop, params=params, output_step=args.output_step, progress=True,
-                dt=options["dt"], stream_to=stream,
-            )  # fmt: skip
-        else:
+            try:
+                res = simulate_compiled(
+                    sys_, stop, params=params, output_step=args.output_step, progress=True,
+                    dt=options["dt"], stream_to=stream,
+                )  # fmt: skip
+            except LocalErrorExceeded as inaccurate:
+                if args.engine != "auto":
+                    raise
+                # the fixed step is too coarse for this model: the error-controlled loop
+                print(f"note: {inaccurate.reason}; simulating with the Python event loop",
+                      file=sys.stderr)  # fmt: skip
+                stream = None
+        if res is None:
             res = simulate(
                 sys_,
                 stop,
@@ -392,9 +402,11 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["auto", "compiled", "python"],
         default="auto",
         help="compiled: the model's functions generated to C and looped in C (events "
-        "located inside the RK4 step); python: the reference loop (a model with events: an "
+        "located inside the RK4 step, refused where its local error estimate exceeds the "
+        "Python event loop's tolerance); python: the reference loop (a model with events: an "
         "error-controlled SciPy solver); auto (default): compiled where the model allows it "
-        "(rk4, a single-rate controller), else python with a note",
+        "(rk4, a single-rate controller, events: steps within the tolerance), else python "
+        "with a note",
     )
     p.add_argument(
         "--variables",

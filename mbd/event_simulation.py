@@ -569,7 +569,10 @@ class _Run:
                 self.boundary(t, fired if t_time == tb else ())
         meta = {
             "method": f"{self.method} with event location",
+            "engine": "python",
             "dt": self.dt,
+            "rtol": self.rtol,
+            "atol": self.atol,
             "hash": sys_.hash,
             "events": len(self.events),
         }

@@ -21,6 +21,7 @@ from hybrid_references import ball_impacts, stick_slip_phases
 
 from mbd.catalog import load
 from mbd.codegen.compiled_loop import simulate_compiled
+from mbd.codegen.event_loop import LocalErrorExceeded
 from mbd.event_simulation import ChatteringError
 from mbd.events import Indicator, TimeEvent, hybrid_continuous
 from mbd.models.hybrid import bouncing_ball, stick_slip
@@ -68,6 +69,7 @@ def test_bouncing_ball_impacts_equal_the_analytic_ones(h0, e):
     # dt = 1 ms: without location inside the step the impacts would be up to 1e-3 s late
     res = simulate_compiled(bouncing_ball(h0=h0, e=e), (times[-2] + times[-1]) / 2)
     assert res.meta["engine"] == "compiled" and res.meta["dt"] == 1e-3
+    assert 0 < res.meta["local_error"]["ratio"] <= 1  # the proof that dt was fine enough
     impacts = [ev for ev in res.events if ev.causes == ("floor",)]
     assert len(impacts) == 10
     got = np.array([ev.t for ev in impacts])
@@ -95,6 +97,7 @@ def test_stick_slip_phases_equal_the_analytic_solution(params):
     stop = 5.0
     phases = stick_slip_phases(m, k, F_s, F_c, v_b, 0.0, 0.0, -1, stop)
     res = simulate_compiled(model, stop, params=params)
+    assert res.meta["dt"] == 1e-3 and 0 < res.meta["local_error"]["ratio"] <= 1
     switches = [ev for ev in res.events if ev.modes_after != ev.modes_before]
     ends = [p[1] for p in phases if p[1] < stop]
     assert len(switches) == len(ends) >= 7
@@ -151,9 +154,9 @@ def test_time_events_and_a_sampled_controller_are_hit_exactly():
     [
         ("stick_slip", 5.0, 1e-3, 1e-9),
         # the gear's contact (c = 1e4 N m/rad on 1e-4 kg m^2) rings at about 1e4 rad/s:
-        # RK4 at 1 ms is far off there (58 events in 0.5 s instead of 78), at 0.1 ms
-        # within 2.5e-4 of the range, at 20 us within 1e-7 (fourth order)
-        ("backlash_drive", 0.2, 2e-5, 1e-6),
+        # RK4 at 1 ms is far off there (58 events in 0.5 s instead of 78) and refused by
+        # the local error estimate, as at 0.1 ms and 20 us; 10 us passes it
+        ("backlash_drive", 0.2, 1e-5, 1e-7),
         ("scara_stiction", 0.5, 1e-3, 1e-6),
         # the stiction arm under its sampled computed-torque controller
         ("scara_stiction_pick_place", 0.5, 1e-3, 1e-9),
@@ -183,6 +186,41 @@ def test_the_compiled_engine_agrees_with_the_python_event_loop(name, stop, dt, t
     for n, ref in reference.signals.items():
         scale = max(float(np.ptp(ref)), float(np.max(np.abs(ref))), 1e-12)
         assert np.max(np.abs(compiled[n] - ref)[~near]) <= tolerance * scale, n
+
+
+def test_a_step_too_coarse_for_the_model_is_refused_with_the_way_out():
+    """backlash_drive at 1 ms: without the local error estimate the run would end with 58
+    events where the Python event loop (DOP853, rtol 1e-10) finds 78; the estimate refuses
+    it at the first contact, naming the time, the estimate and the way out."""
+    with pytest.raises(LocalErrorExceeded) as info:
+        simulate_compiled(load("backlash_drive"), 0.5, dt=1e-3)
+    message = str(info.value)
+    assert re.search(r"dt = 0\.001 s is too coarse at t = [0-9.e-]+ s", message), message
+    assert "state 'load_w'" in message and "use a smaller --dt or --engine python" in message
+    assert info.value.ratio > 1e3 and 0 < info.value.t < 0.5 and "\n" not in message
+    fine = simulate_compiled(load("backlash_drive"), 0.5, dt=1e-5)
+    assert fine.meta["local_error"]["ratio"] <= 1
+    assert len(fine.events) == len(simulate(load("backlash_drive"), 0.5).events) == 78
+
+
+def dip(c=0.505, w=1e-3):
+    """x' = 1 with the indicator (x - c)^2 - w^2, below zero for |t - c| < w only: a pair of
+    crossings (at c - w falling, c + w rising) inside one step of 0.01 s, on RK4's exact
+    solution (its local error estimate is rounding)."""
+    x, p = ca.SX.sym("x"), ca.SX.sym("c")
+    cont = hybrid_continuous(
+        states=[Signal("x")], inputs=[], outputs=["y"], modes=[], indicators=[Indicator("gap")],
+        x=x, u=None, p=p, m=ca.SX.sym("m", 0), xdot=1.0, y=x, zc=(x - p) ** 2 - w**2,
+        m_next=None, x_next=x,
+    )  # fmt: skip
+    return System("dip", parameters=[Parameter("c", c)], continuous=cont)
+
+
+def test_a_pair_of_crossings_inside_one_step_is_refused_not_missed():
+    with pytest.raises(LocalErrorExceeded, match="indicator 'gap' crosses zero twice"):
+        simulate_compiled(dip(), 1.0, dt=0.01)
+    res = simulate_compiled(dip(), 1.0, dt=1e-4)  # the pair in two steps: both located
+    np.testing.assert_allclose([e.t for e in res.events], [0.504, 0.506], rtol=1e-12)
 
 
 def test_chattering_is_reported_by_name_as_the_python_loop_does():
@@ -253,6 +291,24 @@ def test_mbd_simulate_prints_the_events_of_the_compiled_engine(tmp_path):
                    "--stop", "1")  # fmt: skip
     assert refused.returncode != 0 and "Traceback" not in refused.stderr
     assert "rk4 only, not 'dop853'" in refused.stderr
+
+
+@pytest.mark.slow
+def test_mbd_simulate_falls_back_where_the_fixed_step_is_too_coarse(tmp_path):
+    """backlash_drive at the default 1 ms: ``auto`` says in one note why it leaves the
+    compiled engine and prints the Python event loop's 78 events; ``compiled`` refuses in
+    one line with the way out."""
+    auto = _mbd("simulate", "backlash_drive", "--stop", "0.5", "--events")
+    assert auto.returncode == 0, auto.stderr
+    notes = [s for s in auto.stderr.splitlines() if s.startswith("note:")]
+    assert len(notes) == 1 and "dt = 0.001 s is too coarse at t = " in notes[0], auto.stderr
+    assert notes[0].endswith("simulating with the Python event loop")
+    printed = [s for s in auto.stdout.splitlines() if s.startswith("t = ")]
+    assert len(printed) == len(simulate(load("backlash_drive"), 0.5).events) == 78
+    refused = _mbd("simulate", "backlash_drive", "--stop", "0.5", "--engine", "compiled")
+    assert refused.returncode != 0 and "Traceback" not in refused.stderr
+    lines = refused.stderr.strip().splitlines()
+    assert len(lines) == 1 and "use a smaller --dt or --engine python" in lines[0], lines
 
 
 @pytest.mark.slow

@@ -520,7 +520,10 @@ def simulate_compiled(
     event location inside the step; its accuracy against
     :func:`mbd.event_simulation.simulate_events` is stated there): ``m0`` gives initial
     modes, ``event_bounds`` the bounds of ``simulate_events`` (``max_event_iterations``,
-    ``chatter_events``, ``chatter_window``, ``max_events``), ``result.events`` the log.
+    ``chatter_events``, ``chatter_window``, ``max_events``) and the tolerance of its local
+    error estimate (``rtol``, ``atol``), ``result.events`` the log,
+    ``result.meta["local_error"]`` the largest estimate over its tolerance; a step beyond
+    it raises :class:`~mbd.codegen.event_loop.LocalErrorExceeded`.
     """
     from mbd.budget import check_disk, check_memory
     from mbd.event_simulation import initial_vector
@@ -583,6 +586,7 @@ def simulate_compiled(
     logged = list(engine.events) if events is not None else []
     if events is not None:
         meta["events"] = len(logged)
+        meta["local_error"] = engine.local_error
     return SimulationResult(system.name, t, signals, units, meta, logged)
 
 

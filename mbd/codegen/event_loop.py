@@ -35,14 +35,30 @@ about 1e-9 relative (tests/test_event_loop_compiled.py states each tolerance).  
 inputs inside a step, where an event splits it, are the quadratic interpolant of their
 three samples (at ``t_k``, ``t_k + dt/2``, ``t_k + dt``): exact for a constant input or a
 polynomial of degree two, an approximation otherwise (the reference evaluates them where
-its solver asks).  Two crossings of one indicator within one step are not seen (the signs
-are compared at step ends only): a smaller ``dt`` resolves them.  The grid holds the
-state after an event that falls on a grid point, as the reference's does.
+its solver asks).  The grid holds the state after an event that falls on a grid point, as
+the reference's does.
+
+The step proves its accuracy or is refused
+------------------------------------------
+The step is not error-controlled, so every RK4 segment the loop accepts is checked a
+posteriori: its local error is estimated by step doubling (Hairer, Norsett and Wanner,
+*Solving Ordinary Differential Equations I*, 2nd ed., section II.4: two steps of half the
+length against the one step, error about ``|x_h/2 - x_h| / 15``), per state against
+``atol + rtol max(|x_k|, |x_k+1|)`` with the tolerance of the reference
+(:data:`LOCAL_RTOL`, :data:`LOCAL_ATOL`: those of ``simulate_events``, the per-step test of
+its DOP853; here the max over the states, stricter than SciPy's RMS norm).  The segment
+keeps the plain RK4 result.  The indicators at the segment's midpoint (on the first half
+step) against their signs at its ends find a pair of crossings the ends do not see (one
+strict sign at both ends, the other at the midpoint); a pair that does not straddle the
+midpoint is caught only through the state estimate.  A segment failing either check stops
+the run with :class:`LocalErrorExceeded`; :attr:`EventLoopEngine.local_error` holds the
+run's largest estimate over its tolerance, the proof of a run that finished.
 """
 
 from __future__ import annotations
 
 import ctypes
+import math
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -71,8 +87,17 @@ from mbd.guard import GuardCounts, StepGuard
 from mbd.simulation import InputSpec, SimulationError, input_sources, result_size, step_size
 from mbd.system import ModelError, System
 
-__all__ = ["EventLoopEngine", "STEP_EVENTS", "rk4_event_step_function"]
+__all__ = [
+    "EventLoopEngine",
+    "LOCAL_ATOL",
+    "LOCAL_RTOL",
+    "LocalErrorExceeded",
+    "STEP_EVENTS",
+    "rk4_event_step_function",
+]
 
+#: The tolerance of the local error estimate of an RK4 step (see the module).
+LOCAL_RTOL, LOCAL_ATOL = 1e-10, 1e-12
 #: The most events (state and time) one step of ``dt`` may hold; more stop the run.
 STEP_EVENTS = 256
 #: Rows of the event log one call of the C loop may fill before it returns to be drained.
@@ -109,9 +134,19 @@ def rk4_event_step_function(cont) -> ca.Function:
 class EventLoopEngine:
     """The C loop of ``system`` (a plant with events, optionally the model's own
     controller) at step ``dt``, built and loaded (the build goes to ``build_dir``,
-    default a temporary directory removed once loaded)."""
+    default a temporary directory removed once loaded).  ``local_error=False`` builds the
+    loop without the local error estimate, as it was before the estimate: only for
+    bench/bench_mil.py to measure the estimate's cost; such a run proves nothing
+    (:attr:`local_error` is None)."""
 
-    def __init__(self, system: System, dt: float, *, build_dir: str | Path | None = None):
+    def __init__(
+        self,
+        system: System,
+        dt: float,
+        *,
+        build_dir: str | Path | None = None,
+        local_error: bool = True,
+    ):
         cont = system.continuous
         if cont is None or cont.events is None:
             raise ModelError(f"model '{system.name}' has no state or time events")
@@ -139,6 +174,7 @@ class EventLoopEngine:
         units.update({s.name: s.unit for s in system.inputs})
         self.units = {n: units[n] for n in self.names}
         self._x0 = self._m0 = self._z0 = np.zeros(0)
+        self._checked = local_error
         if build_dir is None:
             with tempfile.TemporaryDirectory(prefix=f"mbd-events-{system.name}-") as tmp:
                 self._build(Path(tmp))
@@ -182,6 +218,7 @@ class EventLoopEngine:
                 "nm": len(ev.modes),
                 "ni": len(ev.indicators),
                 "nt": len(ev.time_events),
+                "estimate": self._checked,
                 "directions": [i.direction for i in ev.indicators],
                 "tables": tables,
                 "yd_start": [float(s.start) for s in disc.outputs] if disc else [],
@@ -211,6 +248,23 @@ class EventLoopEngine:
         self._guard = lib.mbd_loop_guard
         self._guard.argtypes = [ctypes.POINTER(ctypes.c_ulong)]
         self._guard.restype = None
+        self._error = lib.mbd_loop_error
+        self._error.argtypes = [_DP]
+        self._error.restype = None
+
+    @property
+    def local_error(self) -> dict[str, float | str] | None:
+        """The largest local error estimate of the last run relative to its tolerance
+        (``ratio``; at most 1 in a run that finished), the start ``t`` of the segment it
+        was seen on, its ``state``, and the tolerance (``rtol``, ``atol``); None for a
+        loop built without the estimate."""
+        if not self._checked:
+            return None
+        out = np.zeros(3)
+        self._error(_ptr(out))
+        state = self.system.continuous.state_names[int(out[2])] if out[0] > 0 else ""
+        return {"ratio": float(out[0]), "t": float(out[1]), "state": state,
+                "rtol": self._tolerance[0], "atol": self._tolerance[1]}  # fmt: skip
 
     @property
     def guard(self) -> GuardCounts:
@@ -248,14 +302,22 @@ class EventLoopEngine:
         chatter_events: int = 50,
         chatter_window: float = 1e-6,
         max_events: int = 1_000_000,
+        rtol: float = LOCAL_RTOL,
+        atol: float = LOCAL_ATOL,
     ) -> tuple[np.ndarray, dict[str, np.ndarray], int]:
         """Run from 0 to ``stop``: the recorded times, the columns by name (those of
         :func:`mbd.event_simulation.simulate_events`, in its order) and the rows recorded;
         the event log goes to :attr:`events`.  The other arguments are those of
-        :meth:`mbd.codegen.compiled_loop.LoopEngine.run` and the event bounds of
-        ``simulate_events``."""
+        :meth:`mbd.codegen.compiled_loop.LoopEngine.run`, the event bounds of
+        ``simulate_events`` and the tolerance of the local error estimate (``rtol``,
+        ``atol``; the module says how it is checked)."""
         system, dt, name = self.system, self.dt, self.system.name
         check_event_bounds(name, max_event_iterations, chatter_events, chatter_window, max_events)
+        if not (rtol > 0 and atol > 0 and math.isfinite(rtol) and math.isfinite(atol)):
+            raise SimulationError(
+                f"model '{name}': rtol and atol must be finite and > 0, got {rtol}, {atol}"
+            )
+        self._tolerance = (float(rtol), float(atol))
         cont = system.continuous
         ev = cont.events
         n = result_size(system, stop, dt).steps
@@ -264,8 +326,8 @@ class EventLoopEngine:
         resolved = [te.resolve(pmap) for te in ev.time_events]
         starts = np.array([s for s, _ in resolved], dtype=float)
         periods = np.array([0.0 if q is None else q for _, q in resolved], dtype=float)
-        bounds = np.array([max_event_iterations, chatter_events, chatter_window, STEP_EVENTS],
-                          dtype=float)  # fmt: skip
+        bounds = np.array([max_event_iterations, chatter_events, chatter_window, STEP_EVENTS,
+                           rtol, atol], dtype=float)  # fmt: skip
         self._start(*map(_ptr, (self._x0, self._m0, self._z0, bounds, starts, periods)))
         self.events = []
         self._max_events, self._max_iterations = int(max_events), int(max_event_iterations)
@@ -367,6 +429,8 @@ class EventLoopEngine:
                 f"model '{name}': indicator '{ev.indicator_names[int(err[1])]}' is not finite "
                 f"at t = {t:.9g} s"
             )
+        if code == -8:
+            return self._inaccurate(err)
         if code == -7:
             return SimulationError(
                 f"model '{name}': more than {STEP_EVENTS} events in the step of dt = "
@@ -404,6 +468,36 @@ class EventLoopEngine:
                 f"'{cont.state_names[int(err[2])]}' non-finite at t = {t:.9g} s ({causes})"
             )
         raise AssertionError(f"unknown stop code {code} of the compiled event loop")
+
+    def _inaccurate(self, err: np.ndarray) -> LocalErrorExceeded:
+        """The refusal of a step whose local error estimate or indicators (err: t, ratio,
+        kind, index) say that ``dt`` is too coarse."""
+        cont, name, dt = self.system.continuous, self.system.name, self.dt
+        t, ratio = float(err[0]), float(err[1])
+        rtol, atol = self._tolerance
+        if int(err[2]) == 0:
+            what = (
+                f"the local error estimate of state '{cont.state_names[int(err[3])]}' is "
+                f"{ratio:.3g} times its tolerance (rtol {rtol:g}, atol {atol:g})"
+            )
+        else:
+            what = (
+                f"indicator '{cont.events.indicator_names[int(err[3])]}' crosses zero twice "
+                "inside the step (a pair of events the step's ends do not see)"
+            )
+        reason = f"model '{name}': RK4 at dt = {dt:g} s is too coarse at t = {t:.6g} s: {what}"
+        return LocalErrorExceeded(reason, t=t, ratio=ratio, dt=dt)
+
+
+class LocalErrorExceeded(SimulationError):
+    """A step of the compiled event engine whose local error estimate exceeded its
+    tolerance, or whose indicators crossed zero twice inside it: ``t``, ``ratio`` (the
+    estimate over the tolerance; ``inf`` for a pair of crossings) and ``dt``; ``reason``
+    is the message without its way out."""
+
+    def __init__(self, reason: str, *, t: float, ratio: float, dt: float):
+        super().__init__(f"{reason}; use a smaller --dt or --engine python")
+        self.reason, self.t, self.ratio, self.dt = reason, t, ratio, dt
 
 
 def _inputs(sample: InputSampler, k0: int, k1: int, last: bool, dt: float) -> np.ndarray:

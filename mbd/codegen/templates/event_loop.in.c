@@ -40,7 +40,9 @@ enum {
     STOP_MODE_NOT_WHOLE = -4,      /* err: t, kind, mode index, its value */
     STOP_REINIT_NONFINITE = -5,    /* err: t, kind, state index */
     STOP_INDICATOR_NONFINITE = -6, /* err: t, indicator index */
-    STOP_STEP_EVENTS = -7          /* err: t, events in the step */
+    STOP_STEP_EVENTS = -7,         /* err: t, events in the step */
+    STOP_INACCURATE = -8           /* err: t, estimate / tolerance, kind (0 a state's local
+                                    * error, 1 a pair of crossings), state or indicator */
 };
 
 /* where each plant / controller input comes from: 0 external, 1 controller, 2 plant */
@@ -84,6 +86,10 @@ static long te_k[NT + 1];
 /* the event log of the current call */
 static double *log_rows;
 static int log_capacity, log_count;
+/* the local error tolerance (mbd.event_simulation's rtol, atol) and the largest estimate
+ * of the run so far, relative to it: the ratio, where (t) and which state */
+static double tol_rel, tol_abs, est_max, est_t;
+static int est_state;
 
 {% if disc %}
 {{ mil.controller(name, guard_lo, guard_hi, fallback, safe) }}
@@ -222,6 +228,53 @@ static int segment_at(const double *xs, double ts, double t, const double *e3, d
     return indicators(xt, u1, p, t, zt);
 }
 
+{% if estimate %}
+/* The local error of the RK4 segment xb from (xs, ts) to tb, estimated by step doubling
+ * (Hairer, Norsett and Wanner, Solving ODEs I, 2nd ed., section II.4: two steps of half
+ * the length, the error of the one step about |x_h/2 - x_h| / (2^4 - 1)), relative to
+ * tol_abs + tol_rel max(|xs|, |xb|) per state, the measure of SciPy's DOP853.  The run's
+ * largest ratio goes to est_max.  The indicators at the segment's midpoint (on the first
+ * half step) against their values za, zb at its ends find a pair of crossings the ends do
+ * not see: an indicator of one strict sign at both ends and the other at the midpoint.
+ * Returns 0, or STOP_INACCURATE when the ratio exceeds 1 or a pair is found (err
+ * filled), or STOP_INDICATOR_NONFINITE. */
+static int estimate(const double *xs, double ts, double tb, const double *xb, const double *za,
+                    const double *zb, const double *e3, double tk, double dt, const double *p,
+                    double *err) {
+    double xm[NX + 1], xh[NX + 1], zm[NI + 1], tm = ts + 0.5 * (tb - ts);
+    double u0[NUC + 1], um[NUC + 1], u1[NUC + 1];
+    int i, rc;
+    if ((rc = segment_at(xs, ts, tm, e3, tk, dt, p, xm, zm)) != 0) {
+        err[0] = tm, err[1] = rc - 1;
+        return STOP_INDICATOR_NONFINITE;
+    }
+    plant_inputs(e3, tk, dt, tm, u0);
+    plant_inputs(e3, tk, dt, tm + 0.5 * (tb - tm), um);
+    plant_inputs(e3, tk, dt, tb, u1);
+    plant_step(xm, u0, um, u1, p, tb - tm, xh);
+    for (i = 0; i < NX; ++i) {
+        double scale = tol_abs + tol_rel * fmax(fabs(xs[i]), fabs(xb[i]));
+        double ratio = fabs(xh[i] - xb[i]) / 15.0 / scale;
+        if (!(ratio <= est_max)) { /* a non-finite xh counts as too large */
+            est_max = isfinite(ratio) ? ratio : HUGE_VAL;
+            est_t = ts, est_state = i;
+        }
+    }
+    if (est_max > 1.0) {
+        err[0] = est_t, err[1] = est_max, err[2] = 0, err[3] = est_state;
+        return STOP_INACCURATE;
+    }
+    for (i = 0; i < NI; ++i) {
+        if ((za[i] > 0.0 && zb[i] > 0.0 && zm[i] < 0.0)
+            || (za[i] < 0.0 && zb[i] < 0.0 && zm[i] > 0.0)) {
+            err[0] = ts, err[1] = HUGE_VAL, err[2] = 1, err[3] = i;
+            return STOP_INACCURATE;
+        }
+    }
+    return 0;
+}
+{% endif %}
+
 /* The earliest crossing in (ta, tb] of the indicators that crossed from za to zb, closed
  * to the width 100 eps (|tb| + |tb - ta|) of CVODES by the Illinois variant of regula
  * falsi with a bisection every fifth step (mbd.event_simulation._Run.locate): the
@@ -317,7 +370,8 @@ static int chattering(double t, double *err) {
 }
 
 /* Starts the loop at x0, m0 and z0 with the bounds of the run (max event iterations,
- * chatter events, chatter window, events in one step) and its time events. */
+ * chatter events, chatter window, events in one step, the local error's rtol and atol)
+ * and its time events. */
 void mbd_loop_start(const double *x0, const double *m0, const double *z0,
                     const double *bounds, const double *starts, const double *periods) {
     int i;
@@ -336,6 +390,11 @@ void mbd_loop_start(const double *x0, const double *m0, const double *z0,
     chatter_events = (int)bounds[1];
     chatter_window = bounds[2];
     step_events = (int)bounds[3];
+    tol_rel = bounds[4];
+    tol_abs = bounds[5];
+    est_max = 0.0;
+    est_t = 0.0;
+    est_state = 0;
     chatter_run = 0;
     chatter_last = 0.0;
     for (i = 0; i < NT; ++i) {
@@ -424,6 +483,9 @@ static int step(long k, double dt, const double *e3, const double *p, double *er
                 }
                 for (i = 0; i < NI; ++i) causes[i] = (unsigned char)crossed(za[i], ze[i], direction[i]);
                 for (i = 0; i < NT; ++i) causes[NI + i] = 0;
+{% if estimate %}
+                if ((rc = estimate(x, ts, te, xe, za, ze, e3, tk, dt, p, err)) != 0) return rc;
+{% endif %}
                 for (i = 0; i < NX; ++i) x[i] = xe[i];
                 if (++events > step_events) {
                     err[0] = te, err[1] = events;
@@ -435,6 +497,9 @@ static int step(long k, double dt, const double *e3, const double *p, double *er
                 ts = te;
                 continue;
             }
+{% if estimate %}
+            if ((rc = estimate(x, ts, tb, xb, za, zb, e3, tk, dt, p, err)) != 0) return rc;
+{% endif %}
             for (i = 0; i < NX; ++i) x[i] = xb[i];
             ts = tb;
         }
@@ -481,4 +546,12 @@ long mbd_loop_run(long k0, long k1, long n, int sub, int every, long row0, doubl
     }
     *logged = log_count;
     return rc != 0 ? rc : k - k0;
+}
+
+/* The largest local error estimate of the run so far relative to its tolerance, the time
+ * of the segment it was seen on, and the state's index. */
+void mbd_loop_error(double *out) {
+    out[0] = est_max;
+    out[1] = est_t;
+    out[2] = est_state;
 }
