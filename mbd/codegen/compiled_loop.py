@@ -268,13 +268,6 @@ class LoopEngine:
             functions[f"{name}_loop_FG"] = _outputs_and_update(disc)
         # every kernel input is always given (arrays of at least one element)
         generate_kernels(f"{name}_loop", functions, nonnull_inputs=True).write(build)
-        tables = {}  # the wiring tables of the partitions the model has
-        for key, part in (("c", cont), ("d", disc)):
-            if part is not None:
-                src = input_sources(system, part)
-                tables[f"src_{key}_kind"] = [_KIND[k] for k, _ in src]
-                tables[f"src_{key}_idx"] = [i for _, i in src]
-        guard = StepGuard.of(disc) if disc is not None else None
         loop_c = toolchain.render(
             "codegen/templates/closed_loop.in.c",
             {
@@ -290,14 +283,9 @@ class LoopEngine:
                 "nyd": len(system.discrete.outputs) if system.discrete else 0,
                 "nz": len(disc.states) if disc else 0,
                 "ne": len(system.inputs),
-                "tables": tables,
                 "inputs": disc.input_names if disc else [],
                 "outputs": disc.output_names if disc else [],
-                "yd_start": [float(s.start) for s in disc.outputs] if disc else [],
-                "guard_lo": _bounds(guard.lo, "-HUGE_VAL") if guard else [],
-                "guard_hi": _bounds(guard.hi, "HUGE_VAL") if guard else [],
-                "fallback": [float(v) for v in guard.fallback] if guard else [],
-                "safe": [float(v) for v in guard.safe] if guard else [],
+                **wiring_context(system, cont, disc),
             },
             build / f"{name}_loop.c",
         )
@@ -471,6 +459,28 @@ def _ptr(a: np.ndarray):
 def _bounds(values: np.ndarray, infinite: str) -> list[str]:
     """C initialisers of guard bounds: the double, or ``infinite`` where there is none."""
     return [toolchain.c_double(float(v)) if math.isfinite(v) else infinite for v in values]
+
+
+def wiring_context(system: System, cont, disc) -> dict:
+    """The template context both compiled loops share (``loop_wiring.in.c`` and
+    ``mil_controller.in.c``): where each input of the partitions ``cont`` and ``disc``
+    (either None where the loop has none) comes from, and the controller's start outputs
+    and guard."""
+    tables = {}
+    for key, part in (("c", cont), ("d", disc)):
+        if part is not None:
+            src = input_sources(system, part)
+            tables[f"src_{key}_kind"] = [_KIND[k] for k, _ in src]
+            tables[f"src_{key}_idx"] = [i for _, i in src]
+    guard = StepGuard.of(disc) if disc is not None else None
+    return {
+        "tables": tables,
+        "yd_start": [float(s.start) for s in disc.outputs] if disc else [],
+        "guard_lo": _bounds(guard.lo, "-HUGE_VAL") if guard else [],
+        "guard_hi": _bounds(guard.hi, "HUGE_VAL") if guard else [],
+        "fallback": [float(v) for v in guard.fallback] if guard else [],
+        "safe": [float(v) for v in guard.safe] if guard else [],
+    }
 
 
 #: The engines built in this process: (model hash, dt, plant only) -> engine.

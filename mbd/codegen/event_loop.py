@@ -73,9 +73,9 @@ from mbd.codegen.compiled_loop import (
     InputSampler,
     RowsInMemory,
     RowsToCsv,
-    _bounds,
     _outputs_and_update,
     _ptr,
+    wiring_context,
 )
 from mbd.codegen.kernels import generate_kernels
 from mbd.event_simulation import (
@@ -83,8 +83,8 @@ from mbd.event_simulation import (
     chattering_error,
     check_event_bounds,
 )
-from mbd.guard import GuardCounts, StepGuard
-from mbd.simulation import InputSpec, SimulationError, input_sources, result_size, step_size
+from mbd.guard import GuardCounts
+from mbd.simulation import InputSpec, SimulationError, result_size, step_size
 from mbd.system import ModelError, System
 
 __all__ = [
@@ -103,7 +103,6 @@ STEP_EVENTS = 256
 #: Rows of the event log one call of the C loop may fill before it returns to be drained.
 LOG_ROWS = 4 * STEP_EVENTS
 
-_KIND = {"ext": 0, "disc": 1, "cont": 2}
 _EVENT_KINDS = ("initial", "state", "time", "sample")
 _DP = ctypes.POINTER(ctypes.c_double)
 
@@ -196,13 +195,6 @@ class EventLoopEngine:
         if disc is not None:
             functions[f"{name}_loop_FG"] = _outputs_and_update(disc)
         generate_kernels(f"{name}_loop", functions, nonnull_inputs=True).write(build)
-        tables = {}
-        for key, part in (("c", cont), ("d", disc)):
-            if part is not None:
-                src = input_sources(system, part)
-                tables[f"src_{key}_kind"] = [_KIND[k] for k, _ in src]
-                tables[f"src_{key}_idx"] = [i for _, i in src]
-        guard = StepGuard.of(disc) if disc is not None else None
         loop_c = toolchain.render(
             "codegen/templates/event_loop.in.c",
             {
@@ -220,12 +212,7 @@ class EventLoopEngine:
                 "nt": len(ev.time_events),
                 "estimate": self._checked,
                 "directions": [i.direction for i in ev.indicators],
-                "tables": tables,
-                "yd_start": [float(s.start) for s in disc.outputs] if disc else [],
-                "guard_lo": _bounds(guard.lo, "-HUGE_VAL") if guard else [],
-                "guard_hi": _bounds(guard.hi, "HUGE_VAL") if guard else [],
-                "fallback": [float(v) for v in guard.fallback] if guard else [],
-                "safe": [float(v) for v in guard.safe] if guard else [],
+                **wiring_context(system, cont, disc),
             },
             build / f"{name}_loop.c",
         )

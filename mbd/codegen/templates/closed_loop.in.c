@@ -1,4 +1,5 @@
 {% import "codegen/templates/mil_controller.in.c" as mil %}
+{% import "codegen/templates/loop_wiring.in.c" as wiring %}
 /* The closed loop of model '{{ name }}' in C, written by mbd.codegen.compiled_loop from the
  * algorithm of mbd.simulation.simulate: the plant by RK4 (the model's own f and g as
  * generated kernels), the controller every sub steps, the inputs sampled at t_k,
@@ -21,31 +22,7 @@
 #define NZ {{ nz }}
 #define NE {{ ne }}
 
-/* where each plant / controller input comes from: 0 external, 1 controller, 2 plant */
-{% for tbl, rows in tables.items() %}
-static const int {{ tbl }}[{{ rows|length if rows else 1 }}] = { {{ rows|join(", ") if rows else "0" }} };
-{% endfor %}
-
-static void gather(const int *kind, const int *idx, int n, const double *ext, const double *yd,
-                   const double *yc, double *out) {
-    int i;
-    for (i = 0; i < n; ++i) {
-        out[i] = kind[i] == 0 ? ext[idx[i]] : kind[i] == 1 ? yd[idx[i]] : yc[idx[i]];
-    }
-}
-
-/* One call of generated kernel fn (one output, out) on the inputs that follow, with work
- * arrays on the stack of the sizes its header gives. */
-#define CALL_KERNEL(fn, out, ...)                                                            \
-    do {                                                                                     \
-        const casadi_real *arg_[fn##_SZ_ARG + 1] = {__VA_ARGS__};                            \
-        casadi_real *res_[fn##_SZ_RES + 1];                                                  \
-        int iw_[fn##_SZ_IW + 1];                                                             \
-        casadi_real w_[fn##_SZ_W + 1];                                                       \
-        res_[0] = (out);                                                                     \
-        fn(arg_, res_, iw_, w_, 0);                                                          \
-    } while (0)
-
+{{ wiring.wiring(tables) }}
 {% if cont %}
 static void plant_g(const double *x, const double *u, const double *p, double *y) {
     CALL_KERNEL({{ name }}_loop_g, y, x, u, p);

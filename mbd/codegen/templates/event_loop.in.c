@@ -1,4 +1,5 @@
 {% import "codegen/templates/mil_controller.in.c" as mil %}
+{% import "codegen/templates/loop_wiring.in.c" as wiring %}
 /* The closed loop of model '{{ name }}', a plant with state and time events, in C: written by
  * mbd.codegen.event_loop.  The plant goes by classical RK4 steps of dt (the model's own f
  * and g, its indicators zc, mode update h and re-initialisation r as generated kernels);
@@ -45,33 +46,10 @@ enum {
                                     * error, 1 a pair of crossings), state or indicator */
 };
 
-/* where each plant / controller input comes from: 0 external, 1 controller, 2 plant */
-{% for tbl, rows in tables.items() %}
-static const int {{ tbl }}[{{ rows|length if rows else 1 }}] = { {{ rows|join(", ") if rows else "0" }} };
-{% endfor %}
 /* the crossings that count: -1 falling, +1 rising, 0 either */
 static const int direction[NI + 1] = { {{ directions|join(", ") if directions else "0" }} };
 
-static void gather(const int *kind, const int *idx, int n, const double *ext, const double *yd,
-                   const double *yc, double *out) {
-    int i;
-    for (i = 0; i < n; ++i) {
-        out[i] = kind[i] == 0 ? ext[idx[i]] : kind[i] == 1 ? yd[idx[i]] : yc[idx[i]];
-    }
-}
-
-/* One call of generated kernel fn (one output, out) on the inputs that follow, with work
- * arrays on the stack of the sizes its header gives. */
-#define CALL_KERNEL(fn, out, ...)                                                            \
-    do {                                                                                     \
-        const casadi_real *arg_[fn##_SZ_ARG + 1] = {__VA_ARGS__};                            \
-        casadi_real *res_[fn##_SZ_RES + 1];                                                  \
-        int iw_[fn##_SZ_IW + 1];                                                             \
-        casadi_real w_[fn##_SZ_W + 1];                                                       \
-        res_[0] = (out);                                                                     \
-        fn(arg_, res_, iw_, w_, 0);                                                          \
-    } while (0)
-
+{{ wiring.wiring(tables) }}
 /* the loop's state between calls of mbd_loop_run */
 static double x[NX + 1], m[NM + 1], yc[NYC + 1], yd[NYD + 1], zk[NZ + 1];
 /* the bounds of mbd.event_simulation.simulate_events */
