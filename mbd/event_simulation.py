@@ -28,7 +28,10 @@ Event iteration and chattering
 ------------------------------
 At an event (and at ``t = 0``, every time event and every controller sample) the modes
 and states are iterated, ``m <- h(x, m)``, ``x <- r(x, m)``, until neither changes, at
-most ``max_event_iterations`` times.  ``chatter_events`` state events in a row, each
+most ``max_event_iterations`` times.  Where ``h`` returns to a mode set it left (the
+fixed point of a mixed system of Booleans and Reals can cycle: ideal diodes), the
+combinations of the modes that change in the cycle are searched for a consistent one
+(``_Run.resolve_cycle`` documents the rule).  ``chatter_events`` state events in a row, each
 within ``chatter_window`` seconds of the one before, stop the run with
 :class:`ChatteringError`, naming the indicator; this is how a switching law without a
 consistent mode on its surface (Coulomb friction without stiction at zero velocity, Zeno
@@ -42,6 +45,7 @@ own discontinuities are not located), controller outputs are held between sample
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import Counter, deque
 from collections.abc import Mapping, Sequence
@@ -80,6 +84,9 @@ __all__ = [
 SOLVERS = {"dop853": DOP853, "rk45": RK45, "radau": Radau, "bdf": BDF, "lsoda": LSODA}
 
 _EPS = np.finfo(float).eps
+#: The most mode sets searched for a consistent one where the event iteration cycles
+#: (six two-valued modes: the six ideal diodes of a three-phase bridge).
+MAX_CYCLE_COMBINATIONS = 64
 
 
 class ChatteringError(SimulationError):
@@ -333,11 +340,16 @@ class _Run:
         u = self.u_cont(t)
         x, m = self.x, self.m
         x_before, m_before = x.copy(), m.copy()
-        iterations = 0
+        iterations, seen, first, unsolved = 0, [m.tobytes()], None, ""
         while iterations < self.max_iterations:
             iterations += 1
             m1 = self.h(x, u, p, m, t)
             self._check_modes(m1, t, f"the mode update h ({', '.join(causes)})")
+            first = m1 if first is None else first
+            if m1.tobytes() in seen[:-1] and np.array_equal(self.r(x, u, p, m1, t), x):
+                loop = [np.frombuffer(b) for b in seen[seen.index(m1.tobytes()) :]]
+                resolved, unsolved = self.resolve_cycle(t, x, u, loop, m, first, causes)
+                m1 = m1 if resolved is None else resolved
             x1 = self.r(x, u, p, m1, t)
             if not np.all(np.isfinite(x1)):
                 bad = self.cont.state_names[int(np.flatnonzero(~np.isfinite(x1))[0])]
@@ -349,12 +361,15 @@ class _Run:
                 break
             changing = [n for n, a, b in zip(ev.mode_names, m, m1) if a != b]
             changing += [n for n, a, b in zip(self.cont.state_names, x, x1) if a != b]
+            if not np.array_equal(x1, x):
+                seen = []  # a mode set seen before with other states is no cycle
             x, m = x1, m1
+            seen.append(m.tobytes())
         else:
             raise SimulationError(
                 f"model '{self.name}': event iteration at t = {t:.9g} s ({', '.join(causes)}) "
                 f"did not settle in {self.max_iterations} iterations (still changing: "
-                f"{', '.join(changing)}); h and r must leave a consistent mode "
+                f"{', '.join(changing)}){unsolved}; h and r must leave a consistent mode "
                 "unchanged"
             )
         self.x, self.m = x, m
@@ -378,6 +393,51 @@ class _Run:
                     f"model '{self.name}': more than {self.max_events} events by t = {t:.9g} s; "
                     "raise max_events if that many are real"
                 )
+
+    def resolve_cycle(self, t, x, u, loop, m, first, causes) -> tuple[np.ndarray | None, str]:
+        """The mode set that ends a cycle of the event iteration at ``t`` (``h`` returned
+        to a mode set it left; ``loop``, the sets it went through; the states ``x``
+        unchanged by ``r``).
+
+        The modes that differ within ``loop`` are the cycle's; every combination of the
+        values they take there (at most :data:`MAX_CYCLE_COMBINATIONS`), the other modes as in
+        ``m``, is tested for consistency, ``h(x, c) = c`` (Elmqvist, Otter and Cellier,
+        "Inline integration", ESM 1995: a mixed system of Booleans and Reals is
+        solved by finding the Booleans that equal their relations on the algebraic
+        solution of their own mode set).  Of several consistent sets the one nearest (in
+        changed modes) to ``first``, ``h``'s first pass, wins: the mode set the crossing
+        gave.  Where none is consistent and the cycle is one mode whose indicators move
+        with it (an ideal diode, ``off = s < 0``, its ``s`` a voltage when off and a
+        current when on), the crossing's own set ``first`` is taken: at the switching
+        surface both values of ``s`` are zero up to the rounding of the algebraic
+        solution (a current of volts over ``Ron``), which no hysteresis of the relation
+        can separate; the integration decides, a wrong choice crossing back at once,
+        which the chattering bound catches.  Otherwise there is no solution: ``None``
+        and the words for the error of the unsettled iteration that follows.
+        """
+        cycle = np.flatnonzero(np.any([c != m for c in loop], axis=0))
+        values = [sorted({float(c[k]) for c in loop}) for k in cycle]
+        if math.prod(map(len, values)) > MAX_CYCLE_COMBINATIONS:
+            names = ", ".join(self.ev.mode_names[k] for k in cycle)
+            raise SimulationError(
+                f"model '{self.name}': event iteration at t = {t:.9g} s ({', '.join(causes)}) "
+                f"cycles through the modes {names}, more combinations of their values than "
+                f"the {MAX_CYCLE_COMBINATIONS} searched for a consistent set"
+            )
+        consistent = []
+        for combination in itertools.product(*values):
+            c = m.copy()
+            c[cycle] = combination
+            if np.array_equal(self.h(x, u, self.p, c, t), c):
+                consistent.append(c)
+        if consistent:
+            return min(consistent, key=lambda c: int(np.sum(c != first))), ""
+        z_loop = [self.zc(x, u, self.p, c, t) for c in loop]
+        moves = any(not np.array_equal(z_loop[0], z) for z in z_loop[1:])
+        if cycle.size == 1 and moves:
+            return first.copy(), ""
+        names = ", ".join(self.ev.mode_names[k] for k in cycle)
+        return None, f", a cycle in which no combination of the modes {names} is consistent"
 
     def chattering(self, t: float, causes: tuple[str, ...]) -> None:
         """Raise :class:`ChatteringError` after ``chatter_events`` state events in a row,

@@ -23,21 +23,13 @@ import pytest
 
 from mbd.models.modelica import ModelicaSourceError, import_class
 from mbd.models.modelica.compare import read_result_csv, read_signal_list, tube_check
-from mbd.simulation import SimulationError, simulate
+from mbd.simulation import simulate
 
 #: The examples mbd cannot reproduce yet: (reason, exception type, a pattern of its message
 #: naming the construct).  Each is checked: the import must fail with that exception and
 #: that construct, so a changed reason fails the suite as a passing example does.
 Expected = tuple[str, type[Exception], str]
 EXPECTED: dict[str, Expected] = {
-    "Modelica.Electrical.Analog.Examples.Rectifier": (
-        "its ideal diodes (`off = s < 0`, s depending on off) are state events now, but the "
-        "event iteration finds no consistent set of diode modes at t = 41.8 ms: a mixed "
-        "system of Booleans and Reals, which needs a combinatorial mode search, not the "
-        "fixed point of mbd.events",
-        SimulationError,
-        r"event iteration at t = 0\.0418\d* s \(modelica_indicator_1\) did not settle",
-    ),
     "Modelica.Blocks.Examples.Filter": (
         "rumoca 0.10.2 does not lower the while loop of "
         "Filter.Utilities.normalizationFactor.findInterval into the DAE",
@@ -81,6 +73,9 @@ TIME_EVENTS: dict[str, tuple[float, ...]] = {
 STATE_EVENTS: dict[str, int] = {
     "Modelica.Mechanics.Rotational.Examples.Backlash": 1,
     "Modelica.Blocks.Examples.PID_Controller": 4,
+    # six ideal diodes on a 50 Hz three-phase source for 0.1 s: each turns on and off
+    # once a period, an event iteration with a cycle of modes at each commutation
+    "Modelica.Electrical.Analog.Examples.Rectifier": 60,
 }
 #: The examples with nonlinear algebraic loops, torn and solved by Newton's method
 #: (mbd.models.tearing): the unknowns of each loop, the tearing variable first.
@@ -102,6 +97,8 @@ PASSING = (
     # when-clauses with pre() (its Trapezoid source) and a torn loop (the limited op amp)
     "Modelica.Electrical.Analog.Examples.OpAmps.Integrator",
     "Modelica.Mechanics.Rotational.Examples.Backlash",
+    # ideal diodes, a mixed Boolean/Real event iteration (mbd.event_simulation cycles)
+    "Modelica.Electrical.Analog.Examples.Rectifier",
     "Modelica.Mechanics.Rotational.Examples.First",
     "Modelica.Mechanics.Rotational.Examples.FirstGrounded",
     "Modelica.Mechanics.Translational.Examples.Accelerate",
