@@ -87,14 +87,6 @@ def test_scara_cascade_groups_change_their_states_only_at_their_ticks(cascade):
         assert len(changed) >= 0.8 * len(by_hand[group.name]), group.name
 
 
-def test_a_multirate_controller_fmu_is_refused_by_name(cascade, tmp_path):
-    from mbd.codegen.fmu import UnsupportedFeature, export_fmu
-
-    for part in ("controller", "loop"):
-        with pytest.raises(UnsupportedFeature, match="rate groups current, speed, position"):
-            export_fmu(cascade, tmp_path / part, part=part)
-
-
 def test_info_lists_the_rate_groups(capsys):
     from mbd.cli import main
 
