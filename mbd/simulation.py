@@ -45,6 +45,7 @@ __all__ = [
     "ControllerImplementation",
     "InputSpec",
     "ModelController",
+    "affordable_result_size",
     "initial_state",
     "input_function",
     "input_sources",
@@ -260,7 +261,6 @@ def simulate(
     result is held in memory (``stream_to`` is written when it is complete) and
     ``output_step`` is refused.
     """
-    from mbd.budget import check_disk, check_memory
     from mbd.interrupts import stop_requests
     from mbd.progress import Progress
 
@@ -276,18 +276,8 @@ def simulate(
         raise SimulationError(f"unknown method '{method}'; use 'rk4' or 'cvodes'")
     disc, cont = system.discrete, system.continuous
     dt, sub = step_size(system, dt)
-    size = result_size(system, stop, dt, output_step)
+    size = affordable_result_size(system, stop, dt, output_step, stream_to)
     n = size.steps
-    what = f"simulating '{system.name}' for {stop:g} s at dt = {dt:g} s ({size.describe()})"
-    if stream_to is None:
-        check_memory(
-            size.memory_bytes,
-            what,
-            "record fewer samples (a coarser output step), simulate a shorter time, or "
-            "stream the result to a CSV file",
-        )
-    else:
-        check_disk(size.csv_bytes, stream_to, what, "use a coarser output step or a shorter time")
     ext_fns = [
         input_function(s.name, spec) for s, spec in zip(system.inputs, input_specs(system, inputs))
     ]
@@ -451,6 +441,31 @@ def result_size(
             )
     n = int(round(steps))
     return ResultSize(n, every, n // every + 1, len(_column_names(system)[0]))
+
+
+def affordable_result_size(
+    system: System,
+    stop: float,
+    dt: float,
+    output_step: float | None,
+    stream_to: str | Path | None,
+) -> ResultSize:
+    """:func:`result_size`, refused with the number and a way out where the result does
+    not fit in memory (``stream_to`` None) or its CSV on the disk of ``stream_to``."""
+    from mbd.budget import check_disk, check_memory
+
+    size = result_size(system, stop, dt, output_step)
+    what = f"simulating '{system.name}' for {stop:g} s at dt = {dt:g} s ({size.describe()})"
+    if stream_to is None:
+        check_memory(
+            size.memory_bytes,
+            what,
+            "record fewer samples (a coarser output step), simulate a shorter time, or "
+            "stream the result to a CSV file",
+        )
+    else:
+        check_disk(size.csv_bytes, stream_to, what, "use a coarser output step or a shorter time")
+    return size
 
 
 def initial_state(

@@ -48,6 +48,7 @@ from mbd.simulation import (
     SimulationError,
     SimulationInterrupted,
     SimulationResult,
+    affordable_result_size,
     initial_state,
     input_function,
     input_sources,
@@ -535,7 +536,6 @@ def simulate_compiled(
     ``result.meta["local_error"]`` the largest estimate over its tolerance; a step beyond
     it raises :class:`~mbd.codegen.event_loop.LocalErrorExceeded`.
     """
-    from mbd.budget import check_disk, check_memory
     from mbd.event_simulation import initial_vector
     from mbd.interrupts import stop_requests
     from mbd.progress import Progress
@@ -551,17 +551,7 @@ def simulate_compiled(
         given = ", ".join(["m0"] * (m0 is not None) + sorted(event_bounds))
         raise SimulationError(f"model '{system.name}' has no events; {given} do not apply")
     dt, _ = step_size(system, dt)
-    size = result_size(system, stop, dt, output_step)
-    what = f"simulating '{system.name}' for {stop:g} s at dt = {dt:g} s ({size.describe()})"
-    if stream_to is None:
-        check_memory(
-            size.memory_bytes,
-            what,
-            "record fewer samples (a coarser output step), simulate a shorter time, or "
-            "stream the result to a CSV file",
-        )
-    else:
-        check_disk(size.csv_bytes, stream_to, what, "use a coarser output step or a shorter time")
+    size = affordable_result_size(system, stop, dt, output_step, stream_to)
     x = initial_state(system, cont, x0, "state") if cont else np.zeros(0)
     z = initial_state(system, disc, z0, "discrete state") if disc else np.zeros(0)
     InputSampler(system, inputs)  # refuses bad inputs before the build
