@@ -17,7 +17,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
-from hybrid_references import ball_impacts, stick_slip_phases
+from hybrid_references import assert_stick_slip_result, ball_impacts
 
 from mbd.catalog import load
 from mbd.codegen.compiled_loop import simulate_compiled
@@ -93,28 +93,9 @@ def test_bouncing_ball_impacts_equal_the_analytic_ones(h0, e):
 def test_stick_slip_phases_equal_the_analytic_solution(params):
     model = load("stick_slip")
     values = {p.name: p.value for p in model.parameters} | params
-    m, k, F_s, F_c, v_b = (values[n] for n in ("m", "k", "F_s", "F_c", "v_belt"))
-    stop = 5.0
-    phases = stick_slip_phases(m, k, F_s, F_c, v_b, 0.0, 0.0, -1, stop)
-    res = simulate_compiled(model, stop, params=params)
+    res = simulate_compiled(model, 5.0, params=params)
     assert res.meta["dt"] == 1e-3 and 0 < res.meta["local_error"]["ratio"] <= 1
-    switches = [ev for ev in res.events if ev.modes_after != ev.modes_before]
-    ends = [p[1] for p in phases if p[1] < stop]
-    assert len(switches) == len(ends) >= 7
-    np.testing.assert_allclose([ev.t for ev in switches], ends, rtol=1e-6)
-    np.testing.assert_allclose(
-        np.diff([ev.t for ev in switches]), np.diff(ends), rtol=1e-6, atol=1e-9
-    )
-    assert [ev.modes_after["friction_mode"] for ev in switches] == [
-        p[2] for p in phases[1 : len(switches) + 1]
-    ]
-    t = res.t
-    for t0, t1, mode, x0, _ in phases:
-        inside = (t > t0 + 1e-9) & (t < min(t1, stop) - 1e-9)
-        assert inside.any() and np.all(res["friction_mode"][inside] == mode)
-        if mode == 0:  # stuck: moves with the belt
-            assert np.max(np.abs(res["v"][inside] - v_b)) <= 1e-9
-            np.testing.assert_allclose(res["x"][inside], x0 + v_b * (t[inside] - t0), atol=1e-9)
+    assert_stick_slip_result(res, values, 5.0)
 
 
 def test_state_events_are_located_inside_the_step_on_the_crossed_side():

@@ -36,3 +36,44 @@ def stick_slip_phases(m, k, F_s, F_c, v_b, x, v, mode, stop):
         assert abs(k * x) <= F_s
         mode = 0
     return phases
+
+
+def slip_state(m, k, F_c, phase, t):
+    """Position during a backward-slip ``phase`` (a harmonic oscillation about F_c / k)."""
+    w, (t0, _, _, x0, v0) = math.sqrt(k / m), phase
+    xc = F_c / k
+    tau = t - t0
+    return xc + (x0 - xc) * np.cos(w * tau) + v0 / w * np.sin(w * tau)
+
+
+def assert_stick_slip_result(res, values, stop, slip_atol=1e-8):
+    """``res`` (a simulation of ``stick_slip`` with parameter ``values``, from rest, up to
+    ``stop``) equals the analytic solution: switch times and phase durations to 1e-6, the
+    mode sequence, stuck phases moving with the belt (1e-9) below the static limit, slip
+    phases on the oscillation of :func:`slip_state` (``slip_atol``) at the Coulomb force."""
+    m, k, F_s, F_c, v_b = (values[n] for n in ("m", "k", "F_s", "F_c", "v_belt"))
+    phases = stick_slip_phases(m, k, F_s, F_c, v_b, 0.0, 0.0, -1, stop)
+    switches = [ev for ev in res.events if ev.modes_after != ev.modes_before]
+    ends = [p[1] for p in phases if p[1] < stop]
+    assert len(switches) == len(ends) >= 7
+    np.testing.assert_allclose([ev.t for ev in switches], ends, rtol=1e-6)
+    # phase durations too (a shifted start would pass the times only by luck)
+    np.testing.assert_allclose(
+        np.diff([ev.t for ev in switches]), np.diff(ends), rtol=1e-6, atol=1e-9
+    )
+    assert [ev.modes_after["friction_mode"] for ev in switches] == [
+        p[2] for p in phases[1 : len(switches) + 1]
+    ]
+    t = res.t
+    for phase in phases:
+        t0, t1, mode, x0, _ = phase
+        inside = (t > t0 + 1e-9) & (t < min(t1, stop) - 1e-9)
+        assert inside.any() and np.all(res["friction_mode"][inside] == mode)
+        if mode == 0:  # stuck: moves with the belt
+            assert np.max(np.abs(res["v"][inside] - v_b)) <= 1e-9
+            np.testing.assert_allclose(res["x"][inside], x0 + v_b * (t[inside] - t0), atol=1e-9)
+            assert np.all(np.abs(res["friction"][inside]) <= F_s)
+        else:
+            exact = slip_state(m, k, F_c, phase, t[inside])
+            np.testing.assert_allclose(res["x"][inside], exact, atol=slip_atol)
+            assert np.all(res["v_rel"][inside] < 0) and np.all(res["friction"][inside] == F_c)

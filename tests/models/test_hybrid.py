@@ -41,11 +41,9 @@ sticks for ``2 (F_s - F_c) / (k v_b)``.  ``hybrid_references.stick_slip_phases``
 formulas phase by phase; nothing in it integrates.
 """
 
-import math
-
 import numpy as np
 import pytest
-from hybrid_references import ball_impacts, stick_slip_phases
+from hybrid_references import assert_stick_slip_result, ball_impacts, stick_slip_phases
 
 from mbd.catalog import load
 from mbd.event_simulation import ChatteringError
@@ -84,13 +82,6 @@ def test_bouncing_ball_zeno_point_is_reported_as_chattering():
     assert t_stop == pytest.approx(t_inf, abs=1e-5)
 
 
-def slip_state(m, k, F_c, phase, t):
-    w, (t0, _, _, x0, v0) = math.sqrt(k / m), phase
-    xc = F_c / k
-    tau = t - t0
-    return xc + (x0 - xc) * np.cos(w * tau) + v0 / w * np.sin(w * tau)
-
-
 @pytest.mark.parametrize(
     "params",
     [{}, {"m": 2.0, "k": 50.0, "F_s": 2.5, "F_c": 1.5, "v_belt": 0.1}],
@@ -99,35 +90,8 @@ def slip_state(m, k, F_c, phase, t):
 def test_stick_slip_phases_equal_the_analytic_solution(params):
     model = load("stick_slip")
     values = {p.name: p.value for p in model.parameters} | params
-    m, k, F_s, F_c, v_b = (values[n] for n in ("m", "k", "F_s", "F_c", "v_belt"))
-    stop = 5.0
-    phases = stick_slip_phases(m, k, F_s, F_c, v_b, 0.0, 0.0, -1, stop)
-    res = simulate(model, stop, dt=1e-3, params=params)
-    switches = [ev for ev in res.events if ev.modes_after != ev.modes_before]
-    ends = [p[1] for p in phases if p[1] < stop]
-    assert len(switches) == len(ends) >= 7
-    np.testing.assert_allclose([ev.t for ev in switches], ends, rtol=1e-6)
-    # phase durations too (a shifted start would pass the times only by luck)
-    np.testing.assert_allclose(
-        np.diff([ev.t for ev in switches]), np.diff(ends), rtol=1e-6, atol=1e-9
-    )
-    assert [ev.modes_after["friction_mode"] for ev in switches] == [
-        p[2] for p in phases[1 : len(switches) + 1]
-    ]
-    t = res.t
-    for phase in phases:
-        t0, t1, mode, x0, _ = phase
-        inside = (t > t0 + 1e-9) & (t < min(t1, stop) - 1e-9)
-        assert inside.any()
-        assert np.all(res["friction_mode"][inside] == mode)
-        if mode == 0:  # stuck: moves with the belt
-            assert np.max(np.abs(res["v"][inside] - v_b)) <= 1e-9
-            np.testing.assert_allclose(res["x"][inside], x0 + v_b * (t[inside] - t0), atol=1e-9)
-            assert np.all(np.abs(res["friction"][inside]) <= F_s)
-        else:
-            exact = slip_state(m, k, F_c, phase, t[inside])
-            np.testing.assert_allclose(res["x"][inside], exact, atol=1e-8)
-            assert np.all(res["v_rel"][inside] < 0) and np.all(res["friction"][inside] == F_c)
+    res = simulate(model, 5.0, dt=1e-3, params=params)
+    assert_stick_slip_result(res, values, 5.0)
 
 
 def test_coulomb_friction_without_stiction_is_reported_as_chattering():
