@@ -22,6 +22,7 @@ from __future__ import annotations
 import functools
 import os
 import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,6 +41,7 @@ __all__ = [
     "netns_command",
     "open_bus",
     "parse_bus",
+    "python_can",
 ]
 
 DEFAULT_GROUP = "239.74.163.2"
@@ -125,6 +127,27 @@ def netns_command() -> list[str] | None:
     return None
 
 
+def python_can():
+    """The ``can`` module (python-can), imported without its MF4 log support.
+
+    python-can's ``can.io`` imports asammdf for its MF4 reader and writer as soon as ``can``
+    is imported, and asammdf brings pandas and SymPy: about 90 MB and several seconds in
+    every process that opens a bus (measured: ``import can`` 125 MB, 28 MB without).  mbd
+    writes its MF4 recordings through asammdf itself, on demand, so python-can is imported
+    with asammdf hidden (python-can then leaves its MF4 classes unavailable).  A process
+    that has imported either one already gets it as it is.
+    """
+    if "can" not in sys.modules and "asammdf" not in sys.modules:
+        sys.modules["asammdf"] = None  # the import system's way to make an import fail
+        try:
+            import can
+        finally:
+            del sys.modules["asammdf"]
+    import can
+
+    return can
+
+
 def open_bus(spec: BusSpec):
     """A python-can bus for ``spec`` (CAN FD); frames it sends may come back (filter by ID).
 
@@ -134,7 +157,7 @@ def open_bus(spec: BusSpec):
         udp_multicast outside a private network namespace, a SocketCAN interface that does
         not exist (or a kernel without CAN), or python-can refusing the bus.
     """
-    import can
+    can = python_can()
 
     if spec.kind == "udp_multicast" and not in_private_netns():
         raise BusError(

@@ -41,11 +41,13 @@ __all__ = ["Recorder", "versions"]
 
 def versions() -> dict[str, str]:
     """Versions of the toolchain parts a session depends on."""
-    import can
     import cantools
     import casadi
 
     from mbd import __version__
+    from mbd.hil.bus import python_can
+
+    can = python_can()
 
     return {
         "mbd": __version__,
@@ -73,9 +75,10 @@ class Recorder:
         units: dict[str, str] | None = None,
         daq: Mapping[str, Mapping[str, str]] | None = None,
     ) -> None:
-        import can
-
+        from mbd.hil.bus import python_can
         from mbd.hil.recording_formats import BlfLog, Mf4Log
+
+        can = python_can()
 
         self.dir = Path(directory)
         self.dir.mkdir(parents=True, exist_ok=True)

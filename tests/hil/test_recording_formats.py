@@ -258,3 +258,31 @@ def test_a_session_killed_by_sigkill_leaves_blf_and_mf4_that_load(servo, work, t
         np.testing.assert_array_equal(s.samples, data[: len(s.samples), 1])
     finally:
         mdf.close()
+
+
+def test_opening_a_bus_leaves_asammdf_out_and_mf4_still_records(tmp_path):
+    """python-can's own MF4 support would import asammdf (with pandas and SymPy) into every
+    process that opens a bus; :func:`mbd.hil.bus.python_can` keeps it out until an MF4
+    recording needs it, and the recording is then complete (asammdf reads it back)."""
+    script = f"""
+import sys
+from mbd.hil.bus import open_bus, parse_bus
+bus = open_bus(parse_bus("virtual"))
+bus.shutdown()
+loaded = sorted(m for m in ("asammdf", "pandas", "sympy") if m in sys.modules)
+assert loaded == [], loaded
+import can, cantools
+from mbd.hil.recording_formats import Mf4Log
+db = cantools.database.load_string({DBC!r}, "dbc")
+log = Mf4Log({str(tmp_path / "rec.mf4")!r}, db, ["x"], {{"x": "m"}}, min_interval=0)
+log.frame(can.Message(timestamp=1.0, arbitration_id=0x7F1, is_extended_id=False, data=b"12345678"))
+log.row(0.0, [0.5])
+log.row(1e-3, [0.25])
+log.close()
+assert log.error is None, log.error
+"""
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    mdf = asammdf.MDF(tmp_path / "rec.mf4")
+    x = mdf.get("x")
+    assert list(x.samples) == [0.5, 0.25] and str(x.unit) == "m"
