@@ -63,8 +63,9 @@ def render_context(table: VariableTable, work: dict[str, dict[str, int]]) -> dic
     # the indicators at both ends of a step and of a trial (not in use with the seeds)
     dopri = 11 * sizes["nx"] + sizes.get("nm", 0) + 3 * sizes.get("ni", 0)
     nscratch = {
-        "plant": max(  # RK4, then the seeds
-            7 * sizes["nx"] + sizes["nu"] + sizes["ny"], dopri if adaptive else 0
+        "plant": max(  # RK4, then the seeds (of x, u and q = [p; m]) and the sensitivities
+            7 * sizes["nx"] + sizes["nu"] + sizes["ny"] + sizes["np"] + sizes.get("nm", 0),
+            dopri if adaptive else 0,
         ),
         "controller": sizes["nz"] + sizes["nu"] + sizes["ny"],  # z_next, guarded u, y
         "loop": 5 * sizes["nx"] + sizes.get("nuc", 0) + sizes.get("nud", 0) + sizes["nz"],

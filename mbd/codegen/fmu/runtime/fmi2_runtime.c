@@ -327,8 +327,9 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     ARG(nUnknown == 0 || (vUnknown_ref != NULL && dvUnknown != NULL),
         "vUnknown_ref' or 'dvUnknown");
     ARG(nKnown == 0 || (vKnown_ref != NULL && dvKnown != NULL), "vKnown_ref' or 'dvKnown");
+    /* the initial unknowns depend on parameters, so these are knowns there only */
     if (model_directional(inst->base.m, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown,
-                          dvUnknown) != 0)
+                          dvUnknown, inst->base.state == S_INIT) != 0)
         return model_failed(inst, fn);
     return fmi2OK;
 #else

@@ -456,9 +456,10 @@ static fmi3Status sensitivity(Fmi3Instance *inst, const char *fn, int adjoint,
     ARG((nUnknowns == 0 || unknowns != NULL) && (nKnowns == 0 || knowns != NULL) &&
             (nSeed == 0 || seed != NULL) && (nSensitivity == 0 || out != NULL),
         "unknowns', 'knowns', 'seed' or 'sensitivity");
-    rc = adjoint ? model_adjoint(inst->base.m, unknowns, nUnknowns, knowns, nKnowns, seed, out)
+    rc = adjoint ? model_adjoint(inst->base.m, unknowns, nUnknowns, knowns, nKnowns, seed, out,
+                                 1)
                  : model_directional(inst->base.m, unknowns, nUnknowns, knowns, nKnowns, seed,
-                                     out);
+                                     out, 1);
     return rc != 0 ? model_failed(inst, fn) : fmi3OK;
 }
 #endif

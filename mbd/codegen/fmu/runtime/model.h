@@ -97,9 +97,9 @@ int model_refresh(ModelData *m);
 int model_outputs(ModelData *m);
 /* Discrete controllers: z <- F(z, u, p), one sample. */
 int model_update(ModelData *m);
-/* Plants: [xdot; y] directional derivative for the seed (sx, su), and the adjoint
- * (d[xdot; y]/d(x, u))^T w into out = [wx; wu]. */
-int model_jvp(ModelData *m, const double *sx, const double *su, double *out);
+/* Plants: [xdot; y] directional derivative for the seed (sx, su, sq), and the adjoint
+ * (d[xdot; y]/d(x, u, q))^T w into out = [wx; wu; wq] (q = [p; m], the kernels' p). */
+int model_jvp(ModelData *m, const double *sx, const double *su, const double *sq, double *out);
 int model_vjp(ModelData *m, const double *w, double *out);
 /* Hybrid plants: the event indicators z = zc(x, u, q, t) at the state x and time t (the
  * modes and inputs of v), and the event iteration at the current point: m <- h(x, u, q,
@@ -136,14 +136,16 @@ int model_check_finite(ModelData *m, unsigned int vr0, int n, const double *valu
  * range), else -1 with the reason: for FMU states from outside (fmi*SetFMUstate). */
 int model_validate(ModelData *m);
 /* Directional (forward) and adjoint (reverse) derivatives of the unknowns (state
- * derivatives, outputs, output states) with respect to the knowns (states, inputs);
- * seed and sensitivity as in fmi3GetDirectionalDerivative / fmi3GetAdjointDerivative. */
+ * derivatives, outputs, output states) with respect to the knowns (states, inputs, and
+ * with with_q the parameters and a hybrid plant's modes: FMI 3 always, FMI 2 in
+ * Initialization Mode); seed and sensitivity as in fmi3GetDirectionalDerivative /
+ * fmi3GetAdjointDerivative. */
 int model_directional(ModelData *m, const unsigned int *unknowns, size_t nu,
                       const unsigned int *knowns, size_t nk, const double *seed,
-                      double *sensitivity);
+                      double *sensitivity, int with_q);
 int model_adjoint(ModelData *m, const unsigned int *unknowns, size_t nu,
                   const unsigned int *knowns, size_t nk, const double *seed,
-                  double *sensitivity);
+                  double *sensitivity, int with_q);
 /* Continuous-state vector access: nx must equal MODEL_NX. */
 int model_get_states(ModelData *m, double *x, size_t nx);
 int model_set_states(ModelData *m, const double *x, size_t nx);

@@ -221,16 +221,21 @@ int model_get_derivatives(ModelData *m, double *dx, size_t nx) {
 }
 
 #if MODEL_HAS_DD
+/* The kernels' parameter vector q = [p; m]: the parameters, then a hybrid plant's modes. */
+#define MODEL_NQ (MODEL_NP + MODEL_NM)
 /* Seeds and results live after the RK4 stages in the scratch array. */
 #define SEED_X (m->scratch + 5 * MODEL_NX)
 #define SEED_U (SEED_X + MODEL_NX)
-#define RESULT (SEED_U + MODEL_NU)
+#define SEED_Q (SEED_U + MODEL_NU)
+#define RESULT (SEED_Q + MODEL_NQ)
 
-static int sensitivity_error(ModelData *m, unsigned int vr, const char *role) {
+static int sensitivity_error(ModelData *m, unsigned int vr, const char *role, int with_q) {
     snprintf(m->message, sizeof m->message,
              "value reference %u ('%s') cannot be %s of a derivative: unknowns are state "
-             "derivatives and outputs, knowns are states and inputs",
-             vr, vr < MODEL_NV ? model_name[vr] : "?", role);
+             "derivatives and outputs, knowns are states and inputs%s",
+             vr, vr < MODEL_NV ? model_name[vr] : "?", role,
+             with_q ? ", parameters and modes"
+                    : " (parameters only in Initialization Mode, FMI 2)");
     return -1;
 }
 
@@ -246,11 +251,14 @@ static int finite_seed(ModelData *m, const double *seed, size_t n) {
     return 1;
 }
 
-/* Offset of vr in [x; u] (knowns) or in [xdot; y] (unknowns); -1 if it is neither. */
-static int known_index(unsigned int vr) {
+/* Offset of vr in [x; u; q] (knowns; q only if with_q) or in [xdot; y] (unknowns); -1 if
+ * it is neither.  A folded parameter (VAR_NONE) is no variable, hence no known. */
+static int known_index(unsigned int vr, int with_q) {
     if (vr >= MODEL_NV) return -1;
     if (model_kind[vr] == VAR_STATE) return (int)(vr - MODEL_VR_X);
     if (model_kind[vr] == VAR_INPUT) return MODEL_NX + (int)(vr - MODEL_VR_U);
+    if (with_q && vr >= MODEL_VR_P && vr < MODEL_VR_P + MODEL_NQ && model_kind[vr] != VAR_NONE)
+        return MODEL_NX + MODEL_NU + (int)(vr - MODEL_VR_P);
     return -1;
 }
 
@@ -263,24 +271,24 @@ static int unknown_index(unsigned int vr) {
 
 int model_directional(ModelData *m, const unsigned int *unknowns, size_t nu,
                       const unsigned int *knowns, size_t nk, const double *seed,
-                      double *sensitivity) {
+                      double *sensitivity, int with_q) {
     size_t i;
     if (!finite_seed(m, seed, nk)) return -1;
-    memset(SEED_X, 0, (MODEL_NX + MODEL_NU) * sizeof(double));
+    memset(SEED_X, 0, (MODEL_NX + MODEL_NU + MODEL_NQ) * sizeof(double));
     for (i = 0; i < nk; i++) {
-        int k = known_index(knowns[i]);
-        if (k < 0) return sensitivity_error(m, knowns[i], "a known");
+        int k = known_index(knowns[i], with_q);
+        if (k < 0) return sensitivity_error(m, knowns[i], "a known", with_q);
         SEED_X[k] += seed[i];
     }
-    if (model_jvp(m, SEED_X, SEED_U, RESULT) != 0) return -1;
+    if (model_jvp(m, SEED_X, SEED_U, SEED_Q, RESULT) != 0) return -1;
     for (i = 0; i < nu; i++) {
         int k = unknown_index(unknowns[i]);
         if (k >= 0)
             sensitivity[i] = RESULT[k];
-        else if (known_index(unknowns[i]) >= 0 && model_kind[unknowns[i]] == VAR_STATE)
+        else if (unknowns[i] < MODEL_NV && model_kind[unknowns[i]] == VAR_STATE)
             sensitivity[i] = SEED_X[unknowns[i] - MODEL_VR_X]; /* an output that is a state */
         else
-            return sensitivity_error(m, unknowns[i], "an unknown");
+            return sensitivity_error(m, unknowns[i], "an unknown", with_q);
         if (model_check_finite(m, unknowns[i], 1, &sensitivity[i]) != 0) return -1;
     }
     return 0;
@@ -288,8 +296,9 @@ int model_directional(ModelData *m, const unsigned int *unknowns, size_t nu,
 
 int model_adjoint(ModelData *m, const unsigned int *unknowns, size_t nu,
                   const unsigned int *knowns, size_t nk, const double *seed,
-                  double *sensitivity) {
-    double *w = SEED_X, *out = SEED_X + MODEL_NX + MODEL_NY; /* [xdot; y], then [x; u] */
+                  double *sensitivity, int with_q) {
+    /* [xdot; y], then [x; u; q] */
+    double *w = SEED_X, *out = SEED_X + MODEL_NX + MODEL_NY;
     size_t i, j;
     if (!finite_seed(m, seed, nu)) return -1;
     memset(w, 0, (MODEL_NX + MODEL_NY) * sizeof(double));
@@ -298,12 +307,12 @@ int model_adjoint(ModelData *m, const unsigned int *unknowns, size_t nu,
         if (k >= 0)
             w[k] += seed[i];
         else if (!(unknowns[i] < MODEL_NV && model_kind[unknowns[i]] == VAR_STATE))
-            return sensitivity_error(m, unknowns[i], "an unknown");
+            return sensitivity_error(m, unknowns[i], "an unknown", with_q);
     }
     if (model_vjp(m, w, out) != 0) return -1;
     for (j = 0; j < nk; j++) {
-        int k = known_index(knowns[j]);
-        if (k < 0) return sensitivity_error(m, knowns[j], "a known");
+        int k = known_index(knowns[j], with_q);
+        if (k < 0) return sensitivity_error(m, knowns[j], "a known", with_q);
         sensitivity[j] = out[k];
         for (i = 0; i < nu; i++) /* outputs that are states: identity */
             if (unknowns[i] == knowns[j] && model_kind[knowns[j]] == VAR_STATE)

@@ -364,21 +364,22 @@ int model_refresh(ModelData *m) {
 
 int model_outputs(ModelData *m) { return model_refresh(m); }
 
-/* Sensitivities at the current point: [xdot; y] seeded forward by (sx, su), or the
- * reverse seed w pulled back to (x, u). */
+/* Sensitivities at the current point: [xdot; y] seeded forward by (sx, su, sq), or the
+ * reverse seed w pulled back to (x, u, q). */
 static int call_seeded(ModelData *m, Kernel fn, const char *label, const double *s0,
-                       const double *s1, double *r) {
+                       const double *s1, const double *s2, double *r) {
     m->arg[3] = s0;
     m->arg[4] = s1;
+    m->arg[5] = s2;
     return call(m, fn, label, m->v + MODEL_VR_X, m->v + MODEL_VR_U, r);
 }
 
-int model_jvp(ModelData *m, const double *sx, const double *su, double *out) {
-    return call_seeded(m, {{ identifier }}_jvp, "the directional derivative", sx, su, out);
+int model_jvp(ModelData *m, const double *sx, const double *su, const double *sq, double *out) {
+    return call_seeded(m, {{ identifier }}_jvp, "the directional derivative", sx, su, sq, out);
 }
 
 int model_vjp(ModelData *m, const double *w, double *out) {
-    return call_seeded(m, {{ identifier }}_vjp, "the adjoint derivative", w, NULL, out);
+    return call_seeded(m, {{ identifier }}_vjp, "the adjoint derivative", w, NULL, NULL, out);
 }
 {% elif part == "controller" %}
 
