@@ -857,6 +857,8 @@ class System:
         """Jacobians ``(A, B, C, D)`` of the continuous partition (else the discrete one).
 
         ``x0`` defaults to the states' start values, ``u0`` to the inputs' start values.
+        A multi-rate controller alone gives its lifted system over one frame
+        (:meth:`frame_linearization`, period ``hyperperiod * Ts``).
         """
         part = self.continuous or self.discrete
         if getattr(part, "events", None) is not None:
@@ -864,12 +866,8 @@ class System:
 
             require_no_events(self, "linearisation")
         if isinstance(part, Discrete) and part.multirate:
-            raise InconsistentSystem(
-                f"model '{self.name}': a multi-rate controller has no single sample period "
-                "to linearise at (its rate groups: "
-                + ", ".join(f"{g.name} every {g.every} Ts" for g in part.groups)
-                + "); linearise a single-rate model"
-            )
+            lifted = self.frame_linearization(z0=x0, u0=u0, params=params)
+            return lifted.A, lifted.B, lifted.C, lifted.D
         fa, fb = (part.f, part.g) if self.continuous else (part.F, part.G)
         x = np.asarray(part.x0 if x0 is None else x0, dtype=float)
         if isinstance(u0, Mapping):
@@ -898,7 +896,8 @@ class System:
 
         Inputs and outputs are those of the continuous partition (see
         :meth:`linear_matrices`).  A purely discrete system linearises its discrete
-        partition (``dt = Ts``).
+        partition (``dt = Ts``); a multi-rate one gives its lifted system over one frame
+        (``dt = hyperperiod * Ts``, inputs and outputs ``name[k]`` per tick ``k``).
         """
         import control
 
@@ -908,6 +907,12 @@ class System:
                 f"model '{self.name}' has no inputs, and python-control cannot hold a "
                 "state-space model without inputs; use System.linear_matrices() for A and C"
             )
+        if self.continuous is None and self.discrete.multirate:
+            lifted = self.frame_linearization(z0=x0, u0=u0, params=params)
+            return control.ss(
+                lifted.A, lifted.B, lifted.C, lifted.D, lifted.dt, states=list(lifted.states),
+                inputs=list(lifted.inputs), outputs=list(lifted.outputs), name=self.name,
+            )  # fmt: skip
         A, B, C, D = self.linear_matrices(x0, u0, params)
         dt = self.discrete.Ts if self.continuous is None else 0
         return control.ss(
@@ -921,6 +926,20 @@ class System:
             outputs=part.output_names or None,
             name=self.name,
         )
+
+    def frame_linearization(
+        self,
+        x0: Sequence[float] | Mapping[str, float] | None = None,
+        z0: Sequence[float] | Mapping[str, float] | None = None,
+        u0: Sequence[float] | Mapping[str, float] | None = None,
+        params: Mapping[str, float] | None = None,
+    ):
+        """The lifted linear system over one frame of the discrete partition's rate groups,
+        closed with the plant if there is one: a :class:`mbd.lifting.FrameLinearization`
+        (its ``poles`` are the frame's, period ``hyperperiod * Ts``)."""
+        from mbd.lifting import frame_linearization
+
+        return frame_linearization(self, x0, z0, u0, params)
 
     # ----------------------------------------------------------------- serialisation
     def to_dict(self) -> dict[str, Any]:

@@ -98,6 +98,12 @@ def test_a_hyperperiod_beyond_the_tick_counter_is_refused():
         counting_controller(rates)
 
 
-def test_linearising_a_multirate_controller_is_refused_by_name():
-    with pytest.raises(InconsistentSystem, match="'counting': a multi-rate controller"):
-        counting_controller().linearize()
+def test_linearising_a_multirate_controller_gives_the_lifted_system_of_its_frame():
+    """The frame is the hyperperiod (10 ticks); the lifted system's inputs and outputs are
+    those of each tick (tests/test_lifting.py checks the matrices)."""
+    sys_ = counting_controller()
+    ss = sys_.linearize(u0={"u": 0.5})
+    assert ss.dt == pytest.approx(10 * TS)
+    assert ss.ninputs == 10 * len(sys_.inputs)
+    assert ss.noutputs == 10 * len(sys_.output_names)
+    assert ss.input_labels[:2] == [f"{sys_.inputs[0].name}[0]", f"{sys_.inputs[0].name}[1]"]
