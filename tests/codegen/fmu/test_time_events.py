@@ -196,3 +196,20 @@ def test_the_instants_parameters_are_tunable_fmu_parameters(exported, fmi):
         assert (by_name[name].causality, by_name[name].variability) == ("parameter", "tunable")
     assert md.numberOfEventIndicators == 0
     assert math.isclose(float(by_name["P"].start), PERIOD)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_a_step_with_too_many_time_events_says_so_by_name(exported, opener, fmi):
+    """20000 samples (P = 1e-5 s) in one communication step of 0.2 s are more than a step
+    handles: the refusal names the time events and their source, and does not call them
+    chattering (no state event happened)."""
+    o = opener(exported("lag_hold", lag_hold, fmi), fmi, "CS")
+    o.instantiate()
+    o.start(P=1e-5)
+    with pytest.raises(FMICallException):
+        o.do_step(0.0, 0.2)
+    refusal = [m for m in o.messages if "time events" in m]
+    assert refusal, o.messages
+    assert "(the latest of 'sample' at t = " in refusal[0], refusal[0]
+    assert "and 0 state events in one step" in refusal[0], refusal[0]
+    assert "chatters" not in refusal[0], refusal[0]

@@ -258,10 +258,10 @@ static int crossed(int i, double za, double zb) {
 }
 
 /* The earliest crossing within the accepted step hs from the current point (ZA: the
- * indicators at its start, ZB at its end): 1 and *reach, the crossed end of a bracket
- * narrowed to about 1e-15 of the time, with XS the state there; 0 if nothing crossed
- * (XS untouched); -1 on failure. */
-static int locate(ModelData *m, double hs, double *reach, long *work) {
+ * indicators at its start, ZB at its end): 1, *reach (the crossed end of a bracket
+ * narrowed to about 1e-15 of the time, with XS the state there) and *which (the
+ * indicator); 0 if nothing crossed (XS untouched); -1 on failure. */
+static int locate(ModelData *m, double hs, double *reach, int *which, long *work) {
     double t0 = m->v[0], best = hs, ttol = 4e-16 * (fabs(t0) + hs);
     int i, found = 0;
     for (i = 0; i < MODEL_NI; i++) {
@@ -302,6 +302,7 @@ static int locate(ModelData *m, double hs, double *reach, long *work) {
             }
         }
         best = b;
+        *which = i;
         found = 1;
     }
     if (!found) return 0;
@@ -311,14 +312,39 @@ static int locate(ModelData *m, double hs, double *reach, long *work) {
 }
 #endif
 
+#if MODEL_EVENTS
+/* The refusal of a communication step with more than MODEL_EVENTS_PER_STEP events, by
+ * what they were: state events (the latest indicator by name) mostly are chattering,
+ * time events (the latest source by name) a source too fast for so long a step. */
+static int too_many_events(ModelData *m, long state_events, int indicator, long time_events,
+                           double t_timed) {
+    if (state_events >= time_events)
+        snprintf(m->message, sizeof m->message,
+                 "model '%s' chatters: %ld state events (the latest of '%s') and %ld time "
+                 "events in one step up to t = %.9g s (Zeno behaviour, or a switching law "
+                 "without a consistent mode)",
+                 MODEL_IDENTIFIER_STRING, state_events, model_name[MODEL_VR_ZI + indicator],
+                 time_events, m->v[0]);
+    else
+        snprintf(m->message, sizeof m->message,
+                 "model '%s': %ld time events (the latest of '%s' at t = %.9g s) and %ld "
+                 "state events in one step, more than %ld; take shorter communication steps",
+                 MODEL_IDENTIFIER_STRING, time_events, model_time_event_name(m, t_timed),
+                 t_timed, state_events, MODEL_EVENTS_PER_STEP);
+    return -1;
+}
+#endif
+
 /* Integrate from v[0] to t_end with error control, handling the events on the way. */
 static int integrate_adaptive(ModelData *m, double t_end) {
     double *x = m->v + MODEL_VR_X, hmax = m->v[MODEL_VR_STEP];
     double hs = m->cs_step > 0.0 && m->cs_step < hmax ? m->cs_step : hmax;
-    long work = 0, events = 0;
+    long work = 0, state_events = 0, time_events = 0;
     int have_k1 = 0; /* the inputs may have changed since the last call */
 #if MODEL_EVENTS
-    double t_time; /* the next time event: the steps end on it */
+    double t_time;          /* the next time event: the steps end on it */
+    int indicator = 0;      /* the latest state event's indicator */
+    double t_timed = 0.0;   /* the latest time event's instant */
 #endif
     if (model_check_tolerance(m) != 0) return -1;
 #if MODEL_EVENTS
@@ -368,7 +394,7 @@ static int integrate_adaptive(ModelData *m, double t_end) {
         if (model_indicators(m, XS, t + s, ZB) != 0) return -1;
         {
             double reach = s;
-            int found = locate(m, s, &reach, &work), x_changed;
+            int found = locate(m, s, &reach, &indicator, &work), x_changed;
             if (found < 0) return -1;
             memcpy(x, XS, MODEL_NX * sizeof(double));
             m->v[0] = found ? t + reach : (s == left ? goal : t + s);
@@ -378,14 +404,14 @@ static int integrate_adaptive(ModelData *m, double t_end) {
                 continue;
             }
             have_k1 = 0; /* the event may change the state, the modes and so f */
-            if (++events > MODEL_EVENTS_PER_STEP) {
-                snprintf(m->message, sizeof m->message,
-                         "model '%s' chatters: more than %ld events in one communication step "
-                         "up to t = %.17g s (Zeno behaviour, or a switching law without a "
-                         "consistent mode)",
-                         MODEL_IDENTIFIER_STRING, MODEL_EVENTS_PER_STEP, m->v[0]);
-                return -1;
+            if (found) {
+                state_events++;
+            } else {
+                time_events++;
+                t_timed = m->v[0];
             }
+            if (state_events + time_events > MODEL_EVENTS_PER_STEP)
+                return too_many_events(m, state_events, indicator, time_events, t_timed);
             if (model_event_update(m, &x_changed) != 0) return -1;
             if (model_indicators(m, x, m->v[0], ZA) != 0) return -1;
             if (model_next_time_event(m, m->v[0], &t_time) != 0) return -1;
@@ -399,7 +425,8 @@ static int integrate_adaptive(ModelData *m, double t_end) {
     }
     m->cs_step = hs;
 #if !MODEL_EVENTS
-    (void)events;
+    (void)state_events;
+    (void)time_events;
 #endif
     return 0;
 }

@@ -114,6 +114,8 @@ int model_event_update(ModelData *m, int *x_changed);
  * instant of a time event due at the model's time, so that a relation of time sees the
  * instant itself however the importer rounded its time. */
 int model_next_time_event(ModelData *m, double t, double *next);
+/* Hybrid plants: the name of a time event with an instant at t ("?" if none). */
+const char *model_time_event_name(ModelData *m, double t);
 /* Closed loops: one controller sample at v[0] (plant outputs with the held controller
  * outputs, then y_d = G(z, u_d), z <- F(z, u_d)), as mbd's MIL simulation orders it. */
 int model_sample(ModelData *m);

@@ -288,6 +288,22 @@ int model_next_time_event(ModelData *m, double t, double *next) {
     return 0;
 }
 
+static const char *const time_event_name[MODEL_NTE] = {
+{% for te in time_events %}
+    {{ te.name | c_string }},
+{% endfor %}
+};
+
+const char *model_time_event_name(ModelData *m, double t) {
+    int i;
+    for (i = 0; i < MODEL_NTE; i++) {
+        double due = HUGE_VAL, after;
+        if (time_event_near(m, i, t, &due, &after) == 0 && due != HUGE_VAL)
+            return time_event_name[i];
+    }
+    return "?";
+}
+
 /* The time of the event update at t: the instant of a time event due at t, else t. */
 static int event_time(ModelData *m, double t, double *te) {
     int i;
@@ -305,6 +321,12 @@ int model_next_time_event(ModelData *m, double t, double *next) {
     (void)t;
     *next = HUGE_VAL;
     return 0;
+}
+
+const char *model_time_event_name(ModelData *m, double t) {
+    (void)m;
+    (void)t;
+    return "?";
 }
 
 static int event_time(ModelData *m, double t, double *te) {
