@@ -17,6 +17,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from cycling_modes import coupled_modes
 from hybrid_references import assert_stick_slip_result, ball_impacts
 
 from mbd.catalog import load
@@ -315,3 +316,29 @@ def test_ctrl_c_keeps_the_streamed_rows_of_an_event_model(tmp_path):
     assert rows[0].startswith("time,") and rows[1].startswith("s,")
     times = [float(r.split(",")[0]) for r in rows[2:]]
     assert len(times) > 1000 and times == [k * 0.001 for k in range(len(times))]
+
+
+def test_a_cycling_event_iteration_resolves_as_the_python_loop_does():
+    """The coupled modes (tests/models/cycling_modes.py) cycle between (a, b) = (0, 0)
+    and (1, 1) at t = 1: the compiled engine's cycle rule takes the consistent set (1, 0)
+    as the Python loop's does, with the same event log and w = max(0, t - 1)."""
+    reference = simulate(coupled_modes(), 2.0, dt=0.1)
+    compiled = simulate_compiled(coupled_modes(), 2.0, dt=0.1)
+    assert [(e.kind, e.causes, e.modes_after, e.iterations) for e in compiled.events] == [
+        (e.kind, e.causes, e.modes_after, e.iterations) for e in reference.events
+    ]
+    (event,) = [e for e in compiled.events if e.kind == "state"]
+    assert event.t == pytest.approx(1.0, abs=1e-12)
+    assert event.modes_after == {"a": 1.0, "b": 0.0, "c": 1.0}
+    np.testing.assert_allclose(compiled["w"], np.maximum(0.0, compiled.t - 1.0), atol=1e-12)
+    np.testing.assert_allclose(compiled["w"], reference["w"], atol=1e-9)
+
+
+def test_a_cycle_without_a_consistent_set_is_refused_as_the_python_loop_refuses_it():
+    messages = []
+    for run in (simulate, simulate_compiled):
+        with pytest.raises(SimulationError) as refused:
+            run(coupled_modes(frustrated=True), 2.0, dt=0.1)
+        messages.append(str(refused.value))
+    assert "no combination of the modes a, b is consistent" in messages[1], messages[1]
+    assert messages[0] == messages[1]

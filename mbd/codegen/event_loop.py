@@ -17,11 +17,12 @@ RK4 step of the shortened length from the step's start (``x(t) = RK4(x_k, t - t_
 the root finder of the Python loop: the Illinois variant of regula falsi with a bisection
 every fifth iteration, at most 400 iterations, to CVODES' width ``100 eps (|t| + |h|)``,
 the event at the bracket's crossed end.  The event is iterated (``m <- h``, ``x <- r``,
-bounded, with the same messages), and the step is finished by RK4 from the event with
-the new modes, so a step may hold several events.  Time events end a step where they fall
-and are hit exactly.  Chattering (``chatter_events`` state events in a row, each within
-``chatter_window`` of the one before) stops the run with the Python loop's
-:class:`~mbd.event_simulation.ChatteringError`, naming the indicator.
+bounded, with the same messages, and a cycle of mode sets resolved by the Python loop's
+rule, :meth:`mbd.event_simulation._Run.resolve_cycle`), and the step is finished by RK4
+from the event with the new modes, so a step may hold several events.  Time events end a
+step where they fall and are hit exactly.  Chattering (``chatter_events`` state events in
+a row, each within ``chatter_window`` of the one before) stops the run with the Python
+loop's :class:`~mbd.event_simulation.ChatteringError`, naming the indicator.
 
 Accuracy, against the reference
 -------------------------------
@@ -79,6 +80,7 @@ from mbd.codegen.compiled_loop import (
 )
 from mbd.codegen.kernels import generate_kernels
 from mbd.event_simulation import (
+    MAX_CYCLE_COMBINATIONS,
     EventRecord,
     chattering_error,
     check_event_bounds,
@@ -212,6 +214,7 @@ class EventLoopEngine:
                 "nt": len(ev.time_events),
                 "estimate": self._checked,
                 "directions": [i.direction for i in ev.indicators],
+                "max_cycle_combinations": MAX_CYCLE_COMBINATIONS,
                 **wiring_context(system, cont, disc),
             },
             build / f"{name}_loop.c",
@@ -226,7 +229,7 @@ class EventLoopEngine:
         self.lib = lib = load_library(self.library)
         cl, ci = ctypes.c_long, ctypes.c_int
         self._start = lib.mbd_loop_start
-        self._start.argtypes = [_DP] * 6
+        self._start.argtypes = [_DP] * 7
         self._start.restype = None
         self._run = lib.mbd_loop_run
         self._run.argtypes = [cl, cl, cl, ci, ci, cl, ctypes.c_double, _DP, _DP, _DP, _DP, ci,
@@ -315,7 +318,9 @@ class EventLoopEngine:
         periods = np.array([0.0 if q is None else q for _, q in resolved], dtype=float)
         bounds = np.array([max_event_iterations, chatter_events, chatter_window, STEP_EVENTS,
                            rtol, atol], dtype=float)  # fmt: skip
-        self._start(*map(_ptr, (self._x0, self._m0, self._z0, bounds, starts, periods)))
+        # the event iteration's mode sets and a cycle's values, held while the loop runs
+        self._work = np.zeros(2 * (int(max_event_iterations) + 1) * max(len(ev.modes), 1))
+        self._start(*map(_ptr, (self._x0, self._m0, self._z0, bounds, starts, periods, self._work)))
         self.events = []
         self._max_events, self._max_iterations = int(max_events), int(max_event_iterations)
         sink = (
@@ -329,7 +334,7 @@ class EventLoopEngine:
         rec = np.empty(((CHUNK + every - 1) // every + 1, width))  # x, m, g, z, y rows
         n_causes = len(ev.indicators) + len(ev.time_events)
         log = np.empty((LOG_ROWS, 3 + n_causes + 2 * (len(ev.modes) + len(cont.states))))
-        err = np.zeros(4 + len(ev.modes) + len(cont.states) + n_causes)
+        err = np.zeros(4 + 2 * len(ev.modes) + len(cont.states) + n_causes)
         logged = ctypes.c_int(0)
         sample = InputSampler(system, inputs)
         try:
@@ -436,13 +441,28 @@ class EventLoopEngine:
                 "sample": ["sample"],
             }[kind]
         )
+        cycle = ", ".join(
+            n for n, f in zip(ev.mode_names, err[4 + nm + nx + ni + len(ev.time_events) :]) if f
+        )
+        if code == -9:
+            return SimulationError(
+                f"model '{name}': event iteration at t = {t:.9g} s ({causes}) cycles through "
+                f"the modes {cycle}, more combinations of their values than the "
+                f"{MAX_CYCLE_COMBINATIONS} searched for a consistent set"
+            )
         if code == -3:
             flags = err[4 : 4 + nm + nx]
             changing = [n for n, f in zip([*ev.mode_names, *cont.state_names], flags) if f]
+            unsolved = (
+                f", a cycle in which no combination of the modes {cycle} is consistent"
+                if err[2]
+                else ""
+            )
             return SimulationError(
                 f"model '{name}': event iteration at t = {t:.9g} s ({causes}) did not settle "
                 f"in {self._max_iterations} iterations (still changing: "
-                f"{', '.join(changing)}); h and r must leave a consistent mode unchanged"
+                f"{', '.join(changing)}){unsolved}; h and r must leave a consistent mode "
+                "unchanged"
             )
         if code == -4:
             return SimulationError(

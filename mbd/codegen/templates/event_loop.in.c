@@ -27,8 +27,13 @@
 /* one log row: t, kind, iterations, the causes (indicators, then time events), the modes
  * before and after, the states before and after */
 #define LOG_ROW (3 + NI + NT + 2 * NM + 2 * NX)
-/* where the causes of a failed event iteration start in err[] */
+/* where the causes of a failed event iteration start in err[], and after them the flags
+ * of the modes of an unresolved cycle */
 #define ERR_CAUSES (4 + NM + NX)
+#define ERR_CYCLE (ERR_CAUSES + NI + NT)
+/* the most combinations of a cycle's modes searched for a consistent set
+ * (mbd.event_simulation.MAX_CYCLE_COMBINATIONS) */
+#define MAX_CYCLE_COMBINATIONS {{ max_cycle_combinations }}
 
 /* event kinds of the log, as mbd.event_simulation.EventRecord names them */
 enum { KIND_INITIAL, KIND_STATE, KIND_TIME, KIND_SAMPLE };
@@ -42,8 +47,9 @@ enum {
     STOP_REINIT_NONFINITE = -5,    /* err: t, kind, state index */
     STOP_INDICATOR_NONFINITE = -6, /* err: t, indicator index */
     STOP_STEP_EVENTS = -7,         /* err: t, events in the step */
-    STOP_INACCURATE = -8           /* err: t, estimate / tolerance, kind (0 a state's local
+    STOP_INACCURATE = -8,          /* err: t, estimate / tolerance, kind (0 a state's local
                                     * error, 1 a pair of crossings), state or indicator */
+    STOP_CYCLE_TOO_LARGE = -9      /* err: t, kind; the cycle's modes from err[ERR_CYCLE] */
 };
 
 /* the crossings that count: -1 falling, +1 rising, 0 either */
@@ -54,6 +60,10 @@ static const int direction[NI + 1] = { {{ directions|join(", ") if directions el
 static double x[NX + 1], m[NM + 1], yc[NYC + 1], yd[NYD + 1], zk[NZ + 1];
 /* the bounds of mbd.event_simulation.simulate_events */
 static int max_iterations, chatter_events, step_events;
+/* the event iteration's work: the mode sets it went through since the states last
+ * changed, then the values each mode takes in a cycle (max_iterations + 1 rows of NM
+ * each), owned by the caller of mbd_loop_start */
+static double *seen, *cycle_values;
 static double chatter_window;
 /* the run of state events, each within chatter_window of the one before */
 static long chatter_run;
@@ -141,23 +151,116 @@ static int all_equal(const double *a, const double *b, int n) {
     return 1;
 }
 
+/* The row of mode set mv among the first n of seen[], or -1. */
+static int seen_row(const double *mv, int n) {
+    int j;
+    for (j = 0; j < n; ++j) {
+        if (all_equal(seen + (size_t)j * NM, mv, NM)) return j;
+    }
+    return -1;
+}
+
+/* The mode set that ends a cycle of the event iteration at t (mbd.event_simulation.
+ * _Run.resolve_cycle, which documents the rule): h returned to a mode set it left, the
+ * loop (the n sets of seen[] from row j0) with the states x unchanged by r.  Every
+ * combination of the values the cycle's modes take in the loop (the other modes as in
+ * m) is tested for h(x, c) = c, in the order of itertools.product; the consistent one
+ * with the fewest modes other than h's first pass `first` wins.  With none, a one-mode
+ * cycle whose indicators move with the mode takes `first`.  Into out: 1 resolved,
+ * 0 none (err[ERR_CYCLE] flags the cycle's modes), or STOP_CYCLE_TOO_LARGE. */
+static int resolve_cycle(double t, int kind, const double *uc, const double *p, int j0, int n,
+                         const double *first, double *out, double *err) {
+    int cyc[NM + 1], nval[NM + 1], idx[NM + 1], nc = 0, i, j, q, best = -1;
+    long combinations = 1;
+    double c[NM + 1], h1[NM + 1], z0[NI + 1], z1[NI + 1];
+    const double *loop = seen + (size_t)j0 * NM;
+    for (i = 0; i < NM; ++i) {
+        int differs = 0;
+        for (j = 0; j < n; ++j) differs |= loop[(size_t)j * NM + i] != m[i];
+        if (!differs) continue;
+        err[ERR_CYCLE + i] = 1.0;
+        cyc[nc] = i;
+        nval[nc] = 0;
+        for (j = 0; j < n; ++j) { /* the sorted distinct values of mode i in the loop */
+            double v = loop[(size_t)j * NM + i], *vals = cycle_values + (size_t)nc * n;
+            int at = 0, l;
+            while (at < nval[nc] && vals[at] < v) ++at;
+            if (at < nval[nc] && vals[at] == v) continue;
+            for (l = nval[nc]; l > at; --l) vals[l] = vals[l - 1];
+            vals[at] = v;
+            nval[nc]++;
+        }
+        combinations *= nval[nc];
+        if (combinations > MAX_CYCLE_COMBINATIONS) combinations = MAX_CYCLE_COMBINATIONS + 1;
+        nc++;
+    }
+    if (combinations > MAX_CYCLE_COMBINATIONS) {
+        err[0] = t, err[1] = kind;
+        return STOP_CYCLE_TOO_LARGE;
+    }
+    for (q = 0; q < nc; ++q) idx[q] = 0;
+    for (;;) {
+        int distance = 0;
+        for (i = 0; i < NM; ++i) c[i] = m[i];
+        for (q = 0; q < nc; ++q) c[cyc[q]] = cycle_values[(size_t)q * n + idx[q]];
+        CALL_KERNEL({{ name }}_loop_h, h1, x, uc, p, c, &t);
+        if (all_equal(h1, c, NM)) {
+            for (i = 0; i < NM; ++i) distance += c[i] != first[i];
+            if (best < 0 || distance < best) {
+                best = distance;
+                for (i = 0; i < NM; ++i) out[i] = c[i];
+            }
+        }
+        for (q = nc - 1; q >= 0 && ++idx[q] == nval[q]; --q) idx[q] = 0; /* the last fastest */
+        if (q < 0) break;
+    }
+    if (best >= 0) return 1;
+    if (nc == 1) { /* do the indicators move with the mode? */
+        int moves = 0;
+        CALL_KERNEL({{ name }}_loop_zc, z0, x, uc, p, loop, &t);
+        for (j = 1; j < n && !moves; ++j) {
+            CALL_KERNEL({{ name }}_loop_zc, z1, x, uc, p, loop + (size_t)j * NM, &t);
+            moves = !all_equal(z0, z1, NI);
+        }
+        if (moves) {
+            for (i = 0; i < NM; ++i) out[i] = first[i];
+            return 1;
+        }
+    }
+    return 0;
+}
+
 /* Event iteration at t (mbd.event_simulation._Run.iterate): m <- h(x, m), x <- r(x, m)
- * until neither changes, at most max_iterations times; the event goes to the log when it
- * is a state or time event or changed something.  causes: NI + NT flags.  Returns 0 or a
- * STOP_ code with err filled. */
+ * until neither changes, at most max_iterations times, a cycle of mode sets resolved by
+ * resolve_cycle; the event goes to the log when it is a state or time event or changed
+ * something.  causes: NI + NT flags.  Returns 0 or a STOP_ code with err filled (an
+ * unresolved cycle: err[2] = 1 and its modes flagged from err[ERR_CYCLE]). */
 static int iterate(double t, int kind, const double *uc, const double *p,
                    const unsigned char *causes, double *err) {
-    double m0[NM + 1], x0[NX + 1], m1[NM + 1], x1[NX + 1];
-    int i, it, settled = 0;
+    double m0[NM + 1], x0[NX + 1], m1[NM + 1], x1[NX + 1], first[NM + 1];
+    int i, it, settled = 0, n_seen = 1, unsolved = 0;
     for (i = 0; i < NI + NT; ++i) err[ERR_CAUSES + i] = causes[i];
-    for (i = 0; i < NM; ++i) m0[i] = m[i];
+    for (i = 0; i < NM; ++i) err[ERR_CYCLE + i] = 0.0;
+    for (i = 0; i < NM; ++i) m0[i] = seen[i] = first[i] = m[i];
     for (i = 0; i < NX; ++i) x0[i] = x[i];
     for (it = 1; it <= max_iterations; ++it) {
+        int j;
         CALL_KERNEL({{ name }}_loop_h, m1, x, uc, p, m, &t);
         for (i = 0; i < NM; ++i) {
             if (!(isfinite(m1[i]) && m1[i] == round(m1[i]))) {
                 err[0] = t, err[1] = kind, err[2] = i, err[3] = m1[i];
                 return STOP_MODE_NOT_WHOLE;
+            }
+        }
+        if (it == 1) {
+            for (i = 0; i < NM; ++i) first[i] = m1[i];
+        }
+        if ((j = seen_row(m1, n_seen - 1)) >= 0) { /* back to a set it left: a cycle? */
+            CALL_KERNEL({{ name }}_loop_r, x1, x, uc, p, m1, &t);
+            if (all_equal(x1, x, NX)) {
+                int rc = resolve_cycle(t, kind, uc, p, j, n_seen - j, first, m1, err);
+                if (rc < 0) return rc;
+                unsolved = rc == 0;
             }
         }
         CALL_KERNEL({{ name }}_loop_r, x1, x, uc, p, m1, &t);
@@ -171,11 +274,13 @@ static int iterate(double t, int kind, const double *uc, const double *p,
             settled = 1;
             break;
         }
-        err[0] = t, err[1] = kind;
+        err[0] = t, err[1] = kind, err[2] = unsolved;
         for (i = 0; i < NM; ++i) err[4 + i] = m1[i] != m[i];
         for (i = 0; i < NX; ++i) err[4 + NM + i] = x1[i] != x[i];
-        for (i = 0; i < NM; ++i) m[i] = m1[i];
+        if (!all_equal(x1, x, NX)) n_seen = 0; /* a mode set seen with other states is no cycle */
+        for (i = 0; i < NM; ++i) m[i] = seen[(size_t)n_seen * NM + i] = m1[i];
         for (i = 0; i < NX; ++i) x[i] = x1[i];
+        n_seen++;
     }
     if (!settled) return STOP_UNSETTLED;
     if (kind == KIND_STATE || kind == KIND_TIME || !all_equal(m, m0, NM)
@@ -349,9 +454,11 @@ static int chattering(double t, double *err) {
 
 /* Starts the loop at x0, m0 and z0 with the bounds of the run (max event iterations,
  * chatter events, chatter window, events in one step, the local error's rtol and atol)
- * and its time events. */
+ * and its time events; work holds 2 (max event iterations + 1) NM doubles for the event
+ * iteration and lives as long as the run. */
 void mbd_loop_start(const double *x0, const double *m0, const double *z0,
-                    const double *bounds, const double *starts, const double *periods) {
+                    const double *bounds, const double *starts, const double *periods,
+                    double *work) {
     int i;
     for (i = 0; i < NX; ++i) x[i] = x0[i];
     for (i = 0; i < NM; ++i) m[i] = m0[i];
@@ -365,6 +472,8 @@ void mbd_loop_start(const double *x0, const double *m0, const double *z0,
     for (i = 0; i < NZ; ++i) zk[i] = z0[i];
 {% endif %}
     max_iterations = (int)bounds[0];
+    seen = work;
+    cycle_values = work + (size_t)(max_iterations + 1) * NM;
     chatter_events = (int)bounds[1];
     chatter_window = bounds[2];
     step_events = (int)bounds[3];
