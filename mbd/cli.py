@@ -199,6 +199,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from mbd.models.modelica.importer import experiment_settings
 
         stop, options = experiment_settings(sys_, args.stop, args.dt, args.method)
+    _tolerances(args, sys_, options)
     if stop is None:
         raise UsageError(f"model '{args.model}' has no default stop time; give --stop")
     if args.variables and not modelica:
@@ -230,9 +231,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             from mbd.codegen.event_loop import LocalErrorExceeded
 
             try:
+                tolerance = {k: options[k] for k in ("rtol", "atol") if k in options}
                 res = simulate_compiled(
                     sys_, stop, params=params, output_step=args.output_step, progress=True,
-                    dt=options["dt"], stream_to=stream,
+                    dt=options["dt"], stream_to=stream, **tolerance,
                 )  # fmt: skip
             except LocalErrorExceeded as inaccurate:
                 if args.engine != "auto":
@@ -282,6 +284,31 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         for name in outputs:
             print(f"{name} = {res[name][-1]:.6g} at t = {res.t[-1]:g} s")
     return 0
+
+
+def _tolerances(args: argparse.Namespace, system: System, options: dict) -> None:
+    """``--tolerance`` (the Modelica experiment's ``Tolerance``: ``rtol`` and ``atol =
+    1e-3 rtol``, as an imported class's experiment gives them), ``--rtol`` and ``--atol``
+    into the options of ``simulate``.  They bound the local error of an error-controlled
+    integrator: CVODES (taken when no ``--method`` is given), a SciPy solver of a model
+    with events, and the compiled event engine's step check; RK4 asked for without events
+    has none."""
+    given = {k: getattr(args, k) for k in ("rtol", "atol") if getattr(args, k) is not None}
+    if args.tolerance is not None:
+        given = {"rtol": args.tolerance, "atol": 1e-3 * args.tolerance, **given}
+    if not given:
+        return
+    for key, value in given.items():
+        if not value < 1:
+            raise UsageError(f"--{key} = {value:g} is not a tolerance; give a number < 1")
+    if getattr(system.continuous, "events", None) is None and options["method"] == "rk4":
+        if args.method is not None:
+            raise UsageError(
+                "--tolerance, --rtol and --atol bound an error-controlled integrator; rk4 "
+                "takes the fixed step --dt: use --method cvodes"
+            )
+        options["method"] = "cvodes"
+    options.update(given)
 
 
 def _simulation_engine(system: System, args: argparse.Namespace, options: dict) -> str:
@@ -396,6 +423,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="integrator (default rk4; a model with events: a SciPy solver, rk4 means dop853 "
         "there; a Modelica class: cvodes at its Tolerance)",
     )
+    p.add_argument(
+        "--tolerance",
+        type=positive_float,
+        help="relative tolerance of the error-controlled integrator, atol = 1e-3 of it (the "
+        "Modelica experiment's Tolerance); without events and --method it selects cvodes",
+    )
+    p.add_argument("--rtol", type=positive_float, help="relative tolerance (overrides --tolerance)")
+    p.add_argument("--atol", type=positive_float, help="absolute tolerance (overrides --tolerance)")
     p.add_argument("--events", action="store_true", help="print the event log")
     p.add_argument(
         "--engine",

@@ -21,13 +21,12 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
     system = system.with_parameters(**parameter_overrides(system, args))
     with from_option("--part"):  # its refusals name the part; checked before the export
         select_part(system, args.part)
-    table = variable_table(system, args.part, step=args.step, integrator=args.integrator)
+    integration = {"step": args.step, "integrator": args.integrator, "tolerance": args.tolerance}
+    table = variable_table(system, args.part, **integration)
     out = output_file(
         args.output or Path(f"{table.model_identifier}.fmu"), "-o", suffixes=(".fmu",)
     )
-    path = export_fmu(
-        system, out, fmi=args.fmi, part=args.part, step=args.step, integrator=args.integrator
-    )
+    path = export_fmu(system, out, fmi=args.fmi, part=args.part, **integration)
     kinds = "Co-Simulation" if table.me_refusal else "Model Exchange and Co-Simulation"
     print(f"wrote {path} (FMI {args.fmi}.0, {kinds}, validated)")
     if table.me_refusal:
@@ -65,6 +64,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="a plant's Co-Simulation integrator: fixed-step RK4 or error-controlled "
         "Dormand-Prince 5(4) with event location (default: dopri5 for a plant with state "
         "events, else rk4)",
+    )
+    p.add_argument(
+        "--tolerance",
+        type=positive_float,
+        help="start value of the Co-Simulation tolerance cs_tolerance of the dopri5 "
+        "integrator, in [1e-14, 1e-2] (default 1e-8)",
     )
     p.add_argument("-o", "--output", type=Path, help="the .fmu to write (default MODEL.fmu)")
     p.add_argument(

@@ -36,6 +36,7 @@ def export_fmu(
     part: str | None = None,
     step: float | None = None,
     integrator: str | None = None,
+    tolerance: float | None = None,
     validate: bool = True,
 ) -> Path:
     """Write the FMU of ``system`` to ``path`` and return the path.
@@ -59,6 +60,9 @@ def export_fmu(
         A plant's Co-Simulation integrator, ``"rk4"`` or ``"dopri5"`` (error-controlled,
         tolerance ``cs_tolerance``); default ``"dopri5"`` for a plant with state events,
         else ``"rk4"``.
+    tolerance:
+        The start value of ``cs_tolerance`` (``"dopri5"`` only; default 1e-8), which
+        importers may change before initialization.
     validate:
         Run :func:`mbd.codegen.fmu.validation.check_fmu` on the result (default), with
         the model's parameter values: the start values and an instance's parameters must
@@ -80,7 +84,7 @@ def export_fmu(
     """
     if fmi not in (2, 3):
         raise UnsupportedFeature(f"FMI version must be 2 or 3, got {fmi!r}")
-    table = variable_table(system, part, step=step, integrator=integrator)
+    table = variable_table(system, part, step=step, integrator=integrator, tolerance=tolerance)
     path = Path(path)
     with tempfile.TemporaryDirectory(prefix="mbd-fmu-") as tmp:
         written = write_sources(table, fmi, Path(tmp) / "sources")

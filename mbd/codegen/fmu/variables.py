@@ -375,9 +375,10 @@ class _Slots:
                 **_range(prm.min, prm.max, prm.value),
             )
 
-    def sub_step(self, step: float, integrator: str) -> None:
+    def sub_step(self, step: float, integrator: str, tolerance: float = DEFAULT_TOLERANCE) -> None:
         """The Co-Simulation integrator's parameters: the RK4 sub-step, or the largest
-        step and the tolerance of the error-controlled Dormand-Prince integrator."""
+        step and the tolerance (its start value) of the error-controlled Dormand-Prince
+        integrator."""
         if integrator == "rk4":
             self.add(
                 name=STEP_NAME,
@@ -398,7 +399,7 @@ class _Slots:
         self.add(
             name=TOLERANCE_NAME,
             kind="fixed",
-            start=DEFAULT_TOLERANCE,
+            start=tolerance,
             unit="1",
             description="Co-Simulation: relative and absolute tolerance of the "
             "error-controlled integrator (Dormand-Prince 5(4))",
@@ -537,6 +538,23 @@ def _guard(disc: Discrete, first_counter: int) -> dict[str, Any]:
     }
 
 
+def _tolerance(tolerance: float | None, integrator: str) -> float:
+    """The start value of ``cs_tolerance``: ``tolerance`` if the integrator has one and it
+    lies in the runtime's range (model_check_tolerance), else a refusal."""
+    if tolerance is None:
+        return DEFAULT_TOLERANCE
+    if integrator != "dopri5":
+        raise UnsupportedFeature(
+            f"a Co-Simulation tolerance bounds the error-controlled integrator 'dopri5'; "
+            f"'{integrator}' takes a fixed step (give --integrator dopri5, or --step)"
+        )
+    if not 1e-14 <= tolerance <= 1e-2:
+        raise UnsupportedFeature(
+            f"the Co-Simulation tolerance must lie in [1e-14, 1e-2], got {tolerance:g}"
+        )
+    return float(tolerance)
+
+
 def _integrator(system: System, integrator: str | None, hybrid: bool) -> str:
     if integrator is None:
         return "dopri5" if hybrid else "rk4"
@@ -558,6 +576,7 @@ def variable_table(
     *,
     step: float | None = None,
     integrator: str | None = None,
+    tolerance: float | None = None,
 ) -> VariableTable:
     """Build the variable table of ``system``'s plant or controller partition.
 
@@ -578,13 +597,19 @@ def variable_table(
         A plant's Co-Simulation integrator: ``"rk4"`` (fixed step, the default of a
         smooth plant) or ``"dopri5"`` (Dormand-Prince 5(4) with error control and event
         location; the default and the only choice of a plant with state events).
+    tolerance:
+        Start value of the error-controlled integrator's tolerance (``cs_tolerance``,
+        relative and absolute, in ``[1e-14, 1e-2]``); default 1e-8.
     """
     part = select_part(system, part)
     hybrid = part in ("plant", "loop") and system.continuous.has_events
     if part == "loop":
         require_no_events(system, "closed-loop FMU export")
-        if integrator not in (None, "rk4"):
-            raise UnsupportedFeature("a closed-loop FMU integrates with fixed-step RK4 only")
+        if integrator not in (None, "rk4") or tolerance is not None:
+            raise UnsupportedFeature(
+                "a closed-loop FMU integrates with fixed-step RK4 only (no integrator "
+                "choice, no tolerance)"
+            )
         return _loop_table(system, step)
     plant = part == "plant"
     partition = system.continuous if plant else system.discrete
@@ -597,10 +622,11 @@ def variable_table(
     if plant:
         step = _sub_step(step)
         integrator = _integrator(system, integrator, hybrid)
-    elif step is not None or integrator is not None:
+        tolerance = _tolerance(tolerance, integrator)
+    elif step is not None or integrator is not None or tolerance is not None:
         raise UnsupportedFeature(
             f"model '{system.name}': a controller FMU steps at its sample period "
-            f"Ts = {partition.Ts} s; it takes no sub-step or integrator"
+            f"Ts = {partition.Ts} s; it takes no sub-step, integrator or tolerance"
         )
     both = system.continuous is not None and system.discrete is not None
     identifier = f"{system.name}_{part}" if both else system.name
@@ -640,7 +666,7 @@ def variable_table(
         slots.events(events)
     slots.mark("step")
     if plant:
-        slots.sub_step(step, integrator)
+        slots.sub_step(step, integrator, tolerance)
     else:
         slots.guard_counters()
     variables = slots.checked()
