@@ -17,7 +17,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
-from cycling_modes import coupled_modes
+from cycling_modes import coupled_modes, diode_like, flipping_modes
 from hybrid_references import assert_stick_slip_result, ball_impacts
 
 from mbd.catalog import load
@@ -341,4 +341,26 @@ def test_a_cycle_without_a_consistent_set_is_refused_as_the_python_loop_refuses_
             run(coupled_modes(frustrated=True), 2.0, dt=0.1)
         messages.append(str(refused.value))
     assert "no combination of the modes a, b is consistent" in messages[1], messages[1]
+    assert messages[0] == messages[1]
+
+
+def test_a_one_mode_cycle_whose_indicator_moves_takes_the_crossings_set_in_both_engines():
+    """The ideal-diode rule (no consistent set, the indicator moves with the mode): the
+    crossing's set d = 1 at t = 1 - delta, then w = t - (1 - delta), in both engines."""
+    reference = simulate(diode_like(), 2.0, dt=0.1)
+    compiled = simulate_compiled(diode_like(), 2.0, dt=0.1)
+    summary = [[(e.kind, e.causes, e.modes_after) for e in r.events] for r in (reference, compiled)]
+    assert summary[0] == summary[1]
+    first = next(e for e in compiled.events if e.kind == "state")
+    assert first.t == pytest.approx(1.0 - 1e-9, abs=1e-12) and first.modes_after == {"d": 1.0}
+    np.testing.assert_allclose(compiled["w"], np.maximum(0.0, compiled.t - 1.0 + 1e-9), atol=1e-12)
+
+
+def test_a_cycle_with_too_many_combinations_is_refused_in_the_python_loops_words():
+    messages = []
+    for run in (simulate, simulate_compiled):
+        with pytest.raises(SimulationError) as refused:
+            run(flipping_modes(), 2.0, dt=0.1)
+        messages.append(str(refused.value))
+    assert "more combinations of their values than the 64 searched" in messages[1], messages[1]
     assert messages[0] == messages[1]
