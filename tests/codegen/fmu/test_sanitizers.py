@@ -221,6 +221,15 @@ int main(void) {
         fmi3Float64 seed[2] = {1.0, 0.5}, d[2];
         CHECK(fmi3GetDirectionalDerivative(c, uk, 2, kx, 2, seed, 2, d, 2));
         CHECK(fmi3GetAdjointDerivative(c, uk, 2, kx, 2, seed, 2, d, 2));
+#if MODEL_NP > 0
+        { /* FMI 3 knowns: a parameter, and a hybrid plant's mode */
+            fmi3ValueReference kq[3] = {MODEL_VR_X, MODEL_VR_P,
+                                        MODEL_NM > 0 ? MODEL_VR_M : MODEL_VR_P};
+            fmi3Float64 s3[3] = {1.0, 0.5, 0.25}, d3[3];
+            CHECK(fmi3GetDirectionalDerivative(c, uk, 2, kq, 3, s3, 3, d, 2));
+            CHECK(fmi3GetAdjointDerivative(c, uk, 2, kq, 3, seed, 2, d3, 3));
+        }
+#endif
         CHECK(fmi3GetFMUState(c, &state));
         FAILS(fmi3GetAdjointDerivative(c, uk, 2, kx, 2, seed, 2, d, 1));
     }
