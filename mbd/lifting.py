@@ -34,7 +34,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from mbd.system import InconsistentSystem, System
+from mbd.system import InconsistentSystem, System, input_sources
 
 __all__ = ["FrameLinearization", "frame_linearization"]
 
@@ -115,7 +115,6 @@ def frame_linearization(
     linearisation about it, any other point the Jacobians there.
     """
     from mbd.events import require_no_events
-    from mbd.simulation import input_sources
 
     disc, cont = system.discrete, system.continuous
     where = f"model '{system.name}'"

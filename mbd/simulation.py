@@ -39,7 +39,9 @@ import numpy as np
 
 from mbd.errors import MbdError
 from mbd.guard import StepGuard
-from mbd.system import Continuous, Discrete, InconsistentSystem, ModelError, Signal, System
+
+# input_sources lives with the IR (mbd.lifting linearises by it too) and is part of this API
+from mbd.system import Continuous, Discrete, ModelError, Signal, System, input_sources
 
 __all__ = [
     "ControllerImplementation",
@@ -617,26 +619,6 @@ def input_specs(system: System, inputs: Mapping[str, InputSpec] | None) -> list[
         )
     stimuli = {k: v.series() for k, v in system.metadata.stimuli.items()}
     return [inputs.get(s.name, stimuli.get(s.name, s.start)) for s in system.inputs]
-
-
-def input_sources(system: System, part: Continuous | Discrete) -> list[tuple[str, int]]:
-    """Where each input of ``part`` comes from: ``("ext", i)``, ``("disc", j)`` or ``("cont", j)``.
-
-    ``i`` indexes the system's external inputs, ``j`` the other partition's outputs.
-    """
-    disc, cont = system.discrete, system.continuous
-    ext_names = [s.name for s in system.inputs]
-    src = []
-    for s in part.inputs:
-        if disc and part is not disc and s.name in disc.output_names:
-            src.append(("disc", disc.output_names.index(s.name)))
-        elif cont and part is not cont and s.name in cont.output_names:
-            src.append(("cont", cont.output_names.index(s.name)))
-        elif s.name in ext_names:
-            src.append(("ext", ext_names.index(s.name)))
-        else:
-            raise InconsistentSystem(f"model '{system.name}': input '{s.name}' is unwired")
-    return src
 
 
 def rk4_step_function(cont: Continuous, dt: float) -> ca.Function:

@@ -55,6 +55,7 @@ __all__ = [
     "Signal",
     "System",
     "InconsistentSystem",
+    "input_sources",
     "match_names",
 ]
 
@@ -1050,3 +1051,23 @@ class System:
             f"System({self.name!r}: {', '.join(parts)}, {len(self.inputs)} inputs, "
             f"{len(self.outputs)} outputs, {len(self.parameters)} parameters)"
         )
+
+
+def input_sources(system: System, part: Continuous | Discrete) -> list[tuple[str, int]]:
+    """Where each input of ``part`` comes from: ``("ext", i)``, ``("disc", j)`` or ``("cont", j)``.
+
+    ``i`` indexes the system's external inputs, ``j`` the other partition's outputs.
+    """
+    disc, cont = system.discrete, system.continuous
+    ext_names = [s.name for s in system.inputs]
+    src = []
+    for s in part.inputs:
+        if disc and part is not disc and s.name in disc.output_names:
+            src.append(("disc", disc.output_names.index(s.name)))
+        elif cont and part is not cont and s.name in cont.output_names:
+            src.append(("cont", cont.output_names.index(s.name)))
+        elif s.name in ext_names:
+            src.append(("ext", ext_names.index(s.name)))
+        else:
+            raise InconsistentSystem(f"model '{system.name}': input '{s.name}' is unwired")
+    return src
