@@ -34,7 +34,7 @@ counts (``metadata["equation_counts"]``), which ``mbd info MODEL --equations`` p
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -200,6 +200,7 @@ def flatten(
     observe: Sequence[str] = (),
     description: str = "",
     prune_states: bool = True,
+    mode_parameters: Mapping[str, Sequence[float] | None] | None = None,
 ) -> System:
     """Flatten the top-level component ``model`` into a :class:`~mbd.system.System`.
 
@@ -221,6 +222,10 @@ def flatten(
     prune_states:
         When the model has outputs, drop the states that no output depends on (such
         as a motor angle when only its speed is observed).
+    mode_parameters:
+        Parameters of ``model`` that stand for modes while flattening (the relations of an
+        imported Modelica class), with the values each takes (``None``: not known): a
+        linear loop whose matrix depends on them is solved per mode.
 
     Raises
     ------
@@ -231,7 +236,12 @@ def flatten(
     if model.parent is not None:
         raise DeclarationError(f"flatten() needs a top-level component, got '{model.path}'")
     name = name or _default_name(model)
-    return _Flattener(model, name, prune_states).run(list(outputs), description, list(observe))
+    flattener = _Flattener(model, name, prune_states)
+    for pname, values in (mode_parameters or {}).items():
+        if pname not in model._params:
+            raise DeclarationError(f"flatten(): '{model.path}' has no parameter '{pname}'")
+        flattener.mode_values.append((model._params[pname].sym, values))
+    return flattener.run(list(outputs), description, list(observe))
 
 
 class _Flattener:

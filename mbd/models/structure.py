@@ -288,7 +288,7 @@ def solve_blocks(
     unknowns: Sequence[ca.SX],
     blocks: Sequence[Sequence[int]],
     eq_to_var: Sequence[int],
-    modes: Sequence[tuple[ca.SX, Sequence[float]]] = (),
+    modes: Sequence[tuple[ca.SX, Sequence[float] | None]] = (),
     guesses: Sequence[float] | None = None,
 ) -> tuple[list[ca.SX], dict[int, TornBlock]]:
     """Solve the BLT blocks in order; return every unknown's solution and the torn blocks.
@@ -304,9 +304,10 @@ def solve_blocks(
     each combination of their values and the solutions selected by ``if_else``, since
     which unknown an equation determines may change with the mode (a stuck friction
     element fixes an acceleration, a sliding one a force) and no single pivot order fits
-    all.
+    all; beyond :data:`MAX_MODE_COMBINATIONS` combinations, or for a mode whose values
+    are not given (``None``), the block is solved by a symbolic QR factorisation instead.
     """
-    by_hash = {sym.element_hash(): (sym, tuple(values)) for sym, values in modes}
+    by_hash = {sym.element_hash(): (sym, tuple(values or ())) for sym, values in modes}
     sol: list[ca.SX | None] = [None] * len(unknowns)
     torn: dict[int, TornBlock] = {}
     known_syms: list[ca.SX] = []
@@ -352,16 +353,18 @@ def solve_blocks(
 def _per_mode(
     A: ca.SX, rhs: ca.SX, block: int, switching: Sequence[tuple[ca.SX, tuple[float, ...]]]
 ) -> ca.SX:
-    """``A x = rhs`` solved for each combination of the modes in ``A``, selected by them."""
+    """``A x = rhs`` solved for each combination of the modes in ``A``, selected by them
+    (by QR where they are too many or their values are not known, see :func:`solve_blocks`)."""
     syms = [sym for sym, _ in switching]
-    combos = list(itertools.islice(itertools.product(*(v for _, v in switching)),
-                                   MAX_MODE_COMBINATIONS + 1))  # fmt: skip
-    if len(combos) > MAX_MODE_COMBINATIONS:
-        raise LinearityError(
-            f"a linear loop depends on modes {', '.join(map(str, syms))} with more than "
-            f"{MAX_MODE_COMBINATIONS} combinations of values",
-            block,
-        )
+    combos = []
+    if all(values for _, values in switching):
+        combos = list(itertools.islice(itertools.product(*(v for _, v in switching)),
+                                       MAX_MODE_COMBINATIONS + 1))  # fmt: skip
+    if not combos or len(combos) > MAX_MODE_COMBINATIONS:
+        # too many modes (or values not known) to enumerate: CasADi's symbolic QR
+        # factorisation without pivoting (ca.solve), exact wherever the loop is
+        # nonsingular, whichever unknown an equation determines in the mode at hand
+        return ca.solve(A, rhs) if A.numel() > 1 else rhs / A
     out = None
     for combo in reversed(combos):
         vals = [ca.SX(v) for v in combo]

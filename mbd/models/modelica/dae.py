@@ -5,8 +5,9 @@ scalar or array variable with its role and attributes), ``storage.expressions`` 
 expression DAG: ``nodes``; the operands of n-ary nodes, consumed in node order, in
 ``operands``; the subscripts of ``index`` nodes likewise in ``subscripts``), residual
 equations ``e = 0`` (``continuous_equation_operations``), functions, the event parts
-(relations, roots, ``when`` transactions, time events) and ``source_map.files`` (id, path
-and text of every file read), to which every ``span`` refers by byte offsets.
+(relations, roots, ``when`` transactions, time events), ``external_tables`` (the tables
+of the MSL's external table objects, by id) and ``source_map.files`` (id, path and text
+of every file read), to which every ``span`` refers by byte offsets.
 
 :class:`DaeDocument` checks the schema version, indexes the operand lists once and turns
 spans into ``file:line``.  Nothing here interprets text: the expressions are JSON trees.
@@ -87,6 +88,9 @@ class DaeDocument:
             self.node_provenance: list[dict[str, Any]] = expressions["provenance"]
             self.storage: dict[str, Any] = storage
             files = doc["source_map"]["files"]
+            # the tables rumoca built from ExternalCombiTable1D(...) constructors
+            tables = doc.get("external_tables") or []
+            self.external_tables: dict[int, dict[str, Any]] = {int(t["id"]): t for t in tables}
         except (KeyError, TypeError) as exc:
             raise DaeFormatError(
                 f"class '{class_name}': rumoca's DAE lacks the field {exc}; this is not the "

@@ -94,14 +94,22 @@ def with_events(system: System, tr: Translation) -> System:
         time_events.append(
             TimeEvent(f"{r.name}_event", r.instant, None, f"{r.text} changes ({r.where})")
         )
+    initial = by_name[tr.initial] if tr.initial else ca.SX(0.0)
     for k, r in enumerate(tr.state_relations, start=len(tr.time_relations)):
         z = y_all[out_index[r.indicator]]
         zc.append(r.crossing(z, m[k]))
-        m_next.append(r.after(z, m[k]))
+        # in the first pass at t = 0 (initial() true) as written: a relation at its
+        # threshold there (a clutch's fn <= 0 with fn = 0) has no value to keep yet
+        m_next.append(ca.if_else(initial != 0, r.literal(z), r.after(z, m[k])))
         indicators.append(Indicator(r.indicator, 0, f"{r.text} ({r.where})"))
-    # the partition's variables with the relations at their values at the event
-    fresh = cont.g(x, u, full({r.name: v for r, v in zip(relations, m_next)}))
-    initial = by_name[tr.initial] if tr.initial else ca.SX(0.0)
+    # the partition's variables with the relations at their values at the event, but
+    # initial() at its value in this pass: true in the first pass at t = 0, which is
+    # Modelica's initialisation (spec 3.6, section 8.6), so that the discrete variables
+    # defined at all times take their initial values there (a friction element that
+    # starts sliding: startForward = ... or initial() and w > 0)
+    fresh = cont.g(
+        x, u, full({r.name: v for r, v in zip(relations, m_next) if r.name != tr.initial})
+    )
     edges = []
     for w in tr.whens:
         cond = out_index[w.condition]

@@ -25,6 +25,12 @@ import numpy as np
 
 from mbd.models.modelica.dae import DaeDocument
 from mbd.models.modelica.errors import UnsupportedConstruct
+from mbd.models.modelica.tables import (
+    GET_VALUE_SYMBOL,
+    MIN_ABSCISSA_SYMBOL,
+    TABLE_SYMBOLS,
+    table_1d,
+)
 
 __all__ = ["ExpressionBuilder", "RelationPolicy", "Scope", "scalar", "value_of"]
 
@@ -337,6 +343,24 @@ class ExpressionBuilder:
             out[k] = p
         return out
 
+    def _node_range(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        """``a:b`` or ``a:d:b`` of numbers known before simulation (spec 3.6, section 3.4.4):
+        ``a + k*d`` for ``k = 0 .. floor((b - a)/d)``."""
+        start = self.policy.fold(scalar(self.build(int(body["start_expression"]), scope), ":"),
+                                 node, "the start of a range")  # fmt: skip
+        stop = self.policy.fold(scalar(self.build(int(body["stop_expression"]), scope), ":"),
+                                node, "the end of a range")  # fmt: skip
+        step, step_node = 1.0, body.get("explicit_step_expression")
+        if step_node is not None:
+            value = scalar(self.build(int(step_node), scope), ":")
+            step = self.policy.fold(value, node, "the step of a range")
+        if step == 0:
+            self.unsupported(node, "a range with step 0")
+        count = max(0, int(np.floor((stop - start) / step)) + 1)
+        if count > MAX_ELEMENTS:
+            self.unsupported(node, f"a range of {count} elements")
+        return _from_list([value_of(start + k * step) for k in range(count)])
+
     def _node_index(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
         base = self.build(int(body["base"]), scope)
         index: list[int] = []
@@ -466,6 +490,9 @@ class ExpressionBuilder:
         if body.get("derivative") is not None:
             self.unsupported(node, f"the derivative of function {name}")
         if function.get("external") is not None:
+            if function["external"].get("symbol") in TABLE_SYMBOLS:
+                symbol = function["external"]["symbol"]
+                return self._table_value(node, name, symbol, args, scope)
             builtin = _BUILTIN_MATH.get(name)
             if builtin is None:
                 raise UnsupportedConstruct(
@@ -481,6 +508,74 @@ class ExpressionBuilder:
         if not 0 <= k < len(outputs):
             self.unsupported(node, f"output {k} of function {name}")
         return outputs[k]
+
+    def _table_value(
+        self, node: int, name: str, symbol: str, args: list[np.ndarray], scope: Scope
+    ) -> np.ndarray:
+        """A table function of the MSL evaluated natively (:mod:`~mbd.models.modelica.tables`):
+        ``getTable1DValue*(tableID, icol, u)``, ``getTable1DAbscissaUmin/Umax(tableID)``."""
+        where = self.dae.node_where(node)
+        if len(args) != (3 if symbol == GET_VALUE_SYMBOL else 1):
+            self.unsupported(node, f"a call of {name} with {len(args)} arguments")
+        handle = scalar(args[0], "tableID")
+        table_id = self.policy.fold(handle, node, f"the table of {name}")
+        entry = self.dae.external_tables.get(int(table_id)) if table_id == int(table_id) else None
+        if entry is None:
+            raise UnsupportedConstruct(
+                f"{where}: {name} reads table object {table_id}, which rumoca's DAE does not "
+                f"hold (class {self.dae.class_name})"
+            )
+        table = table_1d(entry, f"{where}: {name}")
+        self._freeze_table_sources(handle, entry, node, scope)
+        if symbol != GET_VALUE_SYMBOL:
+            return value_of(table.grid[0] if symbol == MIN_ABSCISSA_SYMBOL else table.grid[-1])
+        column = int(self.policy.fold(scalar(args[1], "icol"), node, f"the column of {name}"))
+        try:
+            return _map(lambda u: table.value(column, u), args[2])
+        except UnsupportedConstruct as exc:
+            raise UnsupportedConstruct(f"{where}: {name}: {exc}") from None
+
+    def _freeze_table_sources(
+        self, handle: ca.SX, entry: Mapping[str, Any], node: int, scope: Scope
+    ) -> None:
+        """The parameters the table's data came from become constants of the model.
+
+        rumoca evaluates the table object's constructor: the DAE holds the table's numbers,
+        not the parameter (``table = mu_pos``) they came from, so a later change of that
+        parameter could not reach the table.  The candidates are the parameters of the
+        object's component (``clutch.mu_pos`` for ``clutch.tableID``) of the table's
+        shape or of its column list; each is evaluated (which makes it a constant) and one
+        must hold the data.
+        """
+        owner = next(
+            (self.dae.variables[i]["name"] for i, v in scope.variables.items()
+             if v.ndim == 0 and ca.is_equal(ca.SX(v.item()), handle)),
+            None,
+        )  # fmt: skip
+        if owner is None:
+            return  # the handle is an expression, not a table parameter of the model
+        prefix = owner.rsplit(".", 1)[0] + "." if "." in owner else ""
+        data = np.asarray(entry["data"], dtype=float)
+        columns = np.asarray(entry.get("columns") or (), dtype=float)
+        found = False
+        for i, var in enumerate(self.dae.variables):
+            if var["role"] not in ("parameter", "constant") or i not in scope.variables:
+                continue
+            rest = var["name"][len(prefix) :]
+            if not var["name"].startswith(prefix) or "." in rest:
+                continue
+            if tuple(self.dae.dimensions(var)) not in (data.shape, columns.shape):
+                continue
+            values = [self.policy.fold(ca.SX(e), node, f"the table data '{var['name']}'")
+                      for e in scope.variables[i].ravel()]  # fmt: skip
+            found = found or np.array_equal(np.reshape(values, -1), data.ravel())
+        if not found:
+            raise UnsupportedConstruct(
+                f"{self.dae.node_where(node)}: the data of table '{owner}' (class "
+                f"{self.dae.class_name}) come from no parameter of its component, so mbd "
+                f"cannot keep them consistent with the model's parameters; declare them as "
+                f"a parameter matrix of that component (table = mu_pos)"
+            )
 
     def inline(
         self, index: int, args: list[np.ndarray], node: int, scope: Scope

@@ -134,12 +134,19 @@ def import_class(
         observed = list(dict.fromkeys(chosen))
     ports = set(tr.component.subcomponents)  # top-level inputs and outputs: the interface
     modes = {d.name for d in tr.discrete_modes}  # recorded as modes, not outputs
+    # while flattening, relations, fired flags and discrete modes are parameters: a linear
+    # loop whose matrix depends on them (a stuck friction element fixes an acceleration, a
+    # sliding one a torque) is solved per mode; a discrete mode's values are not known
+    binary = [*tr.time_relations, *tr.state_relations, *tr.whens]
+    mode_parameters: dict[str, tuple[float, ...] | None] = {r.name: (0.0, 1.0) for r in binary}
+    mode_parameters.update({d.name: None for d in tr.discrete_modes})
     system = flatten(
         tr.component,
         name or modelica_ir_name(cls.name.rsplit(".", 1)[-1]),
         observe=[ir for ir in observed if ir not in ports and ir not in modes] + tr.event_variables,
         description=f"Modelica class {cls.name}",
         prune_states=False,
+        mode_parameters={k: v for k, v in mode_parameters.items() if k in tr.component._params},
     )
     if tr.time_relations or tr.state_relations or tr.whens or tr.discrete_modes:
         system = with_events(system, tr)

@@ -189,6 +189,13 @@ class StateRelation:
         return ca.if_else(m > 0.5, ca.if_else(w > HYSTERESIS / 2, 0.0, 1.0),
                           ca.if_else(w < -HYSTERESIS / 2, 1.0, 0.0))  # fmt: skip
 
+    def literal(self, z: ca.SX) -> ca.SX:
+        """The relation's value where its indicator is ``z``, as written (no hysteresis):
+        its value at initialisation, where it has no previous value to keep."""
+        from mbd.models.modelica.expressions import _RELATIONS
+
+        return ca.if_else(_RELATIONS[self.op](z, 0.0), 1.0, 0.0)
+
 
 @dataclass
 class WhenClause:
@@ -747,6 +754,23 @@ class _Translator:
             self._discrete_built[index] = self.builder.build(node, self.scope)
         return self._discrete_built[index]
 
+    def recorded_discretes(self) -> list[tuple[ca.SX, str]]:
+        """A variable equal to each scalar discrete variable defined at all times (a
+        friction element's ``mode``, ``locked``), so that a simulation records it under
+        its Modelica name; the equations read its expression, not the variable."""
+        out = []
+        for index in self.discrete_values:
+            var = self.dae.variables[index]
+            if self.dae.dimensions(var):
+                continue
+            value = self.discrete("discrete_value", index)
+            ir = self._ir_name(var["name"])
+            desc = var["attributes"].get("description") or ""
+            sym = self.comp.variable(ir, "", desc)
+            self.out.observed.append(ir)
+            out.append((sym - scalar(value, var["name"]), self.dae.where(var.get("declaration"))))
+        return out
+
     def previous(self, index: int) -> np.ndarray:
         """``pre(v)`` of a variable ``v`` defined by an expression at all times (a
         friction element's ``mode = f(pre(mode), ...)``): a mode that takes the value of
@@ -1123,7 +1147,7 @@ class _Translator:
         eqs, init = self.equations()
         self.when_equations()
         self.discrete_starts()
-        eqs += self.indicator_equations + self.value_equations
+        eqs += self.indicator_equations + self.value_equations + self.recorded_discretes()
         eqs = [(self.without_pre(e), where) for e, where in eqs]
         init = [(self.without_pre(e), where) for e, where in init]
         self.instants()

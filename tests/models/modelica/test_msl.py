@@ -29,6 +29,14 @@ from mbd.simulation import simulate
 #: naming the construct).  Each is checked: the import must fail with that exception and
 #: that construct, so a changed reason fails the suite as a passing example does.
 Expected = tuple[str, type[Exception], str]
+#: Why rumoca refuses the MSL's Clutch and Brake, narrowed by test_tables_friction (the
+#: same friction element with mu0 a number loads and meets its analytic solution there;
+#: mbd evaluates the tables, the modes and the mode-dependent loop once rumoca does).
+_MU0_FROM_TABLE = (
+    "rumoca 0.10.2 counts equations too many where a parameter is bound to a table "
+    "function: Clutch.mo:37 and Brake.mo:46 bind final mu0 = getTable1DValue*(tableID, 1, "
+    "0), and the model is refused as unbalanced before mbd sees the DAE"
+)
 EXPECTED: dict[str, Expected] = {
     "Modelica.Blocks.Examples.Filter": (
         "rumoca 0.10.2 does not lower the while loop of "
@@ -37,14 +45,12 @@ EXPECTED: dict[str, Expected] = {
         r"normalizationFactor.findInterval. contains a statement without a checked DAE owner",
     ),
     "Modelica.Mechanics.Rotational.Examples.CoupledClutches": (
-        "rumoca 0.10.2 finds it unbalanced after its when-equations (115 equations, 112 "
-        "unknowns), one equation too many per friction element, before mbd sees the DAE",
+        _MU0_FROM_TABLE + " (three Clutches: 115 equations, 112 unknowns)",
         ModelicaSourceError,
         r"unbalanced model: 115 equations, 112 unknowns",
     ),
     "Modelica.Mechanics.Rotational.Examples.Friction": (
-        "rumoca 0.10.2 finds it unbalanced after its when-equations (104 equations, 102 "
-        "unknowns), one equation too many per friction element, before mbd sees the DAE",
+        _MU0_FROM_TABLE + " (a Clutch and a Brake: 104 equations, 102 unknowns)",
         ModelicaSourceError,
         r"unbalanced model: 104 equations, 102 unknowns",
     ),

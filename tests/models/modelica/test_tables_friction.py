@@ -1,0 +1,180 @@
+"""The MSL's one-dimensional tables evaluated natively, and an MSL friction element with a
+table-driven sliding coefficient, against analytic solutions.
+
+- :class:`~mbd.models.modelica.tables.Table1D` against the worked example of the MSL's
+  own documentation (Modelica.Blocks.Tables.CombiTable1Ds, "Info": the table
+  ``[0, 0; 1, 1; 2, 4]`` gives 2.5 at 1.5, 4 at 2 and -1 at -1), and the refusals of the
+  options it does not implement;
+- ``Modelica.Blocks.Tables.CombiTable1Ds`` itself, imported through rumoca and driven by
+  a clock, against the same values;
+- a clutch built on MSL's ``Rotational.Interfaces.PartialFriction`` (its stuck, forward
+  and backward modes, the event iteration, the mode-dependent linear loop) whose sliding
+  coefficient comes from an inline CombiTable1D: an inertia at 10 rad/s braked by it to
+  rest.  With ``mu(v) = 0.5 - 0.01 v`` (the line through the table's two points, the
+  speeds above 5 rad/s extrapolated), ``dv/dt = -fn mu(v) / J`` gives
+  ``v(t) = 50 - 40 exp(0.1 t)`` until it stops at ``t* = 10 ln(1.25)``, and the
+  element stays stuck after it (no torque acts).
+- why the MSL's Clutch and Brake do not load (test_msl.EXPECTED): the same clutch with
+  ``mu0`` bound to a table function, as theirs is, is refused by rumoca 0.10.2 as
+  unbalanced, with more equations than unknowns.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from mbd.models.modelica import ModelicaSourceError, UnsupportedConstruct, import_class
+from mbd.models.modelica.tables import Table1D, table_1d
+from mbd.simulation import simulate
+
+DOC_TABLE = [[0.0, 0.0], [1.0, 1.0], [2.0, 4.0]]
+LINEAR, CONTINUOUS_DERIVATIVE = 1, 2  # Modelica.Blocks.Types.Smoothness ordinals
+HOLD, LAST_TWO, PERIODIC = 1, 2, 3  # Modelica.Blocks.Types.Extrapolation ordinals
+
+
+def _entry(data=DOC_TABLE, columns=(2,), smoothness=LINEAR, extrapolation=LAST_TWO):
+    return {"id": 1, "data": data, "columns": list(columns), "smoothness": smoothness,
+            "extrapolation": extrapolation}  # fmt: skip
+
+
+def _at(table: Table1D, u: float, column: int = 1) -> float:
+    x = ca.SX.sym("u")
+    return float(ca.Function("y", [x], [table.value(column, x)])(u))
+
+
+def test_linear_table_gives_the_values_of_the_msl_documentation():
+    table = table_1d(_entry(), "here")
+    assert _at(table, 1.5) == pytest.approx(2.5, abs=1e-15)
+    assert _at(table, 2.0) == pytest.approx(4.0, abs=1e-15)
+    assert _at(table, -1.0) == pytest.approx(-1.0, abs=1e-15)  # LastTwoPoints
+    assert _at(table, 3.0) == pytest.approx(7.0, abs=1e-15)  # through (1, 1) and (2, 4)
+    assert _at(table, 0.25) == pytest.approx(0.25, abs=1e-15)
+
+
+def test_hold_last_point_and_one_row_tables():
+    held = table_1d(_entry(extrapolation=HOLD), "here")
+    assert (_at(held, -1.0), _at(held, 3.0), _at(held, 0.5)) == (0.0, 4.0, 0.5)
+    one_row = table_1d(_entry(data=[[0.0, 0.5]]), "here")  # its value for every input
+    assert (_at(one_row, -7.0), _at(one_row, 3.0)) == (0.5, 0.5)
+    two_columns = table_1d(_entry(data=[[0, 1, 10], [1, 2, 30]], columns=(2, 3)), "here")
+    assert (_at(two_columns, 0.5, 1), _at(two_columns, 0.5, 2)) == (1.5, 20.0)
+
+
+@pytest.mark.parametrize(
+    ("entry", "message"),
+    [
+        (_entry(smoothness=CONTINUOUS_DERIVATIVE), "Smoothness.ContinuousDerivative is not"),
+        (_entry(extrapolation=PERIODIC), "Extrapolation.Periodic is not implemented"),
+        (_entry(data=[[0, 0], [0, 1]]), r"first column \[0.0, 0.0\] is not strictly"),
+        (_entry(data=[]), "no inline data"),
+        (_entry(columns=(3,)), r"columns \[3\] are not among its value columns 2..2"),
+        (_entry(smoothness=9), "smoothness 9 is not one MSL defines"),
+    ],
+)
+def test_options_not_implemented_are_refused_by_name(entry, message):
+    with pytest.raises(UnsupportedConstruct, match=message):
+        table_1d(entry, "Tables.mo:1")
+
+
+FRICTION_TABLES = """
+package FrictionTables "Test models of mbd's table and friction support"
+  model TableLookup "MSL's CombiTable1Ds read at u = time - 1"
+    Modelica.Blocks.Tables.CombiTable1Ds table(table = [0, 0; 1, 1; 2, 4]);
+    Modelica.Blocks.Sources.ContinuousClock clock(offset = -1);
+  equation
+    connect(clock.y, table.u);
+  end TableLookup;
+
+  model TableClutch "Coulomb friction of PartialFriction, mu(w_rel) from an inline table"
+    import Modelica.Blocks.Types.{ExternalCombiTable1D, Extrapolation, Smoothness};
+    import Modelica.Blocks.Tables.Internal.getTable1DValueNoDer2;
+    extends Modelica.Mechanics.Rotational.Interfaces.PartialCompliantWithRelativeStates;
+    extends Modelica.Mechanics.Rotational.Interfaces.PartialFriction;
+    parameter Real mu_pos[:, 2] = [0, 0.5; 5, 0.45] "Sliding coefficient over w_rel >= 0";
+    parameter Modelica.Units.SI.Force fn = 10 "Normal force";
+    parameter Real mu0 = 0.5 "Coefficient at w_rel = 0";
+    final parameter ExternalCombiTable1D tableID = ExternalCombiTable1D(
+      tableName = "NoName", fileName = "NoName", table = mu_pos, columns = {2},
+      smoothness = Smoothness.LinearSegments, extrapolation = Extrapolation.LastTwoPoints,
+      verboseRead = false) "The table of mu_pos";
+  equation
+    w_relfric = w_rel;
+    a_relfric = a_rel;
+    free = false;
+    tau0 = mu0*fn;
+    tau0_max = tau0;
+    tau = if locked then sa*unitTorque
+      elseif startForward or pre(mode) == Forward then fn*getTable1DValueNoDer2(tableID, 1, w_rel)
+      else -fn*getTable1DValueNoDer2(tableID, 1, -w_rel);
+  end TableClutch;
+
+  model SpinDown "An inertia at 10 rad/s braked to rest by TableClutch"
+    TableClutch clutch;
+    Modelica.Mechanics.Rotational.Components.Inertia inertia(
+      J = 1, phi(start = 0, fixed = true), w(start = 10, fixed = true));
+    Modelica.Mechanics.Rotational.Components.Fixed fixed;
+  equation
+    connect(inertia.flange_b, clutch.flange_a);
+    connect(clutch.flange_b, fixed.flange);
+  end SpinDown;
+
+  model SpinDownMu0FromTable "SpinDown with mu0 bound to the table, as in MSL's Clutch"
+    extends SpinDown(clutch(mu0 = Modelica.Blocks.Tables.Internal.getTable1DValueNoDer2(
+      clutch.tableID, 1, 0)));
+  end SpinDownMu0FromTable;
+end FrictionTables;
+"""
+
+
+@pytest.fixture(scope="module")
+def friction_tables(tmp_path_factory) -> str:
+    path = tmp_path_factory.mktemp("modelica") / "FrictionTables.mo"
+    path.write_text(FRICTION_TABLES)
+    return str(path)
+
+
+@pytest.mark.slow
+def test_msl_combitable_block_follows_its_documented_values(friction_tables, msl_path):
+    system = import_class(f"{friction_tables}:FrictionTables.TableLookup", modelica_path=[msl_path])
+    ir = {modelica: ir for ir, modelica in system.metadata["paths"].items()}
+    res = simulate(system, 4.0, dt=0.25, method="cvodes", rtol=1e-10, atol=1e-12)
+    u = res.t - 1.0
+    expected = np.where(u < 1.0, u, 1.0 + 3.0 * (u - 1.0))  # LastTwoPoints on both ends
+    assert res[ir["table.y[1]"]] == pytest.approx(expected, abs=1e-9)
+    # the table's data are constants: a later change of the parameter cannot reach it
+    assert "table_table_3_2" not in system.parameter_names
+    assert system.metadata["modelica"]["constants"]["table.table[3,2]"] == 4.0
+
+
+@pytest.mark.slow
+def test_table_clutch_brakes_an_inertia_as_the_analytic_solution(friction_tables, msl_path):
+    system = import_class(f"{friction_tables}:FrictionTables.SpinDown", modelica_path=[msl_path])
+    ir = {modelica: ir for ir, modelica in system.metadata["paths"].items()}
+    res = simulate(system, 4.0, dt=0.01, method="dop853", rtol=1e-10, atol=1e-12)
+    t_stop = 10.0 * math.log(1.25)
+    stops = [e.t for e in res.events if e.kind == "state"]
+    assert stops and stops[0] == pytest.approx(t_stop, abs=1e-6)
+    w = res[ir["inertia.w"]]
+    sliding, stuck = res.t < t_stop - 1e-3, res.t > t_stop + 1e-3
+    assert w[sliding] == pytest.approx(50.0 - 40.0 * np.exp(0.1 * res.t[sliding]), abs=1e-6)
+    assert np.abs(w[stuck]).max() < 1e-8
+    # sliding backward (w_rel = -w), then stuck: the friction element's own mode variable
+    tau = res[ir["clutch.tau"]]
+    assert tau[sliding] == pytest.approx(-10 * (0.5 - 0.01 * w[sliding]), abs=1e-6)
+    assert np.abs(tau[stuck]).max() < 1e-8
+
+
+@pytest.mark.slow
+def test_a_parameter_bound_to_a_table_function_is_what_rumoca_refuses(friction_tables, msl_path):
+    """The reason test_msl.EXPECTED gives for the MSL's Clutch and Brake, narrowed: the
+    model above loads, and the same model with mu0 bound to the table does not."""
+    spec = f"{friction_tables}:FrictionTables.SpinDownMu0FromTable"
+    with pytest.raises(ModelicaSourceError, match="unbalanced model") as refused:
+        import_class(spec, modelica_path=[msl_path])
+    counts = re.search(r"unbalanced model: (\d+) equations, (\d+) unknowns", str(refused.value))
+    assert counts and int(counts.group(1)) > int(counts.group(2))
