@@ -29,9 +29,9 @@ from mbd.simulation import simulate
 #: naming the construct).  Each is checked: the import must fail with that exception and
 #: that construct, so a changed reason fails the suite as a passing example does.
 Expected = tuple[str, type[Exception], str]
-#: Why rumoca refuses the MSL's Clutch and Brake, narrowed by test_tables_friction (the
-#: same friction element with mu0 a number loads and meets its analytic solution there;
-#: mbd evaluates the tables, the modes and the mode-dependent loop once rumoca does).
+#: Why rumoca refuses the MSL's Clutch and Brake, narrowed by test_tables_friction (there
+#: a friction element with mu0 a number loads and meets its analytic solution, and the
+#: examples with only mu0's binding changed are run against their reference results).
 _MU0_FROM_TABLE = (
     "rumoca 0.10.2 counts equations too many where a parameter is bound to a table "
     "function: Clutch.mo:37 and Brake.mo:46 bind final mu0 = getTable1DValue*(tableID, 1, "
@@ -45,12 +45,14 @@ EXPECTED: dict[str, Expected] = {
         r"normalizationFactor.findInterval. contains a statement without a checked DAE owner",
     ),
     "Modelica.Mechanics.Rotational.Examples.CoupledClutches": (
-        _MU0_FROM_TABLE + " (three Clutches: 115 equations, 112 unknowns)",
+        _MU0_FROM_TABLE + " (three Clutches: 115 equations, 112 unknowns); with mu0 a "
+        "number it passes the tube (test_tables_friction)",
         ModelicaSourceError,
         r"unbalanced model: 115 equations, 112 unknowns",
     ),
     "Modelica.Mechanics.Rotational.Examples.Friction": (
-        _MU0_FROM_TABLE + " (a Clutch and a Brake: 104 equations, 102 unknowns)",
+        _MU0_FROM_TABLE + " (a Clutch and a Brake: 104 equations, 102 unknowns); with mu0 "
+        "a number mbd's event iteration chatters (test_tables_friction.FRICTION_EXPECTED)",
         ModelicaSourceError,
         r"unbalanced model: 104 equations, 102 unknowns",
     ),

@@ -28,6 +28,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from mbd.event_simulation import ChatteringError
 from mbd.models.modelica import ModelicaSourceError, UnsupportedConstruct, import_class
 from mbd.models.modelica.tables import Table1D, table_1d
 from mbd.simulation import simulate
@@ -178,3 +179,90 @@ def test_a_parameter_bound_to_a_table_function_is_what_rumoca_refuses(friction_t
         import_class(spec, modelica_path=[msl_path])
     counts = re.search(r"unbalanced model: (\d+) equations, (\d+) unknowns", str(refused.value))
     assert counts and int(counts.group(1)) > int(counts.group(2))
+
+
+# ---------------------------------------------------------------------------------------
+# The MSL's own friction examples with mu0 a number: what mbd does past rumoca's refusal
+_MU0_BINDING = re.compile(
+    r"final parameter Real mu0 =\s*if\s+smoothness == Smoothness\.ConstantSegments\s+then\s+"
+    r"getTable1DValueNoDer\(tableID, 1, 0\).*?getTable1DValue\(tableID, 1, 0\)",
+    re.DOTALL,
+)
+FRICTION_EXAMPLES = {
+    "Modelica.Mechanics.Rotational.Examples.CoupledClutches": ("Clutch",),
+    "Modelica.Mechanics.Rotational.Examples.Friction": ("Clutch", "Brake"),
+}
+#: What still fails past rumoca: (reason, exception, pattern of its message), checked.
+FRICTION_EXPECTED = {
+    "Modelica.Mechanics.Rotational.Examples.Friction": (
+        "mbd's event iteration chatters at t = 6.78 ms on the clutch's relations "
+        "w_relfric > 0 and w_relfric < 0 (PartialFriction.mo:49, 52, 70, 71); not analysed yet",
+        ChatteringError,
+        r"model 'Friction' chatters at t = 0\.00677\d* s: .* on indicator 'modelica_indicator_6'",
+    ),
+}
+
+
+def _class_text(path, name: str) -> str:
+    text = path.read_text()
+    start = re.search(rf"^(?:model|block) {name}\b", text, re.MULTILINE).start()
+    return text[start : text.index(f"end {name};", start) + len(f"end {name};")]
+
+
+def _mu0_as_number(msl_path, example: str, elements: tuple[str, ...], folder) -> str:
+    """The example, its friction elements copied from the MSL with ``mu0`` bound to
+    ``mu_pos[1, 2]`` instead of the table at 0: the same number where the table starts at
+    ``w = 0`` with linear segments, as the examples' default ``mu_pos = [0, 0.5]`` does."""
+    rotational = msl_path / "Modelica" / "Mechanics" / "Rotational"
+    short = example.rsplit(".", 1)[-1]
+    source = _class_text(rotational / "Examples" / f"{short}.mo", short)
+    assert "mu_pos" not in source  # the examples keep the default table
+    imports = "  import Modelica.Mechanics.Rotational;\n  import SI = Modelica.Units.SI;\n"
+    parts = []
+    for name in elements:
+        text, replaced = _MU0_BINDING.subn(
+            "final parameter Real mu0 = mu_pos[1, 2]",
+            _class_text(rotational / "Components" / f"{name}.mo", name),
+        )
+        assert replaced == 1, f"{name}.mo binds mu0 differently than this test expects"
+        parts.append(text.replace("\n", f"\n{imports}", 1))  # after the class's header line
+        source = source.replace(f"Rotational.Components.{name} ", f"Mu0Number.{name} ")
+    source = source.replace("\n", f"\n{imports}", 1)
+    path = folder / "Mu0Number.mo"
+    path.write_text("package Mu0Number\n" + "\n".join(parts) + "\n" + source + "\nend Mu0Number;\n")
+    return f"{path}:Mu0Number.{short}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("example", FRICTION_EXAMPLES)
+def test_msl_friction_example_inside_the_tube_with_mu0_a_number(
+    example, msl_path, msl_reference, tmp_path
+):
+    """rumoca refuses the example (test_msl.EXPECTED); with only the binding of mu0
+    changed to the number the table gives there, mbd must reproduce the Association's
+    result inside the 2e-3 tube on every comparison signal (modes and start flags
+    included), or fail as :data:`FRICTION_EXPECTED` says."""
+    if example in FRICTION_EXPECTED:
+        reason, raises, pattern = FRICTION_EXPECTED[example]
+        with pytest.raises(raises, match=pattern):
+            _reproduce_with_mu0_a_number(example, msl_path, msl_reference, tmp_path)
+        pytest.xfail(reason)
+    _reproduce_with_mu0_a_number(example, msl_path, msl_reference, tmp_path)
+
+
+def _reproduce_with_mu0_a_number(example, msl_path, msl_reference, tmp_path) -> None:
+    from mbd.models.modelica.compare import read_result_csv, read_signal_list, tube_check
+
+    spec = _mu0_as_number(msl_path, example, FRICTION_EXAMPLES[example], tmp_path)
+    system = import_class(spec, modelica_path=[msl_path])
+    folder = msl_reference.joinpath(*example.split("."))
+    exp = system.metadata["modelica"]["experiment"]
+    res = simulate(system, exp["StopTime"], dt=exp["Interval"], method="dop853", rtol=1e-8,
+                   atol=1e-10)  # fmt: skip
+    assert sum(e.kind == "state" for e in res.events) > 5  # sliding, sticking, again
+    ir = {modelica: ir for ir, modelica in system.metadata["paths"].items()}
+    t_ref, ref = read_result_csv(folder / f"{example.rsplit('.', 1)[-1]}.csv")
+    signals = read_signal_list(folder / "comparisonSignals.txt")
+    verdicts = [tube_check(s, t_ref, ref[s], res.t, res[ir[s]], 2e-3) for s in signals]
+    failed = "\n".join(v.line() for v in verdicts if not v.passed)
+    assert not failed, f"{example}: signals outside the tube:\n{failed}"
