@@ -195,8 +195,10 @@ FRICTION_EXAMPLES = {
 #: What still fails past rumoca: (reason, exception, pattern of its message), checked.
 FRICTION_EXPECTED = {
     "Modelica.Mechanics.Rotational.Examples.Friction": (
-        "mbd's event iteration chatters at t = 6.78 ms on the clutch's relations "
-        "w_relfric > 0 and w_relfric < 0 (PartialFriction.mo:49, 52, 70, 71); not analysed yet",
+        "the clutch's w_relfric < 0 turns false and its w_relfric > 0 true at the same "
+        "located crossing (w_rel = +1e-10, the relations' hysteresis in mbd), so at t = "
+        "6.78 ms it passes from backward to forward sliding without Modelica's stuck "
+        "instant (PartialFriction.mo:69-72), and back: the event iteration chatters",
         ChatteringError,
         r"model 'Friction' chatters at t = 0\.00677\d* s: .* on indicator 'modelica_indicator_6'",
     ),
