@@ -220,7 +220,7 @@ class LoopEngine:
 
     ``generated`` is the generated controller (:class:`~mbd.codegen.GeneratedCode`) for
     SIL; without it the controller is the model's own ``F`` and ``G`` (MIL).
-    ``plant_only`` leaves the controller out (the HIL plant, :attr:`plant_advance`, whose
+    ``plant_only`` leaves the controller out (the HIL plant, :attr:`plant_period`, whose
     controller is on the bus; ``dt`` need not divide its ``Ts`` then).  The build goes to
     ``build_dir`` (default: a temporary directory, removed once loaded).
     """
@@ -269,6 +269,12 @@ class LoopEngine:
             functions[f"{name}_loop_FG"] = _outputs_and_update(disc)
         # every kernel input is always given (arrays of at least one element)
         generate_kernels(f"{name}_loop", functions, nonnull_inputs=True).write(build)
+        wiring = wiring_context(system, cont, disc)
+        measured = system.discrete if self.plant_only else disc  # what the controller reads
+        if self.plant_only and measured is not None:  # the HIL plant measures its inputs
+            src = input_sources(system, measured)
+            wiring["tables"]["src_d_kind"] = [_KIND[k] for k, _ in src]
+            wiring["tables"]["src_d_idx"] = [i for _, i in src]
         loop_c = toolchain.render(
             "codegen/templates/closed_loop.in.c",
             {
@@ -279,14 +285,15 @@ class LoopEngine:
                 "nx": len(cont.states) if cont else 0,
                 "nuc": len(cont.inputs) if cont else 0,
                 "nyc": len(cont.outputs) if cont else 0,
-                "nud": len(disc.inputs) if disc else 0,
+                "plant_only": self.plant_only,
+                "nud": len(measured.inputs) if measured else 0,
                 # the controller's outputs are the plant's commands, plant-only as well
                 "nyd": len(system.discrete.outputs) if system.discrete else 0,
                 "nz": len(disc.states) if disc else 0,
                 "ne": len(system.inputs),
                 "inputs": disc.input_names if disc else [],
                 "outputs": disc.output_names if disc else [],
-                **wiring_context(system, cont, disc),
+                **wiring,
             },
             build / f"{name}_loop.c",
         )
@@ -309,11 +316,13 @@ class LoopEngine:
         self._guard = lib.mbd_loop_guard
         self._guard.argtypes = [ctypes.POINTER(ctypes.c_ulong)]
         self._guard.restype = None
-        if cont is not None:
-            # addresses as integers: the HIL plant calls it every period with its buffers
-            self.plant_advance = lib.mbd_loop_plant_advance
-            self.plant_advance.argtypes = [ci, *[ctypes.c_void_p] * 6]
-            self.plant_advance.restype = ci
+        if self.plant_only:
+            # (io, counters, ops, rows), addresses as integers: the HIL plant calls it every
+            # sample period (mbd.hil.plant), a call costs about a microsecond
+            self.plant_period = lib.mbd_loop_plant_period
+            vp = ctypes.c_void_p
+            self.plant_period.argtypes = [vp, vp, ci, vp]
+            self.plant_period.restype = ci
         if gen is not None:
             self.defaults_fn = lib.mbd_loop_defaults
             self.defaults_fn.argtypes = [ci, _DP]

@@ -2,9 +2,12 @@
 the same RK4 kernel as MIL, paced to the wall clock or to the controller.
 
 The plant runs on the compiled engine of MIL (:mod:`mbd.codegen.compiled_loop`: the
-model's ``f`` and ``g`` generated to C, a sample period's steps in one C call) or, with
-``engine="python"``, through CasADi's virtual machine, the reference; both give the same
-trace bit for bit.
+model's ``f`` and ``g`` generated to C) or, with ``engine="python"``, through CasADi's
+virtual machine, the reference; both give the same trace bit for bit.  On the compiled
+engine a whole sample period (:meth:`PlantSimulator.run_period`: the commands through the
+actuator limits, the measurement, the RK4 steps and their recorded rows) is one C call on
+buffers allocated once, whose addresses are prepared once: the Python around it is a few
+microseconds, so that the plant keeps a 10 kHz rate group's deadlines.
 
 At each sample instant ``t_k`` the simulator does what :func:`mbd.simulation.simulate`
 does around the controller: it evaluates the plant outputs with the commands held from the
@@ -50,7 +53,13 @@ from mbd.system import ModelError, System
 __all__ = ["FmuPlant", "Pacer", "PlantError", "PlantSimulator", "Sensors", "plant_fmu"]
 
 _INPUT_WINDOW = 4096  # plant steps of external inputs tabulated at once
-_ROW_BLOCK = 1024  # recorded rows allocated at once by the compiled plant
+_ROW_BLOCK = 1024  # recorded rows allocated at once
+
+# The counters of a plant (int64), in the order of enum plant_counter of
+# codegen/templates/closed_loop.in.c, which reads and writes them.
+_STEP, _YC_AT, _SATURATIONS, _TABLE_K0, _FEEDTHROUGH, _SUB = range(6)
+# The ops of mbd_loop_plant_period (its PLANT_ACTUATE, PLANT_MEASURE, PLANT_ADVANCE).
+_ACTUATE, _MEASURE, _ADVANCE = 1, 2, 4
 
 
 class PlantError(ModelError):
@@ -148,32 +157,30 @@ class PlantSimulator:
         self._ext_specs = input_specs(system, inputs)
         for sig, spec in zip(system.inputs, self._ext_specs):
             input_function(sig.name, spec)  # checks the specification
-        self._table = np.zeros((3, 0, len(self._ext_specs)))
-        self._table_k0 = 0  # the step index of the table's first row
-        self.p = system.parameter_vector(params)
+        # plant steps done, where yc holds the outputs, ... (the _STEP ... _SUB above)
+        self._n = np.zeros(6, dtype=np.int64)
+        self._n[_YC_AT] = -1  # no outputs evaluated yet
+        self._n[_SUB] = self.sub
+        # the external inputs at (t_k, t_k + dt/2, t_k + dt, t_(k+1)) for a window of steps
+        # from _TABLE_K0 on, a whole number of sample periods; filled in place (one address)
+        window = max(self.sub, _INPUT_WINDOW // self.sub * self.sub)
+        self._table = np.zeros((window, 4, len(self._ext_specs)))
+        self._table_k0, self._table_k1 = 0, 0  # the steps it holds: k0 <= k < k1
+        self.p = np.array(system.parameter_vector(params), dtype=float)
         n_ext, n_yd = len(system.inputs), len(disc.outputs)
         self._idx_c = self._indices(input_sources(system, cont), n_ext, n_yd)
         self._idx_d = self._indices(input_sources(system, disc), n_ext, n_yd)
         self.row_dt = self.dt  # time between recorded rows
-        self._compiled = None
-        self._buffers: _PlantBuffers | None = None
-        if engine == "compiled":
-            from mbd.codegen import mil_engine
-
-            self._compiled = mil_engine(system, self.dt, plant_only=True)
-            self.source = "compiled rk4"
-        else:
-            self._step_fn = _fused_step(cont, self.dt)
-            self.source = "casadi rk4"
-        self._yc_at = -1  # the step index at which self.yc holds the measurement outputs
         # new commands change the measurement only through a direct feedthrough
         self._feedthrough = _outputs_read_commands(system)
+        self._n[_FEEDTHROUGH] = self._feedthrough
         src_d = input_sources(system, disc)
         self.command_names = disc.output_names
         self.input_names = disc.input_names
         self._sensor_idx = [i for i, (kind, _) in enumerate(src_d) if kind == "cont"]
         self.sensor_names = [self.input_names[i] for i in self._sensor_idx]
         self.sensors = sensors or Sensors()
+        self._ideal_sensors = self.sensors.ideal
         model = system.name
         self._quantum = _per_signal(self.sensors.quantum, self.sensor_names, "quantum", model)
         self._noise = _per_signal(self.sensors.noise, self.sensor_names, "noise", model)
@@ -193,20 +200,27 @@ class PlantSimulator:
             i = self.command_names.index(name)
             lo[i], hi[i] = a, b
         self._lo, self._hi = lo, hi
-        self.actuator_saturations = 0
-        self.x = cont.x0.copy()
+        self.x = np.array(cont.x0, dtype=float)
         self.yd = np.array([s.start for s in disc.outputs], dtype=float)
         self.yc = np.zeros(len(cont.outputs))
-        self.step_index = 0  # plant steps done (dt each)
         self._delayed: deque[np.ndarray] = deque()
-        self._rows: list[np.ndarray] = []
-        self.first_row = 0  # index of _rows[0] (rows before it were forgotten)
         self.signal_names = [
             *cont.state_names,
             *cont.output_names,
             *self.command_names,
             *(s.name for s in system.inputs),
         ]
+        self._rows = _RecordedRows(len(self.signal_names))
+        self._compiled: _CompiledPeriod | None = None
+        if engine == "compiled":
+            from mbd.codegen import mil_engine
+
+            engine_c = mil_engine(system, self.dt, plant_only=True)
+            self._compiled = _CompiledPeriod(engine_c.plant_period, self)
+            self.source = "compiled rk4"
+        else:
+            self._step_fn = _fused_step(cont, self.dt)
+            self.source = "casadi rk4"
         self.units = {
             s.name: s.unit for s in (*cont.states, *cont.outputs, *disc.outputs, *system.inputs)
         }
@@ -216,32 +230,80 @@ class PlantSimulator:
         """Simulated time of the next sample instant [s]."""
         return self.step_index * self.dt
 
+    @property
+    def step_index(self) -> int:
+        """Plant steps done (``dt`` each)."""
+        return int(self._n[_STEP])
+
+    @step_index.setter
+    def step_index(self, k: int) -> None:
+        self._n[_STEP] = k
+
+    @property
+    def _yc_at(self) -> int:
+        """The step at which ``yc`` holds the outputs the measurement reads (-1: none)."""
+        return int(self._n[_YC_AT])
+
+    @_yc_at.setter
+    def _yc_at(self, k: int) -> None:
+        self._n[_YC_AT] = k
+
+    @property
+    def actuator_saturations(self) -> int:
+        """Commands the actuator limits changed (a NaN command counts too)."""
+        return int(self._n[_SATURATIONS])
+
+    @actuator_saturations.setter
+    def actuator_saturations(self, count: int) -> None:
+        self._n[_SATURATIONS] = count
+
+    @property
+    def first_row(self) -> int:
+        """The step of the first recorded row still held (those before were forgotten)."""
+        return self._rows.first
+
     @staticmethod
     def _indices(src, n_ext: int, n_yd: int) -> np.ndarray:
         """Positions of a partition's inputs in ``concat(ext, yd, yc)``."""
         base = {"ext": 0, "disc": n_ext, "cont": n_ext + n_yd}
         return np.array([base[k] + i for k, i in src], dtype=np.intp)
 
+    def _cover(self, k: int, m: int) -> None:
+        """Tabulate the external inputs for steps ``k .. k + m - 1`` unless the table holds
+        them: a window of steps from ``k`` (bounded memory however long the session) at
+        ``t_k``, ``t_k + dt/2``, ``t_k + dt`` and ``t_(k+1)`` with the same floating-point
+        times as MIL (``k * dt``)."""
+        if self._table_k0 <= k and k + m <= self._table_k1:
+            return
+        table, dt = self._table, self.dt
+        n = len(table)
+        tk = np.arange(k, k + n + 1) * dt  # t_k .. t_(k+n): the next step's t_k included
+        mid, end = tk[:-1] + dt / 2, tk[:-1] + dt
+        for j, (sig, spec) in enumerate(zip(self.system.inputs, self._ext_specs)):
+            if isinstance(spec, tuple):
+                ts, vs = (np.asarray(a, dtype=float) for a in spec)
+                at_k, table[:, 1, j], table[:, 2, j] = (
+                    np.interp(t, ts, vs) for t in (tk, mid, end)
+                )
+            else:
+                fn = input_function(sig.name, spec)
+                at_k, table[:, 1, j], table[:, 2, j] = (
+                    np.array([fn(float(t)) for t in tt], dtype=float) for tt in (tk, mid, end)
+                )
+            table[:, 0, j], table[:, 3, j] = at_k[:-1], at_k[1:]
+        self._table_k0, self._table_k1 = k, k + n
+        self._n[_TABLE_K0] = k
+
+    def _ext_step(self, k: int) -> np.ndarray:
+        """The external inputs of step ``k`` at ``t_k``, ``t_k + dt/2``, ``t_k + dt`` and
+        ``t_(k+1)``: rows of the table (valid until it is filled again)."""
+        self._cover(k, 1)
+        return self._table[k - self._table_k0]
+
     def _ext_rows(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """External inputs at ``t_k``, ``t_k + dt/2`` and ``t_k + dt``, tabulated in
-        windows of 4096 steps (bounded memory however long the session) with the same
-        floating-point times as MIL (``k * dt``)."""
-        i = k - self._table_k0
-        if not 0 <= i < self._table.shape[1]:
-            n, self._table_k0, i = _INPUT_WINDOW, k, 0
-            tk = np.arange(k, k + n) * self.dt
-            times = (tk, tk + self.dt / 2, tk + self.dt)
-            cols = []
-            for sig, spec in zip(self.system.inputs, self._ext_specs):
-                if isinstance(spec, tuple):
-                    ts, vs = (np.asarray(a, dtype=float) for a in spec)
-                    cols.append([np.interp(tt, ts, vs) for tt in times])
-                else:
-                    fn = input_function(sig.name, spec)
-                    cols.append([np.array([fn(float(t)) for t in tt]) for tt in times])
-            table = np.array(cols, dtype=float).reshape(len(cols), 3, n)
-            self._table = table.transpose(1, 2, 0)  # (t_k, t_k + dt/2, t_k + dt), step, input
-        return self._table[0, i], self._table[1, i], self._table[2, i]
+        """External inputs at ``t_k``, ``t_k + dt/2`` and ``t_k + dt``."""
+        e0, em, e1, _ = self._ext_step(k)
+        return e0, em, e1
 
     def _inputs(self, idx: np.ndarray, ext: np.ndarray, yc: np.ndarray) -> np.ndarray:
         return np.concatenate([ext, self.yd, yc])[idx]
@@ -252,13 +314,18 @@ class PlantSimulator:
 
     def measure(self) -> np.ndarray:
         """The controller's inputs at the current sample instant (with sensor emulation)."""
+        if self._compiled is not None:
+            return self._sense(self._compiled.run(_MEASURE, self.step_index))
         k = self.step_index
         e0 = self._ext_rows(k)[0]
         if self._yc_at != k:  # commands changed since the last step, or the first sample
             self.yc = self._outputs(self._inputs(self._idx_c, e0, self.yc))
             self._yc_at = k
-        u = self._inputs(self._idx_d, e0, self.yc)
-        if self.sensors.ideal:
+        return self._sense(self._inputs(self._idx_d, e0, self.yc))
+
+    def _sense(self, u: np.ndarray) -> np.ndarray:
+        """``u`` through the sensor emulation (quantisation, noise, delay)."""
+        if self._ideal_sensors:
             return u
         s = u[self._sensor_idx]
         if np.any(self._noise):
@@ -273,6 +340,9 @@ class PlantSimulator:
 
     def actuate(self, commands: np.ndarray) -> None:
         """Hold ``commands`` (the controller's outputs, in its order) until the next one."""
+        if self._compiled is not None:
+            self._compiled.run(_ACTUATE, self.step_index, commands)
+            return
         y = np.asarray(commands, dtype=float)
         clipped = np.clip(y, self._lo, self._hi)
         self.actuator_saturations += int(np.count_nonzero(clipped != y))
@@ -283,12 +353,11 @@ class PlantSimulator:
     def advance(self) -> None:
         """Integrate one sample period (``sub`` RK4 steps), recording every step."""
         if self._compiled is not None:
-            self._advance_compiled()
+            self._compiled.run(_ADVANCE, self.step_index)
             return
         for _ in range(self.sub):  # one CasADi call per step
             k = self.step_index
-            e0, em, e1 = self._ext_rows(k)
-            en = self._ext_rows(k + 1)[0]
+            e0, em, e1, en = self._ext_step(k)
             yc = self.yc
             uc, um, u1, un = (self._inputs(self._idx_c, e, yc) for e in (e0, em, e1, en))
             out = self._step_fn(self.x, uc, um, u1, un, self.p)
@@ -299,53 +368,39 @@ class PlantSimulator:
             self.step_index += 1
             self._yc_at = self.step_index
             if not np.all(np.isfinite(self.x)):
-                raise SimulationError(
-                    f"model '{self.system.name}': the plant state became non-finite at "
-                    f"t = {self.t:.6g} s"
-                )
+                raise self.non_finite()
 
-    def _advance_compiled(self) -> None:
-        """:meth:`advance` in one call of the compiled engine's ``plant_advance``, on
-        buffers allocated once (their addresses too: a call costs microseconds)."""
-        buf = self._buffers
-        if buf is None:
-            buf = self._buffers = _PlantBuffers(self.sub, len(self.system.inputs), self)
-        k0, m = self.step_index, self.sub
-        for j in range(m):
-            buf.ext[j, :3] = self._ext_rows(k0 + j)
-            buf.ext[j, 3] = self._ext_rows(k0 + j + 1)[0]
-        buf.x[:], buf.yc[:], buf.yd[:] = self.x, self.yc, self.yd
-        rows, address = buf.rows(m)
-        rc = self._compiled.plant_advance(
-            m, buf.ext_at, buf.yd_at, buf.p_at, buf.x_at, buf.yc_at, address
+    def run_period(self, commands: np.ndarray) -> np.ndarray:
+        """One sample period of a real-time loop: hold ``commands`` (:meth:`actuate`),
+        measure the controller's inputs with them (:meth:`measure`, returned) and integrate
+        to the next sample (:meth:`advance`); on the compiled engine in one C call."""
+        if self._compiled is not None:
+            u = self._compiled.run(_ACTUATE | _MEASURE | _ADVANCE, self.step_index, commands)
+            return self._sense(u)
+        self.actuate(commands)
+        u = self.measure()
+        self.advance()
+        return u
+
+    def non_finite(self) -> SimulationError:
+        """The error of a plant state that became non-finite in the latest step."""
+        return SimulationError(
+            f"model '{self.system.name}': the plant state became non-finite at t = {self.t:.6g} s"
         )
-        done = rc if rc > 0 else m
-        self._rows.extend(rows[:done])
-        self.x, self.yc = buf.x.copy(), buf.yc.copy()
-        self.step_index += done
-        self._yc_at = self.step_index
-        if rc > 0:
-            raise SimulationError(
-                f"model '{self.system.name}': the plant state became non-finite at "
-                f"t = {self.t:.6g} s"
-            )
 
     def forget_rows(self) -> None:
         """Drop the recorded rows but the last (long sessions keep them on disk only)."""
-        if len(self._rows) > 1:
-            self.first_row += len(self._rows) - 1
-            del self._rows[:-1]
+        self._rows.forget()
 
     def last_row(self) -> np.ndarray | None:
         """The most recent recorded step (``signal_names`` order)."""
-        return self._rows[-1] if self._rows else None
+        return self._rows.last()
 
     def trace(self) -> SimulationResult:
         """Every recorded step still held as a simulation result (plant states, outputs,
         commands, external inputs)."""
-        n = len(self._rows)
-        data = np.array(self._rows).reshape(n, len(self.signal_names))
-        t = (self.first_row + np.arange(n)) * self.row_dt
+        data = self._rows.held()
+        t = (self.first_row + np.arange(len(data))) * self.row_dt
         signals = {name: data[:, j].copy() for j, name in enumerate(self.signal_names)}
         return SimulationResult(
             self.system.name,
@@ -425,31 +480,107 @@ class FmuPlant(PlantSimulator):
         shutil.rmtree(self._dir, ignore_errors=True)
 
 
-class _PlantBuffers:
-    """The arrays the compiled plant step reads and writes, with their addresses: inputs
-    (``m`` steps x 4 times), states, outputs, commands, parameters, and the recorded rows
-    in blocks of :data:`_ROW_BLOCK` rows (each row a view into its block)."""
+class _CompiledPeriod:
+    """The compiled engine's ``mbd_loop_plant_period`` on the buffers of ``plant``: its
+    state, outputs, commands, limits, parameters, measurement and input table (their
+    addresses in one array, in the order of enum plant_io of the template) and its
+    counters, all allocated once, so that a call converts three integers."""
 
-    def __init__(self, m: int, n_ext: int, plant: PlantSimulator) -> None:
-        self.ext = np.zeros((m, 4, n_ext))
-        self.x, self.yc, self.yd = (np.zeros(len(v)) for v in (plant.x, plant.yc, plant.yd))
-        self.p = np.ascontiguousarray(plant.p, dtype=float)
-        self.ext_at, self.x_at, self.yc_at, self.yd_at, self.p_at = (
-            a.ctypes.data for a in (self.ext, self.x, self.yc, self.yd, self.p)
-        )
-        self._width = len(plant.signal_names)
-        self._block = np.zeros((0, self._width))
-        self._used = 0
+    def __init__(self, function, plant: PlantSimulator) -> None:
+        self.function, self.plant = function, plant
+        self.commands = np.zeros(len(plant.yd))
+        self.measured = np.zeros(len(plant.input_names))
+        buffers = (
+            plant.x, plant.yc, plant.yd, self.commands, plant._lo, plant._hi, plant.p,
+            self.measured, plant._table,
+        )  # fmt: skip
+        for b in buffers:  # C reads doubles at these addresses: none may be a copy or view
+            assert b.dtype == np.float64 and b.flags.c_contiguous and b.base is None
+        self._buffers = buffers  # held: the addresses stay valid as long as this object
+        self.io = np.array([b.ctypes.data for b in buffers], dtype=np.uintp)
+        self.io_at, self.n_at = self.io.ctypes.data, plant._n.ctypes.data
 
-    def rows(self, m: int) -> tuple[np.ndarray, int]:
-        """``m`` fresh rows and their address."""
+    def run(self, ops: int, k: int, commands=None) -> np.ndarray:
+        """``ops`` at step ``k`` (the plant's), ``commands`` for ``_ACTUATE``: the
+        measurement (a copy) for ``_MEASURE``.  Raises the plant's non-finite error when
+        the state became non-finite (the rows up to that step recorded)."""
+        plant = self.plant
+        if commands is not None:
+            self.commands[:] = commands
+        if ops & (_MEASURE | _ADVANCE):
+            plant._cover(k, plant.sub)
+        m = plant.sub if ops & _ADVANCE else 0
+        address = plant._rows.reserve(m)
+        rc = self.function(self.io_at, self.n_at, ops, address)
+        plant._rows.commit(rc or m)
+        if rc:
+            raise plant.non_finite()
+        return self.measured.copy()
+
+
+class _RecordedRows:
+    """The recorded steps of a plant, ``width`` values each, in blocks of
+    :data:`_ROW_BLOCK` rows allocated ahead (the compiled plant writes a period's rows in
+    place); :meth:`forget` keeps the last row in the current block, so a session that
+    forgets as it records allocates nothing more.  Indexing counts the rows held."""
+
+    def __init__(self, width: int) -> None:
+        self.width = width
+        self.first = 0  # the step of the first row held
+        self.count = 0  # rows held
+        self._full: list[np.ndarray] = []  # earlier blocks, trimmed to their rows held
+        self._block = np.empty((_ROW_BLOCK, width))
+        self._block_at = self._block.ctypes.data
+        self._used = 0  # rows of _block held
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        if not -self.count <= i < self.count:
+            raise IndexError(f"row {i} of {self.count} held")
+        back = self.count - (i % self.count)  # 1: the last row
+        if back <= self._used:
+            return self._block[self._used - back]
+        return self.held()[i]
+
+    def reserve(self, m: int) -> int:
+        """The address of room for ``m`` rows after the last (:meth:`commit` adds them)."""
         if self._used + m > len(self._block):
-            self._block = np.empty((max(_ROW_BLOCK, m), self._width))
+            if self._used:
+                self._full.append(self._block[: self._used])
+            self._block = np.empty((max(_ROW_BLOCK, m), self.width))
             self._block_at, self._used = self._block.ctypes.data, 0
-        rows = self._block[self._used : self._used + m]
-        address = self._block_at + 8 * self._width * self._used
+        return self._block_at + 8 * self.width * self._used
+
+    def commit(self, m: int) -> None:
+        """Add the ``m`` rows written at the address :meth:`reserve` gave."""
         self._used += m
-        return rows, address
+        self.count += m
+
+    def append(self, row: np.ndarray) -> None:
+        self.reserve(1)
+        self._block[self._used] = row
+        self.commit(1)
+
+    def last(self) -> np.ndarray | None:
+        return self[-1] if self.count else None
+
+    def held(self) -> np.ndarray:
+        """All rows held, one array (a copy)."""
+        return np.concatenate([*self._full, self._block[: self._used]])
+
+    def forget(self) -> None:
+        """Drop the rows but the last."""
+        if self.count <= 1:
+            return
+        if self._used > 1:
+            self._block[0] = self._block[self._used - 1]
+        elif self._used == 0:  # the last row ended an earlier block
+            self._block[0] = self._full[-1][-1]
+        self._full, self._used = [], 1
+        self.first += self.count - 1
+        self.count = 1
 
 
 def plant_fmu(system: System, path, dt: float = 1e-3):

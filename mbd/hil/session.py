@@ -923,9 +923,9 @@ class Session:
                 pass
             self.tuner.poll(self)
             if self.plant_running:
-                self.plant.actuate(self.y)
-                self.send_sensors(self.plant.measure())
-                self.plant.advance()
+                # the newest commands, the measurement with them, the sample period's steps
+                # (one C call on the compiled plant); then the measurement goes out
+                self.send_sensors(self.plant.run_period(self.y))
                 self.record_rows()
                 silent = time.monotonic() - self.last_command
                 if silent > self.cfg.silence_timeout:

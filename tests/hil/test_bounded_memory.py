@@ -45,7 +45,7 @@ def test_the_plant_input_table_stays_one_window_long(servo):
         plant.actuate(np.zeros(1))
         plant.advance()
         plant.forget_rows()
-    assert plant._table.shape[1] <= 4096  # bounded, however long the session
+    assert len(plant._table) <= 4096  # steps tabulated: bounded, however long the session
     k = plant.step_index - 1
     assert plant.last_row()[-1] == np.interp(k * plant.dt, ts, vs)  # MIL's times, bitwise
 

@@ -201,3 +201,76 @@ def test_a_measurement_with_feedthrough_sees_the_new_commands(servo, engine):
         mil = simulate(system, 0.3)
         for signal in ("theta_meas", "u", "theta"):
             np.testing.assert_array_equal(trace[signal], mil[signal][:300], err_msg=name)
+
+
+def test_a_compiled_period_is_the_python_engines_actuate_measure_advance(servo):
+    """One C call per period on the compiled engine against the reference (CasADi's
+    virtual machine and numpy.clip, step by step): the same measurements, trace,
+    saturation count and held commands, bit for bit, over more periods than one block of
+    recorded rows and one window of the input table, forgetting rows as a session does."""
+    ts = np.linspace(0.0, 6.0, 601)
+    inputs = {"theta_ref": (ts, np.sin(3 * ts))}
+    limits = {"u": (-1.5, 2.0)}
+    commands = np.random.default_rng(3).uniform(-3.0, 3.0, 5000)
+    commands[::97] = 0.0
+    commands[1::97] = -0.0
+    commands[2::97] = 2.0  # on the bound: not a saturation
+    compiled = PlantSimulator(servo, inputs=inputs, actuator_limits=limits)
+    python = PlantSimulator(servo, inputs=inputs, actuator_limits=limits, engine="python")
+    got = [compiled.run_period([u]) for u in commands[:1500]]
+    want = []
+    for u in commands[:1500]:
+        python.actuate([u])
+        want.append(python.measure())
+        python.advance()
+    np.testing.assert_array_equal(np.array(got), np.array(want))
+    a, b = compiled.trace(), python.trace()
+    assert len(a.t) == 1500 > 1024  # two blocks of rows
+    for name in b.signals:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    for plant in (compiled, python):  # then as a session that does not keep the trace
+        for u in commands[1500:]:
+            plant.run_period([u])
+            plant.forget_rows()
+    assert compiled.step_index == python.step_index == 5000 > 4096  # two input windows
+    assert compiled.first_row == python.first_row == 4999
+    np.testing.assert_array_equal(compiled.last_row(), python.last_row())
+    np.testing.assert_array_equal(compiled.x, python.x)
+    np.testing.assert_array_equal(compiled.yd, python.yd)
+    expected = np.count_nonzero(np.clip(commands, -1.5, 2.0) != commands)
+    assert compiled.actuator_saturations == python.actuator_saturations == expected
+
+
+def test_compiled_actuator_limits_are_numpys_clip_on_every_edge_value(servo):
+    """The clip in C against numpy.clip with array bounds (the reference, the Python
+    engine's; numpy's scalar-bound loop keeps -0.0 at a bound of 0.0, its array loop gives
+    the bound): NaN stays NaN and counts, an infinite command takes the bound, a command
+    on the bound is not a saturation."""
+    edges = [np.nan, np.inf, -np.inf, 0.0, -0.0, 1e308, -1e-320, 2.0, 0.5, -3.0]
+    for lo, hi in ((0.0, 2.0), (-1.0, 0.0), (-np.inf, np.inf), (0.5, 0.5)):
+        limits = {"u": (lo, hi)} if np.isfinite(lo) else {}
+        plant = PlantSimulator(servo, actuator_limits=limits)
+        count = 0
+        for v in edges:
+            plant.actuate([v])
+            want = np.clip(np.array([v]), np.array([lo]), np.array([hi]))
+            count += int(np.count_nonzero(want != np.array([v])))
+            np.testing.assert_array_equal(plant.yd, want, err_msg=f"{v} in [{lo}, {hi}]")
+            assert np.signbit(plant.yd[0]) == np.signbit(want[0]), (v, lo, hi)
+            assert plant.actuator_saturations == count, (v, lo, hi)
+
+
+def test_a_non_finite_state_in_a_compiled_period_is_the_python_engines(servo):
+    """An infinite command with no actuator limit reaches the state in the first step on
+    both engines: the same error, the same recorded row, the NaN command counted alike."""
+    for command in (np.inf, np.nan):
+        traces = []
+        for engine in ("compiled", "python"):
+            plant = PlantSimulator(servo, engine=engine)
+            plant.run_period([0.0])
+            with pytest.raises(SimulationError, match="non-finite at t = 0.002 s"):
+                plant.run_period([command])
+            assert plant.step_index == 2 and plant.actuator_saturations == int(command != command)
+            traces.append(plant.trace())
+        for name in traces[1].signals:
+            np.testing.assert_array_equal(traces[0][name], traces[1][name], err_msg=name)

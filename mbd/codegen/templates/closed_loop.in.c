@@ -9,6 +9,7 @@
  * The loop keeps its state between calls, so a long run goes in bounded chunks. */
 #include <math.h>
 #include <stddef.h>
+#include <stdint.h>
 {% if generated %}
 #include "{{ name }}.h"
 {% endif %}
@@ -157,38 +158,96 @@ int mbd_loop_run(long k0, long k1, long n, int sub, int every, long row0, const 
     (void)sub;
     return 0;
 }
-{% if cont %}
+{% if plant_only %}
 
-/* The plant of a HIL session: m steps from x with the commands yd_in held; ext holds
- * 4 x NE inputs per step (at t_k, t_k + dt/2, t_k + dt, t_(k+1)); yc holds g at the
- * current step and is updated to g at the last.  Each step's row [x, g(x, u), yd, e(t_k)]
- * goes to rows.  Returns 0, or j + 1 when the state became non-finite in step j. */
-int mbd_loop_plant_advance(int m, const double *ext, const double *yd_in, const double *p,
-                           double *x_io, double *yc_io, double *rows) {
-    double uc[NUC + 1], um[NUC + 1], u1[NUC + 1], un[NUC + 1], y0[NYC + 1], xn[NX + 1];
-    int j, i;
-    for (j = 0; j < m; ++j) {
-        const double *e = ext + (size_t)j * 4 * NE;
-        double *row = rows + (size_t)j * (NX + NYC + NYD + NE);
-        gather(src_c_kind, src_c_idx, NUC, e, yd_in, yc_io, uc);
-        gather(src_c_kind, src_c_idx, NUC, e + NE, yd_in, yc_io, um);
-        gather(src_c_kind, src_c_idx, NUC, e + 2 * NE, yd_in, yc_io, u1);
-        gather(src_c_kind, src_c_idx, NUC, e + 3 * NE, yd_in, yc_io, un);
-        plant_g(x_io, uc, p, y0);
-        plant_step(x_io, uc, um, u1, p, xn);
-        for (i = 0; i < NX; ++i) row[i] = x_io[i];
-        for (i = 0; i < NYC; ++i) row[NX + i] = y0[i];
-        for (i = 0; i < NYD; ++i) row[NX + NYC + i] = yd_in[i];
-        for (i = 0; i < NE; ++i) row[NX + NYC + NYD + i] = e[i];
-        for (i = 0; i < NX; ++i) x_io[i] = xn[i];
-        plant_g(x_io, un, p, yc_io);
-        for (i = 0; i < NX; ++i) {
-            if (!isfinite(x_io[i])) return j + 1;
+/* The plant of a HIL session (mbd.hil.plant.PlantSimulator), one sample period per call of
+ * mbd_loop_plant_period on buffers the simulator owns (several simulators may share this
+ * library, so it keeps no state of its own).  io holds their addresses in the order of
+ * enum plant_io, n the counters of enum plant_counter. */
+enum plant_io {
+    IO_X,   /* NX: the state at the current step */
+    IO_YC,  /* NYC: the plant outputs (g at step n[N_YC_AT]) */
+    IO_YD,  /* NYD: the commands held (after the actuator limits) */
+    IO_CMD, /* NYD: the commands received, for PLANT_ACTUATE */
+    IO_LO,  /* NYD: the actuator limits, lower (-inf where none) */
+    IO_HI,  /* NYD: and upper (inf where none) */
+    IO_P,   /* the parameter vector */
+    IO_U,   /* NUD: the controller's inputs, written by PLANT_MEASURE */
+    IO_EXT  /* 4 x NE external inputs per step (at t_k, t_k + dt/2, t_k + dt, t_(k+1))
+             * for the steps n[N_TABLE_K0] on */
+};
+
+enum plant_counter {
+    N_STEP,         /* plant steps done */
+    N_YC_AT,        /* the step at which IO_YC holds g, -1 when the commands changed it */
+    N_SATURATIONS,  /* commands changed by the actuator limits (NaN counts too) */
+    N_TABLE_K0,     /* the step of the first row of IO_EXT */
+    N_FEEDTHROUGH,  /* 1 when g reads a command (new commands change the measurement) */
+    N_SUB           /* plant steps per sample period */
+};
+
+#define PLANT_ACTUATE 1 /* take the commands of IO_CMD through the actuator limits */
+#define PLANT_MEASURE 2 /* the controller's inputs at the current step into IO_U */
+#define PLANT_ADVANCE 4 /* integrate one sample period, recording each step */
+
+/* The limits of numpy.clip: NaN stays NaN; an equal bound wins (-0.0 clipped at 0.0). */
+static double clip(double v, double lo, double hi) {
+    double m = isnan(v) ? v : v > lo ? v : lo;
+    return isnan(m) ? m : m < hi ? m : hi;
+}
+
+/* The ops of one call, in this order: actuate, measure, advance.  Each step's row
+ * [x, g(x, u), yd, e(t_k)] goes to rows.  Returns 0, or j + 1 when the state became
+ * non-finite in step j of the period (n[N_STEP] counts that step). */
+int mbd_loop_plant_period(void *const *io, int64_t *n, int ops, double *rows) {
+    double *x = io[IO_X], *y = io[IO_YC], *hold = io[IO_YD];
+    const double *p = io[IO_P], *ext = io[IO_EXT];
+    double uc[NUC + 1], um[NUC + 1], u1[NUC + 1], un[NUC + 1], xn[NX + 1];
+    int i;
+    if (ops & PLANT_ACTUATE) {
+        const double *cmd = io[IO_CMD], *lo = io[IO_LO], *hi = io[IO_HI];
+        int changed = 0;
+        for (i = 0; i < NYD; ++i) {
+            double c = clip(cmd[i], lo[i], hi[i]);
+            n[N_SATURATIONS] += c != cmd[i];
+            changed |= c != hold[i];
+            hold[i] = c;
+        }
+        if (changed && n[N_FEEDTHROUGH]) n[N_YC_AT] = -1;
+    }
+    if (ops & PLANT_MEASURE) {
+        const double *e = ext + (size_t)(n[N_STEP] - n[N_TABLE_K0]) * 4 * NE;
+        if (n[N_YC_AT] != n[N_STEP]) {
+            gather(src_c_kind, src_c_idx, NUC, e, hold, y, uc);
+            plant_g(x, uc, p, y);
+            n[N_YC_AT] = n[N_STEP];
+        }
+        gather(src_d_kind, src_d_idx, NUD, e, hold, y, io[IO_U]);
+    }
+    if (ops & PLANT_ADVANCE) {
+        int64_t j;
+        for (j = 0; j < n[N_SUB]; ++j) {
+            const double *e = ext + (size_t)(n[N_STEP] - n[N_TABLE_K0]) * 4 * NE;
+            double *row = rows + (size_t)j * (NX + NYC + NYD + NE);
+            gather(src_c_kind, src_c_idx, NUC, e, hold, y, uc);
+            gather(src_c_kind, src_c_idx, NUC, e + NE, hold, y, um);
+            gather(src_c_kind, src_c_idx, NUC, e + 2 * NE, hold, y, u1);
+            gather(src_c_kind, src_c_idx, NUC, e + 3 * NE, hold, y, un);
+            plant_g(x, uc, p, row + NX);
+            plant_step(x, uc, um, u1, p, xn);
+            for (i = 0; i < NX; ++i) row[i] = x[i];
+            for (i = 0; i < NYD; ++i) row[NX + NYC + i] = hold[i];
+            for (i = 0; i < NE; ++i) row[NX + NYC + NYD + i] = e[i];
+            for (i = 0; i < NX; ++i) x[i] = xn[i];
+            plant_g(x, un, p, y);
+            n[N_YC_AT] = ++n[N_STEP];
+            for (i = 0; i < NX; ++i) {
+                if (!isfinite(x[i])) return (int)j + 1;
+            }
         }
     }
     return 0;
 }
-
 {% endif %}
 
 {% if not disc or generated %}
