@@ -3,12 +3,13 @@ udp_multicast, the share of 1 kHz cycles that meet their deadline with the targe
 SCHED_FIFO, and (``--soak S``) a long real-time session's frame loss, memory and recording.
 
     .venv/bin/python bench/bench_hil.py               # about a minute
+    .venv/bin/python bench/bench_hil.py --plant       # the plant at 1 and 10 kHz (2-3 min)
     .venv/bin/python bench/bench_hil.py --soak 1800   # the 30-minute soak (not in CI)
     tools/vcan-vm/run --rw out -- .venv/bin/python bench/bench_hil.py --latency socketcan:vcan0
 
 Runs itself inside a private network namespace (loopback multicast only).  Baselines are
-measured in the same run: the plant step against MIL's own loop step (`simulate`), the
-session's latency against a python-can udp_multicast echo round trip.
+measured in the same run: the plant period against the Python engine's and MIL's own loop
+step (`simulate`), the session's latency against a python-can udp_multicast echo round trip.
 """
 
 from __future__ import annotations
@@ -59,32 +60,48 @@ def _commands(system, seconds: float, period: float) -> np.ndarray:
     return np.array([mil[n][k.astype(int)] for n in system.discrete.output_names]).T
 
 
-def plant_cost(system, steps: int) -> None:
-    """Plant step (measure, actuate, advance) on the compiled engine and in Python (the
-    commands replayed from MIL, so only the plant is timed), against one MIL loop step,
-    all in us, each engine at its best of three passes."""
-    commands = _commands(system, steps * system.discrete.Ts, system.discrete.Ts)
-    cost = {}
+def plant_cost(system, steps: int, rate: float | None = None) -> dict:
+    """Cost of one plant period at ``rate`` Hz (default: the controller's, one plant step
+    per period), the commands replayed from MIL so that only the plant is timed: the
+    real-time period (``run_period``: one C call on the compiled engine) and the lock-step
+    one (``measure``, ``actuate``, ``advance``), on the compiled engine and in Python, each
+    at its best (of ten passes compiled, whose passes are short enough for a loaded
+    machine's time slices, of three in Python), in us; beside them one step of MIL's
+    Python loop."""
+    period = 1.0 / rate if rate else system.discrete.Ts
+    commands = _commands(system, steps * period, period)
+    cost: dict[str, float] = {}
     for engine in ("python", "compiled"):
-        best = float("inf")
-        for _ in range(3):
-            plant = PlantSimulator(system, engine=engine)
-            plant.measure()
-            t0 = time.perf_counter()
-            for k in range(steps):
+        for order in ("real-time", "lock-step"):
+            best = float("inf")
+            for _ in range(10 if engine == "compiled" else 3):
+                plant = PlantSimulator(system, engine=engine, period=period, dt=period)
                 plant.measure()
-                plant.actuate(commands[k])
-                plant.advance()
-            best = min(best, (time.perf_counter() - t0) / steps)
-        cost[engine] = best
+                t0 = time.perf_counter()
+                if order == "real-time":
+                    for k in range(steps):
+                        plant.run_period(commands[k])
+                        plant.forget_rows()
+                else:
+                    for k in range(steps):
+                        plant.measure()
+                        plant.actuate(commands[k])
+                        plant.advance()
+                        plant.forget_rows()
+                best = min(best, (time.perf_counter() - t0) / steps)
+            cost[f"{engine} {order}"] = best * 1e6
     t0 = time.perf_counter()
-    simulate(system, steps * system.discrete.Ts)
-    mil = (time.perf_counter() - t0) / steps
+    simulate(system, steps * period, dt=period)
+    cost["mil python"] = (time.perf_counter() - t0) / steps * 1e6
+    c, py = cost["compiled real-time"], cost["python real-time"]
     print(
-        f"plant step {system.name}: compiled {cost['compiled'] * 1e6:7.1f} us, Python "
-        f"{cost['python'] * 1e6:7.1f} us (ratio {cost['python'] / cost['compiled']:.1f}); "
-        f"MIL Python loop step {mil * 1e6:7.1f} us"
+        f"plant period {system.name} at {1 / period:g} Hz (one step of {period * 1e6:g} us): "
+        f"compiled {c:6.1f} us real-time, {cost['compiled lock-step']:6.1f} us lock-step; "
+        f"Python {py:6.1f} us, {cost['python lock-step']:6.1f} us (ratio real-time "
+        f"{py / c:.1f}); MIL Python loop step {cost['mil python']:6.1f} us "
+        f"(load average {os.getloadavg()[0]:.1f})"
     )
+    return {"rate_hz": 1 / period, "us": cost}
 
 
 def plant_deadlines(
@@ -107,9 +124,7 @@ def plant_deadlines(
         pacer = Pacer(period)
         for k in range(steps):
             pacer.wait()
-            plant.measure()
-            plant.actuate(commands[k])
-            plant.advance()
+            plant.run_period(commands[k])
             plant.forget_rows()
             pacer.done()
             rt.guard(pacer.last_sleep_ns)
@@ -137,24 +152,34 @@ def plant_deadlines(
 
 
 def plant_deadline_table(system, seconds: float) -> None:
-    """:func:`plant_deadlines` at 1 kHz (the controllers' rate) and 10 kHz (the cascade's
-    current loop): the compiled plant at normal scheduling and under SCHED_FIFO, the
-    Python plant at normal scheduling as the reference, all in this run; the ratio of
-    missed deadlines FIFO / normal; figures into ``out/bench_hil/plant_deadlines.json``."""
+    """The figures of issue 17 for the HIL plant, all in this run: the period's cost
+    (:func:`plant_cost`) and :func:`plant_deadlines` at 1 kHz (the controllers' rate) and
+    10 kHz (the cascade's current loop), the compiled plant at normal scheduling and under
+    SCHED_FIFO, the Python plant at normal scheduling as the reference (at 10 kHz for at
+    most 1 s: it cannot keep up, and catch-up pacing runs its late periods back to back);
+    figures into ``out/bench_hil/plant_deadlines.json``.  On a shared machine the deadline
+    shares depend on the others' load; the execution time per period is the robust figure."""
     from mbd.hil.scheduling import PLANT_PRIORITY_REALTIME
 
-    rows = []
+    costs, rows = [], []
+    for rate in (1000.0, 10000.0):
+        costs.append(plant_cost(system, 1000, rate))
     for rate in (1000.0, 10000.0):
         normal = plant_deadlines(system, seconds, rate)
         fifo = plant_deadlines(system, seconds, rate, priority=PLANT_PRIORITY_REALTIME)
-        rows += [normal, fifo, plant_deadlines(system, seconds, rate, engine="python")]
+        python_s = seconds if rate <= 1000.0 else min(seconds, 1.0)
+        rows += [normal, fifo, plant_deadlines(system, python_s, rate, engine="python")]
+        e = fifo["exec_time_us"]
         print(
             f"  {rate:g} Hz: missed deadlines SCHED_FIFO / normal scheduling "
-            f"{fifo['misses']}/{normal['misses']} (load average {os.getloadavg()[0]:.1f})"
+            f"{fifo['misses']}/{normal['misses']}; compiled under SCHED_FIFO: "
+            f"{fifo['met'] * 100:.2f} % met, exec p50/p99 {e['p50']:.0f}/{e['p99']:.0f} us of "
+            f"a {1e6 / rate:g} us period (load average {os.getloadavg()[0]:.1f})"
         )
     WORK.mkdir(parents=True, exist_ok=True)
     out = {"model": system.name, "seconds": seconds, "load_average": os.getloadavg()}
-    (WORK / "plant_deadlines.json").write_text(json.dumps(out | {"runs": rows}, indent=1) + "\n")
+    out |= {"period_cost": costs, "runs": rows}
+    (WORK / "plant_deadlines.json").write_text(json.dumps(out, indent=1) + "\n")
 
 
 _ECHO = """
@@ -376,15 +401,14 @@ def main() -> int:
     ap.add_argument(
         "--plant",
         action="store_true",
-        help="only the plant simulator: step cost and 1 kHz deadline share, compiled "
-        "against Python (SCARA cell; no network namespace needed)",
+        help="only the plant simulator: period cost and deadline share at 1 kHz and 10 kHz, "
+        "compiled against Python (SCARA cell; no network namespace needed)",
     )
     args = ap.parse_args()
     if args.plant:
         from mbd.catalog import load
 
         scara = load("scara_pick_place")
-        plant_cost(scara, 1000)
         plant_deadline_table(scara, args.duration)
         return 0
     bus = parse_bus(args.latency) if args.latency else UDP
