@@ -484,7 +484,8 @@ class _CompiledPeriod:
     """The compiled engine's ``mbd_loop_plant_period`` on the buffers of ``plant``: its
     state, outputs, commands, limits, parameters, measurement and input table (their
     addresses in one array, in the order of enum plant_io of the template) and its
-    counters, all allocated once, so that a call converts three integers."""
+    counters, all allocated once, so that a call converts three integers.  The plant's
+    ``x``, ``yc`` and ``yd`` are these buffers, changed in place only."""
 
     def __init__(self, function, plant: PlantSimulator) -> None:
         self.function, self.plant = function, plant
@@ -500,10 +501,10 @@ class _CompiledPeriod:
         self.io = np.array([b.ctypes.data for b in buffers], dtype=np.uintp)
         self.io_at, self.n_at = self.io.ctypes.data, plant._n.ctypes.data
 
-    def run(self, ops: int, k: int, commands=None) -> np.ndarray:
+    def run(self, ops: int, k: int, commands=None) -> np.ndarray | None:
         """``ops`` at step ``k`` (the plant's), ``commands`` for ``_ACTUATE``: the
-        measurement (a copy) for ``_MEASURE``.  Raises the plant's non-finite error when
-        the state became non-finite (the rows up to that step recorded)."""
+        measurement (a copy) for ``_MEASURE``, else None.  Raises the plant's non-finite
+        error when the state became non-finite (the rows up to that step recorded)."""
         plant = self.plant
         if commands is not None:
             self.commands[:] = commands
@@ -515,7 +516,7 @@ class _CompiledPeriod:
         plant._rows.commit(rc or m)
         if rc:
             raise plant.non_finite()
-        return self.measured.copy()
+        return self.measured.copy() if ops & _MEASURE else None
 
 
 class _RecordedRows:
