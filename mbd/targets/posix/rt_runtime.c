@@ -656,9 +656,13 @@ static int write_stats(const char *path, double elapsed)
     write_counter(f, "own_id", S.own_ids, 0);
     write_counter(f, "calibration", S.calibrations, 1);
     fprintf(f, "  },\n  \"xcp\": {\"commands\": %lu, \"errors\": %lu, \"ignored\": %lu, "
-            "\"writes\": %lu, \"dtos\": %lu, \"dto_lost\": %lu},\n",
+            "\"writes\": %lu, \"dtos\": %lu, \"dto_lost\": %lu, \"daq_samples\": [",
             S.xcp.counters.commands, S.xcp.counters.errors, S.xcp.counters.ignored,
             S.xcp.counters.writes, S.xcp.counters.dtos, S.xcp.counters.dto_lost);
+    /* per DAQ list, the samples its event took: a master compares what it received */
+    for (i = 0; i < S.xcp.n_daq; i++)
+        fprintf(f, "%s%lu", i ? ", " : "", S.xcp.daq[i].samples);
+    fputs("]},\n", f);
     fputs("  \"saturated\": {\"inputs\": ", f);
     fprintf(f, "%lu, \"outputs\": %lu},\n", S.sat_in, S.sat_out);
     S.m->guard_counts(guard);

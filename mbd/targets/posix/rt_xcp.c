@@ -446,6 +446,7 @@ void rt_xcp_event(rt_xcp_t *x, unsigned event, long long t_ns)
             continue;
         }
         d->countdown = (uint8_t)(d->prescaler - 1u);
+        d->samples++;
         send_daq_list(x, d, t_ns);
     }
 }

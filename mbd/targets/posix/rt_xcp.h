@@ -85,6 +85,8 @@ typedef struct {
     uint16_t event;
     uint8_t prescaler, countdown;
     uint8_t selected, running;
+    unsigned long samples;   /* times its event sampled it (sent or not): what a master
+                              * that lost none of its DTOs has received */
 } rt_xcp_daq_t;
 
 typedef struct {
