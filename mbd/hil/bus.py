@@ -19,8 +19,10 @@ BusSpec(kind='socketcan', channel='vcan1', port=43113)
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
+import socket
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -39,9 +41,12 @@ __all__ = [
     "default_bus",
     "in_private_netns",
     "netns_command",
+    "RECEIVE_BUFFER",
     "open_bus",
     "parse_bus",
     "python_can",
+    "receive_buffer",
+    "receive_drops",
 ]
 
 DEFAULT_GROUP = "239.74.163.2"
@@ -52,6 +57,13 @@ NETNS_SETUP = (
     'exec "$@"'
 )
 _KINDS = ("udp_multicast", "socketcan", "virtual")
+#: The receive buffer [bytes, as the kernel counts them: payload and bookkeeping] asked for
+#: each session socket: a reader starved for a while (a loaded machine, the GIL) finds
+#: thousands of frames waiting instead of losing what the default 208 kB cannot hold.
+RECEIVE_BUFFER = 8 << 20
+
+
+_SO_RCVBUFFORCE = getattr(socket, "SO_RCVBUFFORCE", 33)  # Linux <asm-generic/socket.h>
 
 
 class BusError(MbdError):
@@ -173,13 +185,66 @@ def open_bus(spec: BusSpec):
         )
     try:
         if spec.kind == "udp_multicast":
-            return can.Bus(
-                interface="udp_multicast",
-                channel=spec.channel,
-                port=spec.port,
-            )
-        if spec.kind == "socketcan":
-            return can.Bus(interface="socketcan", channel=spec.channel, fd=True)
-        return can.Bus(interface="virtual", channel=spec.channel)
+            bus = can.Bus(interface="udp_multicast", channel=spec.channel, port=spec.port)
+        elif spec.kind == "socketcan":
+            bus = can.Bus(interface="socketcan", channel=spec.channel, fd=True)
+        else:
+            return can.Bus(interface="virtual", channel=spec.channel)
     except (OSError, can.CanError, ValueError) as exc:
         raise BusError(f"cannot open bus {spec}: {exc}") from None
+    _enlarge_receive_buffer(bus)
+    return bus
+
+
+def _socket_of(bus) -> socket.socket | None:
+    """A duplicate of the bus's socket (close it after use); None for an in-process bus."""
+    try:
+        fd = bus.fileno()
+    except NotImplementedError:  # python-can's virtual bus has no socket
+        return None
+    return socket.socket(fileno=os.dup(fd)) if fd >= 0 else None
+
+
+def _enlarge_receive_buffer(bus) -> None:
+    """Ask for :data:`RECEIVE_BUFFER`: ``SO_RCVBUFFORCE`` (CAP_NET_ADMIN, not bounded by
+    ``net.core.rmem_max``), else ``SO_RCVBUF`` (the kernel grants up to twice rmem_max);
+    :func:`receive_buffer` says what was granted."""
+    sock = _socket_of(bus)
+    if sock is None:
+        return
+    with sock:
+        try:  # the kernel doubles the value it is given, for its bookkeeping
+            sock.setsockopt(socket.SOL_SOCKET, _SO_RCVBUFFORCE, RECEIVE_BUFFER // 2)
+        except OSError:  # EPERM without CAP_NET_ADMIN
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER // 2)
+
+
+def receive_buffer(bus) -> int | None:
+    """The receive buffer the kernel granted the bus's socket [bytes, as the kernel counts
+    them]; None for an in-process bus."""
+    sock = _socket_of(bus)
+    if sock is None:
+        return None
+    with sock:
+        return sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+
+
+def receive_drops(bus) -> int | None:
+    """The datagrams the kernel dropped on the bus's udp_multicast socket since it opened
+    (its receive buffer was full: the reader was starved), from the ``drops`` column of
+    ``/proc/self/net/udp`` (the socket found by its inode); None for other buses or when
+    the kernel does not say."""
+    sock = _socket_of(bus)
+    if sock is None:
+        return None
+    with sock:
+        if sock.type != socket.SOCK_DGRAM:
+            return None
+        inode = str(os.fstat(sock.fileno()).st_ino)
+    for table in ("/proc/self/net/udp", "/proc/self/net/udp6"):
+        with contextlib.suppress(OSError):
+            for line in Path(table).read_text().splitlines()[1:]:
+                fields = line.split()
+                if len(fields) >= 13 and fields[9] == inode:
+                    return int(fields[-1])
+    return None
