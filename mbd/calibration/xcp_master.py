@@ -28,9 +28,10 @@ import contextlib
 import logging
 import re
 import struct
+import threading
 import time
 import types
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -345,6 +346,19 @@ class XcpSession:
         del rows[:n]
         return self._as_columns(taken, self._lists[index], self._positions[index])
 
+    def received(self) -> list[int]:
+        """Per DAQ list, the samples received since :meth:`start_daq` (taken or not)."""
+        return list(self._policy.received)
+
+    def wait_samples(self, counts: Sequence[int], timeout: float) -> bool:
+        """Wait until DAQ list ``i`` has received ``counts[i]`` samples, for every ``i``
+        (at most ``timeout`` seconds); whether they all came."""
+        received = self._policy.received
+        with self._policy.arrived:
+            return self._policy.arrived.wait_for(
+                lambda: all(r >= c for r, c in zip(received, counts)), timeout
+            )
+
     def daq(
         self,
         names: list[str],
@@ -403,6 +417,8 @@ def _daq_collector_class():
 
         def reset(self, n_lists: int) -> None:
             self.rows: list[list[tuple[int, list[float]]]] = [[] for _ in range(n_lists)]
+            self.received = [0] * n_lists  # samples per list since the start, never taken
+            self.arrived = threading.Condition()
 
         def initialize(self):
             pass
@@ -410,7 +426,10 @@ def _daq_collector_class():
         def on_daq_list(self, daq_list, timestamp0, timestamp1, payload):
             # timestamp1: the target's DAQ timestamp [ns], counted by pyxcp from the list's
             # first sample, its DWORD's wraps (every 71.6 minutes) undone
-            self.rows[daq_list].append((timestamp1, list(payload)))
+            with self.arrived:
+                self.rows[daq_list].append((timestamp1, list(payload)))
+                self.received[daq_list] += 1
+                self.arrived.notify_all()
 
         def finalize(self):
             pass

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from mbd.errors import MbdError
-from mbd.hil.bus import BusSpec, open_bus
+from mbd.hil.bus import RECEIVE_BUFFER, BusSpec, open_bus, receive_buffer, receive_drops
 from mbd.hil.faults import Fault, FaultInjector
 from mbd.hil.lifecycle import announce_record_dir, die_with_parent, parent_exited
 from mbd.hil.plant import FmuPlant, Pacer, PlantSimulator, Sensors, plant_fmu
@@ -167,6 +167,8 @@ class HilResult:
     error: str | None = None  # what ended a session with exit_reason "error"
     wall_cap: float = math.inf  # the wall-clock cap the session ran under [s]
     measured: dict[str, int] = field(default_factory=dict)  # XCP DAQ samples per event
+    # per event, the DAQ samples the target took that did not arrive (None: unknown)
+    measured_lost: dict[str, int | None] = field(default_factory=dict)
     plant_scheduling: dict[str, Any] = field(default_factory=dict)  # PlantScheduling.report
 
     @property
@@ -506,6 +508,7 @@ class Session:
         self.parent_exited = False  # the signal came because the parent died
         self.returncode: int | None = None
         self.target_stats: dict[str, Any] = {}
+        self.measured_lost: dict[str, int | None] = {}  # XCP DAQ, after the target stopped
         self.parameters: list[ParameterVerdict] = []
         self.pacer: Pacer | None = None  # real time only
         self.scheduling = PlantScheduling(0, period=1.0)  # replaced by run()
@@ -523,6 +526,7 @@ class Session:
             self.t_wall = time.monotonic()
             self._start_target()
             self._start_xcp()
+            self._check_receive_buffers()
         except BaseException:
             self._resources.close()
             raise
@@ -566,7 +570,12 @@ class Session:
             xcp = self.xcp = self._xcp_connection()  # one master: tuning and measurement
             if cfg.measure:
                 self.measurer = XcpMeasurer(
-                    system.name, xcp, cfg.measure, cfg.duration, plant.period
+                    system.name,
+                    xcp,
+                    cfg.measure,
+                    cfg.duration,
+                    plant.period,
+                    groups=system.discrete.groups,
                 )
         if cfg.calibration == "xcp":
             self.tuner = XcpTuner(system, cfg.tuning, xcp)
@@ -904,6 +913,10 @@ class Session:
                 got += bool(self.receive(wait))
                 if got < tx and not self.proc.alive:
                     return self.lost_target("the target process exited")
+            if self.measurer is not None:  # lossless: step k's DAQ is in before step k+1
+                late = self.measurer.await_step(k, self.cfg.reply_timeout)
+                if late:
+                    self.event("plant", late)
             self.plant.actuate(self.y)
             self.plant.advance()
             self.record_rows()
@@ -981,6 +994,7 @@ class Session:
             time.sleep(min(0.05, 5 * self.period))  # the target reads the last sensor frames
         self.returncode = self.proc.stop()
         self.target_stats = _read_target_stats(self.rec.target_stats)
+        self._count_receive_losses()
         for e in self.target_stats.get("events", []):
             self.events.append(
                 {
@@ -991,6 +1005,48 @@ class Session:
                     "text": e["text"],
                 }
             )
+
+    def _count_receive_losses(self) -> None:
+        """After the target stopped: the DAQ samples it took that the master did not get
+        (an event says how many), and what the kernel dropped on the session's sockets
+        (a reader starved longer than its receive buffer holds frames)."""
+        drops = {"receive_drops": receive_drops(self.bus)}
+        if self.xcp is not None and self.xcp.bus is not None:
+            drops["xcp_receive_drops"] = receive_drops(self.xcp.bus)
+        self.frames.update({k: n for k, n in drops.items() if n is not None})
+        if self.measurer is None:
+            return
+        self.measured_lost = self.measurer.lost(self.target_stats)
+        for event, lost in self.measured_lost.items():
+            got = self.measurer.samples[event]
+            if lost is None:
+                self.event(
+                    "plant",
+                    f"XCP DAQ on event {event}: {got} samples measured; how many the target "
+                    "took is unknown (it wrote no statistics), so losses are unknown",
+                )
+            elif lost:
+                self.event(
+                    "plant",
+                    f"XCP DAQ on event {event}: measured {got} of {got + lost} samples "
+                    f"({lost} lost)",
+                )
+
+    def _check_receive_buffers(self) -> None:
+        """An event for each session socket whose receive buffer the kernel granted
+        smaller than :data:`~mbd.hil.bus.RECEIVE_BUFFER`."""
+        buses = [("plant", self.bus)]
+        if self.xcp is not None and self.xcp.bus is not None:
+            buses.append(("XCP master", self.xcp.bus))
+        for who, bus in buses:
+            granted = receive_buffer(bus)
+            if granted is not None and granted < RECEIVE_BUFFER:
+                self.event(
+                    "plant",
+                    f"the {who}'s bus socket has a receive buffer of {granted} bytes, less "
+                    f"than the {RECEIVE_BUFFER} asked (net.core.rmem_max; SO_RCVBUFFORCE needs "
+                    "CAP_NET_ADMIN): a reader starved for longer than it holds loses frames",
+                )
 
     def _restore_link(self) -> None:
         if self.link_down:
@@ -1051,6 +1107,7 @@ class Session:
             error=self.error,
             wall_cap=self.cap,
             measured=dict(self.measurer.samples) if self.measurer is not None else {},
+            measured_lost=dict(self.measured_lost),
             plant_scheduling=self.scheduling.report(),
         )
 

@@ -10,17 +10,27 @@ they stop before the target does.  The samples go into the recording as they com
 (:meth:`mbd.hil.recording.Recorder.daq_rows`: ``xcp_<event>.csv`` and, with ``mf4``, a
 channel group of ``recording.mf4``).
 
+A lock-step measurement is lossless: the plant does not start step k+1 before the DAQ
+samples of step k have arrived (:meth:`XcpMeasurer.await_step`), so the master's socket
+never holds more than one step of frames however long its reader is starved.  In real time
+nothing waits; what the target sampled (its statistics' ``daq_samples`` per DAQ list) minus
+what arrived is counted lost (:meth:`XcpMeasurer.lost`), never silently.
+
 With ``--calibration xcp`` the tuner and the measurement share one XCP connection
 (:class:`XcpConnection`): a slave has one master.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 from mbd.errors import MbdError
 from mbd.hil.bus import BusSpec, open_bus
+
+if TYPE_CHECKING:
+    from mbd.system import RateGroup
 
 __all__ = ["MeasureError", "Measurement", "XcpConnection", "XcpMeasurer", "parse_measure"]
 
@@ -60,6 +70,11 @@ class XcpConnection:
         self._bus = None
         self._xcp = None
 
+    @property
+    def bus(self):
+        """The master's python-can bus (None before :meth:`session`)."""
+        return self._bus
+
     def session(self):
         """The connected :class:`~mbd.calibration.xcp_master.XcpSession`."""
         from mbd.calibration.xcp_master import XcpSession
@@ -96,6 +111,9 @@ class XcpMeasurer:
         What to measure; several on one event become one DAQ list.
     duration, period:
         The session's simulated seconds and sample period: they bound the samples.
+    groups:
+        The controller's rate groups (XCP event k is group k: its lists sample in the
+        ticks the group runs); empty: every event samples at every tick.
     """
 
     def __init__(
@@ -105,6 +123,8 @@ class XcpMeasurer:
         measurements: Sequence[Measurement],
         duration: float,
         period: float,
+        *,
+        groups: Sequence[RateGroup] = (),
     ) -> None:
         from mbd.calibration.xcp_master import XcpError
 
@@ -131,6 +151,9 @@ class XcpMeasurer:
             )
         self.period = period
         self.samples = {e.name: 0 for e, _ in self.lists}
+        self._due = [groups[e.number].due if groups else None for e, _ in self.lists]
+        self._awaited = [0] * len(self.lists)  # lock-step: the samples sent so far
+        self._waiting = True  # until a sample does not come: then only counted
         self._xcp = None
 
     @property
@@ -142,6 +165,37 @@ class XcpMeasurer:
         """Configure and start the DAQ lists (the target must be running)."""
         self._xcp = self.connection.session()
         self._xcp.start_daq(self.lists)
+
+    def await_step(self, tick: int, timeout: float) -> str | None:
+        """Lock-step: wait (at most ``timeout`` seconds) until the DAQ samples of step
+        ``tick`` have arrived.  None when they did; else what is missing, once: from then
+        on the session no longer waits (a DAQ that stopped would hold every step for the
+        timeout) and :meth:`lost` counts what does not come."""
+        if self._xcp is None or not self._waiting:
+            return None
+        for index, due in enumerate(self._due):
+            self._awaited[index] += due is None or due(tick)
+        if self._xcp.wait_samples(self._awaited, timeout):
+            return None
+        self._waiting = False
+        late = [
+            f"{event.name} ({got} of {want})"
+            for (event, _), got, want in zip(self.lists, self._xcp.received(), self._awaited)
+            if got < want
+        ]
+        return (
+            f"XCP DAQ of step {tick} did not arrive within {timeout:g} s on event "
+            f"{', '.join(late)}; the session no longer waits for it and counts what is lost"
+        )
+
+    def lost(self, target_stats: Mapping[str, Any]) -> dict[str, int | None]:
+        """Per event, the samples the target took (its statistics' ``daq_samples``, one
+        per DAQ list) that did not arrive; None where the target did not say (it wrote
+        no statistics: killed)."""
+        sampled = target_stats.get("xcp", {}).get("daq_samples")
+        if not isinstance(sampled, list) or len(sampled) != len(self.lists):
+            return {e.name: None for e, _ in self.lists}
+        return {e.name: int(n) - self.samples[e.name] for (e, _), n in zip(self.lists, sampled)}
 
     def record(self, recorder) -> None:
         """Hand the samples that came since the last call to ``recorder``."""
