@@ -223,8 +223,13 @@ def _print_text(summary: dict) -> None:
             print(f"  event t={ev['t']} s: {ev['text']}")
     for tu in summary["tuning"]:
         print(f"  tuning: {tu}")
-    for event, n in summary.get("measured", {}).items():
-        print(f"  measured over XCP: {n} DAQ samples on event {event} (xcp_{event}.csv, mf4)")
+    for event, m in summary.get("measurement", {}).items():
+        of = (
+            f"{m['measured']} DAQ samples (losses unknown: the target wrote no statistics)"
+            if m["lost"] is None
+            else f"{m['measured']} of {m['sampled']} DAQ samples ({m['lost'] or 'none'} lost)"
+        )
+        print(f"  measured over XCP: {of} on event {event} (xcp_{event}.csv, mf4)")
     prm = summary["parameters"]
     bad = [c for c in prm["checks"] if not c["passed"]]
     print(

@@ -19,6 +19,8 @@
   plus the latency late can change a signal by;
 - ``wall_cap_s``: the wall-clock cap the session ran under (``mbd.hil.session.wall_cap``
   or ``--max-wall``), beside ``wall_s``, what it took;
+- ``measurement``: per XCP event measured (``--measure``), the DAQ samples ``measured``,
+  ``sampled`` by the target (its statistics) and ``lost`` between them (None: unknown);
 - ``events``: the plant's and the target's events (faults, watchdog, stop);
 - ``ended``: how the session ended (:func:`session_end`) and ``exit_code``: the exit
   status of ``mbd hil`` with its meaning (:data:`EXIT_CODES`, the same in both modes).
@@ -321,6 +323,7 @@ def summarize(result: HilResult, sil: SimulationResult | None = None) -> dict[st
         "actuator_saturations": result.actuator_saturations,
         "tuning": result.tuning,
         **({"measured": result.measured} if result.measured else {}),
+        **({"measurement": _measurement(result)} if result.measured else {}),
         "parameters": {
             "passed": all(p.passed for p in result.parameters),
             "checked": len(result.parameters),
@@ -334,6 +337,17 @@ def summarize(result: HilResult, sil: SimulationResult | None = None) -> dict[st
     out["ended"] = session_end(result)
     code = exit_status(out["ended"], out.get("sil"), out["parameters"]["passed"])
     out["exit_code"] = {"value": code, "meaning": EXIT_CODES[code]}
+    return out
+
+
+def _measurement(result: HilResult) -> dict[str, dict[str, int | None]]:
+    """Per XCP event: the DAQ samples measured, those the target took, and the lost (None:
+    unknown, the target wrote no statistics)."""
+    out = {}
+    for event, got in result.measured.items():
+        lost = result.measured_lost.get(event)
+        sampled = None if lost is None else got + lost
+        out[event] = {"measured": got, "sampled": sampled, "lost": lost}
     return out
 
 
