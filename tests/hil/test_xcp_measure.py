@@ -6,11 +6,17 @@ the session's MF4 back), numpy's CSV reader, cantools (the units of the target's
 which its A2L carries), and the session's own recording of what the
 plant sent and applied (``signals.csv``): in lock-step, the controller's step k read the
 plant's measurement k and its output k is what the plant applied, so the DAQ sample k of
-each signal must equal row k of the recording.
+each signal must equal row k of the recording.  Losses are checked against the target's
+own counts (``daq_samples`` per DAQ list, ``dtos``) and the kernel's drop counter of the
+master's socket (``/proc/net/udp``).
 """
 
 from __future__ import annotations
 
+import json
+import os
+import socket
+import time
 from pathlib import Path
 
 import cantools
@@ -53,7 +59,10 @@ def test_four_signals_at_1_khz_for_5_s_equal_the_recording(servo, work):
     assert result.measured == {"step": 5000}
     assert result.frames["xcp_received"] >= 5000  # the DAQ packets were on the bus
     assert result.target_stats["xcp"]["dtos"] == 5000 and result.target_stats["xcp"]["errors"] == 0
-    frames = summarize(result)["frames"]  # XCP traffic is not counted as lost frames
+    assert result.target_stats["xcp"]["daq_samples"] == [5000]
+    summary = summarize(result)
+    assert summary["measurement"] == {"step": {"measured": 5000, "sampled": 5000, "lost": 0}}
+    frames = summary["frames"]  # XCP traffic is not counted as lost frames
     assert frames["sensor_frames_lost"] == 0 and frames["command_frames_lost"] == 0
 
     recorded = np.genfromtxt(rec / "signals.csv", delimiter=",", names=True)
@@ -75,6 +84,94 @@ def test_four_signals_at_1_khz_for_5_s_equal_the_recording(servo, work):
     t = csv["target_time"]
     assert np.all(np.diff(t) > 0)
     assert abs(result.trace["theta"][-1] - 1.0) < 0.05  # the loop really ran
+
+
+def _stall_the_masters_reader(monkeypatch, stall: float) -> None:
+    """Once the DAQ runs, give the master's socket the kernel's default receive buffer
+    (what it had before mbd enlarged it) and hold pyxcp's reader thread ``stall`` seconds
+    in its next read: the kernel drops what does not fit, as on a loaded machine."""
+    started = XcpMeasurer.start
+
+    def start(self) -> None:
+        started(self)
+        bus = self.connection.bus
+        with socket.socket(fileno=os.dup(bus.fileno())) as sock:
+            default = int(Path("/proc/sys/net/core/rmem_default").read_text())
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, default // 2)
+        recv, stalls = bus.recv, [stall]
+
+        def stalled_recv(timeout=None):
+            if stalls:
+                time.sleep(stalls.pop())
+            return recv(timeout)
+
+        bus.recv = stalled_recv
+
+    monkeypatch.setattr(XcpMeasurer, "start", start)
+
+
+@pytest.mark.netns
+@pytest.mark.slow
+def test_daq_samples_lost_in_real_time_are_counted_and_reported(servo, work, monkeypatch, capsys):
+    """A real-time session whose XCP master's reader is held 0.5 s with a default-sized
+    receive buffer: the kernel drops DAQ packets (its own counter of the socket says so),
+    and the session reports the samples the target took and did not arrive: measured +
+    lost equals the target's count of samples and of DTOs (one ODT per sample here); the
+    recording holds the measured ones; summary.json and the report line say it."""
+    from mbd.hil.cli import _print_text
+    from mbd.hil.report import write_report
+
+    _stall_the_masters_reader(monkeypatch, 0.5)
+    rec = work / "measure_lost" / "rec"
+    cfg = HilConfig(
+        bus=parse_bus("udp_multicast"),
+        duration=2.0,
+        lockstep=False,
+        workdir=work / "servo",
+        record_dir=rec,
+        measure=[parse_measure(",".join(SIGNALS))],
+    )
+    result = run_session(servo, cfg)
+    assert result.exit_reason == "duration"
+    assert result.frames["xcp_receive_drops"] > 0  # the kernel dropped frames: a real loss
+    xcp = result.target_stats["xcp"]
+    measured, lost = result.measured["step"], result.measured_lost["step"]
+    assert lost > 0 and measured > 0
+    assert measured + lost == xcp["daq_samples"][0] == xcp["dtos"] + xcp["dto_lost"]
+    assert lost <= result.frames["xcp_receive_drops"]  # the kernel dropped other frames too
+    assert len(np.genfromtxt(rec / "xcp_step.csv", delimiter=",", names=True)) == measured
+    said = f"measured {measured} of {measured + lost} samples ({lost} lost)"
+    assert any(said in e["text"] for e in result.events)
+    summary = write_report(result, rec, plots=False)
+    expected = {"step": {"measured": measured, "sampled": measured + lost, "lost": lost}}
+    assert json.loads((rec / "summary.json").read_text())["measurement"] == expected
+    capsys.readouterr()
+    _print_text(summary)
+    line = f"measured over XCP: {measured} of {measured + lost} DAQ samples ({lost} lost)"
+    assert line in capsys.readouterr().out
+
+
+@pytest.mark.netns
+@pytest.mark.slow
+def test_a_lockstep_measurement_is_lossless_with_its_reader_stalled(servo, work, monkeypatch):
+    """Lock-step with the same stalled reader and default receive buffer: the plant waits
+    for each step's DAQ sample, so nothing is dropped: every sample of every step, equal
+    to the recording."""
+    _stall_the_masters_reader(monkeypatch, 0.5)
+    rec = work / "measure_stalled" / "rec"
+    cfg = HilConfig(
+        bus=parse_bus("udp_multicast"),
+        duration=1.0,
+        workdir=work / "servo",
+        record_dir=rec,
+        measure=[parse_measure("u")],
+    )
+    result = run_session(servo, cfg)
+    assert result.exit_reason == "duration" and result.samples == 1000
+    assert result.measured == {"step": 1000} and result.measured_lost == {"step": 0}
+    assert result.frames["xcp_receive_drops"] == 0
+    csv = np.genfromtxt(rec / "xcp_step.csv", delimiter=",", names=True)
+    np.testing.assert_array_equal(csv["u"], result.trace["u"])
 
 
 def _a2l() -> A2lDescription:
