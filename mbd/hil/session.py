@@ -661,10 +661,17 @@ class Session:
             return
         self.xcp.session()
         if self.measurer is not None:
-            self._resources.callback(self.measurer.stop, self.rec)
+            self._resources.callback(self._stop_measuring)
             self.measurer.start()
             names = ", ".join(f"{n}@{e}" for e, ns in self.measurer.daq.items() for n in ns)
             self.event("plant", f"measuring over XCP: {names}")
+
+    def _stop_measuring(self) -> None:
+        """Stop the DAQ before the target; a stop that failed is an event (the samples
+        it kept from coming are counted lost after the target stopped)."""
+        failed = self.measurer.stop(self.rec)
+        if failed:
+            self.event("plant", failed)
 
     def _catch_signals(self) -> None:
         """SIGINT/SIGTERM/SIGHUP set a flag that the loops check between steps: an

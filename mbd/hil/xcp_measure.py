@@ -207,15 +207,22 @@ class XcpMeasurer:
                 recorder.daq_rows(event.name, got["time"], [got[n] for n in names])
                 self.samples[event.name] += len(got["time"])
 
-    def stop(self, recorder) -> None:
-        """Stop the DAQ lists and record what was still on its way (idempotent)."""
+    def stop(self, recorder) -> str | None:
+        """Stop the DAQ lists and record what was still on its way (idempotent).  None,
+        or why the stop failed (a master starved past its timeout): what came is
+        recorded all the same, and :meth:`lost` counts what the target took after."""
+        from mbd.calibration.xcp_master import XcpError
+
         if self._xcp is None:
-            return
+            return None
         try:
             self._xcp.stop_daq(self.period)
+        except XcpError as exc:
+            return f"XCP DAQ stop failed: {exc}; the samples that came are recorded"
         finally:
             self.record(recorder)
             self._xcp = None
+        return None
 
     def on_frame(self, m) -> bool:
         """XCP traffic on the session's own bus (a logger sees it too)."""
