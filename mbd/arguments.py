@@ -3,9 +3,10 @@
 The argparse types (:func:`finite_float`, :func:`positive_float`,
 :func:`non_negative_int`), ``NAME=VALUE`` pairs (:func:`parse_assignments`, read by
 :func:`mbd.expressions.parse_number`, never by Python), the check of parameter values on
-a model (:func:`parameter_overrides`, with ``--force`` from :func:`add_force_option`) and
-one warning line (:func:`warn`).  They live below every stage, so that each stage's
-command uses them without importing the ``mbd`` command (:mod:`mbd.cli`) above it.
+a model (:func:`parameter_overrides`, with ``--force`` from :func:`add_force_option`),
+``--modelica-path`` (:func:`add_modelica_path`) and one warning line (:func:`warn`).
+They live below every stage, so that each stage's command uses them without importing
+the ``mbd`` command (:mod:`mbd.cli`) above it.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ __all__ = [
     "ParameterValueError",
     "UsageError",
     "add_force_option",
+    "add_modelica_path",
     "finite_float",
     "non_negative_int",
     "parameter_overrides",
@@ -111,6 +113,17 @@ def add_force_option(p: argparse.ArgumentParser, extra: str = "") -> None:
         "--force",
         action="store_true",
         help="accept --set values outside a parameter's declared range, with a warning" + extra,
+    )
+
+
+def add_modelica_path(parser: argparse.ArgumentParser) -> None:
+    """The ``--modelica-path DIR`` option (repeatable; before ``MODELICAPATH``'s entries)."""
+    parser.add_argument(
+        "--modelica-path",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a Modelica library folder searched before MODELICAPATH (repeatable)",
     )
 
 

@@ -5,7 +5,9 @@ Each entry maps a model name to the factory that builds its :class:`~mbd.system.
 (``"module:function"``, imported only when that model is asked for) and one line of
 description.  Library packages add their models here.  :func:`load_model` is what every
 command that takes a MODEL calls: a library name, a Modelica class, or a System IR JSON
-file (:meth:`~mbd.system.System.to_json`, ``mbd import``), read as hostile input.
+file (:meth:`~mbd.system.System.to_json`, ``mbd import``), read as hostile input;
+:func:`load_command_model` is that with the command's parameter settings (``--set``),
+which a Modelica class takes before it is flattened.
 """
 
 from __future__ import annotations
@@ -17,12 +19,24 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mbd.errors import MbdError
 from mbd.system import ModelError, Parameter, Signal, System
 
-__all__ = ["CATALOG", "Entry", "ModelFileError", "UnknownModel", "load", "load_ir", "load_model"]
+if TYPE_CHECKING:
+    import argparse
+
+__all__ = [
+    "CATALOG",
+    "Entry",
+    "ModelFileError",
+    "UnknownModel",
+    "load",
+    "load_command_model",
+    "load_ir",
+    "load_model",
+]
 
 #: Bytes a System read from JSON holds at its peak per byte of the file: the text, the
 #: parsed document and the CasADi functions (about 2.6 measured on scara_pick_place, the
@@ -216,6 +230,45 @@ def load_model(
     if modelica_parameters and spec not in CATALOG and is_modelica_spec(spec):
         kwargs["parameters"] = dict(modelica_parameters)
     return load(spec, **kwargs)
+
+
+def load_command_model(
+    args: argparse.Namespace,
+    values: Mapping[str, float] | None = None,
+    *,
+    source: str = "--set",
+) -> tuple[System, dict[str, float]]:
+    """The MODEL of a command (``args.model``) and its parameter settings, checked on it.
+
+    ``values`` (default: ``args.set``, parsed) name parameters.  A Modelica class takes
+    them as modifiers before it is flattened (with ``args.modelica_path``), so that start
+    values and bindings that read them follow (``x(start = x0)``); Modelica names
+    (``lag.T``) are accepted beside IR names (``lag_T``).  The returned settings are under
+    the System's names and have passed :func:`mbd.arguments.parameter_overrides` (``--force``
+    as there); a parameter the import evaluated into a constant of the model
+    (``Evaluate = true``, a structural parameter) is in the System already, and not among
+    them.  A library model or System JSON takes the settings only through the returned
+    dict: the caller applies them (``with_parameters`` or ``simulate(params=...)``).
+    """
+    from mbd.arguments import parameter_overrides, parse_assignments
+    from mbd.models.modelica.importer import is_modelica_spec
+
+    if values is None:
+        values = parse_assignments(getattr(args, "set", None), source)
+    spec = args.model
+    modelica = not spec.lower().endswith(".json") and spec not in CATALOG and is_modelica_spec(spec)
+    system = load_model(
+        spec,
+        modelica_path=getattr(args, "modelica_path", None),
+        modelica_parameters=values if modelica else None,
+    )
+    if modelica:  # the import refused unknown names: the rest are IR names or constants
+        from mbd.models.modelica.translate import modelica_ir_name
+
+        known = set(system.parameter_names)
+        renamed = {n if n in known else modelica_ir_name(n): v for n, v in values.items()}
+        values = {n: v for n, v in renamed.items() if n in known}
+    return system, parameter_overrides(system, args, dict(values), source=source)
 
 
 def load_ir(path: str | Path) -> System:

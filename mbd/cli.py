@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 # only light modules here: a Ctrl-C while the numerical libraries load (a second) must
 # reach main() as an interrupt, so mbd.system and the commands are imported there
 from mbd import __version__
-from mbd.arguments import UsageError, add_force_option, parameter_overrides, positive_float
+from mbd.arguments import UsageError, add_force_option, positive_float
 from mbd.errors import MbdError
 from mbd.interrupts import Terminated
 
@@ -87,23 +87,13 @@ def _fmt_range(lo, hi) -> str:
     return f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
 
 
-def _load(args: argparse.Namespace):
-    from mbd.arguments import parse_assignments
-    from mbd.catalog import load_model
-
-    return load_model(
-        args.model,
-        modelica_path=getattr(args, "modelica_path", None),
-        # a Modelica class takes --set as modifiers too: starts bound to them follow
-        modelica_parameters=parse_assignments(getattr(args, "set", None)),
-    )
-
-
 def _cmd_info(args: argparse.Namespace) -> int:
+    from mbd.catalog import load_command_model
     from mbd.user_paths import output_file
 
     ir = output_file(args.ir, "--ir", suffixes=(".json",)) if args.ir else None
-    sys_ = _load(args)
+    sys_, params = load_command_model(args)  # a Modelica class takes --set as modifiers
+    sys_ = sys_.with_parameters(**params)
     print(f"{sys_.name}: {sys_.description}")
     print(f"hash {sys_.hash[:16]}")
 
@@ -188,11 +178,11 @@ def _write_ir(system: System, path: Path) -> None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from mbd.catalog import load_command_model
     from mbd.simulation import SimulationInterrupted, simulate
     from mbd.user_paths import PLOT_SUFFIXES, output_file
 
-    sys_ = _load(args)
-    params = parameter_overrides(sys_, args)
+    sys_, params = load_command_model(args)
     modelica = "modelica" in sys_.metadata
     stop, options = args.stop, {"dt": args.dt, "method": args.method or "rk4"}
     if modelica:  # the class's experiment annotation gives the defaults
@@ -384,7 +374,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     p = sub.add_parser("models", help="list the library models")
     p.set_defaults(func=_cmd_models)
-    from mbd.models.modelica.cli import add_modelica_path
+    from mbd.arguments import add_modelica_path
 
     p = sub.add_parser("info", help="show a model's variables, parameters and equations")
     p.add_argument("model", help=_MODEL_HELP)

@@ -6,16 +6,18 @@
               --radius R | --hyperbola SIGMA,ZETA] [--method auto|grid|boundary|kharitonov]
               [--grid N] [--budget CELLS] [--max-degree N] [--json]
               [--plot FILE [--plane A,B] [--slice NAME=VALUE]] [--scheduler ADDR]
-    mbd gamma MODEL [--uncertain NAME[=LO:HI] ...] [region and method options]
+    mbd gamma MODEL [--uncertain NAME[=LO:HI] ...] [--set NAME=VALUE ...]
+              [--modelica-path DIR] [region and method options]
 
 Region options combine (their intersection); without one, a library model uses its
 ``metadata.gamma_region`` and an expression the Hurwitz region.  ``--uncertain NAME``
 without a range takes the Parameter's min/max; without ``--uncertain`` every parameter
-that has both is uncertain.  The box scaling margin is printed as a bracket
-``k_lo <= k* <= k_hi``: ``k_lo`` proved (the certificate is named), ``k_hi`` witnessed by a
-parameter point whose polynomial has a root outside the region.  Exit status: 0
-Gamma-stable on the box (proved), 3 not Gamma-stable (a witness in the box), 4 unknown (no
-proof and no witness within the budget), 1 an error in the input.
+that has both is uncertain.  ``--set`` gives the nominal value of a parameter (a Modelica
+class takes it before it is flattened, as every command does).  The box scaling margin is
+printed as a bracket ``k_lo <= k* <= k_hi``: ``k_lo`` proved (the certificate is named),
+``k_hi`` witnessed by a parameter point whose polynomial has a root outside the region.
+Exit status: 0 Gamma-stable on the box (proved), 3 not Gamma-stable (a witness in the box),
+4 unknown (no proof and no witness within the budget), 1 an error in the input.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ class GammaUsageError(MbdError, ValueError):
 
 def register(subparsers: Any) -> None:
     """Add the ``gamma`` sub-command."""
-    from mbd.arguments import finite_float
+    from mbd.arguments import add_force_option, add_modelica_path, finite_float
 
     p = subparsers.add_parser(
         "gamma",
@@ -72,6 +74,11 @@ def register(subparsers: Any) -> None:
         metavar="NAME[=LO:HI]",
         help="uncertain parameter of MODEL (default range: its min/max)",
     )
+    src.add_argument(
+        "--set", action="append", metavar="NAME=VALUE", help="nominal parameter value of MODEL"
+    )
+    add_force_option(src)
+    add_modelica_path(src)
     src.add_argument(
         "--discrete",
         action="store_true",
@@ -161,19 +168,21 @@ def _problem(args: argparse.Namespace):
     if len(sources) != 1:
         raise GammaUsageError("give exactly one of MODEL, --poly EXPR or --tf EXPR")
     if args.model is None:
-        if args.uncertain:
-            raise GammaUsageError("--uncertain is for MODEL; use --param NAME=LO:HI")
+        if args.uncertain or args.set:
+            what = "--uncertain" if args.uncertain else "--set"
+            raise GammaUsageError(f"{what} is for MODEL; use --param NAME=LO:HI")
         box = ParameterBox.parse(args.param, "--param")
         if args.poly is not None:
             poly = from_expression(args.poly, list(box.names), discrete=args.discrete)
         else:
             poly = from_transfer_function(args.tf, list(box.names), discrete=args.discrete)
         return poly, box, None
-    from mbd.catalog import load_model
+    from mbd.catalog import load_command_model
 
     if args.param:
         raise GammaUsageError("--param is for --poly/--tf; use --uncertain NAME[=LO:HI]")
-    system = load_model(args.model)
+    system, params = load_command_model(args)
+    system = system.with_parameters(**params)
     overrides: dict[str, tuple[float, float]] = {}
     plain: list[str] = []
     for item in args.uncertain:

@@ -17,13 +17,12 @@ __all__ = ["register"]
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
-    from mbd.arguments import parameter_overrides
-    from mbd.catalog import load_model
+    from mbd.catalog import load_command_model
     from mbd.codegen import generate
     from mbd.user_paths import output_dir
 
-    system = load_model(args.model)
-    system = system.with_parameters(**parameter_overrides(system, args))
+    system, params = load_command_model(args)  # a Modelica class: before flattening
+    system = system.with_parameters(**params)
     if args.tunable or args.constant:
         system = system.with_tunable(args.tunable or (), args.constant or ())
     output_dir(args.out, "-o")
@@ -47,10 +46,12 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mbd codegen`` to the ``mbd`` command."""
+    from mbd.arguments import add_modelica_path
     from mbd.codegen.context import PARTS
 
     p = subparsers.add_parser("codegen", help="generate a model's controller as C99")
-    p.add_argument("model", help="library model name, or a System .json file")
+    p.add_argument("model", help="library model name, Modelica class or a System .json file")
+    add_modelica_path(p)
     p.add_argument("--part", choices=PARTS, default="controller", help="what to generate")
     p.add_argument("-o", "--out", type=Path, required=True, help="output directory")
     p.add_argument(

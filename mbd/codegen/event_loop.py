@@ -241,6 +241,9 @@ class EventLoopEngine:
         self._error = lib.mbd_loop_error
         self._error.argtypes = [_DP]
         self._error.restype = None
+        self._measure = lib.mbd_loop_measure
+        self._measure.argtypes = [cl, _DP, _DP, _DP, _DP, ci, ctypes.POINTER(ci), _DP, _DP]
+        self._measure.restype = ci
 
     @property
     def local_error(self) -> dict[str, float | str] | None:
@@ -301,28 +304,12 @@ class EventLoopEngine:
         :meth:`mbd.codegen.compiled_loop.LoopEngine.run`, the event bounds of
         ``simulate_events`` and the tolerance of the local error estimate (``rtol``,
         ``atol``; the module says how it is checked)."""
-        system, dt, name = self.system, self.dt, self.system.name
-        check_event_bounds(name, max_event_iterations, chatter_events, chatter_window, max_events)
-        if not (rtol > 0 and atol > 0 and math.isfinite(rtol) and math.isfinite(atol)):
-            raise SimulationError(
-                f"model '{name}': rtol and atol must be finite and > 0, got {rtol}, {atol}"
-            )
-        self._tolerance = (float(rtol), float(atol))
+        system, dt = self.system, self.dt
         cont = system.continuous
         ev = cont.events
         n = result_size(system, stop, dt).steps
-        p = np.ascontiguousarray(system.parameter_vector(params))
-        pmap = dict(zip(system.parameter_names, p))
-        resolved = [te.resolve(pmap) for te in ev.time_events]
-        starts = np.array([s for s, _ in resolved], dtype=float)
-        periods = np.array([0.0 if q is None else q for _, q in resolved], dtype=float)
-        bounds = np.array([max_event_iterations, chatter_events, chatter_window, STEP_EVENTS,
-                           rtol, atol], dtype=float)  # fmt: skip
-        # the event iteration's mode sets and a cycle's values, held while the loop runs
-        self._work = np.zeros(2 * (int(max_event_iterations) + 1) * max(len(ev.modes), 1))
-        self._start(*map(_ptr, (self._x0, self._m0, self._z0, bounds, starts, periods, self._work)))
-        self.events = []
-        self._max_events, self._max_iterations = int(max_events), int(max_event_iterations)
+        p = self.begin(params, max_event_iterations, chatter_events, chatter_window,
+                       max_events, rtol, atol)  # fmt: skip
         sink = (
             RowsInMemory(self.names, n // every + 1)
             if stream_to is None
@@ -332,9 +319,8 @@ class EventLoopEngine:
         width = len(cont.states) + len(ev.modes) + len(cont.outputs)
         width += len(disc.states) + len(disc.outputs) if disc else 0
         rec = np.empty(((CHUNK + every - 1) // every + 1, width))  # x, m, g, z, y rows
-        n_causes = len(ev.indicators) + len(ev.time_events)
-        log = np.empty((LOG_ROWS, 3 + n_causes + 2 * (len(ev.modes) + len(cont.states))))
-        err = np.zeros(4 + 2 * len(ev.modes) + len(cont.states) + n_causes)
+        log = np.empty((LOG_ROWS, self._log_width()))
+        err = np.zeros(self._err_width())
         logged = ctypes.c_int(0)
         sample = InputSampler(system, inputs)
         try:
@@ -368,6 +354,94 @@ class EventLoopEngine:
         finally:
             sink.close()
         return *sink.result(), sink.rows
+
+    def begin(
+        self,
+        params: Mapping[str, float] | None = None,
+        max_event_iterations: int = 20,
+        chatter_events: int = 50,
+        chatter_window: float = 1e-6,
+        max_events: int = 1_000_000,
+        rtol: float = LOCAL_RTOL,
+        atol: float = LOCAL_ATOL,
+    ) -> np.ndarray:
+        """Start the C loop from the values of :meth:`start` at t = 0 with the bounds of
+        :meth:`run` (which calls it); the parameter vector the steps take."""
+        system, name = self.system, self.system.name
+        check_event_bounds(name, max_event_iterations, chatter_events, chatter_window, max_events)
+        if not (rtol > 0 and atol > 0 and math.isfinite(rtol) and math.isfinite(atol)):
+            raise SimulationError(
+                f"model '{name}': rtol and atol must be finite and > 0, got {rtol}, {atol}"
+            )
+        self._tolerance = (float(rtol), float(atol))
+        ev = system.continuous.events
+        p = np.ascontiguousarray(system.parameter_vector(params))
+        pmap = dict(zip(system.parameter_names, p))
+        resolved = [te.resolve(pmap) for te in ev.time_events]
+        starts = np.array([s for s, _ in resolved], dtype=float)
+        periods = np.array([0.0 if q is None else q for _, q in resolved], dtype=float)
+        bounds = np.array([max_event_iterations, chatter_events, chatter_window, STEP_EVENTS,
+                           rtol, atol], dtype=float)  # fmt: skip
+        # the event iteration's mode sets and a cycle's values, held while the loop runs
+        self._work = np.zeros(2 * (int(max_event_iterations) + 1) * max(len(ev.modes), 1))
+        self._start(*map(_ptr, (self._x0, self._m0, self._z0, bounds, starts, periods, self._work)))
+        self.events = []
+        self._max_events, self._max_iterations = int(max_events), int(max_event_iterations)
+        return p
+
+    def measure(self, k: int, e0: np.ndarray, held: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """At grid point ``k``, before its controller sample: the initial event iteration
+        when ``k`` is 0, then ``x, m, g(x, u)`` with the commands ``held`` (what a
+        controller outside the loop measures; ``e0``: the external inputs at ``t_k``).  For
+        a loop whose controller relays external commands (:mod:`mbd.hil.event_plant`)."""
+        cont = self.system.continuous
+        out = np.zeros(len(cont.states) + len(cont.events.modes) + len(cont.outputs))
+        log = np.empty((LOG_ROWS, self._log_width()))
+        err = np.zeros(self._err_width())
+        logged = ctypes.c_int(0)
+        e0, held = (np.ascontiguousarray(v, dtype=float) for v in (e0, held))
+        rc = self._measure(k, _ptr(e0), _ptr(held), _ptr(p), _ptr(log), LOG_ROWS,
+                           ctypes.byref(logged), _ptr(out), _ptr(err))  # fmt: skip
+        self._drain(log[: logged.value])
+        if rc != 0:
+            raise self._stopped(int(rc), err)
+        return out
+
+    def advance(self, k0: int, k1: int, n: int, ext: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Grid points ``k0 <= k < k1`` of a run of ``n`` steps (each point's sample, then
+        its step), their rows ``x, m, g, z, y`` recorded; ``ext`` holds the inputs at
+        ``t_k``, ``t_k + dt/2``, ``t_k + dt`` of each point.  The events go to
+        :attr:`events` (appended); a stopped run raises as :meth:`run` does."""
+        cont, disc = self.system.continuous, self.system.discrete
+        width = len(cont.states) + len(cont.events.modes) + len(cont.outputs)
+        width += len(disc.states) + len(disc.outputs) if disc else 0
+        rec = np.empty((k1 - k0, width))
+        log = np.empty((LOG_ROWS, self._log_width()))
+        err = np.zeros(self._err_width())
+        logged = ctypes.c_int(0)
+        ext = np.ascontiguousarray(ext, dtype=float)
+        k = k0
+        while k < k1:  # the C loop returns early when its event log is full
+            done = self._run(
+                k, k1, n, self.sub, 1, k0, self.dt, _ptr(ext[k - k0 :]), _ptr(p), _ptr(rec),
+                _ptr(log), LOG_ROWS, ctypes.byref(logged), _ptr(err),
+            )  # fmt: skip
+            self._drain(log[: logged.value])
+            if done < 0:
+                raise self._stopped(int(done), err)
+            k += int(done)
+        return rec
+
+    def _log_width(self) -> int:
+        cont = self.system.continuous
+        ev = cont.events
+        n_causes = len(ev.indicators) + len(ev.time_events)
+        return 3 + n_causes + 2 * (len(ev.modes) + len(cont.states))
+
+    def _err_width(self) -> int:
+        cont = self.system.continuous
+        ev = cont.events
+        return 4 + 2 * len(ev.modes) + len(cont.states) + len(ev.indicators) + len(ev.time_events)
 
     def _drain(self, rows: np.ndarray) -> None:
         """The log rows of one call as :class:`EventRecord` entries of :attr:`events`."""

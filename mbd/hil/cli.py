@@ -263,8 +263,7 @@ def _check_paths(args: argparse.Namespace) -> None:
 
 
 def _cmd_hil(args: argparse.Namespace) -> int:
-    from mbd.arguments import parameter_overrides
-    from mbd.catalog import load_model
+    from mbd.catalog import load_command_model
     from mbd.errors import from_option
     from mbd.hil.bus import in_private_netns, parse_bus
     from mbd.hil.faults import parse_fault
@@ -296,8 +295,8 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     if bus.kind == "udp_multicast" and not in_private_netns():
         return _in_netns(args)
     watch_parent()  # a re-executed session dies with the command that started it
-    system = load_model(args.model)
-    system = system.with_parameters(**parameter_overrides(system, args))
+    system, params = load_command_model(args)  # a Modelica class: before flattening
+    system = system.with_parameters(**params)
     _check_tuning(system, args, tuning)
     sensors = Sensors(
         quantum={
@@ -352,7 +351,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mbd hil`` to the command line."""
-    from mbd.arguments import add_force_option, non_negative_int, positive_float
+    from mbd.arguments import add_force_option, add_modelica_path, non_negative_int, positive_float
 
     p = subparsers.add_parser(
         "hil",
@@ -361,7 +360,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "simulator over a CAN bus (python-can), record every frame and report timing, frame "
         "loss, latency, tracking and the comparison with SIL.",
     )
-    p.add_argument("model", help="library model name or System JSON file (a closed loop)")
+    p.add_argument(
+        "model", help="library model name, Modelica class or System JSON file (a closed loop)"
+    )
+    add_modelica_path(p)
     p.add_argument(
         "--bus",
         help="udp_multicast[:GROUP], socketcan:CHANNEL or virtual (default: socketcan:vcan0 "

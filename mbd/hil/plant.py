@@ -37,7 +37,6 @@ from pathlib import Path
 
 import numpy as np
 
-from mbd.events import require_no_events
 from mbd.hil.timing import TimingHistogram
 from mbd.simulation import (
     InputSpec,
@@ -122,7 +121,16 @@ class PlantSimulator:
     engine:
         ``"compiled"`` (default): the plant's steps in generated C; ``"python"``: one
         CasADi call per step (the reference).
+
+    A plant with state or time events is an :class:`~mbd.hil.event_plant.EventPlant`.
     """
+
+    def __new__(cls, system: System, *args, **kwargs):
+        if cls is PlantSimulator and getattr(system.continuous, "events", None) is not None:
+            from mbd.hil.event_plant import EventPlant
+
+            return super().__new__(EventPlant)
+        return super().__new__(cls)
 
     def __init__(
         self,
@@ -139,7 +147,6 @@ class PlantSimulator:
         cont, disc = system.continuous, system.discrete
         if engine not in ("compiled", "python"):
             raise PlantError(f"plant engine '{engine}' is not 'compiled' or 'python'")
-        require_no_events(system, "the HIL plant simulator")
         if cont is None or disc is None:
             raise PlantError(
                 f"model '{system.name}' is not a closed loop (it needs a continuous plant and a "
@@ -212,18 +219,27 @@ class PlantSimulator:
         ]
         self._rows = _RecordedRows(len(self.signal_names))
         self._compiled: _CompiledPeriod | None = None
-        if engine == "compiled":
-            from mbd.codegen import mil_engine
-
-            engine_c = mil_engine(system, self.dt, plant_only=True)
-            self._compiled = _CompiledPeriod(engine_c.plant_period, self)
-            self.source = "compiled rk4"
-        else:
-            self._step_fn = _fused_step(cont, self.dt)
-            self.source = "casadi rk4"
+        self._open_engine(engine)
         self.units = {
             s.name: s.unit for s in (*cont.states, *cont.outputs, *disc.outputs, *system.inputs)
         }
+
+    def _open_engine(self, engine: str) -> None:
+        """Build the plant's stepping (``self.dt``, ``self.p`` are set)."""
+        if engine == "compiled":
+            from mbd.codegen import mil_engine
+
+            engine_c = mil_engine(self.system, self.dt, plant_only=True)
+            self._compiled = _CompiledPeriod(engine_c.plant_period, self)
+            self.source = "compiled rk4"
+        elif self.cont.events is not None:  # FmuPlant's reference kernel has no events
+            raise PlantError(
+                f"model '{self.system.name}' has events, which the CasADi plant kernel does not "
+                "locate; use the compiled plant (no --plant fmu)"
+            )
+        else:
+            self._step_fn = _fused_step(self.cont, self.dt)
+            self.source = "casadi rk4"
 
     @property
     def t(self) -> float:

@@ -119,8 +119,8 @@ def _check_scheduler(args) -> None:
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
-    from mbd.arguments import parameter_overrides, parse_assignments
-    from mbd.catalog import load_model
+    from mbd.arguments import parse_assignments
+    from mbd.catalog import load_command_model
     from mbd.dask_client import SchedulerError
     from mbd.errors import from_option
     from mbd.sil.native import open_tree
@@ -131,7 +131,6 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     from mbd.user_paths import output_dir
 
     _check_scheduler(args)
-    system = load_model(args.model)
     if args.scenario:
         scenario = load_scenario(args.scenario)
         if args.duration is not None:
@@ -142,10 +141,11 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     if args.tol is not None:
         scenario.tolerance = _tolerance(args.tol)
         scenario.signal_tolerances.clear()
-    # the scenario's values and --set together: a relation may involve both
+    # the scenario's values and --set together: a relation may involve both, and a
+    # Modelica class takes them before it is flattened
     given = {**scenario.parameters, **parse_assignments(args.set)}
     source = f"{scenario.source} [parameters] and --set" if scenario.parameters else "--set"
-    scenario.parameters = parameter_overrides(system, args, given, source=source)
+    system, scenario.parameters = load_command_model(args, given, source=source)
     if args.sweep:
         with from_option("--sweep"):
             name, values = parse_sweep(args.sweep)
@@ -232,10 +232,11 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 
 
 def register(sub) -> None:
-    from mbd.arguments import add_force_option, positive_float
+    from mbd.arguments import add_force_option, add_modelica_path, positive_float
 
     p = sub.add_parser("sil", help="check generated controller code against the model (SIL)")
-    p.add_argument("model", help="library model name or System JSON file")
+    p.add_argument("model", help="library model name, Modelica class or System JSON file")
+    add_modelica_path(p)
     p.add_argument("--scenario", type=Path, help="scenario TOML file")
     p.add_argument(
         "--duration",

@@ -10,15 +10,14 @@ __all__ = ["register"]
 
 
 def _cmd_fmu(args: argparse.Namespace) -> int:
-    from mbd.arguments import parameter_overrides
-    from mbd.catalog import load_model
+    from mbd.catalog import load_command_model
     from mbd.codegen.fmu.export import export_fmu
     from mbd.codegen.fmu.variables import select_part, variable_table
     from mbd.errors import from_option
     from mbd.user_paths import output_file
 
-    system = load_model(args.model)
-    system = system.with_parameters(**parameter_overrides(system, args))
+    system, params = load_command_model(args)  # a Modelica class: before flattening
+    system = system.with_parameters(**params)
     with from_option("--part"):  # its refusals name the part; checked before the export
         select_part(system, args.part)
     integration = {"step": args.step, "integrator": args.integrator, "tolerance": args.tolerance}
@@ -36,7 +35,7 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mbd fmu`` to the ``mbd`` command line."""
-    from mbd.arguments import add_force_option, positive_float
+    from mbd.arguments import add_force_option, add_modelica_path, positive_float
 
     p = subparsers.add_parser(
         "fmu",
@@ -46,7 +45,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "validated with fmpy. A controller (discrete partition) is exported for Co-Simulation "
         "at its sample period, the closed loop (--part loop) for Co-Simulation only.",
     )
-    p.add_argument("model", help="library model name (see `mbd models`) or System JSON file")
+    p.add_argument(
+        "model", help="library model name, Modelica class (see `mbd models`) or System JSON file"
+    )
+    add_modelica_path(p)
     p.add_argument("--fmi", type=int, choices=[2, 3], default=2, help="FMI version (default 2)")
     p.add_argument(
         "--part",

@@ -642,3 +642,35 @@ void mbd_loop_error(double *out) {
     out[1] = est_t;
     out[2] = est_state;
 }
+
+/* For a caller whose controller runs outside this loop (the HIL plant of
+ * mbd.hil.event_plant; its commands come in as the external inputs of a relay partition):
+ * at grid point k, before the sample, the initial event iteration when k is 0 (which
+ * mbd_loop_run then finds settled) and the plant outputs with the commands held (yh,
+ * which become yd), what the controller measures; e0 holds the NE inputs at t_k.  out: x,
+ * m, yc.  The events go to log as in mbd_loop_run.  Returns 0, or a STOP_ code with err
+ * filled. */
+int mbd_loop_measure(long k, const double *e0, const double *yh, const double *p, double *log,
+                     int capacity, int *logged, double *out, double *err) {
+    double uc[NUC + 1];
+    size_t j = 0;
+    int i, rc = 0;
+    for (i = 0; i < NYD; ++i) yd[i] = yh[i];
+    log_rows = log;
+    log_capacity = capacity;
+    log_count = 0;
+    if (k == 0) {
+        unsigned char causes[NI + NT + 1] = {0};
+        for (i = 0; i < NT; ++i) causes[NI + i] = te_start[i] == 0.0;
+        gather(src_c_kind, src_c_idx, NUC, e0, yd, yc, uc);
+        rc = iterate(0.0, KIND_INITIAL, uc, p, causes, err);
+    }
+    *logged = log_count;
+    if (rc != 0) return rc;
+    gather(src_c_kind, src_c_idx, NUC, e0, yd, yc, uc);
+    plant_g(x, uc, p, yc);
+    for (i = 0; i < NX; ++i) out[j++] = x[i];
+    for (i = 0; i < NM; ++i) out[j++] = m[i];
+    for (i = 0; i < NYC; ++i) out[j++] = yc[i];
+    return 0;
+}

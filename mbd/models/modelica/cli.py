@@ -11,18 +11,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-__all__ = ["add_modelica_path", "register"]
+from mbd.arguments import add_modelica_path
 
-
-def add_modelica_path(parser: argparse.ArgumentParser) -> None:
-    """The ``--modelica-path DIR`` option (repeatable; before ``MODELICAPATH``'s entries)."""
-    parser.add_argument(
-        "--modelica-path",
-        action="append",
-        default=[],
-        metavar="DIR",
-        help="a Modelica library folder searched before MODELICAPATH (repeatable)",
-    )
+__all__ = ["register"]
 
 
 def _cmd_import(args: argparse.Namespace) -> int:

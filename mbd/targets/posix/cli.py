@@ -14,13 +14,12 @@ __all__ = ["register"]
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from mbd.arguments import parameter_overrides
-    from mbd.catalog import load_model
+    from mbd.catalog import load_command_model
     from mbd.targets.posix.build import build
     from mbd.user_paths import input_file, output_dir
 
-    system = load_model(args.model)
-    system = system.with_parameters(**parameter_overrides(system, args))
+    system, params = load_command_model(args)  # a Modelica class: before flattening
+    system = system.with_parameters(**params)
     if args.dbc:
         input_file(args.dbc, "--dbc")
     output_dir(args.out, "-o")
@@ -51,7 +50,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``mbd build`` to the command line."""
-    from mbd.arguments import add_force_option
+    from mbd.arguments import add_force_option, add_modelica_path
 
     p = subparsers.add_parser(
         "build",
@@ -59,7 +58,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Generate the controller, its DBC (or check yours), the cantools frame "
         "packing and the runtime glue, and compile DIR/<model>_rt.",
     )
-    p.add_argument("model", help="library model name or System JSON file")
+    p.add_argument("model", help="library model name, Modelica class or System JSON file")
+    add_modelica_path(p)
     p.add_argument("-o", "--out", type=Path, required=True, help="output directory")
     p.add_argument("--dbc", type=Path, help="use this DBC instead of generating one")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter value")
