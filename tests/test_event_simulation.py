@@ -112,12 +112,10 @@ def test_a_plant_with_events_under_a_sampled_controller():
 
 
 def test_stages_without_events_refuse_an_event_plant():
+    """The closed-loop FMU has no events; the HIL plant has them (tests/hil/test_event_plant.py)."""
     from mbd.codegen.fmu.variables import variable_table
     from mbd.events import EventsNotSupported
-    from mbd.hil.plant import PlantSimulator
 
-    with pytest.raises(EventsNotSupported, match="'loop' .*HIL plant simulator does not"):
-        PlantSimulator(controlled_sawtooth())
     with pytest.raises(EventsNotSupported, match="'loop' .*FMU export does not"):
         variable_table(controlled_sawtooth(), "loop")
 

@@ -221,6 +221,10 @@ def _print_text(summary: dict) -> None:
     for ev in summary["events"]:
         if ev["source"] == "plant" and any(w in ev["text"] for w in ("fault", "lost", "cap")):
             print(f"  event t={ev['t']} s: {ev['text']}")
+    plant_events = summary.get("plant_events")
+    if plant_events is not None:
+        kinds = ", ".join(f"{k} {n}" for k, n in plant_events["by_kind"].items())
+        print(f"  plant events: {plant_events['count']}" + (f" ({kinds})" if kinds else ""))
     for tu in summary["tuning"]:
         print(f"  tuning: {tu}")
     for event, m in summary.get("measurement", {}).items():

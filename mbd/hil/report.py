@@ -22,6 +22,10 @@
 - ``measurement``: per XCP event measured (``--measure``), the DAQ samples ``measured``,
   ``sampled`` by the target (its statistics) and ``lost`` between them (None: unknown);
 - ``events``: the plant's and the target's events (faults, watchdog, stop);
+- ``plant_events``: a plant with state or time events (:mod:`mbd.hil.event_plant`): how
+  many the session had by kind, and the first :data:`LISTED_PLANT_EVENTS` as the lines
+  of :meth:`~mbd.event_simulation.EventRecord.line` (all of them are the trace's
+  ``events``);
 - ``ended``: how the session ended (:func:`session_end`) and ``exit_code``: the exit
   status of ``mbd hil`` with its meaning (:data:`EXIT_CODES`, the same in both modes).
 """
@@ -38,6 +42,9 @@ import numpy as np
 from mbd.sil.compare import SignalVerdict, compare_runs
 from mbd.sil.scenario import Scenario, Tolerance
 from mbd.simulation import SimulationResult
+
+#: How many plant events the summary lists (the trace holds them all).
+LISTED_PLANT_EVENTS = 50
 
 if TYPE_CHECKING:
     from mbd.hil.session import HilResult
@@ -332,6 +339,14 @@ def summarize(result: HilResult, sil: SimulationResult | None = None) -> dict[st
         "events": result.events,
         "record_dir": str(result.record_dir),
     }
+    if result.system.continuous is not None and result.system.continuous.has_events:
+        log = result.trace.events
+        kinds = sorted({e.kind for e in log})
+        out["plant_events"] = {
+            "count": len(log),
+            "by_kind": {k: sum(e.kind == k for e in log) for k in kinds},
+            "first": [e.line() for e in log[:LISTED_PLANT_EVENTS]],
+        }
     if sil is not None:
         out["sil"] = compare_with_sil(result, sil)
     out["ended"] = session_end(result)
