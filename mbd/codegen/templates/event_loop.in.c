@@ -652,7 +652,7 @@ void mbd_loop_error(double *out) {
  * filled. */
 int mbd_loop_measure(long k, const double *e0, const double *yh, const double *p, double *log,
                      int capacity, int *logged, double *out, double *err) {
-    double uc[NUC + 1];
+    double uc[NUC + 1] = {0.0}; /* an entry even without inputs */
     size_t j = 0;
     int i, rc = 0;
     for (i = 0; i < NYD; ++i) yd[i] = yh[i];
