@@ -386,6 +386,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the model's System JSON (the IR), which every command takes as MODEL",
     )
     add_modelica_path(p)
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="parameter value")
+    add_force_option(p)
     p.set_defaults(func=_cmd_info)
     p = sub.add_parser("simulate", help="simulate a model (MIL)")
     p.add_argument("model", help=_MODEL_HELP)

@@ -93,6 +93,7 @@ def test_gamma_of_a_class_follows_a_parameter_set_before_flattening(decay, a, st
         ["fmu", "-o", "{tmp}/m.fmu"],
         ["gamma", "--uncertain", "lag_k=1:3"],
         ["simulate", "--stop", "1"],
+        ["info"],
     ],
 )
 def test_every_command_gives_set_to_the_import(decay, command, tmp_path, capsys):
@@ -115,3 +116,9 @@ def test_the_decay_is_the_analytic_exponential_under_mbd_simulate(decay, tmp_pat
     table = np.genfromtxt(out, delimiter=",", names=True)[1:]  # the units row first
     np.testing.assert_allclose(table["y"], 3.0 * np.exp(-2.5 * table["time"]), rtol=1e-8)
     assert table["y"][0] == 3.0 and table["lagx"][0] == 3.0
+
+
+def test_info_shows_the_start_and_the_value_set(decay, capsys):
+    assert main(["info", decay, "--set", "lag.x0=3", "--set", "lag_k=2"]) == 0
+    out = capsys.readouterr().out
+    assert "start=3" in out and "lag_k           2 " in out
