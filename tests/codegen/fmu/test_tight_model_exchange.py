@@ -68,8 +68,15 @@ def _relative_gap(a, b, names):
 
 
 def _load(name):
+    """The catalog model ``name``; the MSL ones with the MSL of ``MBD_MSL_PATH`` (as
+    .ci/run sets it) on the Modelica path."""
+    msl = os.environ.get("MBD_MSL_PATH")
     try:
-        return load(name)
+        with pytest.MonkeyPatch.context() as env:
+            if msl:
+                paths = [msl, *filter(None, [os.environ.get("MODELICAPATH")])]
+                env.setenv("MODELICAPATH", os.pathsep.join(paths))
+            return load(name)
     except ClassNotFound as exc:  # an MSL model without the MSL on the Modelica path
         if os.environ.get("MBD_REQUIRE_MSL") == "1":
             pytest.fail(f"MBD_REQUIRE_MSL=1 but {name}: {exc}")
