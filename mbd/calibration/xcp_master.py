@@ -36,12 +36,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mbd.errors import MbdError
+from mbd.interrupts import stop_requests
 
 __all__ = ["A2lDescription", "A2lEvent", "A2lItem", "XcpError", "XcpSession", "read_a2l"]
 
 _MAX_A2L_BYTES = 64 << 20  # an mbd A2L is a few kB per hundred variables
 _CONNECT_ATTEMPTS = 3
 _MAX_DAQ_VALUES = 50_000_000  # samples x signals kept in memory by one `daq` (400 MB)
+_STOP_POLL = 0.05  # [s] how soon a `daq` acts on Ctrl-C
 _MIN_FLUSH_INTERVAL = 1.0  # [s] between two writes of what a `daq` measured so far
 _BLOCK = re.compile(r"/begin (CHARACTERISTIC|MEASUREMENT) (\S+) \"[^\"]*\"(.*?)/end \1", re.DOTALL)
 _COMPU = re.compile(r'/begin COMPU_METHOD (\S+) "[^"]*"\s+RAT_FUNC "[^"]*" "([^"]*)"')
@@ -383,22 +385,24 @@ class XcpSession:
                 f"daq of {len(names)} signals for {duration:g} s at {1 / period:g} Hz keeps "
                 f"{expected:.3g} values, more than {_MAX_DAQ_VALUES}; measure fewer or shorter"
             )
-        self.start_daq([(event, names)])
-        deadline = time.monotonic() + duration
-        interval = _MIN_FLUSH_INTERVAL
-        try:
-            while (left := deadline - time.monotonic()) > 0:
-                time.sleep(min(left, interval))
-                if flush is not None and time.monotonic() < deadline:
-                    t0 = time.monotonic()
-                    flush(self.columns())
-                    interval = max(_MIN_FLUSH_INTERVAL, 20 * (time.monotonic() - t0))
-        finally:
+        with stop_requests() as stop:  # Ctrl-C acted on here, not inside asammdf or pyxcp
+            self.start_daq([(event, names)])
+            deadline = time.monotonic() + duration
+            next_flush = time.monotonic() + _MIN_FLUSH_INTERVAL
             try:
-                self.stop_daq(period)
+                while (left := deadline - time.monotonic()) > 0:
+                    time.sleep(min(left, _STOP_POLL))
+                    stop.check()
+                    if flush is not None and next_flush <= (t0 := time.monotonic()) < deadline:
+                        flush(self.columns())
+                        spent = time.monotonic() - t0
+                        next_flush = t0 + spent + max(_MIN_FLUSH_INTERVAL, 20 * spent)
             finally:
-                if flush is not None:
-                    flush(self.columns())
+                try:
+                    self.stop_daq(period)
+                finally:
+                    if flush is not None:
+                        flush(self.columns())
         return self.columns()
 
 
