@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from fmpy.validation import validate_fmu
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.serial]  # its HIL step runs in real time
 
 
 @pytest.fixture(scope="module")

@@ -31,8 +31,13 @@ _RESULTS: dict[str, tuple[str, str]] = {}
 
 @pytest.hookimpl(trylast=True)  # after -m/-k deselection
 def pytest_collection_modifyitems(config, items):
-    """Remember the netns tests: the first one runs them all in one namespace."""
-    _NETNS_IDS[:] = [i.nodeid for i in items if i.get_closest_marker("netns")]
+    """Remember the netns tests of this directory: the first one runs them all in one
+    namespace.  The hook sees the whole session's items; those of tests/targets run each
+    in a namespace of its own (tests/targets/conftest.py), so they stay out of the batch."""
+    here = Path(__file__).parent
+    _NETNS_IDS[:] = [
+        i.nodeid for i in items if i.get_closest_marker("netns") and i.path.is_relative_to(here)
+    ]
 
 
 def _run_batch(tmp: Path) -> None:
