@@ -286,6 +286,7 @@ class LoopEngine:
                 "nuc": len(cont.inputs) if cont else 0,
                 "nyc": len(cont.outputs) if cont else 0,
                 "plant_only": self.plant_only,
+                "dt_literal": repr(float(self.dt)),  # the shortest text of the same double
                 "nud": len(measured.inputs) if measured else 0,
                 # the controller's outputs are the plant's commands, plant-only as well
                 "nyd": len(system.discrete.outputs) if system.discrete else 0,

@@ -284,11 +284,12 @@ class PlantSimulator:
         base = {"ext": 0, "disc": n_ext, "cont": n_ext + n_yd}
         return np.array([base[k] + i for k, i in src], dtype=np.intp)
 
-    def _cover(self, k: int, m: int) -> None:
+    def _cover(self, k: int, m: int, series: bool = True) -> None:
         """Tabulate the external inputs for steps ``k .. k + m - 1`` unless the table holds
         them: a window of steps from ``k`` (bounded memory however long the session) at
         ``t_k``, ``t_k + dt/2``, ``t_k + dt`` and ``t_(k+1)`` with the same floating-point
-        times as MIL (``k * dt``)."""
+        times as MIL (``k * dt``); with ``series`` False only the inputs that are not time
+        series (the compiled period interpolates those itself)."""
         if self._table_k0 <= k and k + m <= self._table_k1:
             return
         table, dt = self._table, self.dt
@@ -297,6 +298,8 @@ class PlantSimulator:
         mid, end = tk[:-1] + dt / 2, tk[:-1] + dt
         for j, (sig, spec) in enumerate(zip(self.system.inputs, self._ext_specs)):
             if isinstance(spec, tuple):
+                if not series:
+                    continue
                 ts, vs = (np.asarray(a, dtype=float) for a in spec)
                 at_k, table[:, 1, j], table[:, 2, j] = (
                     np.interp(t, ts, vs) for t in (tk, mid, end)
@@ -498,21 +501,38 @@ class FmuPlant(PlantSimulator):
 
 class _CompiledPeriod:
     """The compiled engine's ``mbd_loop_plant_period`` on the buffers of ``plant``: its
-    state, outputs, commands, limits, parameters, measurement and input table (their
-    addresses in one array, in the order of enum plant_io of the template) and its
+    state, outputs, commands, limits, parameters, measurement, input table and time series
+    (their addresses in one array, in the order of enum plant_io of the template) and its
     counters, all allocated once, so that a call converts three integers.  The plant's
-    ``x``, ``yc`` and ``yd`` are these buffers, changed in place only."""
+    ``x``, ``yc`` and ``yd`` are these buffers, changed in place only.
+
+    The inputs given as time series are interpolated by the C period at each step (as
+    ``np.interp`` does, bit for bit), so that no period refills a window of them: a refill
+    of the SCARA cell's twelve references took 2-3 ms every 4096 steps, and at 10 kHz the
+    periods after it started late.  The simulator tabulates only the other inputs."""
 
     def __init__(self, function, plant: PlantSimulator) -> None:
         self.function, self.plant = function, plant
         self.commands = np.zeros(len(plant.yd))
         self.measured = np.zeros(len(plant.input_names))
+        specs = plant._ext_specs
+        self.series = np.full((max(len(specs), 1), 3), -1, dtype=np.int64)
+        times, values, at = [np.zeros(0)], [np.zeros(0)], 0
+        for i, spec in enumerate(specs):
+            if isinstance(spec, tuple):
+                ts, vs = (np.asarray(a, dtype=float).ravel() for a in spec)
+                self.series[i] = (at, len(ts), 0)
+                times.append(ts)
+                values.append(vs)
+                at += len(ts)
+        self.times, self.values = np.concatenate([*times, [0.0]]), np.concatenate([*values, [0.0]])
+        self.tabulates = any(not isinstance(spec, tuple) for spec in specs)
         buffers = (
             plant.x, plant.yc, plant.yd, self.commands, plant._lo, plant._hi, plant.p,
-            self.measured, plant._table,
+            self.measured, plant._table, self.times, self.values, self.series,
         )  # fmt: skip
-        for b in buffers:  # C reads doubles at these addresses: none may be a copy or view
-            assert b.dtype == np.float64 and b.flags.c_contiguous and b.base is None
+        for b in buffers:  # C reads doubles (the series' int64) here: no copy, no view
+            assert b.dtype in (np.float64, np.int64) and b.flags.c_contiguous and b.base is None
         self._buffers = buffers  # held: the addresses stay valid as long as this object
         self.io = np.array([b.ctypes.data for b in buffers], dtype=np.uintp)
         self.io_at, self.n_at = self.io.ctypes.data, plant._n.ctypes.data
@@ -524,8 +544,8 @@ class _CompiledPeriod:
         plant = self.plant
         if commands is not None:
             self.commands[:] = commands
-        if ops & (_MEASURE | _ADVANCE):
-            plant._cover(k, plant.sub)
+        if ops & (_MEASURE | _ADVANCE) and self.tabulates:
+            plant._cover(k, plant.sub, series=False)
         m = plant.sub if ops & _ADVANCE else 0
         address = plant._rows.reserve(m)
         rc = self.function(self.io_at, self.n_at, ops, address)

@@ -274,3 +274,21 @@ def test_a_non_finite_state_in_a_compiled_period_is_the_python_engines(servo):
             traces.append(plant.trace())
         for name in traces[1].signals:
             np.testing.assert_array_equal(traces[0][name], traces[1][name], err_msg=name)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_a_time_series_input_follows_mil_bit_for_bit(servo, engine):
+    """A reference with a jump (a repeated time), breakpoints on step times and between
+    them, a NaN-free table that ends before the run: the compiled period interpolates it
+    itself (numpy.interp's rules), the Python engine through its table; both equal MIL."""
+    ts = np.array([0.0, 0.01, 0.0105, 0.05, 0.05, 0.0733, 0.12])
+    vs = np.array([0.0, 0.2, 0.25, 0.25, 1.0, -0.5, 0.7])
+    inputs = {"theta_ref": (ts, vs)}
+    plant = PlantSimulator(servo, engine=engine, inputs=inputs)
+    trace = _closed_loop(servo, plant, 150)
+    mil = simulate(servo, 0.15, inputs=inputs)
+    n = len(trace.t)
+    assert n == 150
+    for name in ("theta_ref", "theta", "u"):
+        np.testing.assert_array_equal(trace[name], mil[name][:n], err_msg=name)
+    assert trace["theta_ref"][-1] == 0.7 and 1.0 in trace["theta_ref"]  # held after its end

@@ -160,6 +160,8 @@ int mbd_loop_run(long k0, long k1, long n, int sub, int every, long row0, const 
 }
 {% if plant_only %}
 
+#define PLANT_DT {{ dt_literal }} /* the plant step [s] */
+
 /* The plant of a HIL session (mbd.hil.plant.PlantSimulator), one sample period per call of
  * mbd_loop_plant_period on buffers the simulator owns (several simulators may share this
  * library, so it keeps no state of its own).  io holds their addresses in the order of
@@ -173,8 +175,12 @@ enum plant_io {
     IO_HI,  /* NYD: and upper (inf where none) */
     IO_P,   /* the parameter vector */
     IO_U,   /* NUD: the controller's inputs, written by PLANT_MEASURE */
-    IO_EXT  /* 4 x NE external inputs per step (at t_k, t_k + dt/2, t_k + dt, t_(k+1))
-             * for the steps n[N_TABLE_K0] on */
+    IO_EXT, /* 4 x NE external inputs per step (at t_k, t_k + dt/2, t_k + dt, t_(k+1))
+             * for the steps n[N_TABLE_K0] on: the inputs the simulator tabulates */
+    IO_TAB_T, /* the time series of the inputs interpolated here, one after another */
+    IO_TAB_V, /* and their values */
+    IO_TAB    /* int64 NE x 3: where input i's series starts in IO_TAB_T (-1: in IO_EXT
+               * instead), its length, the interval it was last found in */
 };
 
 enum plant_counter {
@@ -196,13 +202,60 @@ static double clip(double v, double lo, double hi) {
     return isnan(m) ? m : m < hi ? m : hi;
 }
 
+/* numpy.interp(x, xp, fp) bit for bit (numpy/_core/src/multiarray/compiled_base.c): the
+ * interval xp[j] <= x < xp[j + 1], the end values outside and at the last abscissa, fp[j]
+ * on an abscissa, the same slope and expression, the same NaN fallbacks.  *at is the
+ * interval of the previous call, where the search starts (the times only ever move by
+ * a step), so a step costs a few comparisons however long the series. */
+static double series_at(double x, const double *xp, const double *fp, int64_t len,
+                        int64_t *at) {
+    int64_t j = *at;
+    double slope, v;
+    if (len == 1 || x < xp[0]) return fp[0];
+    if (x >= xp[len - 1]) return fp[len - 1];
+    while (xp[j] > x) --j;
+    while (xp[j + 1] <= x) ++j;
+    *at = j;
+    if (xp[j] == x) return fp[j];
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j]);
+    v = slope * (x - xp[j]) + fp[j];
+    if (isnan(v)) {
+        v = slope * (x - xp[j + 1]) + fp[j + 1];
+        if (isnan(v) && fp[j] == fp[j + 1]) v = fp[j];
+    }
+    return v;
+}
+
+/* The external inputs of step k at t_k, t_k + dt/2, t_k + dt and t_(k+1) into e (4 x NE),
+ * with MIL's floating-point times (k * dt): interpolated here, or from IO_EXT. */
+static void inputs_at(void *const *io, const int64_t *n, int64_t k, double *e) {
+    const double *xp = io[IO_TAB_T], *fp = io[IO_TAB_V];
+    int64_t *tab = io[IO_TAB];
+    const double t[4] = {(double)k * PLANT_DT, (double)k * PLANT_DT + PLANT_DT / 2,
+                         (double)k * PLANT_DT + PLANT_DT, (double)(k + 1) * PLANT_DT};
+    int i, c;
+    for (i = 0; i < NE; ++i) {
+        int64_t *series = tab + 3 * i;
+        if (series[0] < 0) {
+            const double *row = (const double *)io[IO_EXT] + (size_t)(k - n[N_TABLE_K0]) * 4 * NE;
+            for (c = 0; c < 4; ++c) e[c * NE + i] = row[c * NE + i];
+        } else {
+            for (c = 0; c < 4; ++c) {
+                e[c * NE + i] = series_at(t[c], xp + series[0], fp + series[0], series[1],
+                                          series + 2);
+            }
+        }
+    }
+}
+
 /* The ops of one call, in this order: actuate, measure, advance.  Each step's row
  * [x, g(x, u), yd, e(t_k)] goes to rows.  Returns 0, or j + 1 when the state became
  * non-finite in step j of the period (n[N_STEP] counts that step). */
 int mbd_loop_plant_period(void *const *io, int64_t *n, int ops, double *rows) {
     double *x = io[IO_X], *y = io[IO_YC], *hold = io[IO_YD];
-    const double *p = io[IO_P], *ext = io[IO_EXT];
+    const double *p = io[IO_P];
     double uc[NUC + 1], um[NUC + 1], u1[NUC + 1], un[NUC + 1], xn[NX + 1];
+    double e[4 * NE + 1] = {0}; /* initialised: a plant may have no external inputs */
     int i;
     if (ops & PLANT_ACTUATE) {
         const double *cmd = io[IO_CMD], *lo = io[IO_LO], *hi = io[IO_HI];
@@ -216,7 +269,7 @@ int mbd_loop_plant_period(void *const *io, int64_t *n, int ops, double *rows) {
         if (changed && n[N_FEEDTHROUGH]) n[N_YC_AT] = -1;
     }
     if (ops & PLANT_MEASURE) {
-        const double *e = ext + (size_t)(n[N_STEP] - n[N_TABLE_K0]) * 4 * NE;
+        inputs_at(io, n, n[N_STEP], e);
         if (n[N_YC_AT] != n[N_STEP]) {
             gather(src_c_kind, src_c_idx, NUC, e, hold, y, uc);
             plant_g(x, uc, p, y);
@@ -227,8 +280,8 @@ int mbd_loop_plant_period(void *const *io, int64_t *n, int ops, double *rows) {
     if (ops & PLANT_ADVANCE) {
         int64_t j;
         for (j = 0; j < n[N_SUB]; ++j) {
-            const double *e = ext + (size_t)(n[N_STEP] - n[N_TABLE_K0]) * 4 * NE;
             double *row = rows + (size_t)j * (NX + NYC + NYD + NE);
+            inputs_at(io, n, n[N_STEP], e);
             gather(src_c_kind, src_c_idx, NUC, e, hold, y, uc);
             gather(src_c_kind, src_c_idx, NUC, e + NE, hold, y, um);
             gather(src_c_kind, src_c_idx, NUC, e + 2 * NE, hold, y, u1);
