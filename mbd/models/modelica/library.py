@@ -146,6 +146,41 @@ def session(spec: ClassSpec):
 
 
 _LOCATED = re.compile(r"\[([^\]\[]+?\.mo):(\d+):(\d+)\]")
+_EXCESS = re.compile(r"unbalanced model: (\d+) equations, (\d+) unknowns")
+#: Refusals of valid Modelica by rumoca 0.10.2 (each narrowed to a minimal class in
+#: tests/models/modelica/test_rumoca_gaps.py): a pattern of rumoca's message and what
+#: the user can write instead in their own classes.
+KNOWN_REFUSALS: tuple[tuple[re.Pattern[str], str], ...] = (
+    (
+        re.compile(r"reference to non-constant variable '\w+' from a lexically nested class"),
+        "rumoca 0.10.2 also refuses this where a class extends a class nested in itself and "
+        "the nested class's equations name its own variables (MSL's "
+        "Translational.Components.MassWithStopAndFriction); declare such a base class "
+        "beside the class that extends it, not inside",
+    ),
+    (
+        re.compile(r"contains a statement without a checked DAE owner"),
+        "rumoca 0.10.2 lowers no while loop of a function into its DAE (MSL's "
+        "Blocks.Continuous.Internal.Filter coefficient functions); there is no DAE for "
+        "mbd to read",
+    ),
+)
+
+
+def _known_refusal(text: str) -> str:
+    """What a user can do about one of rumoca 0.10.2's known refusals (or ``""``)."""
+    for pattern, hint in KNOWN_REFUSALS:
+        if pattern.search(text):
+            return hint
+    excess = _EXCESS.search(text)
+    if excess and int(excess.group(1)) > int(excess.group(2)):
+        return (
+            "rumoca 0.10.2 also counts equations too many for a declaration bound to a "
+            "table function, p = getTable1DValue*(tableID, ...): the table's elements less "
+            "one (MSL's Rotational Clutch and Brake bind mu0 so); in your own classes "
+            "declare Real p and write p = getTable1DValue*(...) in an equation section"
+        )
+    return ""
 
 
 def _rumoca_message(exc: Exception, spec: ClassSpec) -> str:
@@ -209,7 +244,9 @@ def load_dae_json(spec: ClassSpec) -> str:
         model = session(spec).load(str(spec.file), model=spec.name)
         return model.to_json("dae")
     except rumoca.RumocaError as exc:
-        raise ModelicaSourceError(f"class '{spec.name}': {_rumoca_message(exc, spec)}") from None
+        message = f"class '{spec.name}': {_rumoca_message(exc, spec)}"
+        hint = _known_refusal(message)
+        raise ModelicaSourceError(f"{message}; {hint}" if hint else message) from None
 
 
 _EXPERIMENT = re.compile(r"\bexperiment\s*\(([^()]*)\)", re.DOTALL)

@@ -29,26 +29,31 @@ from mbd.simulation import simulate
 #: naming the construct).  Each is checked: the import must fail with that exception and
 #: that construct, so a changed reason fails the suite as a passing example does.
 Expected = tuple[str, type[Exception], str]
-#: Why rumoca refuses the MSL's Clutch and Brake, narrowed by test_tables_friction (there
-#: a friction element with mu0 a number loads and meets its analytic solution, and the
-#: examples with only mu0's binding changed are run against their reference results).
+#: Why rumoca refuses the MSL's Clutch and Brake, narrowed by test_rumoca_gaps (a
+#: declaration bound to a table function counts the table's elements less one too many
+#: equations; the call in an equation section counts right) and test_tables_friction
+#: (the examples with only mu0's binding changed, against their reference results).
+#: rumoca 0.10.0 and 0.10.1 refuse them alike; no older rumoca has a wheel for Linux.
 _MU0_FROM_TABLE = (
-    "rumoca 0.10.2 counts equations too many where a parameter is bound to a table "
-    "function: Clutch.mo:37 and Brake.mo:46 bind final mu0 = getTable1DValue*(tableID, 1, "
-    "0), and the model is refused as unbalanced before mbd sees the DAE"
+    "rumoca 0.10.2 counts, for a declaration bound to a table function, the table's "
+    "elements less one as equations too many: Clutch.mo:37 and Brake.mo:46 bind final "
+    "mu0 = getTable1DValue*(tableID, 1, 0) with mu_pos = [0, 0.5], one too many each, and "
+    "the model is refused as unbalanced before mbd sees the DAE"
 )
 EXPECTED: dict[str, Expected] = {
     "Modelica.Blocks.Examples.Filter": (
-        "rumoca 0.10.2 does not lower the while loop of "
-        "Filter.Utilities.normalizationFactor.findInterval into the DAE",
+        "rumoca 0.10.2 has no DAE form for a while loop in a function body "
+        "(test_rumoca_gaps), and Filter.Utilities.normalizationFactor.findInterval has one: "
+        "the model is refused before mbd sees the DAE",
         ModelicaSourceError,
-        r"normalizationFactor.findInterval. contains a statement without a checked DAE owner",
+        r"normalizationFactor.findInterval. contains a statement without a checked DAE owner"
+        r".*lowers no while loop of a function",
     ),
     "Modelica.Mechanics.Rotational.Examples.CoupledClutches": (
         _MU0_FROM_TABLE + " (three Clutches: 115 equations, 112 unknowns); with mu0 a "
         "number it passes the tube (test_tables_friction)",
         ModelicaSourceError,
-        r"unbalanced model: 115 equations, 112 unknowns",
+        r"unbalanced model: 115 equations, 112 unknowns.*declaration bound to a table function",
     ),
     "Modelica.Mechanics.Rotational.Examples.Friction": (
         _MU0_FROM_TABLE + " (a Clutch and a Brake: 104 equations, 102 unknowns); with mu0 "
@@ -57,10 +62,13 @@ EXPECTED: dict[str, Expected] = {
         r"unbalanced model: 104 equations, 102 unknowns",
     ),
     "Modelica.Mechanics.Translational.Examples.Friction": (
-        "rumoca 0.10.2 refuses a reference to a non-constant variable from a nested class "
-        "(its reading of MLS 5.3.1) before mbd sees the DAE",
+        "rumoca 0.10.2's check of MLS 5.3.1 (ER130) takes the equations of "
+        "MassWithStopAndFriction.PartialFrictionWithStop, a class nested in the class that "
+        "extends it, naming its own variables (s, mode, sa, ...) for references into the "
+        "enclosing class, and refuses the model before mbd sees the DAE (test_rumoca_gaps)",
         ModelicaSourceError,
-        r"reference to non-constant variable 's' from a lexically nested class",
+        r"reference to non-constant variable 's' from a lexically nested class"
+        r".*declare such a base class beside",
     ),
 }
 #: The examples with time events (relations of time and parameters in their sources):
