@@ -4,8 +4,8 @@
 and returns every value as a NumPy object array of CasADi ``SX`` scalars (``ndim == 0``
 for a scalar), so array expressions are scalarised as they are built.  Calls of Modelica
 functions are inlined by executing their algorithm (assignments, the ``if`` statements
-rumoca lowers to conditional assignments, ``for`` loops it turns into bounded
-comprehensions) on symbolic arguments; their relations are taken literally, as a
+rumoca lowers to conditional assignments, ``for`` loops over bounded ranges) on symbolic
+arguments; their relations are taken literally, as a
 function generates no events unless annotated ``GenerateEvents = true``.
 
 What an expression means for events is decided by the caller's :class:`RelationPolicy`:
@@ -598,34 +598,63 @@ class ExpressionBuilder:
             literal=True,
             depth=scope.depth + 1,
         )
-        defs: dict[int, int] = {}  # slot -> how many times assigned
-        last: dict[int, np.ndarray] = {}
-        for stmt in self._statements(function, node):
-            target, rhs, prov = stmt
-            value = self.build(rhs, inner)
-            ordinal = defs.get(target, 0)
-            inner.function_values[(index, target, ordinal)] = value
-            defs[target] = ordinal + 1
-            last[target] = value
+        latest: dict[int, np.ndarray] = {}  # slot -> its value after the last statement
+        self._execute(index, function["statements"], inner, node, 0, latest)
         results = []
         for k, out in enumerate(outs):
-            if k not in last:
+            if k not in latest:
                 raise UnsupportedConstruct(
                     f"{self.dae.where(function.get('declaration'))}: function "
                     f"{function['name']} leaves its output '{out['name']}' unassigned"
                 )
-            results.append(last[k])
+            results.append(latest[k])
         return results
 
-    def _statements(self, function: Mapping[str, Any], node: int):
-        """``(slot, rhs node, provenance)`` of each assignment, in execution order."""
-        for stmt in function["statements"]:
+    def _execute(
+        self,
+        index: int,
+        statements: list[Mapping[str, Any]],
+        scope: Scope,
+        node: int,
+        ordinal: int,
+        latest: dict[int, np.ndarray],
+    ) -> int:
+        """Execute ``statements`` of function ``index`` from definition ``ordinal`` on;
+        return the ordinal after them.
+
+        rumoca numbers the definitions of a function's variables once, in the order of
+        the text (its values are read as ``(variable, definition ordinal)``): each
+        assignment defines one; a ``for`` loop defines its carried variables on entry,
+        then those of its body, then the carried variables again on exit.  The body is
+        run once per value of its loop indices (the range is bounded as comprehensions
+        are, :data:`MAX_ELEMENTS`), its definitions overwritten at each iteration.
+        """
+        function = self.dae.functions[index]
+        for stmt in statements:
             ((kind, body),) = stmt.items()
-            if kind == "assignment":
-                yield int(body["target"]), int(body["rhs"]), body.get("provenance")
-            elif kind == "assignment_group":  # a lowered if-statement: rhs are if-expressions
-                for a in body["assignments"]:
-                    yield int(a["target"]), int(a["rhs"]), a.get("provenance")
+            if kind in ("assignment", "assignment_group"):
+                # a lowered if-statement is a group whose right-hand sides are if-expressions
+                group = body["assignments"] if kind == "assignment_group" else [body]
+                for a in group:
+                    target, value = int(a["target"]), self.build(int(a["rhs"]), scope)
+                    scope.function_values[(index, target, ordinal)] = value
+                    latest[target] = value
+                    ordinal += 1
+            elif kind == "for" and not body.get("iteration_locals"):
+                targets = [int(t) for t in body["targets"]]
+                entry, start = ordinal, ordinal + len(targets)
+                ordinal = start + self._definitions(body["statements"])
+                for binders in self.binder_values(int(body["domain"]), node):
+                    # the carried values as they stand (one not assigned yet stays unread)
+                    for j, t in enumerate(targets):
+                        if t in latest:
+                            scope.function_values[(index, t, entry + j)] = latest[t]
+                    looped = scope.child(binders={**scope.binders, **binders})
+                    self._execute(index, body["statements"], looped, node, start, latest)
+                for j, t in enumerate(targets):
+                    if t in latest:
+                        scope.function_values[(index, t, ordinal + j)] = latest[t]
+                ordinal += len(targets)
             else:
                 where = self.dae.where(
                     body.get("provenance") if isinstance(body, Mapping) else None
@@ -634,6 +663,20 @@ class ExpressionBuilder:
                     f"{where}: the statement '{kind}' in function {function['name']} (class "
                     f"{self.dae.class_name}) is not supported by mbd's Modelica import yet"
                 )
+        return ordinal
+
+    def _definitions(self, statements: list[Mapping[str, Any]]) -> int:
+        """How many definition ordinals ``statements`` take (see :meth:`_execute`)."""
+        count = 0
+        for stmt in statements:
+            ((kind, body),) = stmt.items()
+            if kind == "assignment":
+                count += 1
+            elif kind == "assignment_group":
+                count += len(body["assignments"])
+            elif kind == "for":
+                count += 2 * len(body["targets"]) + self._definitions(body["statements"])
+        return count
 
 
 # ---------------------------------------------------------------------- array helpers

@@ -26,7 +26,7 @@ import math
 import numpy as np
 import pytest
 
-from mbd.models.modelica import ModelicaSourceError, UnsupportedConstruct, import_class
+from mbd.models.modelica import ModelicaSourceError, import_class
 from mbd.simulation import simulate
 
 NESTED = """
@@ -166,9 +166,9 @@ def test_a_while_loop_in_a_function_is_refused(sources):
     message = str(refused.value)
     assert "`halvings` contains a statement without a checked DAE owner" in message
     assert "rumoca 0.10.2 lowers no while loop of a function" in message
-    # rumoca lowers the bounded for loop into the DAE; mbd does not execute it yet
-    with pytest.raises(UnsupportedConstruct, match="the statement 'for' in function"):
-        import_class(f"{sources['Loops']}:Loops.ForLoop")
+    # the same function with a bounded for loop loads: 10 halves 4 times to 0.625
+    system = import_class(f"{sources['Loops']}:Loops.ForLoop")
+    assert _final(system, "x", 1.0) == pytest.approx(math.exp(-4.0), rel=1e-7)
 
 
 @pytest.mark.slow

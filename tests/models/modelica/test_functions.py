@@ -1,0 +1,139 @@
+"""Modelica functions executed by the import: statement order across variables, bounded
+``for`` loops with carried values, an ``if`` inside a loop, a loop's iteration bound.
+
+Each expected value is the function traced by hand (written beside it), and a function
+of a parameter is checked at a second value of that parameter (given at import) through
+the simulation, against the analytic solution of ``der(x) = -n x``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mbd.models.modelica import UnsupportedConstruct, import_class
+from mbd.simulation import simulate
+
+FUNCTIONS = """
+package Functions
+  function interleaved "definitions of two variables in turn"
+    input Real a;
+    output Real y;
+  protected
+    Real r;
+  algorithm
+    y := 1;
+    r := a;
+    y := y + r;
+  end interleaved;
+
+  function carried "values carried through a loop and read after it"
+    input Real a;
+    output Real y;
+  protected
+    Real r = a;
+    Real z;
+  algorithm
+    y := 0;
+    for i in 1:3 loop
+      r := r / 2 + i;
+      y := y + r;
+    end for;
+    z := y + r;
+    y := z * 2;
+  end carried;
+
+  function halvings "how often a halves to 1 or below, within 100 iterations"
+    input Real a;
+    output Real y;
+  protected
+    Real r = a;
+  algorithm
+    y := 0;
+    for i in 1:100 loop
+      if r > 1 then
+        r := r / 2;
+        y := y + 1;
+      end if;
+    end for;
+  end halvings;
+
+  function tooLong
+    input Real a;
+    output Real y;
+  algorithm
+    y := a;
+    for i in 1:200000 loop
+      y := y + 1;
+    end for;
+  end tooLong;
+
+  model Interleaved
+    parameter Real n = interleaved(1.5);
+    Real x(start = 1, fixed = true);
+  equation
+    der(x) = -n * x;
+  end Interleaved;
+
+  model Carried
+    parameter Real n = carried(10);
+    Real x(start = 1, fixed = true);
+  equation
+    der(x) = -n * x;
+  end Carried;
+
+  model Halvings
+    parameter Real a = 10;
+    parameter Real n = halvings(a);
+    Real x(start = 1, fixed = true);
+  equation
+    der(x) = -n * x;
+  end Halvings;
+
+  model TooLong
+    parameter Real n = tooLong(1);
+    Real x(start = 1, fixed = true);
+  equation
+    der(x) = -n * x;
+  end TooLong;
+end Functions;
+"""
+
+
+@pytest.fixture(scope="module")
+def functions(tmp_path_factory) -> str:
+    path = tmp_path_factory.mktemp("modelica") / "Functions.mo"
+    path.write_text(FUNCTIONS)
+    return str(path)
+
+
+def _parameter(system, name: str) -> float:
+    (found,) = [p for p in system.parameters if p.name == name]
+    return float(found.value)
+
+
+def test_definitions_of_two_variables_in_turn(functions):
+    system = import_class(f"{functions}:Functions.Interleaved")
+    assert _parameter(system, "n") == 2.5  # y = 1 + 1.5
+
+
+def test_a_for_loop_carries_its_values_and_they_are_read_after_it(functions):
+    # r, y: (6, 6), (5, 11), (5.5, 16.5); z = 22; y = 44
+    system = import_class(f"{functions}:Functions.Carried")
+    assert _parameter(system, "n") == 44.0
+
+
+def test_an_if_inside_a_loop_at_two_values_of_its_argument(functions):
+    system = import_class(f"{functions}:Functions.Halvings")
+    assert _parameter(system, "n") == 4.0  # 10, 5, 2.5, 1.25, 0.625
+    # a = 3 given at import halves twice (1.5, 0.75): der(x) = -2 x
+    system = import_class(f"{functions}:Functions.Halvings", parameters={"a": 3.0})
+    res = simulate(system, 1.0, dt=0.5, method="cvodes", rtol=1e-10, atol=1e-12)
+    assert float(np.asarray(res["x"])[-1]) == pytest.approx(math.exp(-2.0), rel=1e-7)
+
+
+def test_a_loop_beyond_the_iteration_bound_is_refused(functions):
+    with pytest.raises(UnsupportedConstruct, match="a loop of 200000 iterations"):
+        import_class(f"{functions}:Functions.TooLong")
