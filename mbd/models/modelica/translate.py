@@ -583,6 +583,9 @@ class _Translator:
         unit = attrs.get("unit") or ""
         desc = attrs.get("description") or ""
         if role in _PARAMETER_ROLES:
+            if False in (attrs.get("fixed") or ()):  # Modelica spec 3.6, section 8.6
+                what = f"the parameter '{name}' with fixed = false (the initial equations give it)"
+                self.refuse(self.dae.where(var.get("declaration")), what)
             decl_sym = self.comp.parameter(
                 ir, 0.0, unit, desc, tunable=bool(attrs.get("is_tunable"))
             )

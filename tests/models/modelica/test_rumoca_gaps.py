@@ -26,7 +26,7 @@ import math
 import numpy as np
 import pytest
 
-from mbd.models.modelica import ModelicaSourceError, import_class
+from mbd.models.modelica import ModelicaSourceError, UnsupportedConstruct, import_class
 from mbd.simulation import simulate
 
 NESTED = """
@@ -55,6 +55,15 @@ package Nested
   equation
     v = -s;
   end SiblingBase;
+
+  model InitialParameter "a parameter the initial equations give (rumoca accepts it)"
+    parameter Real p(fixed = false);
+    Real s(start = 1, fixed = true);
+  initial equation
+    p = 0.5;
+  equation
+    der(s) = -p * s;
+  end InitialParameter;
 end Nested;
 """
 
@@ -169,6 +178,16 @@ def test_a_while_loop_in_a_function_is_refused(sources):
     # the same function with a bounded for loop loads: 10 halves 4 times to 0.625
     system = import_class(f"{sources['Loops']}:Loops.ForLoop")
     assert _final(system, "x", 1.0) == pytest.approx(math.exp(-4.0), rel=1e-7)
+
+
+def test_a_parameter_the_initial_equations_give_is_refused_by_mbd(sources):
+    """``parameter Real mu0(fixed = false)`` with an initial equation would also carry
+    Clutch's table value past rumoca, but mbd does not solve parameters at
+    initialisation yet (Modelica spec 3.6, section 8.6): refused by name, not run with
+    the parameter at 0."""
+    with pytest.raises(UnsupportedConstruct, match=r"Nested\.mo:\d+: .*the parameter 'p' with "
+                       r"fixed = false \(the initial equations give it\)"):  # fmt: skip
+        import_class(f"{sources['Nested']}:Nested.InitialParameter")
 
 
 @pytest.mark.slow
