@@ -381,14 +381,18 @@ class ExpressionBuilder:
     def _node_comprehension(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
         domain = int(body["domain"])
         values = [self.build(int(body["body"]), scope.child(binders={**scope.binders, **b}))
-                  for b in self.binder_values(domain, node)]  # fmt: skip
+                  for b in self.binder_values(domain, node, scope.binders)]  # fmt: skip
         out = np.empty((len(values), *(values[0].shape if values else ())), dtype=object)
         for k, v in enumerate(values):
             out[k] = v
         return out
 
-    def binder_values(self, domain: int, node: int) -> list[dict[tuple[int, int], int]]:
-        """Every assignment of the loop indices of ``domain`` (its own and its parents')."""
+    def binder_values(
+        self, domain: int, node: int, bound: Mapping[tuple[int, int], int] | None = None
+    ) -> list[dict[tuple[int, int], int]]:
+        """Every assignment of the loop indices of ``domain`` (its own and its parents'),
+        but for the parents whose indices are ``bound`` already: a comprehension or loop
+        inside another runs over its own indices once per value of the outer ones."""
         chain, d = [], domain
         for _ in range(len(self.dae.domains) + 1):
             if d is None:
@@ -397,7 +401,10 @@ class ExpressionBuilder:
             d = self.dae.domains[d].get("parent")
         ranges = []
         for d in reversed(chain):
-            for b in self.dae.domains[d]["domain"]["binders"]:
+            binders = self.dae.domains[d]["domain"]["binders"]
+            if d != domain and bound and all((d, int(b["id"])) in bound for b in binders):
+                continue
+            for b in binders:
                 lo, hi, step = int(b["lower"]), int(b["upper"]), int(b.get("step", 1))
                 if step == 0:
                     self.unsupported(node, "a loop with step 0")
@@ -644,7 +651,7 @@ class ExpressionBuilder:
                 targets = [int(t) for t in body["targets"]]
                 entry, start = ordinal, ordinal + len(targets)
                 ordinal = start + self._definitions(body["statements"])
-                for binders in self.binder_values(int(body["domain"]), node):
+                for binders in self.binder_values(int(body["domain"]), node, scope.binders):
                     # the carried values as they stand (one not assigned yet stays unread)
                     for j, t in enumerate(targets):
                         if t in latest:

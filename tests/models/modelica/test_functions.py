@@ -1,5 +1,6 @@
 """Modelica functions executed by the import: statement order across variables, bounded
-``for`` loops with carried values, an ``if`` inside a loop, a loop's iteration bound.
+``for`` loops with carried values, an ``if`` inside a loop, nested loops and reductions
+(an inner range that reads the outer index), a loop's iteration bound.
 
 Each expected value is the function traced by hand (written beside it), and a function
 of a parameter is checked at a second value of that parameter (given at import) through
@@ -60,6 +61,28 @@ package Functions
     end for;
   end halvings;
 
+  function triangle "nested loops, the inner range read from the outer index"
+    input Real a;
+    output Real y;
+  algorithm
+    y := 0;
+    for i in 1:3 loop
+      for j in 1:i loop
+        y := y + a * j;
+      end for;
+    end for;
+  end triangle;
+
+  function grid "one loop over two indices"
+    input Real a;
+    output Real y;
+  algorithm
+    y := 0;
+    for i in 1:3, j in 1:2 loop
+      y := y + a * i * j;
+    end for;
+  end grid;
+
   function tooLong
     input Real a;
     output Real y;
@@ -91,6 +114,15 @@ package Functions
   equation
     der(x) = -n * x;
   end Halvings;
+
+  model Nested
+    parameter Real n = triangle(1);
+    parameter Real m = grid(1);
+    parameter Real k = sum(sum(i * j for j in 1:2) for i in 1:3);
+    Real x(start = 1, fixed = true);
+  equation
+    der(x) = -n * m * k * x;
+  end Nested;
 
   model TooLong
     parameter Real n = tooLong(1);
@@ -132,6 +164,13 @@ def test_an_if_inside_a_loop_at_two_values_of_its_argument(functions):
     system = import_class(f"{functions}:Functions.Halvings", parameters={"a": 3.0})
     res = simulate(system, 1.0, dt=0.5, method="cvodes", rtol=1e-10, atol=1e-12)
     assert float(np.asarray(res["x"])[-1]) == pytest.approx(math.exp(-2.0), rel=1e-7)
+
+
+def test_nested_loops_and_reductions_run_the_inner_range_per_outer_index(functions):
+    system = import_class(f"{functions}:Functions.Nested")
+    assert _parameter(system, "n") == 10.0  # 1 + (1 + 2) + (1 + 2 + 3)
+    assert _parameter(system, "m") == 18.0  # (1 + 2 + 3) (1 + 2)
+    assert _parameter(system, "k") == 18.0  # the same grid as a nested reduction
 
 
 def test_a_loop_beyond_the_iteration_bound_is_refused(functions):
