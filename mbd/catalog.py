@@ -33,6 +33,7 @@ __all__ = [
     "ModelFileError",
     "UnknownModel",
     "load",
+    "is_modelica_model",
     "load_command_model",
     "load_ir",
     "load_model",
@@ -232,6 +233,13 @@ def load_model(
     return load(spec, **kwargs)
 
 
+def is_modelica_model(spec: str) -> bool:
+    """Whether a command's MODEL is a Modelica class (not a System JSON or a library name)."""
+    from mbd.models.modelica.importer import is_modelica_spec
+
+    return not spec.lower().endswith(".json") and spec not in CATALOG and is_modelica_spec(spec)
+
+
 def load_command_model(
     args: argparse.Namespace,
     values: Mapping[str, float] | None = None,
@@ -251,12 +259,11 @@ def load_command_model(
     dict: the caller applies them (``with_parameters`` or ``simulate(params=...)``).
     """
     from mbd.arguments import parameter_overrides, parse_assignments
-    from mbd.models.modelica.importer import is_modelica_spec
 
     if values is None:
         values = parse_assignments(getattr(args, "set", None), source)
     spec = args.model
-    modelica = not spec.lower().endswith(".json") and spec not in CATALOG and is_modelica_spec(spec)
+    modelica = is_modelica_model(spec)
     system = load_model(
         spec,
         modelica_path=getattr(args, "modelica_path", None),

@@ -120,14 +120,14 @@ def _check_scheduler(args) -> None:
 
 def _cmd_sil(args: argparse.Namespace) -> int:
     from mbd.arguments import parse_assignments
-    from mbd.catalog import load_command_model
+    from mbd.catalog import is_modelica_model, load_command_model
     from mbd.dask_client import SchedulerError
     from mbd.errors import from_option
     from mbd.sil.native import open_tree
     from mbd.sil.report import write_report
     from mbd.sil.runner import run_sil
     from mbd.sil.scenario import Scenario, load_scenario
-    from mbd.sil.sweep import SweepInterrupted, parse_sweep, run_sweep
+    from mbd.sil.sweep import ModelicaVariant, SweepInterrupted, parse_sweep, run_sweep
     from mbd.user_paths import output_dir
 
     _check_scheduler(args)
@@ -161,6 +161,13 @@ def _cmd_sil(args: argparse.Namespace) -> int:
             from mbd.codegen import generate
 
             gen = generate(system, report_dir / "code", part="controller")
+        # a class is imported again at every value, as --set imports it: the starts bound
+        # to the swept parameter follow it
+        rebuild = (
+            ModelicaVariant(args.model, tuple(args.modelica_path), given)
+            if is_modelica_model(args.model)
+            else None
+        )
         interrupted = None
         try:
             with from_option("--scheduler", SchedulerError):
@@ -173,6 +180,7 @@ def _cmd_sil(args: argparse.Namespace) -> int:
                     workdir=report_dir,
                     scheduler=args.scheduler,
                     progress=True,
+                    rebuild=rebuild,
                 )
         except SweepInterrupted as stop:
             rows, interrupted = stop.rows, stop

@@ -95,16 +95,32 @@ class DeployedController:
     ``reset`` calls ``<model>_init()`` and sets only the parameters in ``overridden``
     (:meth:`~mbd.codegen.CompiledController.start`); the discrete states keep the start
     values ``init()`` writes, so a changed start value shows in the state comparison of
-    the first sample.
+    the first sample.  ``starts`` (state name -> value) replace the values ``init()``
+    writes for those states: a sweep over a parameter their start is bound to, where code
+    generated at each value would hold them.
     """
 
-    def __init__(self, ctrl: CompiledController, overridden: Collection[str] = ()) -> None:
+    def __init__(
+        self,
+        ctrl: CompiledController,
+        overridden: Collection[str] = (),
+        starts: Mapping[str, float] | None = None,
+    ) -> None:
         self.ctrl = ctrl
         self.overridden = frozenset(overridden)
+        names = [s["name"] for s in ctrl.context["states"]]
+        unknown = sorted(set(starts or {}) - set(names))
+        if unknown:
+            raise ValueError(f"the code of '{ctrl.name}' has no state '{unknown[0]}'")
+        self.starts = {names.index(k): float(v) for k, v in (starts or {}).items()}
 
     def reset(self, z0: np.ndarray, p: np.ndarray) -> None:
         """Start from ``init()``; ``z0`` is the model's start, which the code must have."""
         self.ctrl.start(p, self.overridden)
+        if self.starts:
+            z = np.array(self.ctrl.z, dtype=float)
+            z[list(self.starts)] = list(self.starts.values())
+            self.ctrl.z = z
 
     def step(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.ctrl.step(u)

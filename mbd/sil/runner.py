@@ -13,6 +13,7 @@ both runs must be equal.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -149,6 +150,7 @@ def run_sil(
     with_coverage: bool = False,
     gen: GeneratedCode | None = None,
     engine: str = "python",
+    code_starts: Mapping[str, float] | None = None,
 ) -> SilResult:
     """Run MIL and SIL for ``system`` under ``scenario`` and compare them.
 
@@ -157,6 +159,9 @@ def run_sil(
     ``engine``: ``"python"`` runs the generated controller inside the MIL loop (plant by
     the model's CasADi functions); ``"c"`` runs the whole loop compiled
     (:mod:`mbd.sil.compiled_loop`), much faster, double precision, closed loop only.
+    ``code_starts`` (controller state name -> value) start the code's states there
+    instead of where ``init()`` puts them: a sweep over a parameter their start is bound
+    to (:func:`mbd.sil.sweep.run_sweep`); the python engine only.
     """
     if engine not in ("python", "c"):
         raise ModelError(f"SIL engine {engine!r} is not 'python' or 'c'")
@@ -168,6 +173,8 @@ def run_sil(
     disc = system.discrete
     if disc is None:
         raise ModelError(f"model '{system.name}' has no discrete partition (controller) to check")
+    if code_starts and engine != "python":
+        raise ModelError("moved controller starts (code_starts) need engine 'python'")
     work = Path(workdir) if workdir else Path.cwd() / "out" / f"sil_{system.name}"
     if gen is None:
         if code_dir is None:
@@ -195,7 +202,7 @@ def run_sil(
         sil = loop.run(scenario.duration, scenario.stimuli, scenario.parameters)
         code_guard = loop.guard
     else:
-        sil = _run(system, scenario, DeployedController(native, scenario.parameters))
+        sil = _run(system, scenario, DeployedController(native, scenario.parameters, code_starts))
         code_guard = native.guard
     t2 = time.perf_counter()
     cov = {}
