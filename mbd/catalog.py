@@ -37,6 +37,7 @@ __all__ = [
     "load_command_model",
     "load_ir",
     "load_model",
+    "with_modelica_setting",
 ]
 
 #: Bytes a System read from JSON holds at its peak per byte of the file: the text, the
@@ -276,6 +277,15 @@ def load_command_model(
         renamed = {n if n in known else modelica_ir_name(n): v for n, v in values.items()}
         values = {n: v for n, v in renamed.items() if n in known}
     return system, parameter_overrides(system, args, dict(values), source=source)
+
+
+def with_modelica_setting(values: Mapping[str, float], name: str, value: float) -> dict[str, float]:
+    """``values`` (settings of a Modelica class under its Modelica or IR names) with
+    parameter ``name`` set to ``value``, replacing a setting of it under either name."""
+    from mbd.models.modelica.translate import modelica_ir_name
+
+    kept = {k: v for k, v in values.items() if name not in (k, modelica_ir_name(k))}
+    return {**kept, name: float(value)}
 
 
 def load_ir(path: str | Path) -> System:

@@ -93,15 +93,12 @@ class ModelicaVariant:
     given: Mapping[str, float] = field(default_factory=dict)
 
     def __call__(self, name: str, value: float) -> System:
-        from mbd.catalog import load_model
-        from mbd.models.modelica.translate import modelica_ir_name
+        from mbd.catalog import load_model, with_modelica_setting
 
-        # the swept value replaces a setting of the same parameter under either name
-        given = {k: v for k, v in self.given.items() if name not in (k, modelica_ir_name(k))}
         return load_model(
             self.spec,
             modelica_path=list(self.modelica_path),
-            modelica_parameters={**given, name: float(value)},
+            modelica_parameters=with_modelica_setting(self.given, name, value),
         )
 
 
