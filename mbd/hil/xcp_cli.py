@@ -11,7 +11,12 @@ running mbd target.  ``MODEL`` is the target's A2L file, or its build directory
   comma-separated signals on one event of the target (a rate group; default event 0, the
   fastest), written as MF4 (asammdf) with the target's timestamps and the A2L's units;
   the file is rewritten while measuring (at least a second apart), so a Ctrl-C or a kill
-  keeps what was measured up to the last write.
+  keeps what was measured up to the last write.  The samples lost on the way are counted
+  from the DAQ timestamps against the event's period
+  (:func:`mbd.calibration.daq_losses.count_losses`): "measured N of M samples (K lost)",
+  or "losses unknown" with the reason where the timestamps cannot tell (a lock-step
+  target); the line is printed and written into the MF4 (its header and channel group
+  comments).
 
 On udp_multicast the command must run inside the target's private network namespace
 (as `mbd hil` sets one up); it refuses to send on the host's network.
@@ -25,23 +30,30 @@ from pathlib import Path
 __all__ = ["register"]
 
 
-def _write_mf4(path: Path, data: dict[str, list[float]], units: dict[str, str]) -> None:
+def _write_mf4(
+    path: Path, data: dict[str, list[float]], units: dict[str, str], period: float
+) -> None:
     """Write what was measured so far as ``path``, through a temporary file renamed into
-    place: a reader, or a kill while writing, sees the previous whole file or this one."""
+    place: a reader, or a kill while writing, sees the previous whole file or this one.
+    Its comments say how many samples were lost so far (``period``: the event's)."""
     import os
 
     import numpy as np
     from asammdf import MDF, Signal
 
+    from mbd.calibration.daq_losses import count_losses
+
     t = np.asarray(data["time"], dtype=float)
+    losses = count_losses(t, period).describe()
     mdf = MDF(version="4.10")
+    mdf.header.comment = f"mbd xcp daq: {losses}"
     signals = [
         Signal(np.asarray(v, dtype=float), t, name=n, unit=units[n])
         for n, v in data.items()
         if n != "time"
     ]
     if len(t):
-        mdf.append(signals, comment="mbd xcp daq: the target's DAQ timestamps")
+        mdf.append(signals, comment=f"mbd xcp daq: the target's DAQ timestamps; {losses}")
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.mf4")
     try:
         os.replace(mdf.save(tmp, overwrite=True), path)
@@ -84,6 +96,7 @@ def _request(args: argparse.Namespace, a2l) -> dict:
 
 
 def _cmd_xcp(args: argparse.Namespace) -> int:
+    from mbd.calibration.daq_losses import count_losses
     from mbd.calibration.xcp_master import XcpSession, read_a2l
     from mbd.hil.bus import open_bus, parse_bus
 
@@ -113,16 +126,18 @@ def _cmd_xcp(args: argparse.Namespace) -> int:
                 print(f"{req['name']} = {x.upload(req['name'])!r} (was set)")
             else:
                 units = {n: a2l.items[n].unit for n in req["names"]}
+                period = req["event"].period
                 data = x.daq(
                     req["names"],
                     args.duration,
-                    req["event"].period,
+                    period,
                     event=req["event"],
-                    flush=lambda so_far: _write_mf4(req["out"], so_far, units),
+                    flush=lambda so_far: _write_mf4(req["out"], so_far, units, period),
                 )
+                losses = count_losses(data["time"], period)
                 print(
-                    f"daq: {len(data['time'])} samples of {', '.join(req['names'])} written "
-                    f"to {req['out']}"
+                    f"daq: {losses.describe()} of {', '.join(req['names'])} on event "
+                    f"'{req['event'].name}', written to {req['out']}"
                 )
     finally:
         bus.shutdown()

@@ -2,13 +2,16 @@
 in a private network namespace.
 
 References: the model's defaults and limits, the target's own CSV log (what each step
-read and sent) and asammdf, which reads the MF4 that ``daq`` writes.
+read and sent), its statistics (the DAQ samples it took) and asammdf, which reads the MF4
+that ``daq`` writes.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -69,18 +72,41 @@ def test_info_upload_download(target, tmp_path):
         assert proc.wait(30) == 0
 
 
+def _feeding_peer(target, done):
+    """A peer that sends the target's sensor frames and waits for its outputs, until
+    ``done()``: (start, stop) of its thread."""
+    import can
+    import cantools
+
+    bus = can.Bus(interface="udp_multicast", channel="239.74.163.2", port=43113)
+    peer = Peer(bus, cantools.database.load_file(str(target.dbc)))
+    stop = threading.Event()
+
+    def feed():
+        k = 0
+        while not stop.is_set() and not done():
+            peer.send("pix_in0", r=1.0, y=0.001 * k)
+            peer.recv("pix_out0", timeout=1.0)
+            k += 1
+            stop.wait(0.002)
+
+    thread = threading.Thread(target=feed)
+
+    def end():
+        stop.set()
+        thread.join()
+        bus.shutdown()
+
+    return thread.start, end
+
+
 def _daq_against_the_target(target, tmp_path, duration: float, interrupt_after=None):
     """Run ``mbd xcp daq`` of r, y, u and integral while a peer steps the lock-step
     target; with ``interrupt_after`` (s), Ctrl-C it once its MF4 exists and that much
     time has passed.  Returns (process, stdout, stderr, MF4 path, the target's log rows)."""
-    import can
-    import cantools
-
     log = tmp_path / "log.csv"
     stats = str(tmp_path / "s.json")
     proc = start_target(target.executable, "--lockstep", "--log", str(log), "--stats", stats)
-    bus = can.Bus(interface="udp_multicast", channel="239.74.163.2", port=43113)
-    peer = Peer(bus, cantools.database.load_file(str(target.dbc)))
     mf4 = tmp_path / "daq.mf4"
     daq = subprocess.Popen(
         [sys.executable, "-m", "mbd.cli", "xcp", str(target.outdir), "--bus", "udp_multicast"]
@@ -91,19 +117,9 @@ def _daq_against_the_target(target, tmp_path, duration: float, interrupt_after=N
         text=True,
         env={**os.environ, "MBD_IN_NETNS": "1"},
     )
-    stop = threading.Event()
-
-    def feed():
-        k = 0
-        while not stop.is_set() and daq.poll() is None:
-            peer.send("pix_in0", r=1.0, y=0.001 * k)
-            peer.recv("pix_out0", timeout=1.0)
-            k += 1
-            stop.wait(0.002)
-
-    thread = threading.Thread(target=feed)
+    start, end_feeding = _feeding_peer(target, lambda: daq.poll() is not None)
     try:
-        thread.start()
+        start()
         if interrupt_after is not None:
             end = time.monotonic() + 120
             while not mf4.exists() and daq.poll() is None and time.monotonic() < end:
@@ -112,9 +128,7 @@ def _daq_against_the_target(target, tmp_path, duration: float, interrupt_after=N
             daq.send_signal(signal.SIGINT)
         out, err = daq.communicate(timeout=120)
     finally:
-        stop.set()
-        thread.join()
-        bus.shutdown()
+        end_feeding()
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(30) == 0
     return daq, out, err, mf4, [r for r in read_log(log) if r["watchdog"] == 0]
@@ -140,7 +154,10 @@ def test_daq_writes_an_mf4_equal_to_the_log(target, tmp_path):
     daq, out, err, mf4, rows = _daq_against_the_target(target, tmp_path, duration=6)
     assert daq.returncode == 0, err
     n = _assert_consecutive_steps_of_the_log(MDF(mf4), rows)
-    assert n > 100 and f"daq: {n} samples" in out
+    assert n > 100 and f"daq: measured {n} samples, losses unknown (the timestamps" in out
+    # a lock-step target steps when the peer sends, not on its 10 ms period: the packets
+    # cannot tell a lost sample, and the MF4 says so too
+    assert f"mbd xcp daq: measured {n} samples, losses unknown" in MDF(mf4).header.comment
 
 
 def test_an_interrupted_daq_keeps_what_it_measured(target, tmp_path):
@@ -155,3 +172,79 @@ def test_an_interrupted_daq_keeps_what_it_measured(target, tmp_path):
     assert "Traceback" not in err
     assert _assert_consecutive_steps_of_the_log(MDF(mf4), rows) > 100
     assert not list(tmp_path.glob(".daq*"))  # no temporary file left beside it
+
+
+def _stall_the_masters_reader(monkeypatch, stall: float) -> None:
+    """Once the DAQ runs, give the master's socket the kernel's default receive buffer
+    (what it had before mbd enlarged it) and hold its reader ``stall`` seconds in its next
+    read: the kernel drops what does not fit, as on a loaded machine."""
+    import mbd.hil.bus
+    from mbd.calibration.xcp_master import XcpSession
+
+    opened, buses = mbd.hil.bus.open_bus, []
+
+    def open_bus(spec):
+        buses.append(opened(spec))
+        return buses[-1]
+
+    started = XcpSession.start_daq
+
+    def start_daq(self, lists):
+        measured = started(self, lists)
+        (bus,) = buses
+        with socket.socket(fileno=os.dup(bus.fileno())) as sock:
+            default = int(Path("/proc/sys/net/core/rmem_default").read_text())
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, default // 2)
+        recv, stalls = bus.recv, [stall]
+
+        def stalled_recv(timeout=None):
+            if stalls:
+                time.sleep(stalls.pop())
+            return recv(timeout)
+
+        bus.recv = stalled_recv
+        return measured
+
+    monkeypatch.setattr(mbd.hil.bus, "open_bus", open_bus)
+    monkeypatch.setattr(XcpSession, "start_daq", start_daq)
+
+
+@pytest.mark.slow
+def test_daq_of_a_real_time_target_counts_what_a_stalled_reader_lost(
+    target, tmp_path, monkeypatch, capsys
+):
+    """The target on its 10 ms clock, the master's reader held 1.5 s with a small receive
+    buffer: the kernel drops DTOs, and the gaps in the target's timestamps count them.
+    Measured + lost equals the samples the target took (its statistics' daq_samples: the
+    buffer keeps the first ones, nothing is stalled at the end), the MF4 holds the
+    measured ones and its header says the same line."""
+    from asammdf import MDF
+
+    from mbd.cli import main
+
+    _stall_the_masters_reader(monkeypatch, 1.5)
+    monkeypatch.setenv("MBD_IN_NETNS", "1")
+    stats = tmp_path / "s.json"
+    proc = start_target(target.executable, "--stats", str(stats))
+    mf4 = tmp_path / "daq.mf4"
+    finished = threading.Event()
+    start, end_feeding = _feeding_peer(target, finished.is_set)
+    try:
+        start()
+        time.sleep(0.3)  # sensor frames present: control, and with it DAQ, runs
+        args = ["xcp", str(target.outdir), "--bus", "udp_multicast", "--timeout", "5"]
+        status = main(args + ["daq", "r,y,u,integral", "--duration", "4", "--out", str(mf4)])
+    finally:
+        finished.set()
+        end_feeding()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(30) == 0
+    out = capsys.readouterr().out
+    assert status == 0, out
+    sampled = json.loads(stats.read_text())["xcp"]["daq_samples"][0]
+    measured = len(MDF(mf4).get("u").samples)
+    lost = sampled - measured
+    assert lost > 0 and measured > 0
+    said = f"measured {measured} of {sampled} samples ({lost} lost)"
+    assert f"daq: {said} of r, y, u, integral on event" in out
+    assert f"<TX>mbd xcp daq: {said}</TX>" in MDF(mf4).header.comment
