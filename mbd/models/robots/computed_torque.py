@@ -316,20 +316,16 @@ def computed_torque_loop(
         )
         return System(sys_name, parameters=params, continuous=cont, description=description,
                       metadata=meta)  # fmt: skip
-    xs, us = ca.SX.sym("x", len(cp.states)), ca.SX.sym("tau", n)
+    xs, us, pp = ca.SX.sym("x", len(cp.states)), ca.SX.sym("tau", n), p[:np_plant]
+    # the plant's partition as it was, on the loop's parameter vector and measured outputs
+    plant_part = dict(states=cp.states, inputs=cp.inputs, outputs=plant_outputs, x=xs, u=us, p=p)
     if cp.has_events:
         ev, m, t = cp.events, ca.SX.sym("m", len(cp.events.modes)), ca.SX.sym("t")
-        pp = p[:np_plant]
         cont = hybrid_continuous(
-            states=cp.states,
-            inputs=cp.inputs,
-            outputs=plant_outputs,
+            **plant_part,
             modes=ev.modes,
             indicators=ev.indicators,
             time_events=ev.time_events,
-            x=xs,
-            u=us,
-            p=p,
             m=m,
             t=t,
             xdot=cp.f(xs, us, pp, m),
@@ -340,16 +336,7 @@ def computed_torque_loop(
         )
         meta["equations"] = {**plant.metadata.equations, **meta["equations"]}
     else:
-        cont = Continuous.from_sx(
-            states=cp.states,
-            inputs=cp.inputs,
-            outputs=plant_outputs,
-            x=xs,
-            u=us,
-            p=p,
-            xdot=cp.f(xs, us, p[:np_plant]),
-            y=cp.g(xs, us, p[:np_plant]),
-        )
+        cont = Continuous.from_sx(**plant_part, xdot=cp.f(xs, us, pp), y=cp.g(xs, us, pp))
     disc = Discrete.from_sx(
         Ts=Ts,
         states=int_states,
