@@ -83,10 +83,15 @@ def _check_duration(system: System, scenario) -> None:
 
 def _check_sweep_values(system: System, args, scenario, name: str, values) -> None:
     """Every sweep value through the same checks as --set (impossible: error, out of
-    range: error unless --force)."""
+    range: error unless --force); a System JSON whose import bound a start to the swept
+    parameter is refused (a Modelica class is imported again at every value)."""
     from mbd.arguments import ParameterValueError, warn
+    from mbd.catalog import is_modelica_model
+    from mbd.sil.sweep import check_start_bindings
 
     system.parameter(name)  # unknown names raise, listing the parameters
+    if not is_modelica_model(args.model):
+        check_start_bindings(system, name)
     impossible, outside = [], []
     for v in values:
         bad, off = system.parameter_problems({**scenario.parameters, name: float(v)})

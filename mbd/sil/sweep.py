@@ -36,6 +36,7 @@ __all__ = [
     "MAX_RUNS",
     "ModelicaVariant",
     "SweepInterrupted",
+    "check_start_bindings",
     "parse_sweep",
     "run_sweep",
     "sweep_point",
@@ -187,8 +188,10 @@ def _one(
     }
 
 
-def _refuse_bound_starts(system: System, name: str) -> None:
-    """Without a rebuild, a start computed from ``name`` at import would stay where it is."""
+def check_start_bindings(system: System, name: str) -> None:
+    """Refuse a sweep of ``name`` without a rebuild where ``system``'s import recorded a
+    start computed from it (it would stay where it is): :class:`ModelError` naming the
+    state and what to sweep instead."""
     bound = system.metadata.get("modelica", {}).get("start_parameters", {})
     states = [s for s, reads in bound.items() if name in reads]
     if states:
@@ -232,7 +235,7 @@ def run_sweep(
 
     system.parameter(name)  # raises with the list of names
     if rebuild is None:
-        _refuse_bound_starts(system, name)
+        check_start_bindings(system, name)
     values = list(values)
     if len(values) > MAX_RUNS:
         raise ModelError(f"a sweep of {len(values)} values is more than {MAX_RUNS} runs")

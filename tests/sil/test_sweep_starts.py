@@ -65,6 +65,25 @@ def test_an_imported_system_cannot_be_swept_over_a_start_binding(lag, tmp_path):
         run_sweep(imported, Scenario(duration=0.5), gen, "x0", [2.0], workdir=tmp_path)
 
 
+def test_mbd_sil_refuses_the_sweep_of_a_start_binding_of_a_system_json(lag, tmp_path, capsys):
+    """The import's own record (``mbd import``'s metadata) says x starts at x0: the
+    command refuses in one line, before it generates code."""
+    from mbd.cli import main
+    from mbd.models.modelica import import_class
+
+    loop, system, _ = lag
+    recorded = import_class(f"{loop.path}:Lag").metadata
+    assert list(recorded["modelica"]["start_parameters"]["x"]) == ["x0"]
+    model = tmp_path / "lag_loop.json"
+    model.write_text(system.replace(metadata=recorded).to_json())
+    report = tmp_path / "sil"
+    args = ["sil", str(model), "--sweep", "x0=1:2:2", "--duration", "0.1", "--report"]
+    assert main([*args, str(report)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mbd sil: error: sweep x0: the start of 'x' in model 'lag_loop'")
+    assert len(err.splitlines()) == 1 and not (report / "code").exists()
+
+
 def test_a_class_is_imported_again_with_the_swept_value_over_the_commands_settings(lag):
     """What ``mbd sil CLASS --sweep`` rebuilds with: the swept value replaces a setting of
     the same parameter given under its Modelica or its IR name; the other settings stay."""
