@@ -4,20 +4,29 @@ An mbd target stamps the first ODT of every DAQ sample with its clock (a DWORD i
 ASAM MCD-1 XCP 1.5, Part 2, "DAQ timestamps"; pyxcp undoes the DWORD's wraps), and its
 DTOs carry no counter.  A list with prescaler 1 samples once per period ``P`` of its
 event, at a release instant of the period grid, and stamps the sample after the step: a
-timestamp is its release plus a delay that is never negative.  So the timestamps' phases
-in the period (``t mod P``) lie in one cluster that starts at the grid's phase, as wide
-as the spread of the delays, and each sample's slot is the whole number of periods from
-that phase.  The slots between the first and the last sample that no sample holds are
-the samples lost (the kernel dropped them, or the target did not sample in those ticks:
-tripped or skipped by an overrun).
+timestamp is its release plus a delay that is never negative.  Given the grid's phase
+``phi``, a sample's slot is the whole number of periods from it and its delay the rest;
+the slots between the first and the last sample that no sample holds are the samples
+lost (the kernel dropped them, or the target did not sample in those ticks: tripped, or
+skipped by an overrun).
 
-The count is given only where the timestamps prove the slots: the typical step between
-samples is one period, the cluster of phases is at most :data:`SLOT_TOLERANCE` periods
-wide (the largest gap between phases, around the circle, is the rest), and no two
-samples share a slot.  A lock-step target steps when its peer sends, not on the period,
-and delays near a period make the slots ambiguous: then the losses are unknown, with the
-reason.  Samples lost before the first one that came or after the last cannot be seen in
-the packets at all; the target's statistics (``daq_samples``) count those.
+The phase is not known, so it is tried where the samples' own phases (``t mod P``) say
+it is: at the start of their densest tenth of a period (the samples that came on time),
+and after their widest gaps (the grid's phase starts the cluster of phases; late
+wake-ups can open a wider gap inside it).  A phase fits when every delay is below
+:data:`SLOT_TOLERANCE` periods and no two samples share a slot (a sample pushed into the
+wrong period collides with its neighbour's).  So the count rests on one assumption,
+which the packets cannot check: a sample's delay after its release is below a period.
+The target keeps it where it matters: a step that ends after the next release is an
+overrun, and its default policy passes over the ticks already due, so a sample that
+lands in the next slot leaves its own empty and the count stays the same.  Of the
+phases that fit, the grid's is the one with the smallest typical (median) delay: most
+samples come on time.  The count is given only when the typical step between samples
+is one period and no other phase that fits about as well gives another count.  A
+lock-step target steps when its peer sends, not on the period, and jitter can leave the
+slots ambiguous: then the losses are unknown, with the reason.  Samples lost before the
+first one that came or after the last cannot be seen in the packets at all; the
+target's statistics (``daq_samples``) count those.
 """
 
 from __future__ import annotations
@@ -27,12 +36,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SLOT_TOLERANCE", "DaqLosses", "count_losses"]
+__all__ = ["PHASES_TRIED", "SLOT_TOLERANCE", "DaqLosses", "count_losses"]
 
-#: Widest spread of the timestamps' delays after their release (in periods) that still
-#: proves each sample's slot: the gap between one period's samples and the next period's
-#: must be clear.
-SLOT_TOLERANCE = 0.75
+#: Largest delay of a timestamp after its release (in periods) taken as that slot's:
+#: nearer a whole period a sample could be the next slot's, stamped early, which the
+#: target never does and a wrong phase of the grid would make it seem.
+SLOT_TOLERANCE = 0.98
+#: Grid phases tried after the widest gaps between the samples' phases (and one at the
+#: start of their densest tenth of a period).
+PHASES_TRIED = 8
+_DENSE_WINDOW = 0.1  # periods
 
 
 @dataclass(frozen=True)
@@ -81,18 +94,29 @@ def count_losses(times: Sequence[float], period: float) -> DaqLosses:
             f"the timestamps step by {1e3 * np.median(np.diff(t)):.3g} ms, not the event's "
             f"period of {1e3 * period:.3g} ms: a lock-step target, or a prescaler",
         )
-    # the grid's phase: where the cluster of the phases starts, after the largest gap
     frac = np.sort(phase % 1.0)
-    gaps = np.diff(frac, append=frac[0] + 1.0)
-    widest = int(np.argmax(gaps))
-    grid = frac[(widest + 1) % n]
-    spread = 1.0 - float(gaps[widest])
-    slot = np.floor(phase - grid + 1e-6)
-    if spread > SLOT_TOLERANCE or np.any(np.diff(slot) < 1):
+    gaps = np.diff(frac, append=frac[0] + 1.0)  # gaps[j]: from frac[j] to the next phase
+    around = np.concatenate([frac, frac + 1.0])
+    in_window = np.searchsorted(around, frac + _DENSE_WINDOW) - np.arange(n)
+    tried = [frac[int(np.argmax(in_window))]]
+    tried += [frac[(j + 1) % n] for j in np.argsort(gaps)[::-1][:PHASES_TRIED]]
+    fits = []  # (median delay, count) of each phase that fits
+    for grid in tried:
+        since = phase - grid
+        slot = np.floor(since + 1e-9)  # that sample's own delay is 0, not 1 - rounding
+        delay = since - slot
+        if np.max(delay) < SLOT_TOLERANCE and np.all(np.diff(slot) >= 1):
+            fits.append((float(np.median(delay)), int(slot[-1] - slot[0]) + 1))
+    # the grid is where the samples that came on time are: the fit with the smallest
+    # typical delay, unless another about as near gives another count
+    fits.sort()
+    rivals = {c for d, c in fits if d <= fits[0][0] + _DENSE_WINDOW}
+    if len(rivals) != 1:
+        why = "no phase of the grid" if not fits else "more than one phase of the grid"
         return DaqLosses(
             n,
             None,
-            f"the delays of the timestamps after their release spread over {spread:.2f} of "
-            f"the event's {1e3 * period:.3g} ms period: too much jitter to prove each slot",
+            f"{why} puts every sample in a slot of its own within {SLOT_TOLERANCE} of the "
+            f"event's {1e3 * period:.3g} ms period after its release: too much jitter",
         )
-    return DaqLosses(n, int(slot[-1] - slot[0]) + 1)
+    return DaqLosses(n, fits[0][1])

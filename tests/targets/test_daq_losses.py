@@ -19,7 +19,7 @@ def _stamps(n: int, dropped, delay_spread: float, seed: int = 0) -> np.ndarray:
     return t[keep] - t[keep[0]]  # pyxcp counts from the list's first sample
 
 
-@pytest.mark.parametrize("spread", [0.0, 0.3, 0.7])
+@pytest.mark.parametrize("spread", [0.0, 0.3, 0.85])
 def test_the_gaps_of_the_period_grid_are_the_samples_lost(spread):
     dropped = [*range(50, 130), 200, 201, 377]
     losses = count_losses(_stamps(400, dropped, spread), P)
@@ -29,6 +29,18 @@ def test_the_gaps_of_the_period_grid_are_the_samples_lost(spread):
 
 def test_a_lossless_series_loses_nothing():
     assert count_losses(_stamps(1000, [], 0.5, seed=3), P).lost == 0
+
+
+def test_a_few_late_wake_ups_do_not_move_the_grid():
+    """Most samples on time, a few 0.5 to 0.85 periods late (hiccups of a loaded machine):
+    the grid's phase stays where the on-time samples are."""
+    t = np.arange(500) * P + 2e-4
+    late = [7, 90, 91, 250, 333, 499]
+    t[late] += np.linspace(0.5, 0.85, len(late)) * P
+    keep = np.setdiff1d(np.arange(500), [100, 101, 102, 400])
+    assert (
+        count_losses(t[keep] - t[keep[0]], P).describe() == "measured 496 of 500 samples (4 lost)"
+    )
 
 
 def test_a_lock_step_cadence_gives_no_count():
@@ -41,7 +53,8 @@ def test_a_lock_step_cadence_gives_no_count():
 
 
 def test_jitter_near_a_period_gives_no_count_rather_than_a_wrong_one():
-    losses = count_losses(_stamps(400, [10, 11], 0.95, seed=1), P)
+    """Delays spread over whole periods: a late sample could stand in the next one's slot."""
+    losses = count_losses(_stamps(400, [10, 11], 1.3, seed=1), P)
     assert losses.lost is None and "too much jitter" in losses.describe()
     assert (
         count_losses([0.0], P).describe()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -215,9 +216,9 @@ def test_daq_of_a_real_time_target_counts_what_a_stalled_reader_lost(
 ):
     """The target on its 10 ms clock, the master's reader held 1.5 s with a small receive
     buffer: the kernel drops DTOs, and the gaps in the target's timestamps count them.
-    Measured + lost equals the samples the target took (its statistics' daq_samples: the
-    buffer keeps the first ones, nothing is stalled at the end), the MF4 holds the
-    measured ones and its header says the same line."""
+    Measured + lost is the samples the target took (its statistics' daq_samples: the
+    buffer keeps the first ones, nothing is stalled at the end), and at most the ticks an
+    overrun passed over; the MF4 holds the measured ones and its header says the same line."""
     from asammdf import MDF
 
     from mbd.cli import main
@@ -241,10 +242,14 @@ def test_daq_of_a_real_time_target_counts_what_a_stalled_reader_lost(
         assert proc.wait(30) == 0
     out = capsys.readouterr().out
     assert status == 0, out
-    sampled = json.loads(stats.read_text())["xcp"]["daq_samples"][0]
+    stats = json.loads(stats.read_text())
+    sampled = stats["xcp"]["daq_samples"][0]
     measured = len(MDF(mf4).get("u").samples)
-    lost = sampled - measured
-    assert lost > 0 and measured > 0
-    said = f"measured {measured} of {sampled} samples ({lost} lost)"
-    assert f"daq: {said} of r, y, u, integral on event" in out
-    assert f"<TX>mbd xcp daq: {said}</TX>" in MDF(mf4).header.comment
+    said = re.search(r"daq: (measured (\d+) of (\d+) samples \((\d+) lost\)) of r, y, u", out)
+    assert said, out
+    assert int(said[2]) == measured and int(said[3]) == measured + int(said[4])
+    # the gaps are the samples that did not come, and the ticks an overrun passed over
+    # (the target's default policy), which sampled nothing
+    lost = int(said[4])
+    assert 0 < sampled - measured <= lost <= sampled - measured + stats["skipped_cycles"]
+    assert f"<TX>mbd xcp daq: {said[1]}</TX>" in MDF(mf4).header.comment
