@@ -202,6 +202,17 @@ class DaeDocument:
                 return data[start:k]
         return b""
 
+    def span_text(self, provenance: Any) -> str:
+        """The source text a provenance's span covers ('' where it has none)."""
+        span = provenance.get("span", provenance) if isinstance(provenance, Mapping) else None
+        if not isinstance(span, Mapping) or "source" not in span:
+            return ""
+        entry = self._files.get(int(span["source"]))
+        start, end = span.get("start"), span.get("end")
+        if entry is None or not isinstance(start, int) or not isinstance(end, int):
+            return ""
+        return (entry[1] or "").encode()[max(start, 0) : max(end, 0)].decode(errors="replace")
+
     def annotated_evaluate(self, variable: Mapping[str, Any]) -> bool:
         """Whether a parameter's declaration has ``annotation(Evaluate = true)`` (Modelica
         spec 3.6, section 18.3), which rumoca 0.10.2 does not carry into the DAE."""

@@ -47,7 +47,7 @@ import casadi as ca
 
 from mbd.events import Indicator, TimeEvent, hybrid_continuous
 from mbd.models.modelica.translate import Translation
-from mbd.system import InconsistentSystem, Signal, System
+from mbd.system import Discrete, InconsistentSystem, Signal, System
 
 __all__ = ["with_events"]
 
@@ -163,9 +163,27 @@ def with_events(system: System, tr: Translation) -> System:
         system.name,
         parameters=kept,
         continuous=hybrid,
-        discrete=system.discrete,
+        discrete=_on_parameters(system.discrete, names, kept),
         outputs=system.output_names,
         description=system.description,
         metadata=dict(system.metadata),
         requirements=system.requirements,
     )
+
+
+def _on_parameters(discrete: Discrete | None, names: list[str], kept: list) -> Discrete | None:
+    """A clocked partition (:mod:`~mbd.models.modelica.clocked`) on the parameter vector
+    without the modes: it reads what changes at events through its inputs, never a mode."""
+    if discrete is None:
+        return None
+    z, u = ca.SX.sym("z", len(discrete.states)), ca.SX.sym("u", len(discrete.inputs))
+    p = ca.SX.sym("p", len(kept))
+    by_name = {q.name: p[k] for k, q in enumerate(kept)}
+    modes = ca.SX.sym("m", len(names))
+    full = ca.vertcat(*[by_name.get(n, modes[k]) for k, n in enumerate(names)]) if names else p
+    z_next, y = discrete.F(z, u, full), discrete.G(z, u, full)
+    if ca.depends_on(ca.vertcat(z_next, y), modes):
+        raise InconsistentSystem("the discrete partition reads a mode of the continuous one")
+    return Discrete.from_sx(Ts=discrete.Ts, states=discrete.states, inputs=discrete.inputs,
+                            outputs=discrete.outputs, z=z, u=u, p=p, z_next=z_next, y=y,
+                            rates=discrete.rates)  # fmt: skip

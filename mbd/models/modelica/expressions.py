@@ -145,8 +145,9 @@ class Scope:
     depth: int = 0
     #: The value of a reference to a discrete-time variable or a ``pre()`` value: called
     #: with the reference's kind (``discrete_value``, ``discrete_real``, ``pre_state``,
-    #: ``pre_discrete_value``, ``pre_discrete_real``) and the variable's index; None where
-    #: the translator has no value for it.
+    #: ``pre_discrete_value``, ``pre_discrete_real``; of a clocked partition ``previous``,
+    #: ``clock_interval`` with their table's index and ``clock_transfer`` with the node)
+    #: and the variable's index; None where the translator has no value for it.
     discrete: Callable[[str, int], np.ndarray | None] | None = None
 
     def child(self, **changes: Any) -> Scope:
@@ -241,16 +242,25 @@ class ExpressionBuilder:
                 return value_of(self.policy.initial(node))
             self.unsupported(node, "an event condition (a relation that needs events)")
         discrete_kinds = ("discrete_value", "discrete_real", "pre_state", "pre_discrete_value",
-                          "pre_discrete_real")  # fmt: skip
+                          "pre_discrete_real", "previous", "clock_interval")  # fmt: skip
         if kind in discrete_kinds and scope.discrete is not None:
             value = scope.discrete(kind, int(ref))
             if value is not None:
                 return value
+        if kind in ("previous", "clock_interval"):
+            self.unsupported(node, f"{kind.replace('clock_', '')}() outside a clocked partition")
         if kind in discrete_kinds:
             name = self.dae.variables[int(ref)]["name"]
             self.unsupported(node, f"the discrete-time variable '{name}' (needs events)")
         self.unsupported(node, f"a reference of kind '{kind}'")
         raise AssertionError  # unreachable
+
+    def _node_clock_transfer(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
+        """A clock conversion (``subSample``, ...): the scope's ``discrete`` builds it."""
+        value = scope.discrete("clock_transfer", node) if scope.discrete is not None else None
+        if value is None:
+            self.unsupported(node, "a clock conversion outside a clocked partition")
+        return value
 
     def _node_function_value(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
         key = (int(body["function"]), int(body["value"]), int(body["definition_ordinal"]))

@@ -143,7 +143,8 @@ def import_class(
     system = flatten(
         tr.component,
         name or modelica_ir_name(cls.name.rsplit(".", 1)[-1]),
-        observe=[ir for ir in observed if ir not in ports and ir not in modes] + tr.event_variables,
+        observe=[tr.paths.get(ir, ir) for ir in observed if ir not in ports and ir not in modes]
+        + tr.event_variables,
         description=f"Modelica class {cls.name}",
         prune_states=False,
         mode_parameters={k: v for k, v in mode_parameters.items() if k in tr.component._params},

@@ -58,6 +58,7 @@ import numpy as np
 
 from mbd.models.component import Component, der, lookup
 from mbd.models.connectors import RealInput, RealOutput
+from mbd.models.modelica.clocked import ClockedPartitions
 from mbd.models.modelica.dae import DaeDocument
 from mbd.models.modelica.errors import ModelicaError, UnsupportedConstruct
 from mbd.models.modelica.expressions import ExpressionBuilder, Scope, scalar
@@ -260,6 +261,8 @@ class Translation:
     #: IR names of the variables added for events (indicators, conditions, values): what
     #: the flattened partition must compute besides the class's own variables
     event_variables: list[str] = field(default_factory=list)
+    #: IR name -> dotted path of the variables in sub-components (clocked partitions)
+    paths: dict[str, str] = field(default_factory=dict)
 
 
 class _EventPolicy:
@@ -400,6 +403,7 @@ class _Translator:
         self._starting: set[int] = set()
         self._overridden: set[str] = set()
         self._previous: dict[int, DiscreteMode] = {}  # pre() of always-defined variables
+        self.clocked: ClockedPartitions | None = None  # synchronous partitions (clocked.py)
 
     # ------------------------------------------------------------ helpers
     def describe(self, node: int) -> str:
@@ -510,6 +514,9 @@ class _Translator:
     def declare(self) -> None:
         for index, var in enumerate(self.dae.variables):
             role = var["role"]
+            if self.clocked.claims_variable(index):
+                self.clocked.declare(index, var)
+                continue
             if role in ("discrete_real", "discrete_value") and index not in self.discrete_values:
                 self._declare_discrete(index, var)
                 continue
@@ -743,6 +750,9 @@ class _Translator:
         parameter, a discrete Real its state; ``pre(v)`` of a mode or a discrete Real a
         separate symbol (replaced where it is used, :meth:`without_pre`), ``pre(x)`` of a
         continuous state the state (its value at the event, before any reinit)."""
+        clocked = self.clocked.reference(kind, index) if self.clocked is not None else None
+        if clocked is not None:
+            return clocked
         if kind == "pre_state":
             return self.symbols.get(index)
         if kind == "pre_discrete_value" and index in self.discrete_values:
@@ -843,7 +853,10 @@ class _Translator:
         others are declared as modes or discrete Reals (:meth:`declare`); what has no
         translation (clocks, delays, ...) is refused with its file and line."""
         storage = self.dae.storage
+        self.clocked = ClockedPartitions(self)
         for owner in storage.get("discrete_value_owners") or []:
+            if self.clocked.claims_owner(owner):
+                continue
             defined = self._always_defined(owner)
             if defined is not None:
                 self.discrete_values[defined[0]] = defined[1]
@@ -861,7 +874,7 @@ class _Translator:
         for item in storage.get("initial_discrete_values") or []:
             self.initial_values[int(item["target"])] = int(item["value"])
         for key, what in _EVENT_PARTS.items():
-            items = storage.get(key) or []
+            items = self.clocked.unclaimed(key, storage.get(key) or [])
             if items:
                 first = items[0]
                 prov = first.get("provenance") if isinstance(first, Mapping) else None
@@ -1020,7 +1033,7 @@ class _Translator:
                 mode.always = self.event_value(value, f"the value of {mode.text[4:-1]}")
         for owner in storage.get("discrete_value_owners") or []:
             targets = owner.get("targets") or []
-            if targets[0] in self.discrete_values:
+            if targets[0] in self.discrete_values or self.clocked.claims_owner(owner):
                 continue
             for branch in owner.get("branches") or []:
                 where = self.dae.where(branch.get("provenance"))
@@ -1040,6 +1053,8 @@ class _Translator:
                     what = f"the value of {mode.text} at {at}"
                     mode.updates.append((k, self.event_value(e, what)))
         for eq in storage.get("discrete_real_equations") or []:
+            if self.clocked.claims_equation(eq):
+                continue
             where = self.dae.where(eq.get("provenance"))
             act = eq.get("activation")
             when = act.get("when") if isinstance(act, Mapping) else None
@@ -1150,7 +1165,9 @@ class _Translator:
         eqs, init = self.equations()
         self.when_equations()
         self.discrete_starts()
+        self.clocked.clocked_equations()
         eqs += self.indicator_equations + self.value_equations + self.recorded_discretes()
+        eqs = self.clocked.finish(eqs, init)  # hold() and sample() meet the continuous part
         eqs = [(self.without_pre(e), where) for e, where in eqs]
         init = [(self.without_pre(e), where) for e, where in init]
         self.instants()
