@@ -360,6 +360,11 @@ class ClockedPartitions:
         then the node); None for anything else."""
         if kind in ("discrete_real", "discrete_value"):
             return self.symbols.get(index)
+        if kind in ("pre_discrete_real", "pre_discrete_value") and index in self.symbols:
+            var = self.dae.variables[index]
+            self.tr.refuse(self.dae.where(var.get("declaration")), f"pre() of the clocked "
+                           f"variable '{var['name']}' declared here (a clocked partition has "
+                           "previous(), MLS 3.6, section 16.4)")  # fmt: skip
         if kind == "previous":
             return self._previous(index)
         if kind == "clock_interval":

@@ -1,0 +1,373 @@
+"""Modelica's synchronous clocked partitions (MLS 3.6, chapter 16) as mbd's sampled
+controller: checked against references no one here wrote.
+
+- a clocked second-order IIR filter of a sampled sine against ``scipy.signal.dlsim`` at
+  the ticks;
+- a clocked PI (``Clock(intervalCounter, resolution)``, ``interval()``) around a
+  first-order plant against the analytic discrete closed loop: the plant's exact
+  discretisation (zero-order hold) in closed form;
+- ``subSample``, ``superSample`` and ``shiftSample`` against the values MLS 3.6, section
+  16.5.2 defines, computed by hand from ``exp(-t)`` at the ticks (the value of the
+  argument at the last tick of its clock, held);
+- MSL 4.1's ``Modelica.Clocked`` drive example with the textbook PI against the same
+  analytic closed loop of its inertia;
+- ``mbd sil``, ``mbd build`` and ``mbd hil`` (lock-step) of a clocked controller class,
+  and its C under the strict flags (``-Wall -Wextra -Werror -pedantic``) stepping as the
+  model does;
+- what has no translation is refused with the construct, the file and the line.
+"""
+
+from __future__ import annotations
+
+import math
+import textwrap
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from mbd.cli import main
+from mbd.models.modelica import UnsupportedConstruct, import_class
+from mbd.simulation import simulate
+
+FILTER = """\
+model Filter "a clocked IIR filter of a sampled sine"
+  parameter Real b0 = 0.2, b1 = 0.3, b2 = 0.1, a1 = -0.9, a2 = 0.2;
+  Real u = sin(5*time);
+  Real ud;
+  Real ud1(start = 0);
+  Real ud2(start = 0);
+  Real yd(start = 0);
+  Real yd1(start = 0);
+  Real yd2(start = 0);
+  output Real y;
+  Clock c = Clock(0.05);
+equation
+  ud = sample(u, c);
+  ud1 = previous(ud);
+  ud2 = previous(ud1);
+  yd1 = previous(yd);
+  yd2 = previous(yd1);
+  yd = b0*ud + b1*ud1 + b2*ud2 - a1*yd1 - a2*yd2;
+  y = hold(yd);
+end Filter;
+"""
+
+# the plant T der(x) = -x + K u under the PI u = kp (e + x_i), x_i+ = x_i + h e / Ti
+LOOP = """\
+model Loop "a clocked PI around a first-order plant"
+  parameter Real T = 0.5 "plant time constant";
+  parameter Real K = 2 "plant gain";
+  parameter Real kp = 0.8, Ti = 0.3;
+  input Real r(start = 1) "reference";
+  output Real y "plant output";
+  Real x(start = 0, fixed = true);
+  Real u;
+  Real yd;
+  Real rd;
+  Real e;
+  Real xi(start = 0);
+  Real ud;
+  Real h;
+  Clock c = Clock(2, 100);
+equation
+  T*der(x) = -x + K*u;
+  y = x;
+  yd = sample(x, c);
+  rd = sample(r, c);
+  e = rd - yd;
+  h = interval(e);
+  xi = previous(xi) + h*e/Ti;
+  ud = kp*(e + previous(xi));
+  u = hold(ud);
+end Loop;
+"""
+
+CONVERSIONS = """\
+model Conversions "sub-, super- and shift-sampling of exp(-t)"
+  Real x(start = 1, fixed = true);
+  Real xd;
+  Real xs;
+  Real xf;
+  Real xsh;
+  Clock c = Clock(0.01);
+equation
+  der(x) = -x;
+  xd = sample(x, c);
+  xs = subSample(xd, 3);
+  xf = superSample(xs, 2);
+  xsh = shiftSample(xd, 1, 2);
+end Conversions;
+"""
+
+
+def _write(tmp_path, text: str) -> str:
+    name = text.split()[1]
+    path = tmp_path / f"{name}.mo"
+    path.write_text(textwrap.dedent(text))
+    return f"{path}:{name}"
+
+
+@pytest.fixture(scope="module")
+def classes(tmp_path_factory) -> dict[str, str]:
+    folder = tmp_path_factory.mktemp("clocked")
+    return {t.split()[1]: _write(folder, t) for t in (FILTER, LOOP, CONVERSIONS)}
+
+
+def _at_ticks(res, name: str, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """The tick indices and the values of ``name`` recorded at the ticks."""
+    k = np.round(res.t / period)
+    on = np.abs(res.t - k * period) < 1e-9
+    return k[on].astype(int), np.asarray(res[name])[on]
+
+
+def test_a_clocked_filter_is_scipy_dlsim_at_the_ticks(classes):
+    system = import_class(classes["Filter"])
+    assert system.discrete.Ts == 0.05 and system.discrete.rates == ()
+    assert [s.name for s in system.discrete.inputs] == ["sampled_u"]
+    res = simulate(system, 2.0, dt=0.01, method="cvodes", rtol=1e-12, atol=1e-14)
+    k, yd = _at_ticks(res, "clocked_yd", 0.05)
+    u = np.sin(5 * 0.05 * np.arange(k.max() + 1))
+    _, ref = signal.dlsim(([0.2, 0.3, 0.1], [1.0, -0.9, 0.2], 0.05), u)
+    np.testing.assert_allclose(yd, ref.ravel()[k], rtol=0, atol=1e-9)
+    assert abs(ref).max() > 0.5  # the filter's output is not trivially small
+    # the continuous output is the zero-order hold of yd: between ticks, the last tick's
+    between = np.abs(res.t / 0.05 - np.floor(res.t / 0.05 + 1e-9) - 0.6) < 1e-6
+    last = np.floor(res.t[between] / 0.05 + 1e-9).astype(int)
+    np.testing.assert_allclose(np.asarray(res["y"])[between], ref.ravel()[last], atol=1e-9)
+
+
+def _pi_loop(T=0.5, K=2.0, kp=0.8, Ti=0.3, h=0.02, r=1.0, n=100):
+    """The analytic discrete closed loop: x_{k+1} = a x_k + K (1 - a) u_k, a = exp(-h/T)
+    (zero-order hold, exact), u_k = kp (e_k + xi_{k-1}), xi_k = xi_{k-1} + h e_k / Ti."""
+    a = math.exp(-h / T)
+    x, xi, xs, us = 0.0, 0.0, [], []
+    for _ in range(n):
+        e = r - x
+        u = kp * (e + xi)
+        xi += h * e / Ti
+        xs.append(x)
+        us.append(u)
+        x = a * x + K * (1 - a) * u
+    return np.array(xs), np.array(us)
+
+
+def test_a_clocked_pi_around_a_plant_is_the_exact_discrete_closed_loop(classes):
+    system = import_class(classes["Loop"])
+    assert system.discrete.Ts == pytest.approx(0.02, abs=1e-15)  # Clock(2, 100)
+    assert [s.name for s in system.inputs] == ["r"] and "y" in system.output_names
+    res = simulate(system, 1.9, dt=0.005, method="cvodes", rtol=1e-12, atol=1e-14)
+    xs, us = _pi_loop()
+    k, x = _at_ticks(res, "x", 0.02)
+    np.testing.assert_allclose(x, xs[k], rtol=0, atol=1e-9)
+    k, u = _at_ticks(res, "clocked_ud", 0.02)
+    np.testing.assert_allclose(u, us[k], rtol=0, atol=1e-9)
+    assert xs[-1] == pytest.approx(1.0, abs=1e-2) and abs(xs - 1).max() > 0.5
+    _, h = _at_ticks(res, "clocked_h", 0.02)
+    assert np.all(h == 0.02)  # interval() of a periodic clock: its period
+    # Modelica names in the record of the import
+    assert system.metadata["paths"]["clocked_ud"] == "ud"
+
+
+def _held(t: np.ndarray, period: float, phase: float, value, start: float = 0.0) -> np.ndarray:
+    """A clocked variable held between its ticks ``phase + k period``: ``value(k)`` at the
+    last tick at or before ``t``, ``start`` before the first one."""
+    k = np.floor((t - phase) / period + 1e-9)
+    return np.where(k < 0, start, value(np.maximum(k, 0)))
+
+
+def test_sub_super_and_shift_sampling_are_the_last_tick_values_of_mls_16_5_2(classes):
+    """xd = exp(-t) at 10 ms ticks; subSample by 3: every third of them (30 ms);
+    superSample by 2 of that: 15 ms ticks, each the last 30 ms value; shiftSample(xd, 1,
+    2): ticks at 5 + 10 k ms, each xd of the tick 5 ms before."""
+    system = import_class(classes["Conversions"])
+    disc = system.discrete
+    assert disc.Ts == pytest.approx(0.005, abs=1e-15)
+    schedule = {g.name: (g.every, g.offset) for g in disc.rates}
+    assert schedule["every_2"] == (2, 0) and schedule["every_6"] == (6, 0)
+    assert schedule["every_3"] == (3, 0) and schedule["every_2_from_1"] == (2, 1)
+    res = simulate(system, 0.5, dt=0.005, method="cvodes", rtol=1e-12, atol=1e-14)
+    t = res.t
+    expected = {
+        "clocked_1_xd": _held(t, 0.01, 0, lambda k: np.exp(-0.01 * k)),
+        "clocked_2_xs": _held(t, 0.03, 0, lambda k: np.exp(-0.03 * k)),
+        "clocked_3_xf": _held(t, 0.015, 0, lambda k: np.exp(-0.03 * np.floor(k / 2))),
+        "clocked_4_xsh": _held(t, 0.01, 0.005, lambda k: np.exp(-0.01 * k)),
+    }
+    for name, ref in expected.items():
+        np.testing.assert_allclose(res[name], ref, rtol=0, atol=1e-9, err_msg=name)
+    # a superSample reads its argument at a tick they share without delay (not the
+    # one-tick-late rate transition of mbd's own components)
+    shared = np.isclose(t, 0.03)
+    assert res["clocked_3_xf"][shared] == pytest.approx(math.exp(-0.03), abs=1e-9)
+
+
+def test_msl_clocked_drive_with_the_textbook_pi_is_the_exact_discrete_closed_loop(msl_path):
+    """Modelica.Clocked.Examples.SimpleControlledDrive.ClockedWithDiscreteTextbookController:
+    the inertia J = 10 (w' = tau / J, exact under a zero-order hold) under the clocked PI
+    x_k = x_{k-1} + e_k / Td, y_k = kd (x_k + e_k), kd = 110, Td = 1, at 0.1 s, the
+    reference a ramp to 1 over 2 s."""
+    system = import_class(
+        "Modelica.Clocked.Examples.SimpleControlledDrive.ClockedWithDiscreteTextbookController",
+        modelica_path=[msl_path],
+    )
+    assert system.discrete.Ts == pytest.approx(0.1, abs=1e-15)
+    res = simulate(system, 5.0, dt=0.01, method="dop853", rtol=1e-10, atol=1e-12)
+    h, J, kd, Td = 0.1, 10.0, 110.0, 1.0
+    w, x, ws, ys = 0.0, 0.0, [], []
+    for k in range(51):
+        e = min(k * h / 2, 1.0) - w
+        x += e / Td
+        y = kd * (x + e)
+        ws.append(w)
+        ys.append(y)
+        w += h / J * y
+    k, w_sim = _at_ticks(res, "load_w", h)
+    np.testing.assert_allclose(w_sim, np.array(ws)[k], rtol=0, atol=1e-9)
+    k, y_sim = _at_ticks(res, "clocked_PI_y", h)
+    np.testing.assert_allclose(y_sim, np.array(ys)[k], rtol=0, atol=1e-8)
+    assert max(ws) > 1.0  # it overshoots: the loop is not trivially at rest
+
+
+def test_mbd_sil_of_a_clocked_controller_class_passes_with_its_values(classes, tmp_path, capsys):
+    code = main(["sil", classes["Loop"], "--report", str(tmp_path / "sil"), "--no-plots"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "SIL PASSED for Loop" in out
+    for name in ("clocked_ud", "clocked_xi", "clocked_xi_previous"):
+        line = next(s for s in out.splitlines() if s.split()[1:2] == [name])
+        assert line.startswith("pass") and "max abs" in line, line
+
+
+def test_the_c_of_clocked_partitions_compiles_strictly_and_steps_as_the_model(classes,
+                                                                              tmp_path):  # fmt: skip
+    """The multi-rate partitions (the tick counter, the last-value states) compiled with
+    -Wall -Wextra -Werror -pedantic (build_shared's strict flags) and stepped over two
+    hyperperiods against MIL's evaluation of the rows of the due groups."""
+    from mbd.codegen import CompiledController, build_shared, generate
+
+    system = import_class(classes["Conversions"])
+    gen = generate(system, tmp_path / "code")
+    ctrl = CompiledController(gen, build_shared(gen))
+    disc = system.discrete
+    ctrl.reset(disc.x0, system.p0)
+    z = np.array(disc.x0, dtype=float)
+    y = np.array([s.start for s in disc.outputs], dtype=float)
+    for k in range(2 * disc.hyperperiod):
+        u = np.array([math.exp(-0.005 * k)])
+        y_all = np.asarray(disc.G(z, u, system.p0), dtype=float).ravel()
+        z_all = np.asarray(disc.F(z, u, system.p0), dtype=float).ravel()
+        for g in disc.rates:
+            if k % g.every == g.offset:
+                y[disc.output_rows(g)] = y_all[disc.output_rows(g)]
+                z[disc.state_rows(g)] = z_all[disc.state_rows(g)]
+        _, y_c = ctrl.step(u)
+        np.testing.assert_array_equal(np.asarray(y_c), y, err_msg=f"tick {k}")
+
+
+def test_mbd_build_and_lockstep_hil_of_a_clocked_controller_class(classes, tmp_path, capfd):
+    assert main(["build", classes["Loop"], "-o", str(tmp_path / "build")]) == 0
+    assert (tmp_path / "build" / "Loop_rt").exists()
+    capfd.readouterr()
+    args = ["hil", classes["Loop"], "--duration", "0.5", "--workdir", str(tmp_path / "hil")]
+    assert main(args + ["--no-plots"]) == 0
+    out = capfd.readouterr().out
+    assert "vs SIL: PASS over 25 samples" in out, out
+
+
+REFUSED = {
+    "event clock": (
+        """\
+        model M
+          Real x(start = 1, fixed = true);
+          Real xd;
+          Boolean b;
+          Clock c = Clock(b);
+        equation
+          b = x < 0.5;
+          der(x) = -x;
+          xd = sample(x, c);
+        end M;
+        """,
+        r"^\S*M\.mo:5: class M has the event clock `Clock\(b\)`",
+    ),
+    "backSample": (
+        """\
+        model M
+          Real x(start = 1, fixed = true);
+          Real xd;
+          Real xs;
+          Real xb;
+          Clock c = Clock(0.3);
+        equation
+          der(x) = -x;
+          xd = sample(x, c);
+          xs = shiftSample(xd, 1, 3);
+          xb = backSample(xs, 1, 3);
+        end M;
+        """,
+        r"^\S*M\.mo:11: class M has backSample\(\)",
+    ),
+    "a shift by a whole interval": (
+        """\
+        model M
+          Real x(start = 1, fixed = true);
+          Real xd;
+          Real xs;
+          Clock c = Clock(0.1);
+        equation
+          der(x) = -x;
+          xd = sample(x, c);
+          xs = shiftSample(xd, 2, 1);
+        end M;
+        """,
+        r"^\S*M\.mo:9: class M has the clock `shiftSample\(xd, 2, 1\)` whose first tick at "
+        r"0\.2 s comes one interval",
+    ),
+    "pre in a clocked partition": (
+        """\
+        model M
+          Real x(start = 1, fixed = true);
+          Real xd;
+          Real yd(start = 0);
+          Clock c = Clock(0.1);
+        equation
+          der(x) = -x;
+          xd = sample(x, c);
+          yd = pre(yd) + xd;
+        end M;
+        """,
+        r"^\S*M\.mo:4: class M has pre\(\) of the clocked variable 'yd'",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(REFUSED))
+def test_what_has_no_translation_is_refused_with_file_and_line(case, tmp_path, capsys):
+    text, pattern = REFUSED[case]
+    spec = _write(tmp_path, textwrap.dedent(text))
+    with pytest.raises(UnsupportedConstruct, match=pattern) as info:
+        import_class(spec)
+    assert "\n" not in str(info.value)
+    assert main(["codegen", spec, "-o", str(tmp_path / "code")]) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_a_clock_interval_written_with_a_parameter_set_by_the_import_is_refused(tmp_path):
+    """rumoca evaluates Clock(Ts) from the source's Ts: setting Ts afterwards could not
+    move the clock, so the import refuses it instead of ignoring it."""
+    spec = _write(tmp_path, textwrap.dedent("""\
+        model P
+          parameter Real Ts = 0.05;
+          Real x(start = 1, fixed = true);
+          Real xd;
+          Clock c = Clock(Ts);
+        equation
+          der(x) = -x;
+          xd = sample(x, c);
+        end P;
+        """))  # fmt: skip
+    assert import_class(spec).discrete.Ts == 0.05
+    with pytest.raises(UnsupportedConstruct, match=r"P\.mo:5: .*parameter 'Ts' set by the"):
+        import_class(spec, parameters={"Ts": 0.1})
