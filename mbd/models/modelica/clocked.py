@@ -86,7 +86,7 @@ import numpy as np
 from mbd.models.component import Component, Variable, lookup
 from mbd.models.connectors import RealInput, RealOutput
 from mbd.models.flatten import ir_name
-from mbd.models.modelica.errors import UnsupportedConstruct
+from mbd.models.modelica.errors import DaeFormatError
 from mbd.models.modelica.expressions import value_of
 
 if TYPE_CHECKING:
@@ -111,6 +111,12 @@ class Lattice:
 
     period: Fraction
     phase: Fraction
+
+    @property
+    def late(self) -> bool:
+        """Whether the first tick comes one period or more after the start (a shift by a
+        whole interval or more): the rate group's earlier ticks must not count."""
+        return self.phase >= self.period
 
     def within(self, other: Lattice) -> bool:
         """Whether every tick of this clock is a tick of ``other``."""
@@ -146,39 +152,43 @@ class ClockedPartitions:
         storage = self.dae.storage
         self.lattices: dict[int, Lattice] = {}
         self.when_clocks: set[int] = set()
-        for k, clock in enumerate(storage.get("clocks") or []):
+        clocks = storage.get("clocks") or []
+        for k, clock in enumerate(clocks):
             prov = clock.get("provenance") if isinstance(clock, Mapping) else None
             if _WHEN_SAMPLE.match(self.dae.span_text(prov)):
                 self.when_clocks.add(k)
             else:
                 self.lattices[k] = self._lattice(clock)
         self.owner: dict[int, int] = {}  # variable index -> clock index
+        n_vars = len(self.dae.variables)
         for own in storage.get("clock_ownerships") or []:
-            clock, index = int(own["clock"]), int(own["variable"])
+            clock = self._index(own, "clock", len(clocks), "clock_ownerships")
+            index = self._index(own, "variable", n_vars, "clock_ownerships")
             if clock in self.when_clocks:
                 continue
             if self.owner.get(index, clock) != clock:
                 self._refuse(own.get("provenance"), f"the variable "
                              f"'{self.dae.variables[index]['name']}' on two clocks")  # fmt: skip
             self.owner[index] = clock
-        self.previous_values = [
-            p for p in storage.get("previous_values") or [] if int(p["clock"]) in self.lattices
-        ]
+        for entry in storage.get("previous_values") or []:
+            self._index(entry, "clock", len(clocks), "previous_values")
+            self._index(entry, "variable", n_vars, "previous_values")
         self.partitions: dict[Lattice, _Partition] = {}
         used = sorted({self.lattices[c] for c in self.owner.values()}, key=self._first_use)
         for n, lattice in enumerate(used):
             name = CLOCKED_PREFIX if len(used) == 1 else f"{CLOCKED_PREFIX}_{n + 1}"
             comp = tr.comp.add(name, ClockPartition())
-            offset = lattice.phase % lattice.period
-            comp.sample(float(lattice.period), offset=float(offset))
+            comp.sample(float(lattice.period), offset=float(lattice.phase % lattice.period))
             self.partitions[lattice] = _Partition(name, lattice, comp)
         self.symbols: dict[int, np.ndarray] = {}  # clocked variable -> its symbols
         self.previous: dict[int, np.ndarray] = {}  # previous_values entry -> states
         self.held: dict[int, ca.SX] = {}  # SX hash of a transfer's argument -> its state
         self._sample: _Boundary | None = None
         self._hold: _Boundary | None = None
-        self._hold_inputs: dict[int, ca.SX] = {}  # clocked SX hash -> hold input
         self._tick: ca.SX | None = None
+        self._count: ca.SX | None = None
+        self._output_of: dict[int, RealOutput] = {}  # clocked SX hash -> its output
+        self._gated: list[tuple[RealOutput, ca.SX, _Partition]] = []  # of late partitions
         self._targets: list[int] = []  # target clocks of the conversions built
         self._previous_of: dict[int, ca.SX] = {}  # previous() state -> its variable
         self._late_starts: list[tuple[ca.SX, ca.SX]] = []  # last-value state, argument
@@ -194,6 +204,14 @@ class ClockedPartitions:
     # ------------------------------------------------------------------ clocks
     def _first_use(self, lattice: Lattice) -> int:
         return min(c for c, lat in self.lattices.items() if lat == lattice)
+
+    def _index(self, entry: Any, key: str, size: int, table: str) -> int:
+        """``entry[key]``, an index below ``size``; anything else is a malformed DAE."""
+        value = entry.get(key) if isinstance(entry, Mapping) else None
+        if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value < size:
+            raise DaeFormatError(f"class {self.dae.class_name}: rumoca's DAE table '{table}' "
+                                 f"has the {key} {value!r}, which names no {key}")  # fmt: skip
+        return value
 
     def _refuse(self, provenance: Any, what: str) -> None:
         self.tr.refuse(self.dae.where(provenance), what)
@@ -219,11 +237,6 @@ class ClockedPartitions:
         if period <= 0 or phase < 0:
             self._refuse(prov, f"the clock `{text}` with interval {float(period):g} s and first "
                          f"tick at {float(phase):g} s")  # fmt: skip
-        if phase >= period:
-            self._refuse(prov, f"the clock `{text}` whose first tick at {float(phase):g} s "
-                         f"comes one interval ({float(period):g} s) or more after its start "
-                         "(a shift by a whole interval; mbd's sampled partitions tick from "
-                         "their first interval on)")  # fmt: skip
         return Lattice(period, phase)
 
     def _check_modifiers(self) -> None:
@@ -238,8 +251,8 @@ class ClockedPartitions:
             hit = next((short[w] for w in _IDENTIFIER.findall(text) if w in short), None)
             if hit is not None:
                 self._refuse(prov, f"the clock `{text.strip()}` with an interval of parameter "
-                             f"'{hit}' set by the import (rumoca fixes clock intervals "
-                             "before modifiers apply); change it in the Modelica source")  # fmt: skip
+                             f"'{hit}' set by the import (rumoca fixes clock intervals before "
+                             "modifiers apply); change it in the Modelica source")  # fmt: skip
 
     def partition_of(self, clock: int) -> _Partition:
         return self.partitions[self.lattices[clock]]
@@ -293,9 +306,10 @@ class ClockedPartitions:
         kind, body = self.dae.node(node)
         if kind == "coordinate":
             return [node]
-        children = [body[k] for k in ("lhs", "rhs", "operand", "source") if isinstance(body, Mapping)
-                    and isinstance(body.get(k), int)]  # fmt: skip
-        if isinstance(body, Mapping) and "operand_count" in body:
+        fields = body if isinstance(body, Mapping) else {}
+        children = [fields[k] for k in ("lhs", "rhs", "operand", "source")
+                    if isinstance(fields.get(k), int)]  # fmt: skip
+        if "operand_count" in fields:
             children += self.dae.operands(node)
         return [leaf for c in children for leaf in self._leaves(int(c), depth + 1)]
 
@@ -324,6 +338,10 @@ class ClockedPartitions:
             ir = self.tr._ir_name(name)
             port = part.comp.add(ir, RealOutput(unit, desc))
             syms[k] = port.s
+            if part.lattice.late:  # the output is the value from the first tick on
+                syms[k] = part.comp.variable(_free(part.comp, f"{ir}_at_tick"), unit, desc)
+                self._gated.append((port, syms[k], part))
+            self._output_of[syms[k].element_hash()] = port
             full = f"{part.name}_{ir}"
             self.tr.out.names[full] = name
             self.tr.out.observed.append(full)
@@ -385,10 +403,10 @@ class ClockedPartitions:
             now = self.symbols[index]
             states = np.empty(now.size, dtype=object)
             for n, v in enumerate(now.reshape(-1)):
-                label = _label(lookup(v))
+                label = self._output_of[v.element_hash()].name
                 z = part.comp.discrete_state(_free(part.comp, f"{label}_previous"),
                                              lookup(v).unit, f"previous({label})")  # fmt: skip
-                part.comp.update(z, v)
+                part.comp.update(z, self._gate(part, v, z))
                 states[n] = z
                 self._previous_of[z.element_hash()] = v
             self.previous[k] = states.reshape(now.shape)
@@ -399,7 +417,9 @@ class ClockedPartitions:
         where = self.dae.node_where(node)
         conversion = body.get("kind") if isinstance(body, Mapping) else None
         name = next(iter(conversion)) if isinstance(conversion, Mapping) else str(conversion)
-        source, target = int(body["source_clock"]), int(body["target_clock"])
+        n = len(self.dae.storage.get("clocks") or [])
+        source = self._index(body, "source_clock", n, "clock_transfer")
+        target = self._index(body, "target_clock", n, "clock_transfer")
         if name == "back_sample":
             self.tr.refuse(where, "backSample() (its value at a tick needs a later tick of its "
                            "argument's clock)")  # fmt: skip
@@ -429,27 +449,55 @@ class ClockedPartitions:
         if h is not None and h in self.held:
             return self.held[h]
         var = lookup(e) if e.is_symbolic() else None
-        base = _label(var) if var is not None else "value"
+        port = self._output_of.get(h) if h is not None else None
+        base = port.name if port is not None else _label(var) if var is not None else "value"
         z = writer.comp.discrete_state(_free(writer.comp, f"{base}_last"), "",
                                        f"{base} at the last tick of its clock")  # fmt: skip
-        writer.comp.update(z, e)
+        writer.comp.update(z, self._gate(writer, e, z))
         if var is not None:
             self.held[h] = z
             self._late_starts.append((z, e))
         return z
 
-    def _due(self, lattice: Lattice) -> ca.SX:
-        """1 at the base ticks where ``lattice`` ticks, from the tick counter."""
+    def _base(self) -> Fraction:
         lattices = list(self.partitions)
-        base = _gcd([lat.period for lat in lattices] + [lat.phase for lat in lattices if lat.phase])
+        return _gcd([lat.period for lat in lattices] + [lat.phase for lat in lattices if lat.phase])
+
+    def _ticks(self) -> ClockPartition:
+        """The sampled sub-component at the base period that counts its ticks."""
         if self._tick is None:
-            frame = math.lcm(*[int(lat.period / base) for lat in lattices])
+            base = self._base()
+            frame = math.lcm(*[int(lat.period / base) for lat in self.partitions])
             comp = self.tr.comp.add(_free(self.tr.comp, TICKS_NAME), ClockPartition())
             comp.sample(float(base))
             self._tick = comp.discrete_state("tick", "1", "base ticks modulo the hyperperiod")
             comp.update(self._tick, ca.fmod(self._tick + 1, frame))
+        return lookup(self._tick).owner
+
+    def _started(self, lattice: Lattice) -> ca.SX:
+        """1 from the first tick of a late clock on: a base-tick count that stops at the
+        latest first tick."""
+        comp = self._ticks()
+        base = self._base()
+        if self._count is None:
+            last = max(int(lat.phase / base) for lat in self.partitions)
+            self._count = comp.discrete_state("count", "1", "base ticks, up to the last first tick")
+            comp.update(self._count, ca.fmin(self._count + 1, last))
+        return self._count >= int(lattice.phase / base)
+
+    def _gate(self, part: _Partition, value: ca.SX, before: ca.SX) -> ca.SX:
+        """``value`` from the first tick of ``part``'s clock on, ``before`` until then."""
+        if not part.lattice.late:
+            return value
+        return ca.if_else(self._started(part.lattice), value, before)
+
+    def _due(self, lattice: Lattice) -> ca.SX:
+        """1 at the base ticks where ``lattice`` ticks, from the tick counter."""
+        self._ticks()
+        base = self._base()
         every, offset = int(lattice.period / base), int(lattice.phase / base)
-        return ca.fmod(self._tick, every) == offset
+        due = ca.fmod(self._tick, every) == offset % every
+        return ca.logic_and(due, self._started(lattice)) if lattice.late else due
 
     # ------------------------------------------------------------------ equations
     def clocked_equations(self) -> None:
@@ -470,10 +518,11 @@ class ClockedPartitions:
             (branch,) = owner["branches"]
             self._check_activation(branch.get("activation"), branch.get("provenance"))
             for index, item in zip(targets, branch.get("values") or []):
-                if self.dae.dimensions(self.dae.variables[index]):
-                    self._refuse(item.get("provenance"), "a clocked Integer or Boolean array")
                 self._add(int(item["value"]), item.get("provenance"), index)
         self.starts()
+        for port, v, part in self._gated:  # before its first tick, a variable's start
+            port.var.start = lookup(v).start
+            part.comp.equation(port.s == self._gate(part, v, ca.SX(lookup(v).start)))
 
     def _check_activation(self, act: Any, provenance: Any) -> None:
         if act == "always":
@@ -493,6 +542,9 @@ class ClockedPartitions:
         mark = len(self._targets)
         value = tr.builder.build(node, tr.scope.child(literal=True))
         if target is not None:
+            if value.shape not in ((), self.symbols[target].shape):
+                tr.refuse(where, f"a value of shape {value.shape} for the clocked "
+                          f"'{self.dae.variables[target]['name']}'")  # fmt: skip
             value = value_of(self.symbols[target] - value)
         targets = {self.lattices[c] for c in self._targets[mark:]}
         for e in value.reshape(-1):
@@ -507,22 +559,24 @@ class ClockedPartitions:
             self.tr.refuse(where, "a clocked equation with conversions to several clocks")
         if targets:
             return self.partitions[targets.pop()]
-        mine = {
-            self.partitions[self.lattices[self.owner[i]]].lattice
-            for i, syms in self.symbols.items()
-            for s in syms.reshape(-1)
-            if ca.depends_on(e, s)
-        }
-        mine |= {
-            self.lattices[self.owner[int(self.dae.storage["previous_values"][k]["variable"])]]
-            for k, states in self.previous.items()
-            for s in states.reshape(-1)
-            if ca.depends_on(e, s)
-        }
+        read = {s.element_hash() for s in ca.symvar(e)}
+        mine = {lat for h, lat in self._lattice_of_symbol().items() if h in read}
         if len(mine) != 1:
             self.tr.refuse(where, "a clocked equation of variables on different clocks "
                            "without a clock conversion")  # fmt: skip
         return self.partitions[mine.pop()]
+
+    def _lattice_of_symbol(self) -> dict[int, Lattice]:
+        """The clock lattice of each clocked variable's and ``previous()`` state's symbol."""
+        storage = self.dae.storage["previous_values"] if self.previous else []
+        out = {}
+        for index, syms in self.symbols.items():
+            out.update({s.element_hash(): self.lattices[self.owner[index]]
+                        for s in syms.reshape(-1)})  # fmt: skip
+        for k, states in self.previous.items():
+            lattice = self.lattices[self.owner[int(storage[k]["variable"])]]
+            out.update({s.element_hash(): lattice for s in states.reshape(-1)})
+        return out
 
     def _sampled(self, e: ca.SX, part: _Partition, where: str) -> ca.SX:
         """``e`` with every continuous variable read through the ``sample`` outputs (its
@@ -594,7 +648,7 @@ class ClockedPartitions:
         if self._hold is None:
             self._hold = self.tr.comp.add(_free(self.tr.comp, HOLD_NAME), _Boundary())
         var = lookup(s)
-        src = var.owner  # the clocked variable's RealOutput
+        src = self._output_of[s.element_hash()]
         port = self._hold.add(_free(self._hold, src.name),
                               RealInput(var.unit, f"{src.name} held"))  # fmt: skip
         self.tr.comp.connect(src, port)

@@ -40,7 +40,13 @@ What a relation becomes is decided here (:class:`_EventPolicy`):
   with the values before the event, and a value that would need the new value of
   another discrete variable is refused; initial algorithms and initial equations of
   discrete variables give their start values (at ``time = 0``);
-- ``sample``, ``edge``, ``change``, vector conditions, ``elsewhen`` with guards, clocks
+- a synchronous (clocked) partition (Modelica spec 3.6, chapter 16: ``Clock(T)``,
+  ``sample(u, c)``, ``hold``, ``previous``, ``interval``, ``subSample``, ``superSample``,
+  ``shiftSample``) becomes mbd's sampled components, one per clock lattice, read from and
+  read by the continuous part through ``sampled.*`` outputs and ``held.*`` inputs
+  (:mod:`mbd.models.modelica.clocked`, which says what rumoca keeps of them); event and
+  solver clocks, ``backSample`` and shifts by a whole interval are refused there;
+- ``when sample(...)``, ``edge``, ``change``, vector conditions, ``elsewhen`` with guards
   and delays are refused with the construct, the file and the line: this import does
   not translate them yet.
 """

@@ -202,6 +202,49 @@ def test_sub_super_and_shift_sampling_are_the_last_tick_values_of_mls_16_5_2(cla
     assert res["clocked_3_xf"][shared] == pytest.approx(math.exp(-0.03), abs=1e-9)
 
 
+LATE = """\
+model Late "a partition whose clock starts two and a half intervals late, in a loop"
+  Real x(start = 1, fixed = true);
+  Real xd;
+  Real xs(start = -1);
+  Real acc(start = 0);
+  Real u;
+  Clock c = Clock(0.1);
+equation
+  der(x) = -x + u;
+  xd = sample(x, c);
+  xs = shiftSample(xd, 5, 2);
+  acc = previous(acc) + xs;
+  u = hold(acc);
+end Late;
+"""
+
+
+def test_a_clock_shifted_by_more_than_an_interval_starts_at_its_first_tick(tmp_path):
+    """shiftSample(xd, 5, 2) of a 0.1 s clock ticks at 0.25, 0.35, ... (its rate group
+    also at 0.05 and 0.15, which must not count): xs is -1 (its start) until 0.25, then
+    xd of the last 0.1 s tick; acc sums xs from there, and the plant integrates
+    x' = -x + acc exactly between the ticks where acc changes."""
+    system = import_class(_write(tmp_path, LATE))
+    res = simulate(system, 1.0, dt=0.05, method="cvodes", rtol=1e-12, atol=1e-14)
+    x, acc, xs_ref, acc_ref = 1.0, 0.0, [], []
+    for k in range(21):  # 50 ms steps: the base period
+        t = 0.05 * k
+        if k % 2 == 0:
+            xd = x
+        if k >= 5 and k % 2 == 1:  # the shifted clock's ticks
+            acc += xd
+            xs_ref.append(xd)
+        else:
+            xs_ref.append(xs_ref[-1] if xs_ref else -1.0)
+        acc_ref.append(acc)
+        assert res["x"][k] == pytest.approx(x, abs=1e-9), t
+        x = acc + (x - acc) * math.exp(-0.05)
+    np.testing.assert_allclose(res["clocked_2_xs"], xs_ref, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(res["clocked_2_acc"], acc_ref, rtol=0, atol=1e-9)
+    assert res["clocked_2_xs"][4] == -1.0 and res["clocked_2_acc"][4] == 0.0
+
+
 def test_msl_clocked_drive_with_the_textbook_pi_is_the_exact_discrete_closed_loop(msl_path):
     """Modelica.Clocked.Examples.SimpleControlledDrive.ClockedWithDiscreteTextbookController:
     the inertia J = 10 (w' = tau / J, exact under a zero-order hold) under the clocked PI
@@ -239,8 +282,7 @@ def test_mbd_sil_of_a_clocked_controller_class_passes_with_its_values(classes, t
         assert line.startswith("pass") and "max abs" in line, line
 
 
-def test_the_c_of_clocked_partitions_compiles_strictly_and_steps_as_the_model(classes,
-                                                                              tmp_path):  # fmt: skip
+def test_the_c_of_clocked_partitions_compiles_strictly_and_steps_as_the_model(classes, tmp_path):
     """The multi-rate partitions (the tick counter, the last-value states) compiled with
     -Wall -Wextra -Werror -pedantic (build_shared's strict flags) and stepped over two
     hyperperiods against MIL's evaluation of the rows of the due groups."""
@@ -307,22 +349,6 @@ REFUSED = {
         end M;
         """,
         r"^\S*M\.mo:11: class M has backSample\(\)",
-    ),
-    "a shift by a whole interval": (
-        """\
-        model M
-          Real x(start = 1, fixed = true);
-          Real xd;
-          Real xs;
-          Clock c = Clock(0.1);
-        equation
-          der(x) = -x;
-          xd = sample(x, c);
-          xs = shiftSample(xd, 2, 1);
-        end M;
-        """,
-        r"^\S*M\.mo:9: class M has the clock `shiftSample\(xd, 2, 1\)` whose first tick at "
-        r"0\.2 s comes one interval",
     ),
     "pre in a clocked partition": (
         """\
