@@ -56,15 +56,18 @@ lattice are one sampled sub-component of the class (``clocked``, or ``clocked_1`
   at its ticks.  Which clock ticks is read from a tick counter (``clock_ticks.tick``,
   counting base periods modulo the hyperperiod), so no value is delayed: these are the
   synchronous semantics exactly, not the one-tick-late rate transition that mbd's own
-  components get between groups.
+  components get between groups;
+- a clock whose first tick comes one interval or more after its start (``shiftSample``
+  by a whole interval or more) has a rate group that ticks earlier too: until a second
+  counter (``clock_ticks.count``, stopping there) reaches the first tick, its states keep
+  their values and its outputs their start values.
 
 Refused with the construct, the file and the line: event clocks, clocks of other kinds
-or anchors, a clock whose first tick comes one interval or more after its start (a
-shift by a whole interval), ``backSample`` (its value needs a later tick of its
-argument), clocked ``when`` clauses with a guard or ``elsewhen``, ``pre()``, ``der()`` or
-``reinit`` in a clocked partition, an initial equation of a clocked variable, and a
-parameter modifier of the import that a clock interval is written with (rumoca
-evaluated the interval before the modifier applies).
+or anchors, ``backSample`` (its value needs a later tick of its argument), clocked
+``when`` clauses with a guard or ``elsewhen``, ``pre()`` in a clocked partition, an
+initial equation of a clocked variable, and a parameter modifier of the import that a
+clock interval is written with (rumoca evaluated the interval before the modifier
+applies).
 
 Clocks of ``when sample(start, interval)`` clauses, which rumoca lists in the same
 table, are not clocked partitions: :meth:`ClockedPartitions.when_clocks` leaves them to

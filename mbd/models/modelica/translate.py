@@ -44,8 +44,8 @@ What a relation becomes is decided here (:class:`_EventPolicy`):
   ``sample(u, c)``, ``hold``, ``previous``, ``interval``, ``subSample``, ``superSample``,
   ``shiftSample``) becomes mbd's sampled components, one per clock lattice, read from and
   read by the continuous part through ``sampled.*`` outputs and ``held.*`` inputs
-  (:mod:`mbd.models.modelica.clocked`, which says what rumoca keeps of them); event and
-  solver clocks, ``backSample`` and shifts by a whole interval are refused there;
+  (:mod:`mbd.models.modelica.clocked`, which says what rumoca keeps of them); event
+  clocks and ``backSample`` are refused there, solver clocks by rumoca itself;
 - ``when sample(...)``, ``edge``, ``change``, vector conditions, ``elsewhen`` with guards
   and delays are refused with the construct, the file and the line: this import does
   not translate them yet.

@@ -397,3 +397,21 @@ def test_a_clock_interval_written_with_a_parameter_set_by_the_import_is_refused(
     assert import_class(spec).discrete.Ts == 0.05
     with pytest.raises(UnsupportedConstruct, match=r"P\.mo:5: .*parameter 'Ts' set by the"):
         import_class(spec, parameters={"Ts": 0.1})
+
+
+def test_a_solver_clock_is_refused_by_rumoca_with_its_file(tmp_path, capsys):
+    """rumoca 0.10.2 refuses Clock(c, solverMethod) itself, at the class's first line."""
+    spec = _write(tmp_path, textwrap.dedent("""\
+        model S
+          Real x(start = 1, fixed = true);
+          Real xd;
+          Clock c0 = Clock(0.1);
+          Clock c = Clock(c0, "ExplicitEuler");
+        equation
+          der(x) = -x;
+          xd = sample(x, c);
+        end S;
+        """))  # fmt: skip
+    assert main(["codegen", spec, "-o", str(tmp_path / "code")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "S.mo:1:" in err and "Clock" in err, err
