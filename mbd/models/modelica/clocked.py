@@ -302,27 +302,33 @@ class ClockedPartitions:
         clock = node.get("clock") if isinstance(node, Mapping) else None
         return clock if isinstance(clock, int) and clock in self.lattices else None
 
-    def _leaves(self, node: int, depth: int = 0) -> list[int]:
-        """The coordinate nodes under ``node`` (for deciding what an equation reads)."""
-        if depth > 256:
-            return []
-        kind, body = self.dae.node(node)
-        if kind == "coordinate":
-            return [node]
-        fields = body if isinstance(body, Mapping) else {}
-        children = [fields[k] for k in ("lhs", "rhs", "operand", "source")
-                    if isinstance(fields.get(k), int)]  # fmt: skip
-        if "operand_count" in fields:
-            children += self.dae.operands(node)
-        return [leaf for c in children for leaf in self._leaves(int(c), depth + 1)]
+    def _leaves(self, node: int) -> list[Any]:
+        """The references (coordinate bodies) under ``node``, for deciding what an equation
+        reads; each node of the DAG is visited once."""
+        leaves, seen, todo = [], {node}, [node]
+        while todo:
+            current = todo.pop()
+            kind, body = self.dae.node(current)
+            fields = body if isinstance(body, Mapping) else {}
+            if kind == "coordinate":
+                leaves.append(body)
+                continue
+            children = [fields[k] for k in ("lhs", "rhs", "operand", "source")
+                        if isinstance(fields.get(k), int)]  # fmt: skip
+            if "operand_count" in fields:
+                children += self.dae.operands(current)
+            for c in children:
+                if c not in seen:
+                    seen.add(c)
+                    todo.append(c)
+        return leaves
 
-    def _clocked_ref(self, node: int) -> bool:
-        _, body = self.dae.node(node)
+    def _clocked_ref(self, body: Any) -> bool:
         if not isinstance(body, Mapping) or len(body) != 1:
             return False
         ((kind, ref),) = body.items()
         if kind in ("discrete_real", "discrete_value"):
-            return int(ref) in self.owner
+            return ref in self.owner
         return kind in ("previous", "clock_interval")
 
     def declare(self, index: int, var: Mapping[str, Any]) -> None:
