@@ -10,7 +10,9 @@ controller: checked against references no one here wrote.
   16.5.2 defines, computed by hand from ``exp(-t)`` at the ticks (the value of the
   argument at the last tick of its clock, held);
 - MSL 4.1's ``Modelica.Clocked`` drive example with the textbook PI against the same
-  analytic closed loop of its inertia;
+  analytic closed loop of its inertia, and its ``ShiftSample`` example (a clock that
+  starts 4/3 of an interval late) against the section 16.5.2 values;
+- a clock shifted by more than an interval inside a loop, by hand;
 - ``mbd sil``, ``mbd build`` and ``mbd hil`` (lock-step) of a clocked controller class,
   and its C under the strict flags (``-Wall -Wextra -Werror -pedantic``) stepping as the
   model does;
@@ -245,6 +247,7 @@ def test_a_clock_shifted_by_more_than_an_interval_starts_at_its_first_tick(tmp_p
     assert res["clocked_2_xs"][4] == -1.0 and res["clocked_2_acc"][4] == 0.0
 
 
+@pytest.mark.slow
 def test_msl_clocked_drive_with_the_textbook_pi_is_the_exact_discrete_closed_loop(msl_path):
     """Modelica.Clocked.Examples.SimpleControlledDrive.ClockedWithDiscreteTextbookController:
     the inertia J = 10 (w' = tau / J, exact under a zero-order hold) under the clocked PI
@@ -270,6 +273,37 @@ def test_msl_clocked_drive_with_the_textbook_pi_is_the_exact_discrete_closed_loo
     k, y_sim = _at_ticks(res, "clocked_PI_y", h)
     np.testing.assert_allclose(y_sim, np.array(ys)[k], rtol=0, atol=1e-8)
     assert max(ws) > 1.0  # it overshoots: the loop is not trivially at rest
+
+
+def _ir(system, modelica_name: str) -> str:
+    return next(ir for ir, name in system.metadata["paths"].items() if name == modelica_name)
+
+
+@pytest.mark.slow
+def test_msl_shift_sample_by_four_thirds_of_an_interval_holds_the_last_tick(msl_path):
+    """Modelica.Clocked.Examples.Elementary.RealSignals.ShiftSample: a sine (2 Hz, offset
+    0.1) sampled every 20 ms, shifted by 4/3 of the interval: the shifted clock first ticks
+    at 80/3 ms, then every 20 ms, each time with the sample of the last 20 ms tick (MLS
+    3.6, section 16.5.2; the MSL block's documentation says the same); before, its start
+    value 0."""
+    system = import_class(
+        "Modelica.Clocked.Examples.Elementary.RealSignals.ShiftSample", modelica_path=[msl_path]
+    )
+    base = system.discrete.Ts
+    assert base == pytest.approx(0.02 / 3, abs=1e-15)
+    res = simulate(system, 0.5, dt=base, method="rk4")
+    t = res.t
+
+    def sine_at_tick(k):
+        return 0.1 + np.sin(2 * np.pi * 2 * 0.02 * k)
+
+    sampled = _held(t, 0.02, 0.0, sine_at_tick)
+    first = 0.08 / 3
+    shifted = _held(t, 0.02, first, lambda j: sine_at_tick(np.floor((first + 0.02 * j) / 0.02
+                                                                   + 1e-9)))  # fmt: skip
+    np.testing.assert_allclose(res[_ir(system, "sample1.y")], sampled, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res[_ir(system, "shiftSample1.y")], shifted, rtol=0, atol=1e-12)
+    assert np.all(res[_ir(system, "shiftSample1.y")][t < first - 1e-9] == 0.0)
 
 
 def test_mbd_sil_of_a_clocked_controller_class_passes_with_its_values(classes, tmp_path, capsys):
@@ -307,6 +341,7 @@ def test_the_c_of_clocked_partitions_compiles_strictly_and_steps_as_the_model(cl
         np.testing.assert_array_equal(np.asarray(y_c), y, err_msg=f"tick {k}")
 
 
+@pytest.mark.slow
 def test_mbd_build_and_lockstep_hil_of_a_clocked_controller_class(classes, tmp_path, capfd):
     assert main(["build", classes["Loop"], "-o", str(tmp_path / "build")]) == 0
     assert (tmp_path / "build" / "Loop_rt").exists()
