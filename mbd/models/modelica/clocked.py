@@ -70,7 +70,7 @@ clock interval is written with (rumoca evaluated the interval before the modifie
 applies).
 
 Clocks of ``when sample(start, interval)`` clauses, which rumoca lists in the same
-table, are not clocked partitions: :meth:`ClockedPartitions.when_clocks` leaves them to
+table, are not clocked partitions: :attr:`ClockedPartitions.when_clocks` leaves them to
 the translation of when-clauses.
 """
 
@@ -145,9 +145,13 @@ class _Partition:
 
 
 class ClockedPartitions:
-    """The synchronous partitions of one class (see the module docs); the translator
-    calls :meth:`declare`, :meth:`reference`, :meth:`claims_equation` and
-    :meth:`finish`."""
+    """The synchronous partitions of one class (see the module docs).
+
+    The translator leaves to it what it claims (:meth:`unclaimed`, :meth:`claims_variable`,
+    :meth:`claims_owner`, :meth:`claims_equation`), declares the clocked variables through
+    :meth:`declare`, resolves references through :meth:`reference`, then calls
+    :meth:`clocked_equations` and :meth:`finish`.
+    """
 
     def __init__(self, tr: _Translator) -> None:
         self.tr = tr

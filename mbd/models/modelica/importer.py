@@ -16,6 +16,7 @@ metadata holds what later stages need:
 from __future__ import annotations
 
 import fnmatch
+import math
 import os
 from collections.abc import Mapping, Sequence
 
@@ -230,9 +231,13 @@ def experiment_settings(
     stop = stop if stop is not None else float(exp.get("StopTime", 1.0))
     if dt is None:
         dt = float(exp.get("Interval", stop / 500))
-    # CVODES through CasADi reports no roots: a model with events takes DOP853
+        if system.discrete is not None and "Interval" not in exp:  # a divisor of its period
+            dt = system.discrete.Ts / math.ceil(system.discrete.Ts / dt - 1e-9)
+    # CVODES through CasADi reports no roots: a model with events takes DOP853; one with
+    # no continuous state (a clocked controller alone) has nothing to integrate
     has_events = system.continuous is not None and system.continuous.has_events
-    method = method or ("dop853" if has_events else "cvodes")
+    stateless = system.continuous is None or not system.continuous.states
+    method = method or ("rk4" if stateless else "dop853" if has_events else "cvodes")
     options: dict = {"dt": dt, "method": method}
     if method in ("cvodes", "dop853", "rk45", "radau", "bdf", "lsoda"):
         tol = float(exp.get("Tolerance", 1e-6))

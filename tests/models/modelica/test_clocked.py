@@ -171,6 +171,24 @@ def test_a_clocked_pi_around_a_plant_is_the_exact_discrete_closed_loop(classes):
     assert system.metadata["paths"]["clocked_ud"] == "ud"
 
 
+def test_mbd_simulate_of_a_clocked_class_writes_modelica_names_on_a_grid_of_its_period(
+    classes, tmp_path, capsys
+):
+    """No Interval annotation: the default grid (StopTime / 500) is cut to a divisor of the
+    20 ms clock, and the clocked variables are columns under their Modelica names (RK4 at
+    2 ms: its error on this plant is far below the tolerance)."""
+    out = tmp_path / "loop.csv"
+    args = ["simulate", classes["Loop"], "--stop", "1", "--method", "rk4", "--out", str(out)]
+    assert main(args) == 0, capsys.readouterr().err
+    table = np.genfromtxt(out, delimiter=",", names=True)[1:]  # the units row first
+    xs, us = _pi_loop()
+    on = np.isclose(table["time"] / 0.02, np.round(table["time"] / 0.02), atol=1e-9, rtol=0)
+    k = np.round(table["time"][on] / 0.02).astype(int)
+    assert len(k) == 51 and np.diff(table["time"]).max() == pytest.approx(0.002)
+    np.testing.assert_allclose(table["ud"][on], us[k], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(table["x"][on], xs[k], rtol=0, atol=1e-9)
+
+
 def _held(t: np.ndarray, period: float, phase: float, value, start: float = 0.0) -> np.ndarray:
     """A clocked variable held between its ticks ``phase + k period``: ``value(k)`` at the
     last tick at or before ``t``, ``start`` before the first one."""
