@@ -69,8 +69,11 @@ def run_in_netns(nodeid: str, env: dict[str, str]) -> None:
         text=True,
         timeout=600,
     )
-    if proc.returncode == 5 or " skipped" in proc.stdout and " passed" not in proc.stdout:
-        pytest.skip(f"inside the namespace: {proc.stdout.strip().splitlines()[-1]}")
+    lines = proc.stdout.strip().splitlines()
+    summary = lines[-1] if lines else ""  # pytest's last line: "1 skipped in 0.1s"
+    # a failure whose output merely mentions "skipped" is a failure, not a skip
+    if proc.returncode == 0 and " skipped" in summary and " passed" not in summary:
+        pytest.skip(f"inside the namespace: {summary}")
     if proc.returncode != 0:
         pytest.fail(f"in the private network namespace:\n{proc.stdout}\n{proc.stderr}")
 
