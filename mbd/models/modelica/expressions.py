@@ -16,6 +16,7 @@ refused with its file and line instead of being integrated blindly.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -38,6 +39,9 @@ __all__ = ["ExpressionBuilder", "RelationPolicy", "Scope", "scalar", "value_of"]
 MAX_CALL_DEPTH = 32
 #: Most elements of one array value, and most iterations of one comprehension.
 MAX_ELEMENTS = 100_000
+#: Most loop iterations the functions of one import execute in all (nested loops and
+#: calls of a function inside a loop multiply the bound of each single loop).
+MAX_FUNCTION_ITERATIONS = MAX_ELEMENTS
 
 _UNARY: dict[str, Callable[[Any], Any]] = {
     "negate": lambda a: -a,
@@ -163,6 +167,7 @@ class ExpressionBuilder:
         self.dae = dae
         self.policy = policy
         self._memo: dict[tuple[int, int], np.ndarray] = {}
+        self._function_iterations = 0
 
     # ------------------------------------------------------------------ entry
     def build(self, node: int, scope: Scope) -> np.ndarray:
@@ -409,7 +414,8 @@ class ExpressionBuilder:
                 break
             chain.append(d)
             d = self.dae.domains[d].get("parent")
-        ranges = []
+        keys: list[tuple[int, int]] = []
+        ranges: list[range] = []
         for d in reversed(chain):
             binders = self.dae.domains[d]["domain"]["binders"]
             if d != domain and bound and all((d, int(b["id"])) in bound for b in binders):
@@ -418,11 +424,12 @@ class ExpressionBuilder:
                 lo, hi, step = int(b["lower"]), int(b["upper"]), int(b.get("step", 1))
                 if step == 0:
                     self.unsupported(node, "a loop with step 0")
-                ranges.append([((d, int(b["id"])), k) for k in range(lo, hi + np.sign(step), step)])
-        total = int(np.prod([len(r) for r in ranges])) if ranges else 1
+                keys.append((d, int(b["id"])))
+                ranges.append(range(lo, hi + (1 if step > 0 else -1), step))
+        total = math.prod(len(r) for r in ranges)  # counted before anything is built
         if total > MAX_ELEMENTS:
             self.unsupported(node, f"a loop of {total} iterations")
-        return [dict(combo) for combo in itertools.product(*ranges)]
+        return [dict(zip(keys, combo)) for combo in itertools.product(*ranges)]
 
     # ------------------------------------------------------------------ built-ins
     def operands(self, node: int) -> list[int]:
@@ -661,7 +668,13 @@ class ExpressionBuilder:
                 targets = [int(t) for t in body["targets"]]
                 entry, start = ordinal, ordinal + len(targets)
                 ordinal = start + self._definitions(body["statements"])
-                for binders in self.binder_values(int(body["domain"]), node, scope.binders):
+                iterations = self.binder_values(int(body["domain"]), node, scope.binders)
+                self._function_iterations += len(iterations)
+                if self._function_iterations > MAX_FUNCTION_ITERATIONS:
+                    self.unsupported(
+                        node, f"more than {MAX_FUNCTION_ITERATIONS} loop iterations in functions"
+                    )
+                for binders in iterations:
                     # the carried values as they stand (one not assigned yet stays unread)
                     for j, t in enumerate(targets):
                         if t in latest:

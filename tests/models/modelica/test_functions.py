@@ -1,6 +1,7 @@
 """Modelica functions executed by the import: statement order across variables, bounded
 ``for`` loops with carried values, an ``if`` inside a loop, nested loops and reductions
-(an inner range that reads the outer index), a loop's iteration bound.
+(an inner range that reads the outer index), a loop's iteration bound and the bound of all
+loop iterations of the functions of one import.
 
 Each expected value is the function traced by hand (written beside it), and a function
 of a parameter is checked at a second value of that parameter (given at import) through
@@ -93,6 +94,26 @@ package Functions
     end for;
   end tooLong;
 
+  function count400 "y + 400, in 400 steps"
+    input Real a;
+    output Real y;
+  algorithm
+    y := a;
+    for j in 1:400 loop
+      y := y + 1;
+    end for;
+  end count400;
+
+  function tooDeep "each loop within the bound, a call of a looping function in a loop beyond it"
+    input Real a;
+    output Real y;
+  algorithm
+    y := a;
+    for i in 1:400 loop
+      y := count400(y);
+    end for;
+  end tooDeep;
+
   model Interleaved
     parameter Real n = interleaved(1.5);
     Real x(start = 1, fixed = true);
@@ -130,6 +151,13 @@ package Functions
   equation
     der(x) = -n * x;
   end TooLong;
+
+  model TooDeep
+    parameter Real n = tooDeep(1);
+    Real x(start = 1, fixed = true);
+  equation
+    der(x) = -n * x;
+  end TooDeep;
 end Functions;
 """
 
@@ -176,3 +204,9 @@ def test_nested_loops_and_reductions_run_the_inner_range_per_outer_index(functio
 def test_a_loop_beyond_the_iteration_bound_is_refused(functions):
     with pytest.raises(UnsupportedConstruct, match="a loop of 200000 iterations"):
         import_class(f"{functions}:Functions.TooLong")
+
+
+def test_nested_loops_beyond_the_bound_of_all_function_iterations_are_refused(functions):
+    # 400 + 400 x 400 iterations: each loop alone is within MAX_ELEMENTS
+    with pytest.raises(UnsupportedConstruct, match="more than 100000 loop iterations"):
+        import_class(f"{functions}:Functions.TooDeep")
