@@ -19,11 +19,11 @@ makes them its modes ``m``: ``f(x, u, p, m)``, ``g(x, u, p, m)``, and
   hysteresis of :data:`~mbd.models.modelica.translate.HYSTERESIS`, so that the value
   holds when the indicator is re-evaluated in the new mode);
 - for a ``when`` clause (a :class:`~mbd.models.modelica.translate.WhenClause`), a fired
-  flag: ``h`` sets it where the clause's condition, evaluated with the relations' values
-  at the event (``h``'s own update of their modes), holds and did not hold with their
-  values before it (its rising edge, Modelica's ``edge``); never at the initial event
-  unless the condition is ``initial()`` (spec 3.6, section 8.6: when-clauses are not
-  active during initialisation);
+  flag and a mode holding ``pre()`` of its condition: ``h`` sets the flag where the
+  condition, evaluated with the relations' values at the event (``h``'s own update of
+  their modes), holds and its ``pre()`` does not (its rising edge, Modelica's ``edge``);
+  never at the initial event unless the condition is ``initial()`` (spec 3.6, section
+  8.6: when-clauses are not active during initialisation);
 - for a discrete Integer or Boolean (a
   :class:`~mbd.models.modelica.translate.DiscreteMode`), its value from the first clause
   that fires, evaluated with the values before the event (``pre(v)`` is ``v`` there)
@@ -32,6 +32,15 @@ makes them its modes ``m``: ``f(x, u, p, m)``, ``g(x, u, p, m)``, and
 - ``r`` re-initialises the targets of ``reinit`` and the discrete Reals (states with
   ``der = 0``) of the clauses that fired, with the values before the event and the modes
   after it.
+
+One pass of ``h`` (:func:`_event_pass`) updates the relations, and the discrete variables
+(the ``pre()`` modes, the discrete Integers and Booleans, the fired flags, ``initial()``)
+only where no relation changed in it: the discrete variables change from a solution in
+which every relation agrees with the Reals it is evaluated on, never from a relation
+evaluated in the configuration of the pass before (a friction element whose velocity
+reverses would otherwise start sliding on the sliding element's torque, not the stuck
+one's).  Where the relations alone cycle (a mixed system with more than one candidate),
+the event iteration's cycle resolution picks the consistent set.
 
 This is the Modelica semantics of relations outside ``noEvent`` and of when-clauses:
 relations change their value at events only (Modelica Language Specification 3.6,
@@ -46,10 +55,51 @@ from __future__ import annotations
 import casadi as ca
 
 from mbd.events import Indicator, TimeEvent, hybrid_continuous
-from mbd.models.modelica.translate import Translation
+from mbd.models.modelica.translate import StateRelation, TimeRelation, Translation, WhenClause
 from mbd.system import Discrete, InconsistentSystem, Signal, System
 
 __all__ = ["with_events"]
+
+
+def _previous_condition(w: WhenClause) -> str:
+    """The mode holding ``pre()`` of the condition of the when-clause ``w``."""
+    return f"{w.name}_condition"
+
+
+def _event_pass(
+    m: ca.SX,
+    relations: list[TimeRelation | StateRelation],
+    relations_next: list[ca.SX],
+    initial: str | None,
+    discrete_next: list[ca.SX],
+    held: list[ca.SX],
+) -> ca.SX:
+    """The mode update of one pass of the event iteration: the relations take their
+    values ``relations_next`` (evaluated with the Reals of the modes ``m``), and the
+    discrete variables (after the relations in ``m``) take ``discrete_next`` only where
+    every relation already had its value, else ``held`` (their values, no clause fired).
+
+    So a discrete variable changes only from a solution in which the relations agree
+    with the Reals they are evaluated on (Modelica's mixed system of the pass, solved
+    here by iterating the relations with the ``pre`` values fixed), never from a relation
+    evaluated in the configuration of the previous pass: a friction element whose
+    velocity reverses becomes stuck, and only starts sliding forward where the stuck
+    element's torque, not the backward sliding one's, exceeds the break-away torque
+    (Otter, Elmqvist and Mattsson, CACSD 1999, Sec. 3.2; MLS 3.6, section 8.6).
+    ``initial()`` (the relation named ``initial``) is a discrete variable in this sense:
+    it stays true until the relations at ``t = 0`` are solved, so that the discrete
+    variables take their initial values with it.
+    """
+    settled = ca.SX(1.0)
+    for r, value, k in zip(relations, relations_next, range(len(relations))):
+        if r.name != initial:
+            settled = ca.logic_and(settled, value == m[k])
+    out = [
+        ca.if_else(settled, value, m[k]) if r.name == initial else value
+        for k, (r, value) in enumerate(zip(relations, relations_next))
+    ]
+    out += [ca.if_else(settled, new, old) for new, old in zip(discrete_next, held)]
+    return ca.vertcat(*out) if out else ca.SX(0, 1)
 
 
 def with_events(system: System, tr: Translation) -> System:
@@ -69,6 +119,8 @@ def with_events(system: System, tr: Translation) -> System:
     modes += [Signal(d.name, "1", d.value, f"the discrete variable {d.text} ({d.where})")
               for d in tr.discrete_modes]  # fmt: skip
     modes += [Signal(w.name, "1", 0.0, f"when {w.text} fired ({w.where})") for w in tr.whens]
+    modes += [Signal(_previous_condition(w), "1", 0.0, f"pre() of the condition {w.text} "
+                     f"({w.where})") for w in tr.whens]  # fmt: skip
     mode_names = [s.name for s in modes]
     kept = [p for p in system.parameters if p.name not in mode_names]
     nx, nu = len(cont.states), len(cont.inputs)
@@ -87,10 +139,10 @@ def with_events(system: System, tr: Translation) -> System:
     hidden = set(tr.event_variables)
     outputs = [s for s in cont.outputs if s.name not in hidden]
     y = [y_all[out_index[s.name]] for s in outputs]
-    m_next, time_events, zc, indicators = [], [], [], []
+    relations_next, time_events, zc, indicators = [], [], [], []
     for r in tr.time_relations:
         instant = by_name[r.instant] if isinstance(r.instant, str) else ca.SX(r.instant)
-        m_next.append(r.after(t, instant))
+        relations_next.append(r.after(t, instant))
         time_events.append(
             TimeEvent(f"{r.name}_event", r.instant, None, f"{r.text} changes ({r.where})")
         )
@@ -100,7 +152,7 @@ def with_events(system: System, tr: Translation) -> System:
         zc.append(r.crossing(z, m[k]))
         # in the first pass at t = 0 (initial() true) as written: a relation at its
         # threshold there (a clutch's fn <= 0 with fn = 0) has no value to keep yet
-        m_next.append(ca.if_else(initial != 0, r.literal(z), r.after(z, m[k])))
+        relations_next.append(ca.if_else(initial != 0, r.literal(z), r.after(z, m[k])))
         indicators.append(Indicator(r.indicator, 0, f"{r.text} ({r.where})"))
     # the partition's variables with the relations at their values at the event, but
     # initial() at its value in this pass: true in the first pass at t = 0, which is
@@ -108,22 +160,28 @@ def with_events(system: System, tr: Translation) -> System:
     # defined at all times take their initial values there (a friction element that
     # starts sliding: startForward = ... or initial() and w > 0)
     fresh = cont.g(
-        x, u, full({r.name: v for r, v in zip(relations, m_next) if r.name != tr.initial})
+        x, u, full({r.name: v for r, v in zip(relations, relations_next) if r.name != tr.initial})
     )
-    edges = []
+    edges, conditions = [], []
     for w in tr.whens:
-        cond = out_index[w.condition]
+        condition = fresh[out_index[w.condition]] != 0
+        conditions.append(ca.if_else(condition, 1.0, 0.0))
         if w.initial:
             edges.append(initial)
         else:
-            rising = ca.logic_and(fresh[cond] != 0, ca.logic_not(y_all[cond] != 0))
+            rising = ca.logic_and(condition, by_name[_previous_condition(w)] == 0)
             edges.append(ca.if_else(ca.logic_and(rising, initial == 0), 1.0, 0.0))
+    discrete_next = []
     for d in tr.discrete_modes:
         value = fresh[out_index[d.always]] if d.always else by_name[d.name]
         for k, var in reversed(d.updates):  # the first clause that fires wins
             value = ca.if_else(edges[k] != 0, fresh[out_index[var]], value)
-        m_next.append(value)
-    m_next += edges
+        discrete_next.append(value)
+    n_relations, n_discrete, n_whens = len(relations), len(tr.discrete_modes), len(tr.whens)
+    held = [m[n_relations + k] for k in range(n_discrete)] + [ca.SX(0.0)] * n_whens
+    held += [m[n_relations + n_discrete + n_whens + k] for k in range(n_whens)]
+    m_next = _event_pass(m, relations, relations_next, tr.initial,
+                         [*discrete_next, *edges, *conditions], held)  # fmt: skip
     # r: the values before the event (x), with the modes after it
     m_after = ca.SX.sym("m_after", len(modes))
     after = cont.g(x, u, full({n: m_after[k] for k, n in enumerate(mode_names)}))

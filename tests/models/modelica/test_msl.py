@@ -57,7 +57,7 @@ EXPECTED: dict[str, Expected] = {
     ),
     "Modelica.Mechanics.Rotational.Examples.Friction": (
         _MU0_FROM_TABLE + " (a Clutch and a Brake: 104 equations, 102 unknowns); with mu0 "
-        "a number mbd's event iteration chatters (test_tables_friction.FRICTION_EXPECTED)",
+        "a number it passes the tube (test_tables_friction)",
         ModelicaSourceError,
         r"unbalanced model: 104 equations, 102 unknowns",
     ),

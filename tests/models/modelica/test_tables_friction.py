@@ -28,7 +28,6 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mbd.event_simulation import ChatteringError
 from mbd.models.modelica import ModelicaSourceError, UnsupportedConstruct, import_class
 from mbd.models.modelica.tables import Table1D, table_1d
 from mbd.simulation import simulate
@@ -192,17 +191,6 @@ FRICTION_EXAMPLES = {
     "Modelica.Mechanics.Rotational.Examples.CoupledClutches": ("Clutch",),
     "Modelica.Mechanics.Rotational.Examples.Friction": ("Clutch", "Brake"),
 }
-#: What still fails past rumoca: (reason, exception, pattern of its message), checked.
-FRICTION_EXPECTED = {
-    "Modelica.Mechanics.Rotational.Examples.Friction": (
-        "the clutch's w_relfric < 0 turns false and its w_relfric > 0 true at the same "
-        "located crossing (w_rel = +1e-10, the relations' hysteresis in mbd), so at t = "
-        "6.78 ms it passes from backward to forward sliding without Modelica's stuck "
-        "instant (PartialFriction.mo:69-72), and back: the event iteration chatters",
-        ChatteringError,
-        r"model 'Friction' chatters at t = 0\.00677\d* s: .* on indicator 'modelica_indicator_6'",
-    ),
-}
 
 
 def _class_text(path, name: str) -> str:
@@ -243,12 +231,10 @@ def test_msl_friction_example_inside_the_tube_with_mu0_a_number(
     """rumoca refuses the example (test_msl.EXPECTED); with only the binding of mu0
     changed to the number the table gives there, mbd must reproduce the Association's
     result inside the 2e-3 tube on every comparison signal (modes and start flags
-    included), or fail as :data:`FRICTION_EXPECTED` says."""
-    if example in FRICTION_EXPECTED:
-        reason, raises, pattern = FRICTION_EXPECTED[example]
-        with pytest.raises(raises, match=pattern):
-            _reproduce_with_mu0_a_number(example, msl_path, msl_reference, tmp_path)
-        pytest.xfail(reason)
+    included).  Friction's clutch stops at 6.78 ms from backward sliding with the sliding
+    element's ``sa`` past the break-away level: it must become stuck there, as the
+    stuck element's torque decides (mbd.models.modelica.events._event_pass), not start
+    sliding forward and chatter."""
     _reproduce_with_mu0_a_number(example, msl_path, msl_reference, tmp_path)
 
 
