@@ -50,6 +50,12 @@ enum {
  * neither changes) and the most events one Co-Simulation step locates: more means the
  * model chatters, which is an error, not hours of event handling. */
 #define MODEL_EVENT_ITERATIONS 50
+/* The most mode sets searched for a consistent one where the event iteration cycles
+ * (mbd.event_simulation.MAX_CYCLE_COMBINATIONS). */
+#define MODEL_CYCLE_COMBINATIONS 64
+/* The event iteration's work: the mode sets it went through since the states last
+ * changed (one row of MODEL_NM each), then a cycle's values of each mode. */
+#define MODEL_EVENT_WORK (2 * (MODEL_EVENT_ITERATIONS + 1) * MODEL_NM + 1)
 #define MODEL_EVENTS_PER_STEP 10000L
 /* MODEL_CHATTER_EVENTS events in a row, each within MODEL_CHATTER_WINDOW seconds of the
  * one before, are chattering (a switching law without a consistent mode, or Zeno
@@ -75,6 +81,7 @@ typedef struct {
     double last_event;                   /* time of the latest event */
     double zside[MODEL_NI + 1];          /* each indicator's sign after the latest event */
     double next_time_event;              /* Model Exchange: as told at the latest event */
+    double event_work[MODEL_EVENT_WORK]; /* hybrid plants: model_event_update's mode sets */
     char message[MODEL_MESSAGE_SIZE];    /* reason of the last failure */
 } ModelData;
 

@@ -336,15 +336,124 @@ static int event_time(ModelData *m, double t, double *te) {
 }
 {% endif %}
 
+static int same_modes(const double *a, const double *b) {
+    int i;
+    for (i = 0; i < MODEL_NM; i++)
+        if (a[i] != b[i]) return 0;
+    return 1;
+}
+
+/* h (or zc, into out) at the modes c instead of the instance's: the kernels read the
+ * modes from v, which keeps its own modes afterwards. */
+static int at_modes(ModelData *m, Kernel fn, const char *label, const double *c, double t,
+                    double *out) {
+    double *mode = m->v + MODEL_VR_M, held[MODEL_NM + 1];
+    int rc;
+    memcpy(held, mode, MODEL_NM * sizeof(double));
+    memcpy(mode, c, MODEL_NM * sizeof(double));
+    rc = call_event(m, fn, label, m->v + MODEL_VR_X, t, out);
+    memcpy(mode, held, MODEL_NM * sizeof(double));
+    return rc;
+}
+
+/* The mode set that ends a cycle of the event iteration at t, the rule of mbd's MIL
+ * (mbd.event_simulation._Run.resolve_cycle documents it): h returned to a mode set it
+ * left, the n sets of loop, with the states unchanged by r.  Every combination of the
+ * values the cycle's modes take in the loop (the other modes as now) is tested for
+ * h(c) = c, the last mode fastest; the consistent one nearest to h's first pass `first`
+ * wins.  With none, a one-mode cycle whose indicators move with the mode takes `first`.
+ * Into out: 1 resolved, 0 none, -1 an error (m->message says which). */
+static int resolve_cycle(ModelData *m, double t, const double *loop, int n, const double *first,
+                         double *out) {
+    const double *mode = m->v + MODEL_VR_M;
+    double *values = m->event_work + (MODEL_EVENT_ITERATIONS + 1) * MODEL_NM;
+    double c[MODEL_NM + 1], hc[MODEL_NM + 1], z0[MODEL_NI + 1], z1[MODEL_NI + 1];
+    int cyc[MODEL_NM + 1], nval[MODEL_NM + 1], idx[MODEL_NM + 1], nc = 0, i, j, q, best = -1;
+    long combinations = 1;
+    for (i = 0; i < MODEL_NM; i++) {
+        int differs = 0;
+        for (j = 0; j < n; j++) differs |= loop[j * MODEL_NM + i] != mode[i];
+        if (!differs) continue;
+        cyc[nc] = i;
+        nval[nc] = 0;
+        for (j = 0; j < n; j++) { /* the sorted distinct values of mode i in the loop */
+            double v = loop[j * MODEL_NM + i], *vals = values + nc * n;
+            int at = 0, l;
+            while (at < nval[nc] && vals[at] < v) ++at;
+            if (at < nval[nc] && vals[at] == v) continue;
+            for (l = nval[nc]; l > at; --l) vals[l] = vals[l - 1];
+            vals[at] = v;
+            nval[nc]++;
+        }
+        combinations *= nval[nc];
+        if (combinations > MODEL_CYCLE_COMBINATIONS) {
+            snprintf(m->message, sizeof m->message,
+                     "model '%s': the event iteration at t = %.17g s cycles through more "
+                     "combinations of mode values than the %d searched for a consistent set",
+                     MODEL_IDENTIFIER_STRING, t, MODEL_CYCLE_COMBINATIONS);
+            return -1;
+        }
+        nc++;
+    }
+    for (q = 0; q < nc; q++) idx[q] = 0;
+    for (;;) {
+        int distance = 0;
+        memcpy(c, mode, MODEL_NM * sizeof(double));
+        for (q = 0; q < nc; q++) c[cyc[q]] = values[q * n + idx[q]];
+        if (at_modes(m, {{ identifier }}_h, "the mode update h(x, u, p, m, t)", c, t, hc) != 0)
+            return -1;
+        if (same_modes(hc, c)) {
+            for (i = 0; i < MODEL_NM; i++) distance += c[i] != first[i];
+            if (best < 0 || distance < best) {
+                best = distance;
+                memcpy(out, c, MODEL_NM * sizeof(double));
+            }
+        }
+        for (q = nc - 1; q >= 0 && ++idx[q] == nval[q]; --q) idx[q] = 0;
+        if (q < 0) break;
+    }
+    if (best >= 0) return 1;
+    if (nc == 1) { /* do the indicators move with the mode? */
+        const char *label = "the event indicators zc(x, u, p, m, t)";
+        if (at_modes(m, {{ identifier }}_zc, label, loop, t, z0) != 0) return -1;
+        for (j = 1; j < n; j++) {
+            if (at_modes(m, {{ identifier }}_zc, label, loop + j * MODEL_NM, t, z1) != 0)
+                return -1;
+            for (i = 0; i < MODEL_NI; i++) {
+                if (z0[i] != z1[i]) {
+                    memcpy(out, first, MODEL_NM * sizeof(double));
+                    return 1;
+                }
+            }
+        }
+    }
+    return 0;
+}
+
 int model_event_update(ModelData *m, int *x_changed) {
-    double *x = m->v + MODEL_VR_X, *mode = m->v + MODEL_VR_M, t;
-    int pass, modes, states, any = 0;
+    double *x = m->v + MODEL_VR_X, *mode = m->v + MODEL_VR_M, *seen = m->event_work, t;
+    double first[MODEL_NM + 1];
+    int pass, modes, states, any = 0, n_seen = 1;
     *x_changed = 0;
     if (event_time(m, m->v[0], &t) != 0) return -1;
+    memcpy(seen, mode, MODEL_NM * sizeof(double));
     for (pass = 0; pass < MODEL_EVENT_ITERATIONS; pass++) {
+        int j;
         if (call_event(m, {{ identifier }}_h, "the mode update h(x, u, p, m, t)", x, t, NEXT_M) !=
             0)
             return -1;
+        if (model_check_finite(m, MODEL_VR_M, MODEL_NM, NEXT_M) != 0) return -1;
+        if (pass == 0) memcpy(first, NEXT_M, MODEL_NM * sizeof(double));
+        for (j = 0; j < n_seen - 1 && !same_modes(seen + j * MODEL_NM, NEXT_M); j++) continue;
+        if (j < n_seen - 1) { /* back to a set it left: a cycle, if r changes nothing */
+            const char *label = "the re-initialisation r(x, u, p, m, t)";
+            int unchanged = 1, i;
+            if (at_modes(m, {{ identifier }}_r, label, NEXT_M, t, NEXT_X) != 0) return -1;
+            for (i = 0; i < MODEL_NX; i++) unchanged &= NEXT_X[i] == x[i];
+            if (unchanged && resolve_cycle(m, t, seen + j * MODEL_NM, n_seen - j, first,
+                                           NEXT_M) < 0)
+                return -1;
+        }
         if ((modes = adopt(m, mode, NEXT_M, MODEL_NM, MODEL_VR_M)) < 0) return -1;
         if (call_event(m, {{ identifier }}_r, "the re-initialisation r(x, u, p, m, t)", x, t,
                        NEXT_X) != 0)
@@ -361,6 +470,9 @@ int model_event_update(ModelData *m, int *x_changed) {
             return 0;
         }
         any = 1;
+        if (states) n_seen = 0; /* a mode set seen with other states is no cycle */
+        memcpy(seen + n_seen * MODEL_NM, mode, MODEL_NM * sizeof(double));
+        n_seen++;
     }
     snprintf(m->message, sizeof m->message,
              "model '%s' chatters at t = %.17g s: the event iteration (mode update, then "
