@@ -291,25 +291,19 @@ class EventLoopEngine:
         progress=None,
         requests=None,
         stream_to: str | Path | None = None,
-        max_event_iterations: int = 20,
-        chatter_events: int = 50,
-        chatter_window: float = 1e-6,
-        max_events: int = 1_000_000,
-        rtol: float = LOCAL_RTOL,
-        atol: float = LOCAL_ATOL,
+        **bounds: float,
     ) -> tuple[np.ndarray, dict[str, np.ndarray], int]:
         """Run from 0 to ``stop``: the recorded times, the columns by name (those of
         :func:`mbd.event_simulation.simulate_events`, in its order) and the rows recorded;
         the event log goes to :attr:`events`.  The other arguments are those of
-        :meth:`mbd.codegen.compiled_loop.LoopEngine.run`, the event bounds of
-        ``simulate_events`` and the tolerance of the local error estimate (``rtol``,
-        ``atol``; the module says how it is checked)."""
+        :meth:`mbd.codegen.compiled_loop.LoopEngine.run`; ``bounds``, the event bounds of
+        ``simulate_events`` and the tolerance of the local error estimate, are the
+        keyword arguments of :meth:`begin`."""
         system, dt = self.system, self.dt
         cont = system.continuous
         ev = cont.events
         n = result_size(system, stop, dt).steps
-        p = self.begin(params, max_event_iterations, chatter_events, chatter_window,
-                       max_events, rtol, atol)  # fmt: skip
+        p = self.begin(params, **bounds)
         sink = (
             RowsInMemory(self.names, n // every + 1)
             if stream_to is None

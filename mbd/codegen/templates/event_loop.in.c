@@ -526,6 +526,19 @@ static int grid_point(long k, double tk, int sub, int every, long row0, const do
     return 0;
 }
 
+/* One more event inside the step of t_k (at most step_events): the event iteration at t
+ * with the plant's inputs there. */
+static int step_event(double t, int kind, const unsigned char *causes, const double *e3,
+                      double tk, double dt, const double *p, int *events, double *err) {
+    double u[NUC + 1];
+    if (++*events > step_events) {
+        err[0] = t, err[1] = *events;
+        return STOP_STEP_EVENTS;
+    }
+    plant_inputs(e3, tk, dt, t, u);
+    return iterate(t, kind, u, p, causes, err);
+}
+
 /* The step from t_k = k dt to t_(k+1) with the inputs e3 (at t_k, t_k + dt/2, t_k + dt):
  * RK4 segments between the events inside it.  A segment ends at t_(k+1) or at the next
  * time event; where an indicator crossed over a segment the earliest crossing is located,
@@ -574,12 +587,8 @@ static int step(long k, double dt, const double *e3, const double *p, double *er
                 if ((rc = estimate(x, ts, te, xe, za, ze, e3, tk, dt, p, err)) != 0) return rc;
 {% endif %}
                 for (i = 0; i < NX; ++i) x[i] = xe[i];
-                if (++events > step_events) {
-                    err[0] = te, err[1] = events;
-                    return STOP_STEP_EVENTS;
-                }
-                plant_inputs(e3, tk, dt, te, u0);
-                if ((rc = iterate(te, KIND_STATE, u0, p, causes, err)) != 0) return rc;
+                if ((rc = step_event(te, KIND_STATE, causes, e3, tk, dt, p, &events, err)) != 0)
+                    return rc;
                 if ((rc = chattering(te, err)) != 0) return rc;
                 ts = te;
                 continue;
@@ -593,12 +602,8 @@ static int step(long k, double dt, const double *e3, const double *p, double *er
         if (tte == ts) {
             for (i = 0; i < NI; ++i) causes[i] = 0;
             for (i = 0; i < NT; ++i) causes[NI + i] = due[i];
-            if (++events > step_events) {
-                err[0] = ts, err[1] = events;
-                return STOP_STEP_EVENTS;
-            }
-            plant_inputs(e3, tk, dt, ts, u0);
-            if ((rc = iterate(ts, KIND_TIME, u0, p, causes, err)) != 0) return rc;
+            if ((rc = step_event(ts, KIND_TIME, causes, e3, tk, dt, p, &events, err)) != 0)
+                return rc;
             time_events_after(ts);
         }
     }
