@@ -91,7 +91,7 @@ def _event_pass(
     variables take their initial values with it.
     """
     settled = ca.SX(1.0)
-    for r, value, k in zip(relations, relations_next, range(len(relations))):
+    for k, (r, value) in enumerate(zip(relations, relations_next)):
         if r.name != initial:
             settled = ca.logic_and(settled, value == m[k])
     out = [

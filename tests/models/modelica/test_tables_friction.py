@@ -16,7 +16,11 @@ table-driven sliding coefficient, against analytic solutions.
   element stays stuck after it (no torque acts).
 - why the MSL's Clutch and Brake do not load (test_msl.EXPECTED): the same clutch with
   ``mu0`` bound to a table function, as theirs is, is refused by rumoca 0.10.2 as
-  unbalanced, with more equations than unknowns.
+  unbalanced, with more equations than unknowns;
+- the MSL's CoupledClutches and Friction examples with only mu0's binding replaced by its
+  number, against the Association's reference results (tube 2e-3): both in MIL, and
+  Friction (a clutch that sticks as its velocity reverses) also on the compiled event
+  engine and as an FMU, Model Exchange and Co-Simulation.
 """
 
 from __future__ import annotations
@@ -25,10 +29,14 @@ import math
 import re
 
 import casadi as ca
+import fmpy
 import numpy as np
 import pytest
 
+from mbd.codegen.compiled_loop import simulate_compiled
+from mbd.codegen.fmu import export_fmu
 from mbd.models.modelica import ModelicaSourceError, UnsupportedConstruct, import_class
+from mbd.models.modelica.compare import read_result_csv, read_signal_list, tube_check
 from mbd.models.modelica.tables import Table1D, table_1d
 from mbd.simulation import simulate
 
@@ -239,18 +247,49 @@ def test_msl_friction_example_inside_the_tube_with_mu0_a_number(
 
 
 def _reproduce_with_mu0_a_number(example, msl_path, msl_reference, tmp_path) -> None:
-    from mbd.models.modelica.compare import read_result_csv, read_signal_list, tube_check
-
     spec = _mu0_as_number(msl_path, example, FRICTION_EXAMPLES[example], tmp_path)
     system = import_class(spec, modelica_path=[msl_path])
-    folder = msl_reference.joinpath(*example.split("."))
     exp = system.metadata["modelica"]["experiment"]
     res = simulate(system, exp["StopTime"], dt=exp["Interval"], method="dop853", rtol=1e-8,
                    atol=1e-10)  # fmt: skip
     assert sum(e.kind == "state" for e in res.events) > 5  # sliding, sticking, again
+    _assert_inside_the_tube(example, system, msl_reference, res.t, res.__getitem__)
+
+
+def _assert_inside_the_tube(example, system, msl_reference, t, column) -> None:
+    """Every comparison signal of ``example`` (``column(ir_name)`` over ``t``) inside the
+    Association's tube of relative width 2e-3 around its reference result."""
+    folder = msl_reference.joinpath(*example.split("."))
     ir = {modelica: ir for ir, modelica in system.metadata["paths"].items()}
     t_ref, ref = read_result_csv(folder / f"{example.rsplit('.', 1)[-1]}.csv")
     signals = read_signal_list(folder / "comparisonSignals.txt")
-    verdicts = [tube_check(s, t_ref, ref[s], res.t, res[ir[s]], 2e-3) for s in signals]
+    verdicts = [tube_check(s, t_ref, ref[s], t, column(ir[s]), 2e-3) for s in signals]
     failed = "\n".join(v.line() for v in verdicts if not v.passed)
     assert not failed, f"{example}: signals outside the tube:\n{failed}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("engine", ["c", "ModelExchange", "CoSimulation"])
+def test_msl_friction_example_inside_the_tube_in_c_and_fmus(
+    engine, msl_path, msl_reference, tmp_path
+):
+    """The same example (mu0 a number) on the compiled event engine (RK4 at 0.1 ms: 1 ms
+    is refused by its local error estimate) and as an FMI 2 FMU (fmpy's CVode on Model
+    Exchange, mbd's Dormand-Prince on Co-Simulation): the relation semantics live in the
+    model's mode update, so all three meet the reference tube."""
+    example = "Modelica.Mechanics.Rotational.Examples.Friction"
+    spec = _mu0_as_number(msl_path, example, FRICTION_EXAMPLES[example], tmp_path)
+    system = import_class(spec, modelica_path=[msl_path])
+    if engine == "c":
+        res = simulate_compiled(system, 1.0, dt=1e-4)
+        _assert_inside_the_tube(example, system, msl_reference, res.t, res.__getitem__)
+        return
+    path = export_fmu(system, tmp_path / "Friction.fmu", fmi=2)
+    tolerance = {"ModelExchange": {"relative_tolerance": 1e-11},
+                 "CoSimulation": {"start_values": {"cs_tolerance": 1e-9}}}[engine]  # fmt: skip
+    ir = {modelica: ir for ir, modelica in system.metadata["paths"].items()}
+    folder = msl_reference.joinpath(*example.split("."))
+    outputs = [ir[s] for s in read_signal_list(folder / "comparisonSignals.txt")]
+    res = fmpy.simulate_fmu(str(path), fmi_type=engine, stop_time=1.0, output_interval=1e-3,
+                            output=outputs, **tolerance)  # fmt: skip
+    _assert_inside_the_tube(example, system, msl_reference, res["time"], res.__getitem__)
