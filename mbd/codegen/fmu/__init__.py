@@ -14,8 +14,9 @@ What each part provides:
   if_else, comparisons, sign...) and Co-Simulation with fixed-step RK4 sub-steps or
   the error-controlled Dormand-Prince integrator, directional (and FMI 3 adjoint)
   derivatives, FMU state get/set/serialize; a plant with state events
-  (:mod:`mbd.events`) adds its event indicators, modes and event iteration to Model
-  Exchange (time events as ``nextEventTime``), and its Co-Simulation locates the state
+  (:mod:`mbd.events`) adds its event indicators, modes and event iteration (a cycle of
+  mode sets resolved by MIL's rule, :meth:`mbd.event_simulation._Run.resolve_cycle`) to
+  Model Exchange (time events as ``nextEventTime``), and its Co-Simulation locates the state
   events inside a step and ends steps on the time events' instants
   (:mod:`~mbd.codegen.fmu.events` has its kernel functions);
 - controller: Co-Simulation stepping whole sample periods;
