@@ -1,5 +1,6 @@
 {% import "codegen/templates/mil_controller.in.c" as mil %}
 {% import "codegen/templates/loop_wiring.in.c" as wiring %}
+{% import "codegen/templates/event_cycle.in.c" as cycle %}
 /* The closed loop of model '{{ name }}', a plant with state and time events, in C: written by
  * mbd.codegen.event_loop.  The plant goes by classical RK4 steps of dt (the model's own f
  * and g, its indicators zc, mode update h and re-initialisation r as generated kernels);
@@ -160,6 +161,8 @@ static int seen_row(const double *mv, int n) {
     return -1;
 }
 
+{{ cycle.insert_value() }}
+
 /* The mode set that ends a cycle of the event iteration at t (mbd.event_simulation.
  * _Run.resolve_cycle, which documents the rule): h returned to a mode set it left, the
  * loop (the n sets of seen[] from row j0) with the states x unchanged by r.  Every
@@ -181,15 +184,8 @@ static int resolve_cycle(double t, int kind, const double *uc, const double *p, 
         err[ERR_CYCLE + i] = 1.0;
         cyc[nc] = i;
         nval[nc] = 0;
-        for (j = 0; j < n; ++j) { /* the sorted distinct values of mode i in the loop */
-            double v = loop[(size_t)j * NM + i], *vals = cycle_values + (size_t)nc * n;
-            int at = 0, l;
-            while (at < nval[nc] && vals[at] < v) ++at;
-            if (at < nval[nc] && vals[at] == v) continue;
-            for (l = nval[nc]; l > at; --l) vals[l] = vals[l - 1];
-            vals[at] = v;
-            nval[nc]++;
-        }
+        for (j = 0; j < n; ++j) /* the sorted distinct values of mode i in the loop */
+            insert_value(cycle_values + (size_t)nc * n, &nval[nc], loop[(size_t)j * NM + i]);
         combinations *= nval[nc];
         if (combinations > MAX_CYCLE_COMBINATIONS) combinations = MAX_CYCLE_COMBINATIONS + 1;
         nc++;
