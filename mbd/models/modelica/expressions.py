@@ -247,7 +247,8 @@ class ExpressionBuilder:
                 return value_of(self.policy.initial(node))
             self.unsupported(node, "an event condition (a relation that needs events)")
         discrete_kinds = ("discrete_value", "discrete_real", "pre_state", "pre_discrete_value",
-                          "pre_discrete_real", "previous", "clock_interval")  # fmt: skip
+                          "pre_discrete_real", "previous", "clock_interval",
+                          "pre_algebraic", "pre_output", "pre_input")  # fmt: skip
         if kind in discrete_kinds and scope.discrete is not None:
             value = scope.discrete(kind, int(ref))
             if value is not None:
@@ -378,20 +379,39 @@ class ExpressionBuilder:
 
     def _node_index(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
         base = self.build(int(body["base"]), scope)
-        index: list[int] = []
-        for sub in self.dae.subscripts(node):
+        out, axis = base, 0
+        subscripts = self.dae.subscripts(node)
+        if len(subscripts) > base.ndim:
+            self.unsupported(node, f"{len(subscripts)} subscripts of an array of {base.shape}")
+        for sub in subscripts:
             kind = sub.get("kind") if isinstance(sub, Mapping) else None
-            if not (isinstance(kind, Mapping) and "index" in kind):
-                self.unsupported(node, f"the subscript {kind!r} (slices are not supported)")
-            k = self.integer(int(kind["index"]), scope, "an array subscript")
-            index.append(k)
-        if len(index) > base.ndim or any(not 1 <= k <= n for k, n in zip(index, base.shape)):
+            if isinstance(kind, Mapping) and "index" in kind:
+                picked = self.integer(int(kind["index"]), scope, "an array subscript")
+            elif isinstance(kind, Mapping) and "slice" in kind:  # a[2:n]: a range of indices
+                values = self.build(int(kind["slice"]), scope).reshape(-1)
+                picked = [self.integer_value(v, node) for v in values]
+            else:
+                self.unsupported(node, f"the subscript {kind!r}")
+            n = out.shape[axis]
+            if any(not 1 <= k <= n for k in np.atleast_1d(picked)):
+                raise UnsupportedConstruct(
+                    f"{self.dae.node_where(node)}: subscript {picked} is outside an array of "
+                    f"shape {base.shape}"
+                )
+            out = np.take(out, np.asarray(picked) - 1, axis=axis)
+            axis += 0 if isinstance(picked, int) else 1
+        if not isinstance(out, np.ndarray):
+            return value_of(out)
+        return out if out.ndim else value_of(out.item())
+
+    def integer_value(self, value: Any, node: int) -> int:
+        """An element of a range known before simulation, as an integer."""
+        number = self.policy.fold(ca.SX(value), node, "an array subscript")
+        if number != int(number):
             raise UnsupportedConstruct(
-                f"{self.dae.node_where(node)}: subscript {index} is outside an array of "
-                f"shape {base.shape}"
+                f"{self.dae.node_where(node)}: an array subscript is {number}, not an integer"
             )
-        out = base[tuple(k - 1 for k in index)]
-        return out if isinstance(out, np.ndarray) else value_of(out)
+        return int(number)
 
     def _node_comprehension(self, node: int, body: Mapping[str, Any], scope: Scope) -> np.ndarray:
         domain = int(body["domain"])

@@ -153,7 +153,11 @@ def import_class(
     if tr.time_relations or tr.state_relations or tr.whens or tr.discrete_modes:
         system = with_events(system, tr)
     paths = dict(system.metadata.get("paths", {}))
-    paths.update({ir: tr.names[ir] for ir in observed if ir in tr.names})
+    # (a sampled variable's is a dotted path, controller.u: its IR name is controller_u)
+    paths.update({ir.replace(".", "_"): tr.names[ir] for ir in observed if ir in tr.names})
+    if tr.sampled is not None:  # the sampled part's variables: the controller's outputs
+        tr.sampled.check_loops(system)
+        paths.update(tr.sampled.paths())
     paths[TIME_STATE] = "time"
     exp = experiment(cls)
     meta = dict(system.metadata)

@@ -68,6 +68,7 @@ from mbd.models.modelica.clocked import ClockedPartitions
 from mbd.models.modelica.dae import DaeDocument
 from mbd.models.modelica.errors import ModelicaError, UnsupportedConstruct
 from mbd.models.modelica.expressions import ExpressionBuilder, Scope, scalar
+from mbd.models.modelica.sampled import SampledParts, sampled_parts
 
 __all__ = [
     "TIME_STATE",
@@ -269,6 +270,8 @@ class Translation:
     event_variables: list[str] = field(default_factory=list)
     #: IR name -> dotted path of the variables in sub-components (clocked partitions)
     paths: dict[str, str] = field(default_factory=dict)
+    #: the sampled when-clauses (``when sample(...)``) and the components they became
+    sampled: SampledParts | None = None
 
 
 class _EventPolicy:
@@ -410,6 +413,7 @@ class _Translator:
         self._overridden: set[str] = set()
         self._previous: dict[int, DiscreteMode] = {}  # pre() of always-defined variables
         self.clocked: ClockedPartitions | None = None  # synchronous partitions (clocked.py)
+        self.sampled: SampledParts | None = None  # the when sample() clauses
 
     # ------------------------------------------------------------ helpers
     def describe(self, node: int) -> str:
@@ -523,6 +527,8 @@ class _Translator:
             if self.clocked.claims_variable(index):
                 self.clocked.declare(index, var)
                 continue
+            if self.sampled is not None and self.sampled.owns(index):
+                continue  # a variable of a sampled component (mbd.models.modelica.sampled)
             if role in ("discrete_real", "discrete_value") and index not in self.discrete_values:
                 self._declare_discrete(index, var)
                 continue
@@ -761,6 +767,8 @@ class _Translator:
             return clocked
         if kind == "pre_state":
             return self.symbols.get(index)
+        if self.sampled is not None and self.sampled.owns(index):
+            return self.sampled.held(kind, index)
         if kind == "pre_discrete_value" and index in self.discrete_values:
             return self.previous(index)
         if kind in ("pre_discrete_value", "pre_discrete_real"):
@@ -813,6 +821,8 @@ class _Translator:
         """The same references during initialisation: start values (``pre(v) = v``)."""
         if kind == "pre_state":
             return self.symbols.get(index)
+        if self.sampled is not None and self.sampled.owns(index):
+            return self.sampled.start_value(index)
         if index in self.discrete_values and kind == "discrete_value":
             return self.discrete(kind, index)
         if index in self.mode_index or index in self.held_index:
@@ -860,9 +870,12 @@ class _Translator:
         translation (clocks, delays, ...) is refused with its file and line."""
         storage = self.dae.storage
         self.clocked = ClockedPartitions(self)
+        self.sampled = self.out.sampled = sampled_parts(self)
         for owner in storage.get("discrete_value_owners") or []:
             if self.clocked.claims_owner(owner):
                 continue
+            if self.sampled is not None and self.sampled.owns((owner.get("targets") or [-1])[0]):
+                continue  # a when sample() clause's, or sampleTrigger = sample(...)
             defined = self._always_defined(owner)
             if defined is not None:
                 self.discrete_values[defined[0]] = defined[1]
@@ -881,6 +894,8 @@ class _Translator:
             self.initial_values[int(item["target"])] = int(item["value"])
         for key, what in _EVENT_PARTS.items():
             items = self.clocked.unclaimed(key, storage.get(key) or [])
+            if self.sampled is not None:  # the clocks of sample(): sampled.py checked them
+                items = self.sampled.unclaimed(key, items)
             if items:
                 first = items[0]
                 prov = first.get("provenance") if isinstance(first, Mapping) else None
@@ -1041,6 +1056,8 @@ class _Translator:
             targets = owner.get("targets") or []
             if targets[0] in self.discrete_values or self.clocked.claims_owner(owner):
                 continue
+            if self.sampled is not None and self.sampled.owns(targets[0]):
+                continue  # built by SampledParts.build
             for branch in owner.get("branches") or []:
                 where = self.dae.where(branch.get("provenance"))
                 act = branch.get("activation")
@@ -1066,6 +1083,8 @@ class _Translator:
             when = act.get("when") if isinstance(act, Mapping) else None
             if not isinstance(when, Mapping):
                 self.refuse(where, f"a discrete Real equation activated by {act!r}")
+            if self.sampled is not None and self.sampled.takes(when.get("trigger")):
+                continue  # built by SampledParts.build
             k = self.when_clause(when.get("trigger"), when.get("guard"), where)
             res = scalar(self.builder.build(int(eq["residual"]), self.scope), where)
             targets = [i for i, s in self.held_index.items() if ca.depends_on(res, s)]
@@ -1170,6 +1189,8 @@ class _Translator:
         self.variables()
         eqs, init = self.equations()
         self.when_equations()
+        if self.sampled is not None:
+            self.out.observed += self.sampled.build()
         self.discrete_starts()
         self.clocked.clocked_equations()
         eqs += self.indicator_equations + self.value_equations + self.recorded_discretes()
