@@ -92,11 +92,6 @@ class SampleClock:
     interval: Fraction
     start: Fraction
 
-    def ticks_within(self, other: SampleClock) -> bool:
-        """Whether every tick of this clock is a tick of ``other``."""
-        return (self.interval % other.interval == 0
-                and (self.start - other.start) % other.interval == 0)  # fmt: skip
-
 
 def sample_clock_of(dae: Any, condition: int) -> tuple[int, bool] | None:
     """``(clock index, with initial())`` of a when-condition of rumoca's condition table
@@ -196,6 +191,7 @@ class SampledParts:
         self._continuous_reads: set[int] = set()  # held variables read as v, not pre(v)
         self._read_now: set[str] = set()  # the wires a clause reads as x, not pre(x)
         self._equations: list[tuple[_Part, list[tuple[ca.SX, str]]]] = []
+        self._where = self.dae.class_name  # the equation being built, for messages
         self._find()
 
     # ------------------------------------------------------------ what is sampled
@@ -359,7 +355,7 @@ class SampledParts:
             return None
         trigger = when.get("trigger")
         if trigger in self.condition_part and when.get("guard") != trigger:
-            self._refuse(self.dae.class_name, "an elsewhen of a when sample() clause")
+            self._refuse(self._where, "an elsewhen of a when sample() clause")
         return self.condition_part.get(trigger)
 
     def _trigger_value(self, owner: Mapping[str, Any]) -> int | None:
@@ -566,21 +562,11 @@ class SampledParts:
             owner = self.part_of.get(index)
             if owner is None:
                 return None  # an event-driven discrete variable: refused by the builder
-            if kind.startswith("pre_"):
-                if owner is part:
-                    return self._pre(part, index)
-                if part.clock.ticks_within(owner.clock):
-                    self._refuse(self.dae.class_name, f"pre({name}) read in a when sample() "
-                                 "clause whose ticks are all ticks of the clause assigning "
-                                 f"{name}; read {name} there")  # fmt: skip
-                return self._across(part, index)
-            if owner is part:
-                return self._variable(part, index)
-            if not part.clock.ticks_within(owner.clock):
-                self._refuse(self.dae.class_name, f"'{name}' read in a when sample() clause "
-                             "that also ticks when the clause assigning it does not (mbd "
-                             f"passes it on one tick late); read pre({name}) there")  # fmt: skip
-            return self._across(part, index)
+            if owner is not part:  # rumoca 0.10.2 refuses this first (clock ownership)
+                self._refuse(self._where, f"'{name}' of a when sample() clause of another "
+                             "period read in a clause")  # fmt: skip
+            return self._pre(part, index) if kind.startswith("pre_") else self._variable(
+                part, index)  # fmt: skip
 
         return discrete
 
@@ -613,23 +599,6 @@ class SampledParts:
             dims = self.dae.dimensions(var)
             part.pre[index] = out.reshape(dims) if dims else out.reshape(())
         return part.pre[index]
-
-    def _across(self, part: _Part, index: int) -> np.ndarray:
-        """A variable of another period's clause: its output, wired in."""
-        names = self._element_names(index)
-        out = np.empty(len(names), dtype=object)
-        for k, name in enumerate(names):
-            key = (-1 - index, k)
-            if key not in part.inputs:
-                port = part.comp.add(
-                    self._free_local(part.comp, name),
-                    RealInput(self._unit(self.dae.variables[index])),
-                )
-                part.inputs[key] = port.s
-                self.tr.comp.connect(self.output(index, k), port)
-            out[k] = part.inputs[key]
-        dims = self.dae.dimensions(self.dae.variables[index])
-        return out.reshape(dims) if dims else out.reshape(())
 
     def _time(self, part: _Part) -> ca.SX:
         if part.tick is None:
@@ -668,7 +637,7 @@ class SampledParts:
         for eq in storage.get("discrete_real_equations") or []:
             if self._activation_part(eq.get("activation")) is not part:
                 continue
-            where = self.dae.where(eq.get("provenance"))
+            where = self._where = self.dae.where(eq.get("provenance"))
             for index in self._assigned_by(eq.get("residual")):
                 if self.part_of.get(index) is part:
                     self._variable(part, index)
@@ -681,7 +650,7 @@ class SampledParts:
                 if self._activation_part(branch.get("activation")) is not part:
                     continue
                 for index, item in zip(targets, branch.get("values") or []):
-                    at = self.dae.where(item.get("provenance"))
+                    at = self._where = self.dae.where(item.get("provenance"))
                     v = scalar(self._variable(part, index), at)
                     e = scalar(builder.build(int(item["value"]), scope), at)
                     equations.append((v - e, at))
@@ -696,7 +665,7 @@ class SampledParts:
         self._equations.append((part, [(e.residual, e.source) for e in part.comp._equations]))
 
     def _no_der(self, index: int) -> np.ndarray:
-        self._refuse(self.dae.class_name, f"der({self.dae.variables[index]['name']}) in a "
+        self._refuse(self._where, f"der({self.dae.variables[index]['name']}) in a "
                      "when sample() clause")  # fmt: skip
         raise AssertionError  # unreachable
 
@@ -760,8 +729,10 @@ class SampledParts:
 
     def check_loops(self, system: Any) -> None:
         """Refuse a continuous value read in a clause that depends on a variable the same
-        tick assigns (read without pre() in the continuous equations): Modelica solves
-        that loop at the instant, a sampled controller reads the plant before its tick."""
+        tick assigns, where the continuous equations read it as ``v`` (Modelica solves
+        that loop at the instant, a sampled controller reads the plant before its tick).
+        ``v`` and ``pre(v)`` are one held input here, so a class that reads both is
+        refused too: reading ``pre(v)`` everywhere means the same between ticks."""
         cont = system.continuous
         if cont is None or system.discrete is None or not self._continuous_reads:
             return
@@ -779,11 +750,12 @@ class SampledParts:
                 if sparsity.has_nz(y_names.index(w), u_names.index(name)):
                     var = self.dae.variables[index]["name"]
                     raise UnsupportedConstruct(
-                        f"class {self.dae.class_name}: the continuous value the sampled part "
+                        f"{self.part_of[index].where}: class {self.dae.class_name}: the "
+                        f"continuous value the sampled part "
                         f"reads as '{w}' depends on '{var}', which a when sample() clause "
                         f"assigns at the same tick (an algebraic loop that Modelica solves at "
                         f"the instant and a sampled controller does not); read pre({var}) in "
-                        f"the continuous equations"
+                        f"every continuous equation"
                     )
 
 

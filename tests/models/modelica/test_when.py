@@ -169,19 +169,21 @@ def test_a_mode_defined_from_its_own_pre_switches_at_the_analytic_instants(tmp_p
 
 
 REFUSED = {
-    "sample": (
+    # a plain when sample() is a sampled component now (test_sampled.py); combined with
+    # a relation it would need a state event that fires the clause too
+    "sample with a relation": (
         """\
         model M
           Real x(start = 1, fixed = true);
           Integer k(start = 0, fixed = true);
         equation
           der(x) = -x;
-          when sample(0, 0.1) then
+          when {sample(0, 0.1), x < 0.5} then
             k = pre(k) + 1;
           end when;
         end M;
         """,
-        r"^\S*M\.mo:6: class M has a clock",
+        r"^\S*M\.mo:6: class M has a when-condition that combines sample\(\) with other",
     ),
     "vector condition": (
         """\

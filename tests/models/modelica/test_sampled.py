@@ -1,0 +1,427 @@
+"""``when sample(start, interval)`` clauses imported as mbd's sampled components (the
+``Discrete`` partition, :mod:`mbd.models.modelica.sampled`), checked against independent
+references: the exact zero-order-hold recursion of a sampled PI around a first-order
+plant, scipy.signal's ``dlsim`` and ``cont2discrete`` for the MSL's
+``Modelica.Blocks.Discrete`` blocks at the sample instants, and mbd's own
+``msl_dc_motor_speed_pi`` for the MSL drive under a discrete PI written in Modelica,
+which ``mbd codegen``, ``build``, ``sil`` and ``hil`` take end to end."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.signal as signal
+
+from mbd.cli import main
+from mbd.models.modelica import UnsupportedConstruct, import_class
+from mbd.simulation import simulate
+
+#: A sampled PI (integral state e, gain 2) around the plant x' = -x + u, 10 ms.
+SAMPLED_PI = """\
+model S
+  Real x(start = 1, fixed = true);
+  discrete Real u(start = 0, fixed = true);
+  discrete Real e(start = 0, fixed = true);
+equation
+  der(x) = -x + u;
+  when sample(0, 0.01) then
+    e = pre(e) + 0.01*(1 - x);
+    u = 2*(1 - x) + e;
+  end when;
+end S;
+"""
+
+#: Two periods (10 and 20 ms), an Integer tick counter, both read by the plant.
+TWO_RATES = """\
+model I
+  Real x(start = 1, fixed = true);
+  discrete Real u(start = 0, fixed = true);
+  discrete Real w(start = 0, fixed = true);
+  Integer n(start = 0, fixed = true);
+equation
+  der(x) = -x + u + w;
+  when sample(0, 0.01) then
+    u = 2*(1 - x);
+    n = pre(n) + 1;
+  end when;
+  when sample(0, 0.02) then
+    w = 0.5*(1 - x);
+  end when;
+end I;
+"""
+
+#: The MSL's discrete blocks driven by a 3 Hz sine, sampled at 10 ms.
+BLOCKS = """\
+package D
+  model TF
+    Modelica.Blocks.Sources.Sine src(f = 3);
+    Modelica.Blocks.Discrete.TransferFunction tf(samplePeriod = 0.01, b = {0.1, 0.05},
+      a = {1, -0.8, 0.1});
+  equation
+    connect(src.y, tf.u);
+  end TF;
+  model SS
+    Modelica.Blocks.Sources.Sine src(f = 3);
+    Modelica.Blocks.Discrete.StateSpace ss(samplePeriod = 0.01, A = [0.9, 0.1; 0, 0.8],
+      B = [0; 1], C = [1, 0], D = [0.2]);
+  equation
+    connect(src.y, ss.u[1]);
+  end SS;
+  model Sampled
+    Modelica.Blocks.Sources.Sine src(f = 3);
+    Modelica.Blocks.Discrete.Sampler sampler(samplePeriod = 0.01);
+  equation
+    connect(src.y, sampler.u);
+  end Sampled;
+  model Held "a zero-order hold in front of a first-order lag"
+    Modelica.Blocks.Sources.Sine src(f = 3);
+    Modelica.Blocks.Discrete.ZeroOrderHold zoh(samplePeriod = 0.01);
+    Modelica.Blocks.Continuous.FirstOrder lag(T = 0.1,
+      initType = Modelica.Blocks.Types.Init.InitialState);
+  equation
+    connect(src.y, zoh.u);
+    connect(zoh.y, lag.u);
+  end Held;
+  model Delayed "a unit delay after a transfer function (a sampled input, MSL #4451)"
+    Modelica.Blocks.Sources.Sine src(f = 3);
+    Modelica.Blocks.Discrete.TransferFunction tf(samplePeriod = 0.01, b = {0.1, 0.05},
+      a = {1, -0.8, 0.1});
+    Modelica.Blocks.Discrete.UnitDelay delay(samplePeriod = 0.01);
+  equation
+    connect(src.y, tf.u);
+    connect(tf.y, delay.u);
+  end Delayed;
+end D;
+"""
+
+#: The MSL drive of DCMotorDrive.mo under the discrete speed PI of mbd's DiscretePI
+#: (mbd/models/library/blocks.py) written in Modelica, with the same gains and limits.
+DRIVE_PI = """\
+model DrivePI "the MSL drive under a discrete speed PI written in Modelica"
+  parameter Real Ts = 1e-3 "sample period";
+  parameter Real k = 0.8 "proportional gain";
+  parameter Real Ti = 0.05 "integral time";
+  parameter Real Tt = 0.02 "anti-windup tracking time";
+  parameter Real u_min = -24 "lower output limit";
+  parameter Real u_max = 24 "upper output limit";
+  Modelica.Blocks.Interfaces.RealInput w_ref(unit = "rad/s", start = 20) "load speed reference";
+  Modelica.Blocks.Interfaces.RealOutput w(unit = "rad/s") "load speed";
+  Modelica.Blocks.Interfaces.RealOutput i(unit = "A") "armature current";
+  DCMotorDrive.Drive drive;
+  discrete Real x_i(start = 0, fixed = true) "integral part";
+  discrete Real e(start = 0, fixed = true) "control error";
+  discrete Real v(start = 0, fixed = true) "unlimited command";
+  discrete Real u(start = 0, fixed = true) "armature voltage command";
+equation
+  drive.u = u;
+  w = drive.w;
+  i = drive.i;
+  when sample(0, Ts) then
+    e = w_ref - drive.w;
+    v = k*e + pre(x_i);
+    u = min(max(v, u_min), u_max);
+    x_i = pre(x_i) + k*Ts/Ti*e + Ts/Tt*(u - v);
+  end when;
+  annotation(experiment(StopTime = 0.5));
+end DrivePI;
+"""
+
+
+def _mo(tmp_path: Path, text: str, name: str, cls: str | None = None) -> str:
+    path = tmp_path / f"{name}.mo"
+    path.write_text(textwrap.dedent(text))
+    return f"{path}:{cls or name}"
+
+
+def _at_ticks(result, Ts: float, count: int) -> list[int]:
+    """Indices of the sample instants k Ts in a result on a finer grid."""
+    index = [int(np.argmin(np.abs(result.t - k * Ts))) for k in range(count)]
+    assert np.allclose(result.t[index], Ts * np.arange(count), atol=1e-12)
+    return index
+
+
+def test_a_sampled_pi_around_a_first_order_plant_is_the_exact_discrete_closed_loop(tmp_path):
+    """The plant under a zero-order hold is x_(k+1) = a x_k + (1 - a) u_k with
+    a = exp(-Ts) exactly (Franklin, Powell, Workman, Digital Control, section 4.3.3);
+    the PI's e_k = e_(k-1) + Ts (1 - x_k), u_k = 2 (1 - x_k) + e_k."""
+    system = import_class(_mo(tmp_path, SAMPLED_PI, "S"))
+    assert system.discrete.Ts == 0.01 and system.discrete.state_names == ("controller_pre_e",)
+    assert system.discrete.input_names == ("plant_x",)
+    assert set(system.discrete.output_names) == {"controller_u", "controller_e"}
+    res = simulate(system, 1.0, dt=1e-3)
+    a, x, e = np.exp(-0.01), 1.0, 0.0
+    xs, us = [], []
+    for _ in range(101):
+        e = e + 0.01 * (1 - x)
+        u = 2 * (1 - x) + e
+        xs.append(x)
+        us.append(u)
+        x = a * x + (1 - a) * u
+    ticks = _at_ticks(res, 0.01, 101)
+    np.testing.assert_allclose(res["x"][ticks], xs, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["controller_u"][ticks], us, rtol=0, atol=1e-12)
+    assert np.ptp(xs) > 0.1 and max(us) > 0.5  # the loop moved (x dips, the PI pulls back)
+    assert system.metadata["paths"]["controller_u"] == "u"
+    assert system.metadata["paths"]["controller_pre_e"] == "pre(e)"
+
+
+def test_two_sample_periods_are_two_rate_groups_on_the_hand_computed_ticks(tmp_path):
+    system = import_class(_mo(tmp_path, TWO_RATES, "I"))
+    rates = {g.name: g for g in system.discrete.rates}
+    assert system.discrete.Ts == 0.01 and set(rates) == {"controller_1", "controller_2"}
+    assert (rates["controller_1"].every, rates["controller_2"].every) == (1, 2)
+    assert rates["controller_2"].offset == 0
+    res = simulate(system, 0.5, dt=1e-3)
+    a, x, w = np.exp(-0.01), 1.0, 0.0
+    xs, ws, ns = [], [], []
+    for k in range(51):
+        u = 2 * (1 - x)
+        if k % 2 == 0:  # the 20 ms clause: w held in between
+            w = 0.5 * (1 - x)
+        xs.append(x)
+        ws.append(w)
+        ns.append(k + 1)
+        x = a * x + (1 - a) * (u + w)
+    ticks = _at_ticks(res, 0.01, 51)
+    np.testing.assert_allclose(res["x"][ticks], xs, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["controller_2_w"][ticks], ws, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(res["controller_1_n"][ticks], ns)
+
+
+@pytest.fixture(scope="module")
+def blocks(tmp_path_factory, msl_path) -> Path:
+    path = tmp_path_factory.mktemp("blocks") / "D.mo"
+    path.write_text(textwrap.dedent(BLOCKS))
+    return path
+
+
+def _sine_at_ticks(block: str, path: Path, msl: Path, count: int = 60):
+    system = import_class(f"{path}:D.{block}", modelica_path=[msl])
+    res = simulate(system, count * 0.01, dt=1e-3)
+    ticks = _at_ticks(res, 0.01, count)
+    return system, res, ticks, np.sin(2 * np.pi * 3 * res.t[ticks])
+
+
+@pytest.mark.slow
+def test_the_msl_transfer_function_is_dlsim_at_the_sample_instants(blocks, msl_path):
+    """b(z)/a(z) in descending powers of z, as the MSL documents and dlsim reads it."""
+    system, res, ticks, u = _sine_at_ticks("TF", blocks, msl_path)
+    _, y = signal.dlsim(([0.1, 0.05], [1, -0.8, 0.1], 0.01), u)
+    np.testing.assert_allclose(res["controller_tf_y"][ticks], y[:, 0], rtol=0, atol=1e-12)
+    assert np.abs(y).max() > 0.1
+    # every tick of the block is one tick of the controller, no event is located
+    assert not system.continuous.has_events or not system.continuous.events.time_events
+
+
+@pytest.mark.slow
+def test_the_msl_state_space_block_is_dlsim_at_the_sample_instants(blocks, msl_path):
+    _, res, ticks, u = _sine_at_ticks("SS", blocks, msl_path)
+    A, B = np.array([[0.9, 0.1], [0.0, 0.8]]), np.array([[0.0], [1.0]])
+    C, D = np.array([[1.0, 0.0]]), np.array([[0.2]])
+    _, y, x = signal.dlsim((A, B, C, D, 0.01), u)
+    np.testing.assert_allclose(res["controller_ss_y_1"][ticks], y[:, 0], rtol=0, atol=1e-12)
+    # ss.x at tick k is the next state x_(k+1) (x = A pre(x) + B u)
+    np.testing.assert_allclose(res["controller_ss_x_2"][ticks][:-1], x[1:, 1], atol=1e-12)
+
+
+@pytest.mark.slow
+def test_the_msl_sampler_holds_the_input_of_each_instant(blocks, msl_path):
+    _, res, ticks, u = _sine_at_ticks("Sampled", blocks, msl_path)
+    np.testing.assert_allclose(res["controller_sampler_y"][ticks], u, rtol=0, atol=1e-12)
+    between = [k + 5 for k in ticks[:-1]]  # half a period later: still the sample's value
+    np.testing.assert_allclose(res["controller_sampler_y"][between], u[:-1], atol=1e-12)
+
+
+@pytest.mark.slow
+def test_a_zero_order_hold_into_a_lag_is_scipys_zoh_discretisation(blocks, msl_path):
+    """The lag T y' = u - y under the hold, at the instants: cont2discrete(..., 'zoh')."""
+    _, res, ticks, u = _sine_at_ticks("Held", blocks, msl_path)
+    lag = tuple(np.array([[v]]) for v in (-1 / 0.1, 1 / 0.1, 1.0, 0.0))  # y' = (u - y) / T
+    *discrete, _ = signal.cont2discrete(lag, 0.01, method="zoh")
+    _, y, _ = signal.dlsim((*discrete, 0.01), u)
+    # RK4 at 1 ms inside each hold: its error, far below the signal
+    np.testing.assert_allclose(res["lag_y"][ticks], y[:, 0], rtol=0, atol=1e-9)
+    assert np.abs(y).max() > 0.1
+
+
+@pytest.mark.slow
+def test_the_msl_unit_delay_delays_a_sampled_input_by_one_period(blocks, msl_path):
+    _, res, ticks, u = _sine_at_ticks("Delayed", blocks, msl_path)
+    _, y = signal.dlsim(([0.1, 0.05], [1, -0.8, 0.1], 0.01), u)
+    delayed = res["controller_delay_y"][ticks]
+    np.testing.assert_allclose(delayed[1:], y[:-1, 0], rtol=0, atol=1e-12)
+    assert delayed[0] == 0.0  # pre(tf.y) at the first instant: tf.y's start
+
+
+# ---------------------------------------------------------------- the MSL drive under a PI
+@pytest.fixture(scope="module")
+def drive_pi(tmp_path_factory, msl_path) -> tuple[str, list[str]]:
+    """The class spec and the --modelica-path options (the MSL, DCMotorDrive.mo's folder)."""
+    import mbd.models.modelica as modelica
+
+    path = tmp_path_factory.mktemp("drive") / "DrivePI.mo"
+    path.write_text(textwrap.dedent(DRIVE_PI))
+    folders = [str(msl_path), str(Path(modelica.__file__).parent)]
+    return f"{path}:DrivePI", folders
+
+
+def _path_options(folders: list[str]) -> list[str]:
+    return [o for f in folders for o in ("--modelica-path", f)]
+
+
+@pytest.mark.slow
+def test_a_discrete_pi_in_modelica_equals_msl_dc_motor_speed_pi(drive_pi, msl_path, monkeypatch):
+    """The same loop as the library model that writes the PI in mbd: same schedule, same
+    simulation to 1e-10, into the voltage limit and back (anti-windup exercised)."""
+    from mbd.models.modelica.msl_drive import msl_dc_motor_speed_pi
+
+    spec, folders = drive_pi
+    monkeypatch.setenv("MODELICAPATH", str(msl_path))
+    mbd_loop = msl_dc_motor_speed_pi()
+    mo_loop = import_class(spec, modelica_path=folders)
+    assert mo_loop.discrete.Ts == mbd_loop.discrete.Ts == 1e-3
+    assert mo_loop.discrete.state_names == ("controller_pre_x_i",)
+    assert [s.name for s in mo_loop.inputs] == ["w_ref"]
+    ref = {"w_ref": lambda t: 20.0 if t < 0.25 else -30.0}
+    a = simulate(mbd_loop, 0.5, inputs=ref)
+    b = simulate(mo_loop, 0.5, inputs=ref)
+    for name in ("w", "i"):
+        scale = max(1.0, np.abs(a[name]).max())
+        np.testing.assert_allclose(b[name], a[name], rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(b["controller_u"], a["pi_u"], rtol=0, atol=1e-10 * 24)
+    assert np.abs(a["pi_u"]).max() == 24.0
+
+
+@pytest.mark.slow
+def test_mbd_sil_of_the_modelica_pi_passes_with_its_compared_values(drive_pi, tmp_path, capsys):
+    spec, folders = drive_pi
+    report = tmp_path / "sil"
+    args = ["sil", spec, "--duration", "0.3", "--report", str(report), *_path_options(folders)]
+    assert main(args) == 0, capsys.readouterr().err
+    out = capsys.readouterr().out
+    assert re.search(r"SIL PASSED for DrivePI: \d+/\d+ signals within tolerance", out), out
+    for name in ("controller_u", "controller_x_i", "controller_pre_x_i"):
+        line = next(x for x in out.splitlines() if re.match(rf"pass\s+{name}\s", x))
+        assert "max abs" in line and "max rel" in line
+
+
+@pytest.mark.slow
+def test_mbd_codegen_of_the_modelica_pi_compiles_strictly(drive_pi, tmp_path, capsys):
+    spec, folders = drive_pi
+    out = tmp_path / "code"
+    assert main(["codegen", spec, "-o", str(out), *_path_options(folders)]) == 0
+    assert "controller: Ts = 0.001 s, 2 inputs" in capsys.readouterr().out
+    flags = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c"]
+    for source in ("DrivePI.c", "DrivePI_kernels.c"):
+        done = subprocess.run(["cc", *flags, source, "-o", str(tmp_path / f"{source}.o")],
+                              cwd=out, capture_output=True, text=True, check=False)  # fmt: skip
+        assert done.returncode == 0, done.stderr
+    header = (out / "DrivePI.h").read_text()
+    assert "plant_drive_w" in header and "controller_u" in header
+
+
+@pytest.mark.slow
+def test_mbd_build_of_the_modelica_pi_gives_the_target(drive_pi, tmp_path, capsys):
+    spec, folders = drive_pi
+    out = tmp_path / "build"
+    assert main(["build", spec, "-o", str(out), *_path_options(folders)]) == 0
+    assert (out / "DrivePI_rt").exists() and (out / "DrivePI.a2l").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.netns
+def test_mbd_hil_lockstep_of_the_modelica_pi_equals_sil(drive_pi, tmp_path, capfd):
+    spec, folders = drive_pi
+    args = ["hil", spec, "--duration", "0.2", "--lockstep", "--workdir", str(tmp_path / "hil"),
+            "--no-plots", *_path_options(folders)]  # fmt: skip
+    assert main(args) == 0, capfd.readouterr().err
+    out = capfd.readouterr().out
+    assert re.search(r"vs SIL: PASS over 200 samples, max abs error", out), out
+
+
+# ---------------------------------------------------------------- refusals
+_PLANT = """\
+  Real x(start = 1, fixed = true);
+  discrete Real u(start = 0, fixed = true);
+"""
+
+REFUSED = {
+    "start outside [0, interval)": (
+        "equation\n  der(x) = -x + u;\n  when sample(0.02, 0.01) then\n    u = -x;\n"
+        "  end when;\n",
+        r"M\.mo:6: class M has sample\(0\.02, 0\.01\), whose start is outside \[0, interval\)",
+    ),
+    "sample with a relation": (
+        "equation\n  der(x) = -x + u;\n  when {sample(0, 0.01), x < 0.5} then\n    u = -x;\n"
+        "  end when;\n",
+        r"M\.mo:6: class M has a when-condition that combines sample\(\) with other",
+    ),
+    "initial() besides a shifted sample": (
+        "equation\n  der(x) = -x + u;\n  when {sample(0.005, 0.01), initial()} then\n"
+        "    u = -x;\n  end when;\n",
+        r"M\.mo:6: class M has when \{sample\(start, interval\), initial\(\)\} with start > 0",
+    ),
+    "initial() clause that accumulates": (
+        "equation\n  der(x) = -x + u;\n  when {sample(0, 0.01), initial()} then\n"
+        "    u = pre(u) + 1;\n  end when;\n",
+        r"M\.mo:7: class M has a when \{sample\(0, T\), initial\(\)\} clause whose first tick",
+    ),
+    "reinit": (
+        "equation\n  der(x) = -x + u;\n  when sample(0, 0.01) then\n    u = -x;\n"
+        "    reinit(x, 1);\n  end when;\n",
+        r"M\.mo:8: class M has the action 'reinitialize' in a when sample\(\) clause",
+    ),
+    "algorithm": (
+        "algorithm\n  when sample(0, 0.01) then\n    u := -x;\n  end when;\nequation\n"
+        "  der(x) = -x + u;\n",
+        r"M\.mo:\d+: class M has an algorithm in a when sample\(\) clause",
+    ),
+    "assigned elsewhere too": (
+        "equation\n  der(x) = -x + u;\n  when sample(0, 0.01) then\n    u = -x;\n"
+        "  elsewhen x < 0.5 then\n    u = 1;\n  end when;\n",
+        r"M\.mo:\d+: class M has 'u' assigned both in a when sample\(\) clause and elsewhere",
+    ),
+    "der in a clause": (
+        "equation\n  der(x) = -x + u;\n  when sample(0, 0.01) then\n    u = -der(x);\n"
+        "  end when;\n",
+        r"M\.mo:7: class M has der\(x\) in a when sample\(\) clause",
+    ),
+    "algebraic loop at the tick": (
+        "  Real y;\nequation\n  der(x) = -x + u;\n  y = x + u;\n  when sample(0, 0.01) then\n"
+        "    u = -y;\n  end when;\n",
+        r"M\.mo:8: class M: the continuous value the sampled part reads as 'plant_y' depends "
+        r"on 'u'.*read pre\(u\)",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(REFUSED))
+def test_what_a_sampled_component_cannot_be_is_refused_with_file_and_line(tmp_path, case, capsys):
+    body, pattern = REFUSED[case]
+    spec = _mo(tmp_path, "model M\n" + _PLANT + body + "end M;\n", "M")
+    with pytest.raises(UnsupportedConstruct, match=pattern):
+        import_class(spec)
+    assert main(["info", spec]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "M.mo:" in err and "Traceback" not in err
+
+
+def test_the_loop_is_accepted_when_the_plant_reads_the_held_value(tmp_path):
+    """``pre(u)`` in the continuous equation: the value before the tick, as a sampled
+    controller sees its plant (the refusal above names this way out)."""
+    body = ("  Real y;\nequation\n  der(x) = -x + pre(u);\n  y = x + pre(u);\n"
+            "  when sample(0, 0.01) then\n    u = -y;\n  end when;\n")  # fmt: skip
+    system = import_class(_mo(tmp_path, "model M\n" + _PLANT + body + "end M;\n", "M"))
+    res = simulate(system, 0.1, dt=1e-3)
+    a, x, u = np.exp(-0.01), 1.0, 0.0
+    xs = []
+    for _ in range(11):
+        u = -(x + u)  # y at the tick reads the held u
+        xs.append(x)
+        x = a * x + (1 - a) * u
+    np.testing.assert_allclose(res["x"][_at_ticks(res, 0.01, 11)], xs, rtol=0, atol=1e-12)
