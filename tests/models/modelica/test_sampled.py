@@ -352,8 +352,7 @@ _PLANT = """\
 
 REFUSED = {
     "start outside [0, interval)": (
-        "equation\n  der(x) = -x + u;\n  when sample(0.02, 0.01) then\n    u = -x;\n"
-        "  end when;\n",
+        "equation\n  der(x) = -x + u;\n  when sample(0.02, 0.01) then\n    u = -x;\n  end when;\n",
         r"M\.mo:6: class M has sample\(0\.02, 0\.01\), whose start is outside \[0, interval\)",
     ),
     "sample with a relation": (
