@@ -76,4 +76,32 @@ package DCMotorDrive "mbd's dc_motor (mbd/models/dc_motor.py) built from MSL 4.1
     connect(ammeter.i, i);
     annotation(experiment(StopTime = 0.5, Interval = 1e-3));
   end Drive;
+  model SpeedPI
+    "Drive under a discrete speed PI written in Modelica: mbd's DiscretePI (1 ms, anti-windup, +-24 V)"
+    parameter SI.Time Ts = 1e-3 "sample period";
+    parameter Real k = 0.8 "proportional gain";
+    parameter SI.Time Ti = 0.05 "integral time";
+    parameter SI.Time Tt = 0.02 "anti-windup tracking time";
+    parameter SI.Voltage u_min = -24 "lower output limit";
+    parameter SI.Voltage u_max = 24 "upper output limit";
+    Modelica.Blocks.Interfaces.RealInput w_ref(unit = "rad/s", start = 20) "load speed reference";
+    Modelica.Blocks.Interfaces.RealOutput w(unit = "rad/s") "load speed";
+    Modelica.Blocks.Interfaces.RealOutput i(unit = "A") "armature current";
+    Drive drive;
+    discrete Real x_i(start = 0, fixed = true, unit = "V") "integral part";
+    discrete Real e(start = 0, fixed = true, unit = "rad/s") "control error";
+    discrete Real v(start = 0, fixed = true, unit = "V") "unlimited command";
+    discrete Real u(start = 0, fixed = true, unit = "V") "armature voltage command";
+  equation
+    drive.u = u;
+    w = drive.w;
+    i = drive.i;
+    when sample(0, Ts) then
+      e = w_ref - drive.w;
+      v = k*e + pre(x_i);
+      u = min(max(v, u_min), u_max);
+      x_i = pre(x_i) + k*Ts/Ti*e + Ts/Tt*(u - v);
+    end when;
+    annotation(experiment(StopTime = 0.5, Interval = 1e-3));
+  end SpeedPI;
 end DCMotorDrive;

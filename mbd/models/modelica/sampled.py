@@ -31,17 +31,15 @@ location: it is a sampled component of mbd (:meth:`mbd.models.Component.sample`,
   ``initial()`` clause assigns (checked at the parameters' values; else refused).
 
 Refused with the construct, the file and the line: a ``sample`` whose interval is not a
-parameter expression (rumoca 0.10.2 refuses it first), ``start`` outside
-``[0, interval)``, ``{sample(start > 0, T), initial()}``, a ``sample`` combined with other
-conditions, ``elsewhen``, a variable assigned both in a sample clause and elsewhere,
-``reinit`` in a sample clause, algorithms in a sample clause, ``der()`` in a clause,
-discrete variables of state or time events read in a clause, a read across clauses of
-different periods that mbd's rate transitions do not compute as Modelica does (a
-reader reads a writer's ``v`` only if all its ticks are the writer's, and ``pre(v)``
-only if they are not), and a continuous variable read in a clause that depends on
-a discrete variable the same clause assigns (an algebraic loop at the tick, which
-Modelica solves and a sampled controller does not: read ``pre(v)`` in the continuous
-equations instead).
+parameter expression and a read of one period's discrete variable in another period's
+clause (rumoca 0.10.2 refuses both first), ``start`` outside ``[0, interval)``,
+``{sample(start > 0, T), initial()}``, an ``initial()`` clause whose first tick reads
+``pre()`` of what it assigns, a ``sample`` combined with other conditions, ``elsewhen``,
+a variable assigned both in a sample clause and elsewhere, ``reinit``, algorithms and
+``der()`` in a sample clause, discrete variables of state or time events read in a
+clause, and a continuous value read in a clause that depends on a discrete variable the
+same tick assigns, read as ``v`` by the continuous equations (an algebraic loop at the
+tick, which Modelica solves and a sampled controller does not: read ``pre(v)`` there).
 """
 
 from __future__ import annotations
@@ -146,7 +144,6 @@ class _Part:
     comp: SampledController
     where: str
     initial: bool = False  # a clause of it is also triggered by initial()
-    conditions: set[int] = field(default_factory=set)
     owned: list[int] = field(default_factory=list)  # variable indices, in order
     variables: dict[int, np.ndarray] = field(default_factory=dict)
     pre: dict[int, np.ndarray] = field(default_factory=dict)
@@ -244,7 +241,6 @@ class SampledParts:
                              "evaluation at t = 0 besides the ticks)")  # fmt: skip
             self.condition_part[c] = part
             self.clock_indices.add(clock)
-            part.conditions.add(c)
             if with_initial:
                 part.initial = True
         self._owners()
@@ -425,10 +421,11 @@ class SampledParts:
 
     def start_value(self, index: int) -> np.ndarray:
         """The value the continuous initial equations read for ``index`` (its start)."""
+        var = self.dae.variables[index]
         if self.part_of[index].initial:  # its initial evaluation is not known before
-            self._refuse(self.dae.class_name, "an initial equation that reads "
-                         f"'{self.dae.variables[index]['name']}' of a when "
-                         "{sample(...), initial()} clause")  # fmt: skip
+            self._refuse(self.dae.where(var.get("declaration")), "an initial equation that "
+                         f"reads '{var['name']}' of a when {{sample(...), initial()}} "
+                         "clause")  # fmt: skip
         values = self.start(index)
         dims = self.dae.dimensions(self.dae.variables[index])
         return np.array([ca.SX(v) for v in values], dtype=object).reshape(dims or ())
@@ -718,8 +715,11 @@ class SampledParts:
         return out
 
     def paths(self) -> dict[str, str]:
-        """Flattened IR name -> Modelica name of the discrete states (``pre(e)``)."""
+        """Flattened IR name -> Modelica name of the discrete states (``pre(e)``) and of
+        the plant's outputs to the controllers (each is its continuous variable)."""
         out = {}
+        for (index, k), port in self._plant_outputs.items():
+            out[ir_name(port.path)] = self.modelica_names(index)[k]
         for part in self.parts:
             for index, pre in part.pre.items():
                 for k, z in enumerate(pre.reshape(-1)):

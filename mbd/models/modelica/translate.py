@@ -46,9 +46,14 @@ What a relation becomes is decided here (:class:`_EventPolicy`):
   read by the continuous part through ``sampled.*`` outputs and ``held.*`` inputs
   (:mod:`mbd.models.modelica.clocked`, which says what rumoca keeps of them); event
   clocks and ``backSample`` are refused there, solver clocks by rumoca itself;
-- ``when sample(...)``, ``edge``, ``change``, vector conditions, ``elsewhen`` with guards
-  and delays are refused with the construct, the file and the line: this import does
-  not translate them yet.
+- a ``when sample(start, interval)`` clause (also ``{sample(0, T), initial()}``, as the
+  MSL's ``Modelica.Blocks.Discrete`` blocks write it) is no event: its discrete variables
+  become a sampled component of mbd, the ``Discrete`` partition (the controller), one per
+  period, several periods rate groups; what is sampled, what the clause's states,
+  inputs and outputs are and what is refused: :mod:`mbd.models.modelica.sampled`;
+- ``edge``, ``change``, other vector conditions, ``elsewhen`` with guards and delays are
+  refused with the construct, the file and the line: this import does not translate
+  them yet.
 """
 
 from __future__ import annotations

@@ -3,8 +3,9 @@
 references: the exact zero-order-hold recursion of a sampled PI around a first-order
 plant, scipy.signal's ``dlsim`` and ``cont2discrete`` for the MSL's
 ``Modelica.Blocks.Discrete`` blocks at the sample instants, and mbd's own
-``msl_dc_motor_speed_pi`` for the MSL drive under a discrete PI written in Modelica,
-which ``mbd codegen``, ``build``, ``sil`` and ``hil`` take end to end."""
+``msl_dc_motor_speed_pi`` for the MSL drive under a discrete PI written in Modelica
+(``DCMotorDrive.SpeedPI``), which ``mbd codegen``, ``build``, ``sil`` and ``hil`` take end
+to end."""
 
 from __future__ import annotations
 
@@ -97,38 +98,6 @@ package D
     connect(tf.y, delay.u);
   end Delayed;
 end D;
-"""
-
-#: The MSL drive of DCMotorDrive.mo under the discrete speed PI of mbd's DiscretePI
-#: (mbd/models/library/blocks.py) written in Modelica, with the same gains and limits.
-DRIVE_PI = """\
-model DrivePI "the MSL drive under a discrete speed PI written in Modelica"
-  parameter Real Ts = 1e-3 "sample period";
-  parameter Real k = 0.8 "proportional gain";
-  parameter Real Ti = 0.05 "integral time";
-  parameter Real Tt = 0.02 "anti-windup tracking time";
-  parameter Real u_min = -24 "lower output limit";
-  parameter Real u_max = 24 "upper output limit";
-  Modelica.Blocks.Interfaces.RealInput w_ref(unit = "rad/s", start = 20) "load speed reference";
-  Modelica.Blocks.Interfaces.RealOutput w(unit = "rad/s") "load speed";
-  Modelica.Blocks.Interfaces.RealOutput i(unit = "A") "armature current";
-  DCMotorDrive.Drive drive;
-  discrete Real x_i(start = 0, fixed = true) "integral part";
-  discrete Real e(start = 0, fixed = true) "control error";
-  discrete Real v(start = 0, fixed = true) "unlimited command";
-  discrete Real u(start = 0, fixed = true) "armature voltage command";
-equation
-  drive.u = u;
-  w = drive.w;
-  i = drive.i;
-  when sample(0, Ts) then
-    e = w_ref - drive.w;
-    v = k*e + pre(x_i);
-    u = min(max(v, u_min), u_max);
-    x_i = pre(x_i) + k*Ts/Ti*e + Ts/Tt*(u - v);
-  end when;
-  annotation(experiment(StopTime = 0.5));
-end DrivePI;
 """
 
 
@@ -260,14 +229,13 @@ def test_the_msl_unit_delay_delays_a_sampled_input_by_one_period(blocks, msl_pat
 
 # ---------------------------------------------------------------- the MSL drive under a PI
 @pytest.fixture(scope="module")
-def drive_pi(tmp_path_factory, msl_path) -> tuple[str, list[str]]:
-    """The class spec and the --modelica-path options (the MSL, DCMotorDrive.mo's folder)."""
-    import mbd.models.modelica as modelica
+def drive_pi(msl_path) -> tuple[str, list[str]]:
+    """``DCMotorDrive.SpeedPI`` (mbd/models/modelica/DCMotorDrive.mo: the MSL drive under
+    the discrete speed PI of mbd's DiscretePI, mbd/models/library/blocks.py, written in
+    Modelica with the same gains and limits) and its Modelica path (the MSL)."""
+    from mbd.models.modelica.msl_drive import DRIVE_CLASS
 
-    path = tmp_path_factory.mktemp("drive") / "DrivePI.mo"
-    path.write_text(textwrap.dedent(DRIVE_PI))
-    folders = [str(msl_path), str(Path(modelica.__file__).parent)]
-    return f"{path}:DrivePI", folders
+    return DRIVE_CLASS.replace("DCMotorDrive.Drive", "DCMotorDrive.SpeedPI"), [str(msl_path)]
 
 
 def _path_options(folders: list[str]) -> list[str]:
@@ -304,7 +272,7 @@ def test_mbd_sil_of_the_modelica_pi_passes_with_its_compared_values(drive_pi, tm
     args = ["sil", spec, "--duration", "0.3", "--report", str(report), *_path_options(folders)]
     assert main(args) == 0, capsys.readouterr().err
     out = capsys.readouterr().out
-    assert re.search(r"SIL PASSED for DrivePI: \d+/\d+ signals within tolerance", out), out
+    assert re.search(r"SIL PASSED for SpeedPI: \d+/\d+ signals within tolerance", out), out
     for name in ("controller_u", "controller_x_i", "controller_pre_x_i"):
         line = next(x for x in out.splitlines() if re.match(rf"pass\s+{name}\s", x))
         assert "max abs" in line and "max rel" in line
@@ -317,11 +285,11 @@ def test_mbd_codegen_of_the_modelica_pi_compiles_strictly(drive_pi, tmp_path, ca
     assert main(["codegen", spec, "-o", str(out), *_path_options(folders)]) == 0
     assert "controller: Ts = 0.001 s, 2 inputs" in capsys.readouterr().out
     flags = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c"]
-    for source in ("DrivePI.c", "DrivePI_kernels.c"):
+    for source in ("SpeedPI.c", "SpeedPI_kernels.c"):
         done = subprocess.run(["cc", *flags, source, "-o", str(tmp_path / f"{source}.o")],
                               cwd=out, capture_output=True, text=True, check=False)  # fmt: skip
         assert done.returncode == 0, done.stderr
-    header = (out / "DrivePI.h").read_text()
+    header = (out / "SpeedPI.h").read_text()
     assert "plant_drive_w" in header and "controller_u" in header
 
 
@@ -330,7 +298,7 @@ def test_mbd_build_of_the_modelica_pi_gives_the_target(drive_pi, tmp_path, capsy
     spec, folders = drive_pi
     out = tmp_path / "build"
     assert main(["build", spec, "-o", str(out), *_path_options(folders)]) == 0
-    assert (out / "DrivePI_rt").exists() and (out / "DrivePI.a2l").exists()
+    assert (out / "SpeedPI_rt").exists() and (out / "SpeedPI.a2l").exists()
 
 
 @pytest.mark.slow
