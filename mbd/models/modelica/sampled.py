@@ -769,8 +769,11 @@ def _local_name(comp: Component, sym: ca.SX) -> str:
 
 
 def sampled_parts(tr: _Translator) -> SampledParts | None:
-    """The sampled parts of the class being translated, or None when it has no
-    ``sample()`` clause."""
-    if not tr.dae.storage.get("clocks"):
+    """The sampled parts of the class being translated, or None when no when-condition is
+    a ``sample()`` (rumoca's clock table then holds Modelica 3.3 clocks only, if any)."""
+    conditions = tr.dae.storage.get("conditions") or []
+    if not tr.dae.storage.get("clocks") or not any(
+        sample_clock_of(tr.dae, c) is not None for c in range(len(conditions))
+    ):
         return None
     return SampledParts(tr)
