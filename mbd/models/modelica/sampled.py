@@ -44,6 +44,7 @@ tick, which Modelica solves and a sampled controller does not: read ``pre(v)`` t
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -80,6 +81,8 @@ PLANT = "plant"
 TICK = "modelica_tick"
 
 _CONTINUOUS_ROLES = ("state", "algebraic", "output", "input")
+#: Numbers and names of Modelica source text (a number first, so 1e-3 holds no name e).
+_TOKEN = re.compile(r"\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?|[A-Za-z_]\w*")
 _PARAMETER_ROLES = ("parameter", "constant")
 
 
@@ -609,6 +612,7 @@ class SampledParts:
         the variables a simulation records (Modelica names in :meth:`paths`)."""
         if any(p.comp is None for p in self.parts):
             self._components()
+        self._clock_parameters()
         for part in self.parts:
             self._build_part(part)
         for part in self.parts:
@@ -617,6 +621,40 @@ class SampledParts:
                     part.comp.update(z, v)
         self._check_initial_ticks()
         return self.observed()
+
+    def _clock_parameters(self) -> None:
+        """The parameters a ``sample()`` reads (and those their bindings read) become
+        constants of the model: rumoca fixes the schedule with their values at loading,
+        so a later value could not move it (Modelica spec 3.6, section 3.7.5: start and
+        interval are parameter expressions).  A value set for one before flattening
+        (``--set``) is refused, as the schedule would not follow it.  Which parameters a
+        ``sample()`` reads is read from its source text (its names), which can only
+        take more parameters than it reads, never fewer."""
+        tr = self.tr
+        names: set[str] = set()
+        for entry in self.dae.storage.get("clocks") or []:
+            text = self.dae.span_text(entry.get("provenance"))
+            names |= {t for t in _TOKEN.findall(text) if t[0].isalpha() or t[0] == "_"}
+        names.discard("sample")
+        todo = [sym for index, syms in tr.symbols.items()
+                if self.dae.variables[index]["role"] in _PARAMETER_ROLES
+                and self.dae.variables[index]["name"].rsplit(".", 1)[-1] in names
+                for sym in syms.reshape(-1)]  # fmt: skip
+        seen: set[int] = set()
+        while todo:  # each parameter once: bounded by the number of parameters
+            sym = todo.pop()
+            h = sym.element_hash()
+            if h in seen or h not in tr.decls:
+                continue
+            seen.add(h)
+            todo.extend(ca.symvar(tr.bindings.get(h, ca.SX(0.0))))
+            name = tr.out.names.get(tr.decls[h].name, tr.decls[h].name)
+            if name in tr._overridden:
+                where = self.parts[0].where
+                self._refuse(where, f"a sample() that may read the parameter '{name}', given a "
+                             "value before flattening (rumoca fixes the sample schedule "
+                             "when it loads the class; change it in the source)")  # fmt: skip
+            tr.make_structural(sym)
 
     def _build_part(self, part: _Part) -> None:
         tr = self.tr

@@ -392,3 +392,30 @@ def test_the_loop_is_accepted_when_the_plant_reads_the_held_value(tmp_path):
         xs.append(x)
         x = a * x + (1 - a) * u
     np.testing.assert_allclose(res["x"][_at_ticks(res, 0.01, 11)], xs, rtol=0, atol=1e-12)
+
+
+def test_the_parameters_of_a_sample_schedule_are_constants_and_cannot_be_set(tmp_path):
+    """rumoca fixes the schedule when it loads the class: its parameters (and those their
+    bindings read) are folded, and a value given for one before flattening is refused."""
+    text = """\
+    model P
+      parameter Real T0 = 0.005;
+      parameter Real T = 2*T0 "the sample period, from T0";
+      parameter Real g = 2 "the controller gain";
+      Real x(start = 1, fixed = true);
+      discrete Real u(start = 0, fixed = true);
+    equation
+      der(x) = -x + u;
+      when sample(0, T) then
+        u = g*(1 - x);
+      end when;
+    end P;
+    """
+    spec = _mo(tmp_path, text, "P")
+    system = import_class(spec)
+    assert system.discrete.Ts == 0.01 and [p.name for p in system.parameters] == ["g"]
+    assert system.metadata["modelica"]["constants"] == {"T0": 0.005, "T": 0.01}
+    assert import_class(spec, parameters={"g": 3.0}).parameters[0].value == 3.0
+    for name in ("T", "T0"):
+        with pytest.raises(UnsupportedConstruct, match=rf"P\.mo:9: .*the parameter '{name}'"):
+            import_class(spec, parameters={name: 0.02})
