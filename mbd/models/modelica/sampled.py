@@ -25,6 +25,9 @@ location: it is a sampled component of mbd (:meth:`mbd.models.Component.sample`,
 - ``time`` in the clause is the tick's instant ``start + k interval``, from a tick
   counter ``modelica_tick`` (a discrete state) that exists only when a clause reads it;
   relations in the clause are evaluated at the tick, as written (no event is needed);
+- the parameters a ``sample()`` reads (by name in its source text, and those their
+  bindings read) are constants of the model: rumoca fixes the schedule when it loads
+  the class, so a value set for one before flattening is refused;
 - ``when {sample(0, T), initial()}`` (the MSL's Sampler and ZeroOrderHold) is the same
   clause: the initial evaluation and the first sample are one tick at ``t = 0``, which
   is exact where the values at that tick do not read the ``pre()`` of what an
