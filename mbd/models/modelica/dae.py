@@ -225,15 +225,3 @@ class DaeDocument:
 
     def node_where(self, i: int) -> str:
         return self.where(self.node_provenance[i] if 0 <= i < len(self.node_provenance) else None)
-
-    def span_text(self, provenance: Any, limit: int = 4096) -> str:
-        """The source text a provenance's span covers (at most ``limit`` bytes), or ''."""
-        span = provenance.get("span", provenance) if isinstance(provenance, Mapping) else None
-        if not isinstance(span, Mapping) or "source" not in span:
-            return ""
-        entry = self._files.get(int(span["source"]))
-        start, end = span.get("start"), span.get("end")
-        if entry is None or not isinstance(start, int) or not isinstance(end, int):
-            return ""
-        data = (entry[1] or "").encode()
-        return data[max(0, start) : min(end, start + limit)].decode(errors="replace")

@@ -25,6 +25,9 @@ location: it is a sampled component of mbd (:meth:`mbd.models.Component.sample`,
 - ``time`` in the clause is the tick's instant ``start + k interval``, from a tick
   counter ``modelica_tick`` (a discrete state) that exists only when a clause reads it;
   relations in the clause are evaluated at the tick, as written (no event is needed);
+- an algorithm in the clause is its sequence of assignments: rumoca gives each value
+  with the assignments before it substituted, so a variable is its last assignment's
+  value (a name read before it is assigned is its ``pre()``, spec 3.6, section 11.1.2);
 - the parameters a ``sample()`` reads (by name in its source text, and those their
   bindings read) are constants of the model: rumoca fixes the schedule when it loads
   the class, so a value set for one before flattening is refused;
@@ -38,11 +41,12 @@ parameter expression and a read of one period's discrete variable in another per
 clause (rumoca 0.10.2 refuses both first), ``start`` outside ``[0, interval)``,
 ``{sample(start > 0, T), initial()}``, an ``initial()`` clause whose first tick reads
 ``pre()`` of what it assigns, a ``sample`` combined with other conditions, ``elsewhen``,
-a variable assigned both in a sample clause and elsewhere, ``reinit``, algorithms and
-``der()`` in a sample clause, discrete variables of state or time events read in a
-clause, and a continuous value read in a clause that depends on a discrete variable the
-same tick assigns, read as ``v`` by the continuous equations (an algebraic loop at the
-tick, which Modelica solves and a sampled controller does not: read ``pre(v)`` there).
+a variable assigned both in a sample clause and elsewhere, ``reinit`` and ``der()`` in a
+sample clause, an Integer or Boolean assigned in its algorithm, discrete variables of
+state or time events read in a clause, and a continuous value read in a clause that
+depends on a discrete variable the same tick assigns, read as ``v`` by the continuous
+equations (an algebraic loop at the tick, which Modelica solves and a sampled controller
+does not: read ``pre(v)`` there).
 """
 
 from __future__ import annotations
@@ -195,6 +199,10 @@ class SampledParts:
         self._read_now: set[str] = set()  # the wires a clause reads as x, not pre(x)
         self._equations: list[tuple[_Part, list[tuple[ca.SX, str]]]] = []
         self._where = self.dae.class_name  # the equation being built, for messages
+        #: variable -> (part, value node, where) of its last assignment in an algorithm
+        self.algorithm_values: dict[int, tuple[_Part, int, str]] = {}
+        self._algorithm_nodes: set[int] = set()
+        self.transactions: set[int] = set()  # ids of the algorithms taken here
         self._find()
 
     # ------------------------------------------------------------ what is sampled
@@ -254,11 +262,7 @@ class SampledParts:
     def _owners(self) -> None:
         storage = self.dae.storage
         for item in storage.get("model_event_transactions") or []:
-            for step in item.get("steps") or []:
-                if step.get("trigger") in self.condition_part:
-                    self._refuse(self.dae.where(step.get("provenance")),
-                                 "an algorithm in a when sample() clause (write it as "
-                                 "equations)")  # fmt: skip
+            self._algorithm(item)
         for action in storage.get("event_actions") or []:
             if action.get("trigger") in self.condition_part:
                 kind = action.get("kind")
@@ -322,6 +326,42 @@ class SampledParts:
             if index not in self.part_of and index in referenced:
                 uses = [p for p, _ in referenced[index] if p is not None]
                 self._own(index, uses[0], self.dae.where(own.get("provenance")))
+
+    def _algorithm(self, item: Mapping[str, Any]) -> None:
+        """An algorithm in a when sample() clause: rumoca gives each assignment's value
+        with the assignments before it substituted (a name not yet assigned is its
+        ``pre()``, Modelica spec 3.6, section 11.1.2), so a variable's value is its last
+        assignment's; the clause's equations rumoca also writes, one per assignment, are
+        left out."""
+        steps = item.get("steps") or []
+        parts = {id(self.condition_part.get(s.get("trigger"))) for s in steps}
+        if not any(s.get("trigger") in self.condition_part for s in steps):
+            return
+        where = self.dae.where(item.get("provenance"))
+        if len(parts) != 1 or any(s.get("guard") != s.get("trigger") for s in steps):
+            self._refuse(where, "an algorithm with a when sample() clause and other "
+                         "when-clauses or elsewhen")  # fmt: skip
+        part = self.condition_part[steps[0]["trigger"]]
+        for step in steps:
+            for d in step.get("definitions") or []:
+                target = d.get("target") or {}
+                at = self.dae.where(d.get("provenance"))
+                if target.get("kind") != "discrete_real" or not isinstance(d.get("value"), int):
+                    self._refuse(at, f"an assignment to a {target.get('kind')} in an "
+                                 "algorithm of a when sample() clause (write it as an "
+                                 "equation)")  # fmt: skip
+                self._algorithm_nodes.add(d["value"])
+                self.algorithm_values[int(target["variable"])] = (part, d["value"], at)
+        self.transactions.add(id(item))
+
+    def _from_algorithm(self, residual: Any) -> bool:
+        """Whether a discrete Real equation is rumoca's ``v = value`` of an algorithm's
+        assignment (its value is taken from the transaction instead)."""
+        if not isinstance(residual, int):
+            return False
+        kind, body = self.dae.node(residual)
+        return (kind == "binary" and body.get("operator") == "subtract"
+                and body.get("rhs") in self._algorithm_nodes)  # fmt: skip
 
     def _assigned_by(self, node: Any) -> list[int]:
         """The discrete Reals an equation's residual refers to (not through pre())."""
@@ -392,11 +432,14 @@ class SampledParts:
         return index in self.part_of or index in self.triggers
 
     def unclaimed(self, key: str, items: list[Any]) -> list[Any]:
-        """The entries of a DAE table of clocks that no sample clause translates."""
+        """The entries of a DAE table of clocks and transactions that no sample clause
+        translates."""
         if key == "clocks":
             return [c for k, c in enumerate(items) if k not in self.clock_indices]
         if key == "clock_ownerships":
             return [o for o in items if o.get("clock") not in self.clock_indices]
+        if key == "model_event_transactions":
+            return [t for t in items if id(t) not in self.transactions]
         return items
 
     def takes(self, condition: Any) -> bool:
@@ -672,8 +715,15 @@ class SampledParts:
         scope = scope.child(time=ca.SX.sym("modelica_sample_time"))
         equations: list[tuple[ca.SX, str]] = []
         storage = self.dae.storage
+        for index, (owner, node, at) in self.algorithm_values.items():
+            if owner is part:
+                self._where = at
+                v = scalar(self._variable(part, index), at)
+                equations.append((v - scalar(builder.build(node, scope), at), at))
         for eq in storage.get("discrete_real_equations") or []:
             if self._activation_part(eq.get("activation")) is not part:
+                continue
+            if self._from_algorithm(eq.get("residual")):
                 continue
             where = self._where = self.dae.where(eq.get("provenance"))
             for index in self._assigned_by(eq.get("residual")):

@@ -162,6 +162,47 @@ def test_two_sample_periods_are_two_rate_groups_on_the_hand_computed_ticks(tmp_p
     np.testing.assert_array_equal(res["controller_1_n"][ticks], ns)
 
 
+def test_an_algorithm_in_a_sample_clause_is_its_sequence_of_assignments(tmp_path):
+    """Modelica spec 3.6, section 11.1.2: a name not yet assigned in the algorithm reads
+    its pre() value, a name assigned twice ends with the second value.  The PI as an
+    algorithm is the PI as equations, and the sequence below is computed by hand."""
+    as_algorithm = SAMPLED_PI.replace("equation\n  der(x) = -x + u;\n", "algorithm\n")
+    as_algorithm = as_algorithm.replace(" = pre(e)", " := pre(e)").replace("u = 2", "u := 2")
+    as_algorithm = as_algorithm.replace("end S;", "equation\n  der(x) = -x + u;\nend S;")
+    assert ":=" in as_algorithm and "algorithm" in as_algorithm
+    a = simulate(import_class(_mo(tmp_path, as_algorithm, "S")), 0.5, dt=1e-3)
+    (tmp_path / "equations").mkdir()
+    b = simulate(import_class(_mo(tmp_path / "equations", SAMPLED_PI, "S")), 0.5, dt=1e-3)
+    np.testing.assert_array_equal(a["x"], b["x"])
+    sequence = """\
+    model A
+      Real x(start = 1, fixed = true);
+      discrete Real u(start = 0, fixed = true);
+      discrete Real e(start = 0, fixed = true);
+    algorithm
+      when sample(0, 0.01) then
+        u := 2*e;
+        e := pre(e) + 0.01*(1 - x);
+        e := e + 1;
+      end when;
+    equation
+      der(x) = -x + u;
+    end A;
+    """
+    res = simulate(import_class(_mo(tmp_path, sequence, "A")), 0.1, dt=1e-3)
+    a_, x, e = np.exp(-0.01), 1.0, 0.0
+    us, es = [], []
+    for _ in range(11):
+        u = 2 * e  # e before its assignment: pre(e)
+        e = e + 0.01 * (1 - x) + 1
+        us.append(u)
+        es.append(e)
+        x = a_ * x + (1 - a_) * u
+    ticks = _at_ticks(res, 0.01, 11)
+    np.testing.assert_allclose(res["controller_u"][ticks], us, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["controller_e"][ticks], es, rtol=0, atol=1e-12)
+
+
 @pytest.fixture(scope="module")
 def blocks(tmp_path_factory, msl_path) -> Path:
     path = tmp_path_factory.mktemp("blocks") / "D.mo"
@@ -343,10 +384,10 @@ REFUSED = {
         "    reinit(x, 1);\n  end when;\n",
         r"M\.mo:8: class M has the action 'reinitialize' in a when sample\(\) clause",
     ),
-    "algorithm": (
-        "algorithm\n  when sample(0, 0.01) then\n    u := -x;\n  end when;\nequation\n"
-        "  der(x) = -x + u;\n",
-        r"M\.mo:\d+: class M has an algorithm in a when sample\(\) clause",
+    "an Integer assigned in an algorithm": (
+        "  Integer n(start = 0, fixed = true);\nalgorithm\n  when sample(0, 0.01) then\n"
+        "    n := pre(n) + 1;\n  end when;\nequation\n  der(x) = -x + u + n;\n",
+        r"M\.mo:7: class M has an assignment to a discrete_value in an algorithm",
     ),
     "assigned elsewhere too": (
         "equation\n  der(x) = -x + u;\n  when sample(0, 0.01) then\n    u = -x;\n"
