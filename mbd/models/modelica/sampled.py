@@ -77,6 +77,7 @@ __all__ = [
     "SampledController",
     "SampledParts",
     "sample_clock_of",
+    "sample_clocks",
     "sampled_parts",
 ]
 
@@ -88,6 +89,8 @@ PLANT = "plant"
 TICK = "modelica_tick"
 
 _CONTINUOUS_ROLES = ("state", "algebraic", "output", "input")
+#: The text of a clock that is a ``sample(start, interval)`` call (rumoca's span of it).
+_SAMPLE_CALL = re.compile(r"\s*sample\s*\(")
 #: Numbers and names of Modelica source text (a number first, so 1e-3 holds no name e).
 _TOKEN = re.compile(r"\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?|[A-Za-z_]\w*")
 _PARAMETER_ROLES = ("parameter", "constant")
@@ -101,10 +104,22 @@ class SampleClock:
     start: Fraction
 
 
-def sample_clock_of(dae: Any, condition: int) -> tuple[int, bool] | None:
+def sample_clocks(dae: Any) -> set[int]:
+    """The indices of rumoca's clocks that are ``sample(start, interval)`` calls: rumoca
+    lists them beside Modelica 3.3's clocks, each with the span of its call's text."""
+    out = set()
+    for k, clock in enumerate(dae.storage.get("clocks") or []):
+        prov = clock.get("provenance") if isinstance(clock, Mapping) else None
+        if _SAMPLE_CALL.match(dae.span_text(prov)):
+            out.add(k)
+    return out
+
+
+def sample_clock_of(dae: Any, condition: int, clocks: set[int]) -> tuple[int, bool] | None:
     """``(clock index, with initial())`` of a when-condition of rumoca's condition table
-    that is ``sample(...)`` or ``{sample(...), initial()}``; None for any other condition.
-    A condition that combines a ``sample`` with anything else is refused."""
+    that is ``sample(...)`` or ``{sample(...), initial()}`` (``clocks``: the indices of the
+    ``sample`` clocks); None for any other condition.  A condition that combines a
+    ``sample`` with anything else is refused."""
     conditions = dae.storage.get("conditions") or []
     if not (isinstance(condition, int) and 0 <= condition < len(conditions)):
         return None
@@ -114,16 +129,16 @@ def sample_clock_of(dae: Any, condition: int) -> tuple[int, bool] | None:
         return None
     ((kind, ref),) = node.items()
     if kind == "clock" and isinstance(ref, int):
-        return ref, False
+        return (ref, False) if ref in clocks else None
     if kind != "any_rise" or not isinstance(ref, Mapping):
         return None
     parts = [conditions[k].get("node") if isinstance(k, int) and 0 <= k < len(conditions)
              else None for k in (ref.get("lhs"), ref.get("rhs"))]  # fmt: skip
-    clocks = [p["clock"] for p in parts if isinstance(p, Mapping) and "clock" in p]
-    if not clocks:
+    used = [p["clock"] for p in parts if isinstance(p, Mapping) and p.get("clock") in clocks]
+    if not used:
         return None
-    if len(clocks) == 1 and "initial" in parts:
-        return clocks[0], True
+    if len(used) == 1 and "initial" in parts:
+        return used[0], True
     raise UnsupportedConstruct(
         f"{dae.where(entry.get('provenance'))}: class {dae.class_name} has a when-condition "
         f"that combines sample() with other conditions, which mbd's Modelica import does "
@@ -191,6 +206,7 @@ class SampledParts:
         self.condition_part: dict[int, _Part] = {}  # condition index -> part
         self.triggers: set[int] = set()  # Booleans that are sample() itself
         self.clock_indices: set[int] = set()  # rumoca's clocks of sample() conditions
+        self.sample_clocks = sample_clocks(self.dae)  # rumoca's clocks that are sample()
         self.plant: _Plant | None = None
         self._plant_inputs: dict[tuple[int, int], ca.SX] = {}
         self._plant_outputs: dict[tuple[int, int], RealOutput] = {}
@@ -218,7 +234,12 @@ class SampledParts:
         conditions = storage.get("conditions") or []
         by_schedule: dict[SampleClock, _Part] = {}
         parts_of_clock: dict[int, _Part] = {}
+        found_of = {c: sample_clock_of(self.dae, c, self.sample_clocks)
+                    for c in range(len(conditions))}  # fmt: skip
+        used = {f[0] for f in found_of.values() if f is not None}
         for k, entry in enumerate(clocks):
+            if k not in used:  # a Modelica 3.3 clock: mbd.models.modelica.clocked's
+                continue
             where = self.dae.where(entry.get("provenance"))
             kind = entry.get("kind") if isinstance(entry, Mapping) else None
             lattice = kind.get("periodic", {}).get("lattice") if isinstance(kind, Mapping) else None
@@ -240,8 +261,7 @@ class SampledParts:
                 by_schedule[schedule] = _Part(schedule, None, where)  # type: ignore[arg-type]
                 self.parts.append(by_schedule[schedule])
             parts_of_clock[k] = by_schedule[schedule]
-        for c in range(len(conditions)):
-            found = sample_clock_of(self.dae, c)
+        for c, found in found_of.items():
             if found is None:
                 continue
             clock, with_initial = found
@@ -272,10 +292,6 @@ class SampledParts:
                 self._refuse(self.dae.where(action.get("provenance")),
                              f"the action '{name}' in a when sample() clause (a sampled "
                              "component cannot re-initialise a continuous state)")  # fmt: skip
-        for own in storage.get("clock_ownerships") or []:
-            where = self.dae.where(own.get("provenance"))
-            if own.get("sampled"):
-                self._refuse(where, "a clocked partition (Modelica 3.3 synchronous clocks)")
         for eq in storage.get("discrete_real_equations") or []:
             self._check_activation(eq.get("activation"), self.dae.where(eq.get("provenance")))
         for owner in storage.get("discrete_value_owners") or []:
@@ -301,7 +317,7 @@ class SampledParts:
         # period's equations refer to
         owned_by = {}
         for own in storage.get("clock_ownerships") or []:
-            if isinstance(own.get("variable"), int):
+            if isinstance(own.get("variable"), int) and own.get("clock") in self.clock_indices:
                 owned_by[own["variable"]] = own
         referenced: dict[int, list[tuple[_Part | None, str]]] = {}
         for eq in storage.get("discrete_real_equations") or []:
@@ -761,7 +777,7 @@ class SampledParts:
         when = act.get("when") if isinstance(act, Mapping) else None
         if not isinstance(when, Mapping):
             return False
-        found = sample_clock_of(self.dae, when.get("trigger"))
+        found = sample_clock_of(self.dae, when.get("trigger"), self.sample_clocks)
         return bool(found and found[1])
 
     def _mark_initial(self, part: _Part, act: Any, residual: Any) -> None:
@@ -863,8 +879,9 @@ def sampled_parts(tr: _Translator) -> SampledParts | None:
     """The sampled parts of the class being translated, or None when no when-condition is
     a ``sample()`` (rumoca's clock table then holds Modelica 3.3 clocks only, if any)."""
     conditions = tr.dae.storage.get("conditions") or []
-    if not tr.dae.storage.get("clocks") or not any(
-        sample_clock_of(tr.dae, c) is not None for c in range(len(conditions))
+    clocks = sample_clocks(tr.dae)
+    if not clocks or not any(
+        sample_clock_of(tr.dae, c, clocks) is not None for c in range(len(conditions))
     ):
         return None
     return SampledParts(tr)
