@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from mbd.models.modelica import import_class
     from mbd.models.modelica.importer import experiment_settings
-    from mbd.models.modelica.library import load_dae_json, parse_class_spec, session
+    from mbd.models.modelica.library import load_dae_json, parse_class_spec
     from mbd.simulation import simulate
 
     print(f"rumoca {rumoca.version()}, MSL {args.msl}")
@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         _, cv = experiment_settings(system, None, None, "cvodes")
         t_rk4 = _best(lambda s=system, o=rk4, st=stop: simulate(s, st, **o), args.repeat)
         t_cv = _best(lambda s=system, o=cv, st=stop: simulate(s, st, **o), args.repeat)
-        rm = session(spec).load(str(spec.file), model=spec.name)
+        rm = rumoca.Session(roots=list(spec.roots)).load(str(spec.file), model=spec.name)
         t_rm = _best(lambda m=rm, st=stop, o=cv: m.simulate(t=(0.0, st), dt=o["dt"]), args.repeat)
         cold_s = f"{cold:7.2f}" if cold is not None else "      -"
         mbd_s = max(again - load, 0.0)

@@ -21,7 +21,6 @@ the command the user stopped or killed:
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import json
 import os
 import signal
@@ -31,6 +30,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from mbd.errors import MbdError
+from mbd.process_lifetime import die_with_parent
 
 __all__ = [
     "FORWARDED_SIGNALS",
@@ -49,21 +49,10 @@ __all__ = [
 PARENT_ENV = "MBD_HIL_PARENT_PID"  # the pid of the parent, for the session to check
 STATUS_ENV = "MBD_HIL_STATUS_FILE"  # where the session writes its recording directory
 FORWARDED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 class ParentExited(MbdError):
     """The command that started this session exited before the session began."""
-
-
-def die_with_parent(sig: int = signal.SIGTERM) -> bool:
-    """Ask the kernel to send ``sig`` to this process when its parent dies; False where
-    prctl(2) is not available (not Linux)."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        return libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
 
 
 def watch_parent() -> None:

@@ -1,4 +1,4 @@
-"""Finding Modelica classes and loading them through rumoca, once per process.
+"""Finding Modelica classes and loading them through rumoca.
 
 A class is named either by its full name on the Modelica path
 (``Modelica.Mechanics.Rotational.Examples.First``) or as ``path/to/File.mo:Name``.
@@ -8,23 +8,23 @@ Modelica specification (section 13.3.3) describes.  A top-level package ``P`` is
 as ``P/package.mo`` or ``P.mo`` in an entry, also as ``P 4.1.0/...`` (a versioned
 folder).
 
-rumoca parses a library once and keeps it in its session (the MSL costs seconds to
-parse, less with rumoca's parse cache on disk); :func:`session` keeps one session per
-Modelica path for the process, and one per file for a ``.mo`` file outside the path
-(rumoca refuses two files that define the same class in one session), the
-:data:`MAX_SESSIONS` used last.
+rumoca runs in a worker process bounded in memory and time
+(:mod:`~mbd.models.modelica.rumoca_worker`).  It parses a library once and keeps it in
+its session (the MSL costs seconds to parse, less with rumoca's parse cache on disk);
+the worker keeps one session per Modelica path, and one per file for a ``.mo`` file
+outside the path (rumoca refuses two files that define the same class in one session).
 """
 
 from __future__ import annotations
 
 import os
 import re
-import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from mbd.models.modelica.errors import ClassNotFound, ModelicaSourceError
+from mbd.models.modelica.rumoca_worker import RumocaRefusal, load_dae
 
 __all__ = [
     "ClassSpec",
@@ -33,17 +33,11 @@ __all__ = [
     "load_dae_json",
     "modelica_path",
     "parse_class_spec",
-    "session",
 ]
 
 #: The rumoca release this front end is written against (pinned in pyproject.toml).
 RUMOCA_VERSION = "0.10.2"
 
-#: Sessions kept at once (one holding the MSL takes about 2 GB).
-MAX_SESSIONS = 3
-
-_SESSIONS: dict[tuple[str, ...], object] = {}
-_LOCK = threading.Lock()
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
 
 
@@ -128,21 +122,11 @@ def parse_class_spec(spec: str, extra_path: Sequence[str | os.PathLike] = ()) ->
     )
 
 
-def session(spec: ClassSpec):
-    """The process's rumoca session for ``spec``: one per Modelica path, and one per file
+def _session_key(spec: ClassSpec) -> tuple[str, ...]:
+    """The rumoca session ``spec`` loads in: one per Modelica path, and one per file
     outside it (see the module docs)."""
-    import rumoca
-
     inside = any(spec.file.is_relative_to(root) for root in spec.roots)
-    key = spec.roots if inside else (*spec.roots, f"file:{spec.file}")
-    with _LOCK:
-        found = _SESSIONS.pop(key, None)
-        if found is None:
-            while len(_SESSIONS) >= MAX_SESSIONS:
-                _SESSIONS.pop(next(iter(_SESSIONS)))  # the one used longest ago
-            found = rumoca.Session(roots=list(spec.roots))
-        _SESSIONS[key] = found
-        return found
+    return spec.roots if inside else (*spec.roots, f"file:{spec.file}")
 
 
 _LOCATED = re.compile(r"\[([^\]\[]+?\.mo):(\d+):(\d+)\]")
@@ -183,24 +167,16 @@ def _known_refusal(text: str) -> str:
     return ""
 
 
-def _rumoca_message(exc: Exception, spec: ClassSpec) -> str:
+def _rumoca_message(refusal: RumocaRefusal, spec: ClassSpec) -> str:
     """rumoca's message with the file and line of its first located diagnostic."""
-    import rumoca
-
-    text = str(exc).strip()
-    head = text.splitlines()[0] if text else type(exc).__name__
-    files = list(dict.fromkeys(re.findall(r"^- (\S+\.mo) \[", text, re.MULTILINE)))
-    for path in files or [str(spec.file)]:
-        try:
-            found = rumoca.validate(path)
-        except (rumoca.RumocaError, OSError):
-            continue
-        for diag in found:
-            hit = _LOCATED.search(diag.message or "")
-            if diag.level == "error" and hit:
-                detail = re.sub(r"\s+", " ", diag.message.split("×", 1)[-1]).strip()
-                detail = detail.split(" ╭", 1)[0].strip()
-                return f"{hit.group(1)}:{hit.group(2)}: {detail} (rumoca: {head})"
+    text = refusal.message
+    head = text.splitlines()[0] if text else "rumoca refused the class"
+    for level, message in refusal.diagnostics:
+        hit = _LOCATED.search(message)
+        if level == "error" and hit:
+            detail = re.sub(r"\s+", " ", message.split("×", 1)[-1]).strip()
+            detail = detail.split(" ╭", 1)[0].strip()
+            return f"{hit.group(1)}:{hit.group(2)}: {detail} (rumoca: {head})"
     where = _class_line(spec)
     if where == str(spec.file):  # the file does not declare the class
         short = spec.name.rsplit(".", 1)[-1]
@@ -231,7 +207,8 @@ def load_dae_json(spec: ClassSpec) -> str:
     ------
     ModelicaSourceError
         Syntax errors, unknown classes, unbalanced models: rumoca's message with the file
-        and the line.
+        and the line; a class that makes rumoca overrun its memory or time limit, or
+        crash (see :mod:`~mbd.models.modelica.rumoca_worker`).
     """
     import rumoca
 
@@ -240,13 +217,12 @@ def load_dae_json(spec: ClassSpec) -> str:
             f"rumoca {rumoca.version()} is installed, and mbd reads the DAE of rumoca "
             f"{RUMOCA_VERSION}; install it with pip install 'rumoca=={RUMOCA_VERSION}'"
         )
-    try:
-        model = session(spec).load(str(spec.file), model=spec.name)
-        return model.to_json("dae")
-    except rumoca.RumocaError as exc:
-        message = f"class '{spec.name}': {_rumoca_message(exc, spec)}"
+    found = load_dae(str(spec.file), spec.name, spec.roots, _session_key(spec))
+    if isinstance(found, RumocaRefusal):
+        message = f"class '{spec.name}': {_rumoca_message(found, spec)}"
         hint = _known_refusal(message)
-        raise ModelicaSourceError(f"{message}; {hint}" if hint else message) from None
+        raise ModelicaSourceError(f"{message}; {hint}" if hint else message)
+    return found
 
 
 _EXPERIMENT = re.compile(r"\bexperiment\s*\(([^()]*)\)", re.DOTALL)
