@@ -6,18 +6,28 @@ variable as an expression of the states, inputs, parameters and modes) and retur
 parts of :func:`mbd.events.hybrid_continuous`:
 
 - the mode vector ``m``: the declared modes, then one mode per held relation (its value,
-  0 or 1, between events), then one *fired* flag per when-clause;
+  0 or 1, between events), then one *fired* flag per when-clause, then one per
+  when-clause holding its condition's value before the event (Modelica's
+  ``pre(condition)`` within the event iteration);
 - one indicator per held relation, ``rhs - lhs``, either direction;
-- the mode update ``h``, evaluated at an event with the modes before it: a held relation
-  takes the value of its relation at the event; a when-clause has fired where its
-  condition holds at the event but did not hold with the relations' values before it (its
-  rising edge); a declared mode takes its :meth:`~mbd.models.component.Component.mode_equation`
-  or the assignment of the first fired when-clause, else keeps its value;
+- the mode update ``h``, one pass of the event iteration, evaluated with the modes before
+  it: a held relation takes the value of its relation there; the other modes change only
+  in a pass where no relation changed (*settled*), else keep their values: a when-clause
+  fires where its condition holds but did not before the event (its rising edge); a
+  declared mode takes its :meth:`~mbd.models.component.Component.mode_equation` or the
+  assignment of the first fired when-clause, else keeps its value;
 - the re-initialisation ``r``, which sees the updated modes: a state targeted by a
   :func:`~mbd.models.relations.reinit` of a fired clause takes its expression.
 
-At the next pass of the event iteration the held relations equal their relations, so no
-clause fires twice at one event and the iteration settles (docs/DESIGN.md, "Events").
+So a mode changes only from a solution in which every relation agrees with the Reals it
+is evaluated on, never from a relation held from the configuration of the pass before:
+where the equations read a relation on a variable that depends on the modes (a clutch's
+``sa > F_S`` in MSL ``PartialFriction``'s ``startForward``), a friction element whose
+speed reverses would otherwise start sliding on the sliding configuration's ``sa``
+(Otter, Elmqvist and Mattsson, CACSD 1999, Sec. 3.2; Modelica Language Specification
+3.6, Sec. 8.6).  Where the relations alone cycle, the event iteration's cycle resolution
+picks their consistent set (docs/DESIGN.md, "Events").  After a clause fires, its
+condition before the event is the condition, so it cannot fire twice at one event.
 """
 
 from __future__ import annotations
@@ -141,7 +151,7 @@ def flatten_events(
         out.m.append(r.sym)
         out.indicators.append(Indicator("zc_" + ir_name(r.name), 0, f"crossing of {text}"))
         out.zc.append(resolved(r.indicator))
-    fired = []
+    fired, before = [], []
     for w in whens:
         path = f"{w.owner.path.replace('.', '_') + '_' if w.owner.path else ''}when{w.index}"
         sym = ca.SX.sym(path)
@@ -154,8 +164,18 @@ def flatten_events(
             t, e = printer(a.target, a.expr)
             actions.append(f"reinit({t}, {e})" if isinstance(a, Reinit) else f"{t} := {e}")
         out.lines.append(f"when {text}: " + "; ".join(actions))
-    # modes, in order: declared, relations, fired flags
-    edges = [ca.logic_and(fresh(w.condition), ca.logic_not(resolved(w.condition))) for w in whens]
+    for w, sym in zip(whens, fired):
+        before.append(ca.SX.sym(sym.name() + "_before"))
+        text = printer(no_event(w.condition))[0]
+        out.modes.append(Signal(ir_name(before[-1].name()), "1", 0.0, f"{text} before the event"))
+        out.m.append(before[-1])
+    # modes, in order: declared, relations, fired flags, conditions before the event
+    settled = ca.SX(1.0)
+    for r in relations:
+        settled = ca.logic_and(settled, fresh(r.raw) == r.sym)
+    conditions = [fresh(w.condition) for w in whens]
+    edges = [ca.logic_and(settled, ca.logic_and(c, ca.logic_not(b)))
+             for c, b in zip(conditions, before)]  # fmt: skip
     equations = {id(d): e for c in comps for d, e in c._mode_equations}
     for d in declared:
         assigned = [
@@ -168,7 +188,7 @@ def flatten_events(
                 "give it one definition"
             )
         if id(d) in equations:
-            out.m_next.append(fresh(equations[id(d)]))
+            out.m_next.append(ca.if_else(settled, fresh(equations[id(d)]), d.sym))
             out.lines.append(f"{d.path} = {printer(no_event(equations[id(d)]))[0]} at events")
             continue
         value = d.sym
@@ -177,6 +197,7 @@ def flatten_events(
         out.m_next.append(value)
     out.m_next += [fresh(r.raw) for r in relations]
     out.m_next += edges
+    out.m_next += [ca.if_else(settled, c, b) for c, b in zip(conditions, before)]
     # re-initialisation (r sees the updated modes: fired flags of this event)
     index = {s.element_hash(): i for i, s in enumerate(states)}
     x_next = list(states)
@@ -218,4 +239,11 @@ def flatten_events(
     for i in range(len(relations)):
         s = out.modes[n_decl + i]
         out.modes[n_decl + i] = Signal(s.name, s.unit, float(m0[n_decl + i]), s.description)
+    # and the conditions before the first event: the conditions at the start
+    cond_fn = ca.Function("conditions_at_start", [*args, m], [ca.vertcat(*conditions)])
+    held = np.array(cond_fn(x0, u0, p0, m0), dtype=float).ravel() if whens else []
+    first = len(out.modes) - len(whens)
+    for i, value in enumerate(held):
+        s = out.modes[first + i]
+        out.modes[first + i] = Signal(s.name, s.unit, float(value != 0), s.description)
     return out

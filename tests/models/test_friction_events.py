@@ -1,11 +1,13 @@
 """Coupled stick-slip written with mbd's own components: the relations of the mode update.
 
-At an event the mode equations of :mod:`mbd.models.event_flattening` read their relations
-evaluated anew in the configuration of the pass (the Reals solved with the modes before
-it), not the held values of the pass before.  A friction element whose mode were advanced
-from a held relation would start to slide on the break-away comparison of the previous
-configuration (``Backward -> Stuck -> startForward`` on the sliding element's ``sa``) and
-chatter: the defect of MSL ``Rotational.Examples.Friction`` in the Modelica import.
+One pass of the mode update of :mod:`mbd.models.event_flattening` gives the held relations
+their values in the configuration of the pass, and changes the other modes only in a pass
+where no relation changed.  Where a component's equations read a relation on a variable
+that depends on the modes (MSL ``PartialFriction``: ``startForward`` holds ``sa > Fs``,
+and the torque reads ``startForward``), a mode advanced in the same pass as the relations
+goes ``Backward -> Stuck -> Forward`` on the break-away comparison of the previous
+configuration and chatters: the defect of MSL ``Rotational.Examples.Friction`` in the
+Modelica import, here in native form.
 
 References (closed forms, no simulation of ours):
 
@@ -13,10 +15,13 @@ References (closed forms, no simulation of ours):
   ``Fk = 0.8``, break-away ``Fs = 1``) up to a free one (1) spinning at 1 rad/s.  The
   relative speed falls at ``Fk (1/1 + 1/0.05)`` to zero at ``t* = 1/16.8 s``, where the
   clutch locks for good (the torque that keeps it locked is zero) with both at the speed
-  that conservation of angular momentum gives, ``1/1.05 rad/s``.  Twice: with the library's
-  :class:`~mbd.models.library.friction.RotationalStiction`, and with a clutch written as MSL
-  ``PartialFriction``, whose break-away relation ``sa > Fs`` is not gated by the stuck mode
-  (``sa`` is the acceleration while sliding): only the relation semantics keeps it locked.
+  that conservation of angular momentum gives, ``1/1.05 rad/s``.  Three clutches: the
+  library's :class:`~mbd.models.library.friction.RotationalStiction`; one whose mode
+  equation tests ``sa > Fs`` ungated by the stuck mode (``sa`` is the acceleration while
+  sliding: it locks only if the mode equation reads its relations in the pass's
+  configuration, not held from the pass before); and MSL ``PartialFriction``'s equations,
+  whose torque reads ``startForward`` (it locks only with the separation above, the
+  relations' swap ``sa > Fs`` / ``sa < -Fs`` settled by the cycle resolution).
 - ``Oscillator``: a unit inertia on a unit spring with a stiction bearing (``Fk = 0.12``,
   ``Fs = 0.2``), released at 1 rad.  Each half period ``pi`` it oscillates about
   ``+-Fk`` (the harmonic solution), the amplitude falling by ``2 Fk`` at each reversal:
@@ -44,16 +49,18 @@ from mbd.models.relations import if_else, pre
 from mbd.simulation import simulate
 
 FS, FK = 1.0, 0.8
+#: MSL PartialFriction's w_small: the speed past which a reversal starts the other way.
+W_SMALL = 1e-4
 #: Lock instant and common speed of CatchUp: 1/(Fk (1/1 + 1/0.05)), 1/(1 + 0.05).
 T_LOCK, W_COMMON = 1.0 / (FK * 21.0), 1.0 / 1.05
 #: The oscillator's bearing and the closed-form amplitudes at its reversals.
 OSC_FS, OSC_FK = 0.2, 0.12
 
 
-class PartialFrictionClutch(Component):
-    """A clutch written as MSL ``PartialFriction``: ``mode`` +-1 sliding, 0 stuck, +-2
-    starting; ``sa`` is the torque while stuck and the acceleration otherwise, and the
-    break-away relation ``sa > Fs`` is not gated by the stuck mode (as MSL writes it)."""
+class UngatedClutch(Component):
+    """The library's :class:`~mbd.models.library.friction.Stiction` modes (``mode`` +-1
+    sliding, 0 stuck, +-2 starting; ``sa`` the torque while stuck and the acceleration
+    otherwise) with the break-away relation ``sa > Fs`` not gated by the stuck mode."""
 
     def build(self) -> None:
         self.flange_a, self.flange_b = RotationalFlange(), RotationalFlange()
@@ -79,6 +86,38 @@ class PartialFrictionClutch(Component):
         )  # fmt: skip
 
 
+class PartialFrictionClutch(Component):
+    """The equations of MSL ``PartialFriction`` (``free = false``, constant ``tau0``,
+    ``tau0_max``): ``startForward``/``startBackward`` and ``locked`` are expressions of the
+    relations, and the torque and acceleration read them."""
+
+    def build(self) -> None:
+        self.flange_a, self.flange_b = RotationalFlange(), RotationalFlange()
+        v = self.variable("v", "rad/s", "relative speed b - a")
+        f = self.variable("f", "N.m", "friction torque on flange_b")
+        sa = self.variable("sa", "", "locked: the torque; else the relative acceleration")
+        mode = self.mode_variable("mode", -1, "1", "+1 forward, 0 stuck, -1 backward",
+                                  values=(-1, 0, 1))  # fmt: skip
+        m = mode  # pre(mode): between events and in the mode update they are the same
+        start_forward = ca.logic_or(ca.logic_and(m == 0, sa > FS),
+                                    ca.logic_and(m == -1, v > W_SMALL))  # fmt: skip
+        start_backward = ca.logic_or(ca.logic_and(m == 0, sa < -FS),
+                                     ca.logic_and(m == 1, v < -W_SMALL))  # fmt: skip
+        forward, backward = ca.logic_or(m == 1, start_forward), ca.logic_or(m == -1, start_backward)
+        locked = ca.logic_not(ca.logic_or(forward, backward))
+        self.equation(v == der(self.flange_b.phi - self.flange_a.phi))
+        self.equation(self.flange_b.tau == f)
+        self.equation(self.flange_a.tau == -f)
+        self.equation(der(v) == if_else(locked, 0, sa))
+        self.equation(
+            f == if_else(locked, sa, if_else(start_forward, FK, ca.if_else(m == 1, FK, -FK)))
+        )
+        self.mode_equation(
+            mode,
+            if_else(ca.logic_and(forward, v > 0), 1, if_else(ca.logic_and(backward, v < 0), -1, 0)),
+        )
+
+
 class CatchUp(Component):
     """The spinning inertia, the clutch, the light inertia (see the module docs)."""
 
@@ -91,6 +130,8 @@ class CatchUp(Component):
                                 w={"start": 1.0, "fixed": True})  # fmt: skip
         if self.clutch_kind == "library":  # backward sliding: flange_b is the slower one
             self.clutch = RotationalStiction(F_C=FK, F_S=FS, stick_mode=-1)
+        elif self.clutch_kind == "ungated":
+            self.clutch = UngatedClutch()
         else:
             self.clutch = PartialFrictionClutch()
         self.light = Inertia(J=0.05, phi={"start": 0.0, "fixed": True},
@@ -114,7 +155,8 @@ class Oscillator(Component):
         self.connect(self.bearing.flange_b, self.rotor.flange_b)
 
 
-MODE = {"library": "clutch_stick_mode", "msl": "clutch_mode"}
+MODE = {"library": "clutch_stick_mode", "ungated": "clutch_mode", "partial_friction": "clutch_mode"}
+CLUTCHES = list(MODE)
 
 
 def catch_up(clutch: str):
@@ -169,7 +211,7 @@ def test_the_closed_forms_are_those_the_cases_are_built_for():
     assert rest == pytest.approx(0.04, abs=1e-12) and abs(rest) < OSC_FS
 
 
-@pytest.mark.parametrize("clutch", ["library", "msl"])
+@pytest.mark.parametrize("clutch", CLUTCHES)
 def test_a_native_clutch_locks_where_the_speeds_meet_in_mil_and_the_c_engine(clutch):
     """Locked once at ``t*`` and for good (no forward start from the backward sliding
     ``sa``), both speeds the closed forms, in MIL and in the compiled event engine."""
@@ -212,7 +254,7 @@ def test_fmus_of_the_native_cases_meet_the_closed_forms(fmi_type, tmp_path):
     fmpy = pytest.importorskip("fmpy")
     tolerance = {"ModelExchange": {"relative_tolerance": 1e-11},
                  "CoSimulation": {"start_values": {"cs_tolerance": 1e-10}}}[fmi_type]  # fmt: skip
-    for clutch in ("library", "msl"):
+    for clutch in CLUTCHES:
         path = export_fmu(catch_up(clutch), tmp_path / f"catch_up_{clutch}.fmu", fmi=2)
         res = fmpy.simulate_fmu(str(path), fmi_type=fmi_type, stop_time=0.3,
                                 output_interval=1e-3, output=["spinning_w", "light_w"],
