@@ -160,7 +160,8 @@ int model_get_states(ModelData *m, double *x, size_t nx);
 int model_set_states(ModelData *m, const double *x, size_t nx);
 int model_get_derivatives(ModelData *m, double *dx, size_t nx);
 
-/* The initial event iteration of a Co-Simulation instance (0 without events). */
+/* The initial event iteration of a Co-Simulation instance (0 without events); a closed
+ * loop's first sample becomes due. */
 int model_initial_events(ModelData *m);
 /* Hybrid plants: the MODEL_NI event indicators at the current point into z. */
 int model_get_indicators(ModelData *m, double *z);

@@ -32,7 +32,7 @@ void model_reset(ModelData *m) {
     memcpy(m->v, model_start, sizeof m->v);
     m->dirty = 1;
     m->samples = 0;
-    m->sample_due = MODEL_HYBRID;
+    m->sample_due = 0; /* a closed loop's first sample: after initialization */
     m->start_time = 0.0;
     m->stop_time = HUGE_VAL;
     m->cs_step = 0.0;
@@ -111,6 +111,10 @@ int model_set(ModelData *m, unsigned int vr, double value, unsigned int settable
 }
 
 int model_initial_events(ModelData *m) {
+    /* A closed loop's sample at the start time is the event right after initialization,
+     * as Modelica's sample(0, T) (MLS 3.6, section 3.7.5): initialization mode reads the
+     * start values, and the sample waits for the inputs the master set until then. */
+    m->sample_due = MODEL_HYBRID;
 #if MODEL_EVENTS
     int x_changed;
     return model_event_update(m, &x_changed);
