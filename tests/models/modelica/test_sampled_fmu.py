@@ -10,6 +10,7 @@ importer no one here wrote, against mbd's MIL simulation of the same class.
 - initialization mode reads the start values (Modelica's initialization: the sample at
   the start time is the event after it), and the first sample takes the inputs the
   master set until ``fmi*ExitInitializationMode``, even after a read;
+- ``--part controller`` fed with MIL's controller inputs steps as MIL, bit for bit;
 - Model Exchange of such a closed loop is not offered, and the default part (plant and
   controller in one FMU) is refused in one line;
 - the MSL drive under a discrete PI written in Modelica (``DCMotorDrive.SpeedPI``),
@@ -185,16 +186,9 @@ def test_initialization_reads_start_values_and_the_first_sample_takes_the_set_in
     MIL with r = 3 does; a sample taken at the read would have used r's start, 1."""
     system, fmu = loops("Loop", fmi)
     inst, vr = _instance(fmu, fmi)
-    get = inst.getReal if fmi == 2 else inst.getFloat64
-    set_ = inst.setReal if fmi == 2 else inst.setFloat64
     Ts, names = system.discrete.Ts, ["y", "clocked_ud", "clocked_xi_previous"]
-    inst.instantiate()
+    get, set_ = _started(inst, fmi)
     try:
-        if fmi == 2:
-            inst.setupExperiment(startTime=0.0)
-            inst.enterInitializationMode()
-        else:
-            inst.enterInitializationMode(startTime=0.0)
         assert get([vr["clocked_xi_previous"], vr["clocked_ud"]]) == [0.0, 0.0]
         set_([vr["r"]], [3.0])
         inst.exitInitializationMode()
@@ -212,6 +206,48 @@ def test_initialization_reads_start_values_and_the_first_sample_takes_the_set_in
         at = index + (round(Ts / (mil.t[1] - mil.t[0])) if n == "clocked_xi_previous" else 0)
         np.testing.assert_allclose(got, mil[n][at], rtol=0, atol=1e-12, err_msg=n)
     assert rows[0][1] == pytest.approx(0.8 * 3.0)  # ud(0) = kp (r - x(0)) with r = 3
+
+
+def _started(inst, fmi: int):
+    """Instantiate ``inst`` and initialise it at t = 0; its get and set functions."""
+    inst.instantiate()
+    if fmi == 2:
+        inst.setupExperiment(startTime=0.0)
+        inst.enterInitializationMode()
+        return inst.getReal, inst.setReal
+    inst.enterInitializationMode(startTime=0.0)
+    return inst.getFloat64, inst.setFloat64
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("name", ["I", "Loop", "Conversions"])
+def test_the_controller_part_steps_as_mil_tick_by_tick(tmp_path, name, fmi):
+    """``--part controller`` fed at each tick with the inputs MIL's closed loop gave its
+    controller: outputs and states equal MIL's bit for bit for 40 base ticks (rate groups
+    and their offsets included)."""
+    path = tmp_path / f"{name}.mo"
+    path.write_text(textwrap.dedent(CLASSES[name][0]))
+    out = tmp_path / f"{name}_controller.fmu"
+    args = ["fmu", f"{path}:{name}", "--part", "controller", "--fmi", str(fmi), "-o", str(out)]
+    assert main(args) == 0
+    system = import_class(f"{path}:{name}")
+    disc = system.discrete
+    mil = simulate(system, 40 * disc.Ts, inputs=CLASSES[name][2])
+    ticks = np.searchsorted(mil.t, disc.Ts * np.arange(40) - 1e-12)
+    inst, vr = _instance(out, fmi)
+    get, set_ = _started(inst, fmi)
+    names = [*disc.output_names, *disc.state_names]
+    try:
+        inst.exitInitializationMode()
+        for k, i in enumerate(ticks):
+            set_([vr[n] for n in disc.input_names], [float(mil[n][i]) for n in disc.input_names])
+            got = get([vr[n] for n in names])
+            assert got == [float(mil[n][i]) for n in names], f"tick {k}"
+            inst.doStep(k * disc.Ts, disc.Ts)
+    finally:
+        inst.terminate()
+        inst.freeInstance()
+    assert max(np.ptp(mil[n][ticks]) for n in disc.output_names) > 0.05
 
 
 def test_the_default_part_of_a_sampled_class_is_refused_in_one_line(tmp_path, capsys):
