@@ -219,18 +219,24 @@ def load_model(
     *,
     modelica_path: Sequence[str] | None = None,
     modelica_parameters: Mapping[str, float] | None = None,
+    record_internal: Sequence[str] = (),
 ) -> System:
     """The MODEL of a command: an IR JSON file (a name ending in ``.json``, see
     :func:`load_ir`), else a library model or a Modelica class (:func:`load`;
     ``modelica_path`` adds Modelica path entries, ``modelica_parameters`` are applied to
-    a Modelica class before it is flattened, so that start values bound to them follow)."""
+    a Modelica class before it is flattened, so that start values bound to them follow;
+    ``record_internal``: patterns of a Modelica controller's internal variables to record,
+    see :func:`mbd.models.modelica.import_class`)."""
     from mbd.models.modelica.importer import is_modelica_spec
 
     if spec.lower().endswith(".json"):
         return load_ir(spec)
     kwargs: dict = {"modelica_path": modelica_path} if modelica_path else {}
-    if modelica_parameters and spec not in CATALOG and is_modelica_spec(spec):
+    modelica = spec not in CATALOG and is_modelica_spec(spec)
+    if modelica_parameters and modelica:
         kwargs["parameters"] = dict(modelica_parameters)
+    if record_internal and modelica:
+        kwargs["record_internal"] = list(record_internal)
     return load(spec, **kwargs)
 
 
@@ -246,6 +252,7 @@ def load_command_model(
     values: Mapping[str, float] | None = None,
     *,
     source: str = "--set",
+    record_internal: Sequence[str] = (),
 ) -> tuple[System, dict[str, float]]:
     """The MODEL of a command (``args.model``) and its parameter settings, checked on it.
 
@@ -258,6 +265,8 @@ def load_command_model(
     (``Evaluate = true``, a structural parameter) is in the System already, and not among
     them.  A library model or System JSON takes the settings only through the returned
     dict: the caller applies them (``with_parameters`` or ``simulate(params=...)``).
+    ``record_internal`` is as for :func:`load_model` (``mbd simulate`` records a Modelica
+    controller's internal variables).
     """
     from mbd.arguments import parameter_overrides, parse_assignments
 
@@ -269,6 +278,7 @@ def load_command_model(
         spec,
         modelica_path=getattr(args, "modelica_path", None),
         modelica_parameters=values if modelica else None,
+        record_internal=record_internal,
     )
     if modelica:  # the import refused unknown names: the rest are IR names or constants
         from mbd.models.modelica.translate import modelica_ir_name

@@ -182,7 +182,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from mbd.simulation import SimulationInterrupted, simulate
     from mbd.user_paths import PLOT_SUFFIXES, output_file
 
-    sys_, params = load_command_model(args)
+    # MIL records a Modelica controller's internal variables too (as outputs of this
+    # run's System only: the commands that generate code keep the controller's interface)
+    sys_, params = load_command_model(args, record_internal=["*"])
     modelica = "modelica" in sys_.metadata
     stop, options = args.stop, {"dt": args.dt, "method": args.method or "rk4"}
     if modelica:  # the class's experiment annotation gives the defaults

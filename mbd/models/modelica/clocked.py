@@ -37,7 +37,10 @@ lattice are one sampled sub-component of the class (``clocked``, or ``clocked_1`
 
 - each clocked variable is a :class:`~mbd.models.RealOutput` of its partition, defined
   by its equations, solved at the tick (relations literal: a clocked partition has no
-  events);
+  events); it is an output of the controller (mbd's discrete partition: the generated C,
+  the DBC, the HIL frames) where a continuous equation reads it or it is a top-level
+  output, else internal to the controller, recorded only where asked for
+  (:func:`mbd.models.modelica.import_class`'s ``record_internal``);
 - ``previous(v)`` is a discrete state ``v_previous`` with ``v_previous+ = v``, starting
   at the start value of ``v`` (MLS 3.6, section 16.4);
 - a continuous variable read by a clocked equation is read through the output of the
@@ -200,6 +203,7 @@ class ClockedPartitions:
         self._previous_of: dict[int, ca.SX] = {}  # previous() state -> its variable
         self._late_starts: list[tuple[ca.SX, ca.SX]] = []  # last-value state, argument
         self._sampled_outputs: dict[int, RealOutput] = {}  # continuous SX hash -> output
+        self._recorded: dict[int, str] = {}  # clocked SX hash -> its observed name
         self.sample_equations: list[tuple[ca.SX, str]] = []
         self._check_modifiers()
 
@@ -361,6 +365,8 @@ class ClockedPartitions:
             self.tr.out.paths[full] = f"{part.name}.{ir}"
             if top:
                 self.tr.comp.connect(port, self.tr.comp.add(ir, RealOutput(unit, desc)))
+            else:  # internal unless a continuous equation reads it (see finish())
+                self._recorded[syms[k].element_hash()] = full
         self.symbols[index] = syms.reshape(dims) if dims else syms.reshape(())
         self.tr.symbols[index] = self.symbols[index]
 
@@ -645,15 +651,19 @@ class ClockedPartitions:
     ) -> list[tuple[ca.SX, str]]:
         """The continuous equations with each clocked variable read held, and the
         equations of the sampled signals; initial equations must not read clocked
-        variables."""
+        variables.  A clocked variable that no continuous equation reads and that is no
+        top-level output is internal to its partition (``Translation.internal``)."""
         self.check_initial(init)
         read = {s.element_hash() for e, _ in eqs for s in ca.symvar(e)}
         olds, news = [], []
         for syms in self.symbols.values():
             for s in syms.reshape(-1):
-                if s.element_hash() in read:
+                h = s.element_hash()
+                if h in read:
                     olds.append(s)
                     news.append(self._hold_input(s))
+                elif h in self._recorded:
+                    self.tr.out.internal.add(self._recorded[h])
         out = [(ca.substitute([e], olds, news)[0] if olds else e, w) for e, w in eqs]
         return out + self.sample_equations
 

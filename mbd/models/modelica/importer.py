@@ -88,6 +88,7 @@ def import_class(
     name: str | None = None,
     variables: Sequence[str] | None = None,
     parameters: Mapping[str, float] | None = None,
+    record_internal: Sequence[str] = (),
 ) -> System:
     """The System of a Modelica class.
 
@@ -101,7 +102,15 @@ def import_class(
         The System's name (a C identifier); default: the class's last name part.
     variables:
         Modelica names or patterns (``inertia*.w``) of the variables recorded as
-        partition outputs; default all of them.
+        partition outputs; default all of them but a controller's internal variables.
+    record_internal:
+        Modelica names or patterns of a sampled or clocked controller's internal
+        variables (those that neither the continuous equations nor a top-level output
+        read) recorded too, where ``variables`` is not given.  They are outputs of the
+        discrete partition then, as mbd records a controller's variables only as its
+        outputs: a simulation sees them, and so would code generated from this System
+        (its outputs, DBC and HIL frames); by default the controller's outputs are its
+        interface only.  ``mbd simulate`` records all of them (``["*"]``).
     parameters:
         Values of parameters (Modelica or IR names), applied as modifiers before the
         class is flattened: start values bound to them (``x(start = x0)``), the bindings
@@ -133,6 +142,9 @@ def import_class(
                 )
             chosen += hits
         observed = list(dict.fromkeys(chosen))
+    else:  # a controller's internal variables: only those asked for
+        observed = [ir for ir in observed if ir not in tr.internal
+                    or any(name_matches(tr.names[ir], p) for p in record_internal)]  # fmt: skip
     ports = set(tr.component.subcomponents)  # top-level inputs and outputs: the interface
     modes = {d.name for d in tr.discrete_modes}  # recorded as modes, not outputs
     # while flattening, relations, fired flags and discrete modes are parameters: a linear
@@ -155,7 +167,7 @@ def import_class(
     paths = dict(system.metadata.get("paths", {}))
     # (a sampled variable's is a dotted path, controller.u: its IR name is controller_u)
     paths.update({ir.replace(".", "_"): tr.names[ir] for ir in observed if ir in tr.names})
-    if tr.sampled is not None:  # the sampled part's variables: the controller's outputs
+    if tr.sampled is not None:  # the sampled part's states and the plant's outputs
         tr.sampled.check_loops(system)
         paths.update(tr.sampled.paths())
     paths[TIME_STATE] = "time"

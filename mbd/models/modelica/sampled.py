@@ -28,9 +28,10 @@ location: it is a sampled component of mbd (:meth:`mbd.models.Component.sample`,
 - an algorithm in the clause is its sequence of assignments: rumoca gives each value
   with the assignments before it substituted, so a variable is its last assignment's
   value (a name read before it is assigned is its ``pre()``, spec 3.6, section 11.1.2);
-- the parameters a ``sample()`` reads (by name in its source text, and those their
-  bindings read) are constants of the model: rumoca fixes the schedule when it loads
-  the class, so a value set for one before flattening is refused;
+- the parameters a ``sample()`` reads (the names of its source text, looked up from
+  the instance of its clause outward, and those their bindings read) are constants of
+  the model: rumoca fixes the schedule when it loads the class, so a value set for one
+  before flattening is refused (a parameter of the same name elsewhere may be set);
 - ``when {sample(0, T), initial()}`` (the MSL's Sampler and ZeroOrderHold) is the same
   clause: the initial evaluation and the first sample are one tick at ``t = 0``, which
   is exact where the values at that tick do not read the ``pre()`` of what an
@@ -91,8 +92,8 @@ TICK = "modelica_tick"
 _CONTINUOUS_ROLES = ("state", "algebraic", "output", "input")
 #: The text of a clock that is a ``sample(start, interval)`` call (rumoca's span of it).
 _SAMPLE_CALL = re.compile(r"\s*sample\s*\(")
-#: Numbers and names of Modelica source text (a number first, so 1e-3 holds no name e).
-_TOKEN = re.compile(r"\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?|[A-Za-z_]\w*")
+#: The (dotted) names of Modelica source text, not inside a number (1e-3 holds no name e).
+_NAME = re.compile(r"(?<![\w.])[A-Za-z_]\w*(?:\s*\.\s*[A-Za-z_]\w*)*")
 _PARAMETER_ROLES = ("parameter", "constant")
 
 
@@ -176,6 +177,7 @@ class _Part:
     sources: dict[tuple[int, int], str] = field(default_factory=dict)  # input -> its wire
     tick: ca.SX | None = None
     initial_owned: set[int] = field(default_factory=set)
+    scope: list[int] = field(default_factory=list)  # sample() Booleans, besides owned
 
 
 class _Variables(Mapping):
@@ -206,6 +208,7 @@ class SampledParts:
         self.condition_part: dict[int, _Part] = {}  # condition index -> part
         self.triggers: set[int] = set()  # Booleans that are sample() itself
         self.clock_indices: set[int] = set()  # rumoca's clocks of sample() conditions
+        self.clock_part: dict[int, _Part] = {}  # clock index -> its part
         self.sample_clocks = sample_clocks(self.dae)  # rumoca's clocks that are sample()
         self.plant: _Plant | None = None
         self._plant_inputs: dict[tuple[int, int], ca.SX] = {}
@@ -261,6 +264,7 @@ class SampledParts:
                 by_schedule[schedule] = _Part(schedule, None, where)  # type: ignore[arg-type]
                 self.parts.append(by_schedule[schedule])
             parts_of_clock[k] = by_schedule[schedule]
+        self.clock_part = parts_of_clock
         for c, found in found_of.items():
             if found is None:
                 continue
@@ -300,6 +304,7 @@ class SampledParts:
             value = self._trigger_value(owner)
             if value is not None:  # sampleTrigger = sample(...): the clock itself
                 self.triggers.add(targets[0])
+                self.condition_part[value].scope.append(targets[0])
                 continue
             sampled = [b for b in branches if self._activation_part(b.get("activation"))]
             if not sampled:
@@ -674,6 +679,7 @@ class SampledParts:
         the variables a simulation records (Modelica names in :meth:`paths`)."""
         if any(p.comp is None for p in self.parts):
             self._components()
+        self._top_outputs()
         self._clock_parameters()
         for part in self.parts:
             self._build_part(part)
@@ -684,24 +690,30 @@ class SampledParts:
         self._check_initial_ticks()
         return self.observed()
 
+    def _top_outputs(self) -> None:
+        """A top-level ``output`` that a clause assigns is an output of the class: the
+        controller's output, held between ticks, drives a top-level connector."""
+        tr = self.tr
+        for part in self.parts:
+            for index in part.owned:
+                var = self.dae.variables[index]
+                if var["attributes"].get("causality") != "output":
+                    continue
+                desc = var["attributes"].get("description") or ""
+                for k, name in enumerate(self.modelica_names(index)):
+                    top = tr.comp.add(tr._ir_name(name), RealOutput(self._unit(var), desc))
+                    tr.comp.connect(self.output(index, k), top)
+
     def _clock_parameters(self) -> None:
         """The parameters a ``sample()`` reads (and those their bindings read) become
         constants of the model: rumoca fixes the schedule with their values at loading,
         so a later value could not move it (Modelica spec 3.6, section 3.7.5: start and
         interval are parameter expressions).  A value set for one before flattening
-        (``--set``) is refused, as the schedule would not follow it.  Which parameters a
-        ``sample()`` reads is read from its source text (its names), which can only
-        take more parameters than it reads, never fewer."""
+        (``--set``) is refused, as the schedule would not follow it (see
+        :meth:`schedule_parameters` for which they are)."""
         tr = self.tr
-        names: set[str] = set()
-        for entry in self.dae.storage.get("clocks") or []:
-            text = self.dae.span_text(entry.get("provenance"))
-            names |= {t for t in _TOKEN.findall(text) if t[0].isalpha() or t[0] == "_"}
-        names.discard("sample")
-        todo = [sym for index, syms in tr.symbols.items()
-                if self.dae.variables[index]["role"] in _PARAMETER_ROLES
-                and self.dae.variables[index]["name"].rsplit(".", 1)[-1] in names
-                for sym in syms.reshape(-1)]  # fmt: skip
+        todo = [sym for index in self.schedule_parameters()
+                for sym in tr.symbols[index].reshape(-1)]  # fmt: skip
         seen: set[int] = set()
         while todo:  # each parameter once: bounded by the number of parameters
             sym = todo.pop()
@@ -713,10 +725,39 @@ class SampledParts:
             name = tr.out.names.get(tr.decls[h].name, tr.decls[h].name)
             if name in tr._overridden:
                 where = self.parts[0].where
-                self._refuse(where, f"a sample() that may read the parameter '{name}', given a "
+                self._refuse(where, f"a sample() that reads the parameter '{name}', given a "
                              "value before flattening (rumoca fixes the sample schedule "
                              "when it loads the class; change it in the source)")  # fmt: skip
             tr.make_structural(sym)
+
+    def schedule_parameters(self) -> set[int]:
+        """The indices of the parameters that the ``sample()`` calls name.  rumoca keeps of
+        a ``sample(start, interval)`` its evaluated schedule and the span of its text, no
+        expression, so the names of that text are looked up as Modelica looks them up
+        (spec 3.6, section 5.3): in the instance whose clause it is, then outward.  That
+        instance encloses every variable the clock's clauses assign (and the Booleans
+        equal to the clock, as the MSL's ``sampleTrigger``), so each instance prefix of
+        those variables is searched: a name may take a parameter of an enclosing instance
+        besides its own, never miss its own, and a parameter of an unrelated instance
+        (a source's ``startTime``) is not taken.  Where a clock has no such variable, a
+        name takes every parameter whose name ends with it."""
+        params = {v["name"]: index for index, v in enumerate(self.dae.variables)
+                  if v["role"] in _PARAMETER_ROLES and index in self.tr.symbols}  # fmt: skip
+        clocks = self.dae.storage.get("clocks") or []
+        out: set[int] = set()
+        for k, part in self.clock_part.items():
+            names = set(_NAME.findall(self.dae.span_text(clocks[k].get("provenance"))))
+            names = {re.sub(r"\s+", "", n) for n in names} - {"sample"}
+            prefixes = {""}
+            for index in (*part.owned, *part.scope):
+                path = self.dae.variables[index]["name"].split(".")[:-1]
+                prefixes |= {".".join(path[:n]) + "." for n in range(1, len(path) + 1)}
+            if not part.owned and not part.scope:  # no instance known: every match
+                out |= {i for p, i in params.items() for n in names
+                        if p == n or p.endswith("." + n)}  # fmt: skip
+                continue
+            out |= {params[q + n] for q in prefixes for n in names if q + n in params}
+        return out
 
     def _build_part(self, part: _Part) -> None:
         tr = self.tr
@@ -809,8 +850,10 @@ class SampledParts:
 
     # ------------------------------------------------------------ results
     def observed(self) -> list[str]:
-        """Dotted paths of the sampled variables (recorded as the controller's outputs),
-        entered with their Modelica names in the translation's names."""
+        """Dotted paths of the sampled variables, entered with their Modelica names in the
+        translation's names; those that are no output of the controller (read neither
+        by the continuous equations nor as a top-level output) are entered as internal
+        too, so they are recorded only where asked for."""
         out = []
         for part in self.parts:
             for index in part.owned:
@@ -819,6 +862,8 @@ class SampledParts:
                     path = f"{part.comp.name}.{_local_name(part.comp, sym)}"
                     self.tr.out.names[path] = names[k]
                     out.append(path)
+                    if (index, k) not in self._outputs:
+                        self.tr.out.internal.add(path)
         return out
 
     def paths(self) -> dict[str, str]:

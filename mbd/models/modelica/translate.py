@@ -277,6 +277,10 @@ class Translation:
     paths: dict[str, str] = field(default_factory=dict)
     #: the sampled when-clauses (``when sample(...)``) and the components they became
     sampled: SampledParts | None = None
+    #: entries of ``observed`` that are a controller's internal variables (sampled or
+    #: clocked, read neither by the continuous part nor as a top-level output): not
+    #: outputs of the discrete partition unless asked for (:func:`import_class`)
+    internal: set[str] = field(default_factory=set)
 
 
 class _EventPolicy:

@@ -155,7 +155,10 @@ def _pi_loop(T=0.5, K=2.0, kp=0.8, Ti=0.3, h=0.02, r=1.0, n=100):
 
 
 def test_a_clocked_pi_around_a_plant_is_the_exact_discrete_closed_loop(classes):
-    system = import_class(classes["Loop"])
+    # the controller's outputs are what the plant reads (ud, held): the rest is internal
+    assert import_class(classes["Loop"]).discrete.output_names == ("clocked_ud",)
+    system = import_class(classes["Loop"], record_internal=["h"])
+    assert system.discrete.output_names == ("clocked_ud", "clocked_h")
     assert system.discrete.Ts == pytest.approx(0.02, abs=1e-15)  # Clock(2, 100)
     assert [s.name for s in system.inputs] == ["r"] and "y" in system.output_names
     res = simulate(system, 1.9, dt=0.005, method="cvodes", rtol=1e-12, atol=1e-14)
@@ -200,7 +203,7 @@ def test_sub_super_and_shift_sampling_are_the_last_tick_values_of_mls_16_5_2(cla
     """xd = exp(-t) at 10 ms ticks; subSample by 3: every third of them (30 ms);
     superSample by 2 of that: 15 ms ticks, each the last 30 ms value; shiftSample(xd, 1,
     2): ticks at 5 + 10 k ms, each xd of the tick 5 ms before."""
-    system = import_class(classes["Conversions"])
+    system = import_class(classes["Conversions"], record_internal=["*"])
     disc = system.discrete
     assert disc.Ts == pytest.approx(0.005, abs=1e-15)
     schedule = {g.name: (g.every, g.offset) for g in disc.rates}
@@ -245,7 +248,7 @@ def test_a_clock_shifted_by_more_than_an_interval_starts_at_its_first_tick(tmp_p
     also at 0.05 and 0.15, which must not count): xs is -1 (its start) until 0.25, then
     xd of the last 0.1 s tick; acc sums xs from there, and the plant integrates
     x' = -x + acc exactly between the ticks where acc changes."""
-    system = import_class(_write(tmp_path, LATE))
+    system = import_class(_write(tmp_path, LATE), record_internal=["*"])
     res = simulate(system, 1.0, dt=0.05, method="cvodes", rtol=1e-12, atol=1e-14)
     x, acc, xs_ref, acc_ref = 1.0, 0.0, [], []
     for k in range(21):  # 50 ms steps: the base period
@@ -274,6 +277,7 @@ def test_msl_clocked_drive_with_the_textbook_pi_is_the_exact_discrete_closed_loo
     system = import_class(
         "Modelica.Clocked.Examples.SimpleControlledDrive.ClockedWithDiscreteTextbookController",
         modelica_path=[msl_path],
+        record_internal=["PI.y"],
     )
     assert system.discrete.Ts == pytest.approx(0.1, abs=1e-15)
     res = simulate(system, 5.0, dt=0.01, method="dop853", rtol=1e-10, atol=1e-12)
@@ -305,7 +309,9 @@ def test_msl_shift_sample_by_four_thirds_of_an_interval_holds_the_last_tick(msl_
     3.6, section 16.5.2; the MSL block's documentation says the same); before, its start
     value 0."""
     system = import_class(
-        "Modelica.Clocked.Examples.Elementary.RealSignals.ShiftSample", modelica_path=[msl_path]
+        "Modelica.Clocked.Examples.Elementary.RealSignals.ShiftSample",
+        modelica_path=[msl_path],
+        record_internal=["*"],
     )
     base = system.discrete.Ts
     assert base == pytest.approx(0.02 / 3, abs=1e-15)
@@ -329,9 +335,11 @@ def test_mbd_sil_of_a_clocked_controller_class_passes_with_its_values(classes, t
     out = capsys.readouterr().out
     assert code == 0, out
     assert "SIL PASSED for Loop" in out
-    for name in ("clocked_ud", "clocked_xi", "clocked_xi_previous"):
+    compared = {s.split()[1] for s in out.splitlines() if s.startswith(("pass", "FAIL"))}
+    for name in ("clocked_ud", "clocked_xi_previous"):  # the output and the state
         line = next(s for s in out.splitlines() if s.split()[1:2] == [name])
         assert line.startswith("pass") and "max abs" in line, line
+    assert "clocked_xi" not in compared and "clocked_e" not in compared  # internal
 
 
 def test_the_c_of_clocked_partitions_compiles_strictly_and_steps_as_the_model(classes, tmp_path):
@@ -340,7 +348,7 @@ def test_the_c_of_clocked_partitions_compiles_strictly_and_steps_as_the_model(cl
     hyperperiods against MIL's evaluation of the rows of the due groups."""
     from mbd.codegen import CompiledController, build_shared, generate
 
-    system = import_class(classes["Conversions"])
+    system = import_class(classes["Conversions"], record_internal=["*"])
     gen = generate(system, tmp_path / "code")
     ctrl = CompiledController(gen, build_shared(gen))
     disc = system.discrete

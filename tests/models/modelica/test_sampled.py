@@ -107,6 +107,11 @@ def _mo(tmp_path: Path, text: str, name: str, cls: str | None = None) -> str:
     return f"{path}:{cls or name}"
 
 
+def _csv(path: Path) -> np.ndarray:
+    """A result CSV of ``mbd simulate``: its columns by name (the units row left out)."""
+    return np.genfromtxt(path, delimiter=",", names=True, deletechars="")[1:]
+
+
 def _at_ticks(result, Ts: float, count: int) -> list[int]:
     """Indices of the sample instants k Ts in a result on a finer grid."""
     index = [int(np.argmin(np.abs(result.t - k * Ts))) for k in range(count)]
@@ -118,10 +123,14 @@ def test_a_sampled_pi_around_a_first_order_plant_is_the_exact_discrete_closed_lo
     """The plant under a zero-order hold is x_(k+1) = a x_k + (1 - a) u_k with
     a = exp(-Ts) exactly (Franklin, Powell, Workman, Digital Control, section 4.3.3);
     the PI's e_k = e_(k-1) + Ts (1 - x_k), u_k = 2 (1 - x_k) + e_k."""
-    system = import_class(_mo(tmp_path, SAMPLED_PI, "S"))
+    spec = _mo(tmp_path, SAMPLED_PI, "S")
+    system = import_class(spec)
     assert system.discrete.Ts == 0.01 and system.discrete.state_names == ("controller_pre_e",)
     assert system.discrete.input_names == ("plant_x",)
-    assert set(system.discrete.output_names) == {"controller_u", "controller_e"}
+    # the controller's outputs: what the plant reads; e is internal unless recorded
+    assert system.discrete.output_names == ("controller_u",)
+    recorded = import_class(spec, record_internal=["e"])
+    assert set(recorded.discrete.output_names) == {"controller_u", "controller_e"}
     res = simulate(system, 1.0, dt=1e-3)
     a, x, e = np.exp(-0.01), 1.0, 0.0
     xs, us = [], []
@@ -140,7 +149,7 @@ def test_a_sampled_pi_around_a_first_order_plant_is_the_exact_discrete_closed_lo
 
 
 def test_two_sample_periods_are_two_rate_groups_on_the_hand_computed_ticks(tmp_path):
-    system = import_class(_mo(tmp_path, TWO_RATES, "I"))
+    system = import_class(_mo(tmp_path, TWO_RATES, "I"), record_internal=["n"])
     rates = {g.name: g for g in system.discrete.rates}
     assert system.discrete.Ts == 0.01 and set(rates) == {"controller_1", "controller_2"}
     assert (rates["controller_1"].every, rates["controller_2"].every) == (1, 2)
@@ -189,7 +198,7 @@ def test_an_algorithm_in_a_sample_clause_is_its_sequence_of_assignments(tmp_path
       der(x) = -x + u;
     end A;
     """
-    res = simulate(import_class(_mo(tmp_path, sequence, "A")), 0.1, dt=1e-3)
+    res = simulate(import_class(_mo(tmp_path, sequence, "A"), record_internal=["e"]), 0.1, dt=1e-3)
     a_, x, e = np.exp(-0.01), 1.0, 0.0
     us, es = [], []
     for _ in range(11):
@@ -211,7 +220,7 @@ def blocks(tmp_path_factory, msl_path) -> Path:
 
 
 def _sine_at_ticks(block: str, path: Path, msl: Path, count: int = 60):
-    system = import_class(f"{path}:D.{block}", modelica_path=[msl])
+    system = import_class(f"{path}:D.{block}", modelica_path=[msl], record_internal=["*"])
     res = simulate(system, count * 0.01, dt=1e-3)
     ticks = _at_ticks(res, 0.01, count)
     return system, res, ticks, np.sin(2 * np.pi * 3 * res.t[ticks])
@@ -314,9 +323,52 @@ def test_mbd_sil_of_the_modelica_pi_passes_with_its_compared_values(drive_pi, tm
     assert main(args) == 0, capsys.readouterr().err
     out = capsys.readouterr().out
     assert re.search(r"SIL PASSED for SpeedPI: \d+/\d+ signals within tolerance", out), out
-    for name in ("controller_u", "controller_x_i", "controller_pre_x_i"):
+    for name in ("controller_u", "controller_pre_x_i"):  # the output and the state
         line = next(x for x in out.splitlines() if re.match(rf"pass\s+{name}\s", x))
         assert "max abs" in line and "max rel" in line
+    compared = {x.split()[1] for x in out.splitlines() if re.match(r"(pass|FAIL)\s", x)}
+    assert not compared & {"controller_e", "controller_v", "controller_x_i"}  # internal
+
+
+@pytest.mark.slow
+def test_mbd_simulate_records_the_internal_variables_of_the_modelica_pi(drive_pi, tmp_path):
+    """MIL records e, v and x_i under their Modelica names (as outputs of that run's
+    System only); at each tick e = w_ref - w of the tick and x_i is pre(x_i) of the next
+    tick (the recorded state), so both are checked against the recorded loop."""
+    spec, folders = drive_pi
+    out = tmp_path / "pi.csv"
+    args = ["simulate", spec, "--stop", "0.05", "--out", str(out), "--variables", "e",
+            "--variables", "x_i", "--variables", "drive.w", *_path_options(folders)]  # fmt: skip
+    assert main(args) == 0
+    data = _csv(out)
+    assert set(data.dtype.names) == {"time", "e", "x_i", "drive.w"}
+    ticks = [int(np.argmin(np.abs(data["time"] - k * 1e-3))) for k in range(50)]
+    np.testing.assert_allclose(data["e"][ticks], 20.0 - data["drive.w"][ticks], atol=1e-9)
+    assert np.abs(data["x_i"]).max() > 0.1  # the integral moved
+
+
+def test_a_top_level_output_a_clause_assigns_is_an_output_of_the_class(tmp_path):
+    """``y`` is assigned in the clause and read by nothing continuous: it is the class's
+    output (held between ticks), the controller's second output beside u."""
+    text = """\
+    model O
+      discrete output Real y(start = 0, fixed = true);
+      Real x(start = 1, fixed = true);
+      discrete Real u(start = 0, fixed = true);
+    equation
+      der(x) = -x + u;
+      when sample(0, 0.01) then
+        y = 3*x;
+        u = 2*(1 - x);
+      end when;
+    end O;
+    """
+    system = import_class(_mo(tmp_path, text, "O"))
+    assert system.output_names == ("y",)
+    assert set(system.discrete.output_names) == {"controller_u", "controller_y"}
+    res = simulate(system, 0.1, dt=1e-3)
+    ticks = _at_ticks(res, 0.01, 11)
+    np.testing.assert_allclose(res["y"][ticks], 3 * res["x"][ticks], rtol=0, atol=1e-12)
 
 
 @pytest.mark.slow
@@ -331,7 +383,9 @@ def test_mbd_codegen_of_the_modelica_pi_compiles_strictly(drive_pi, tmp_path, ca
                               cwd=out, capture_output=True, text=True, check=False)  # fmt: skip
         assert done.returncode == 0, done.stderr
     header = (out / "SpeedPI.h").read_text()
-    assert "plant_drive_w" in header and "controller_u" in header
+    outputs = re.search(r"\{([^{}]*)\} SpeedPI_outputs_t;", header)[1]
+    assert re.findall(r"double (\w+);", outputs) == ["controller_u"]  # what the plant reads
+    assert "plant_drive_w" in header
 
 
 @pytest.mark.slow
@@ -340,6 +394,11 @@ def test_mbd_build_of_the_modelica_pi_gives_the_target(drive_pi, tmp_path, capsy
     out = tmp_path / "build"
     assert main(["build", spec, "-o", str(out), *_path_options(folders)]) == 0
     assert (out / "SpeedPI_rt").exists() and (out / "SpeedPI.a2l").exists()
+    import cantools
+
+    dbc = cantools.database.load_file(str(out / "SpeedPI.dbc"))
+    sent = [s.name for m in dbc.messages if "SpeedPI" in m.senders for s in m.signals]
+    assert sent == ["controller_u"]  # the controller's frames carry its output only
 
 
 @pytest.mark.slow
@@ -460,3 +519,59 @@ def test_the_parameters_of_a_sample_schedule_are_constants_and_cannot_be_set(tmp
     for name in ("T", "T0"):
         with pytest.raises(UnsupportedConstruct, match=rf"P\.mo:9: .*the parameter '{name}'"):
             import_class(spec, parameters={name: 0.02})
+
+
+#: A schedule sample(startTime, Ts) beside a step whose own parameter is named startTime.
+SAME_NAME = """\
+model Q
+  block Step "a unit step at startTime"
+    parameter Real startTime = 0.3 "unrelated to the schedule";
+    output Real y;
+  equation
+    y = if time >= startTime then 1 else 0;
+  end Step;
+  parameter Real startTime = 0 "the first sample";
+  parameter Real Ts = 0.01 "the sample period";
+  Step step;
+  Real z(start = 0, fixed = true) "a lag behind the step";
+  Real x(start = 1, fixed = true);
+  discrete Real u(start = 0, fixed = true);
+equation
+  der(z) = -z + step.y;
+  der(x) = -x + u;
+  when sample(startTime, Ts) then
+    u = 2*(1 - x);
+  end when;
+end Q;
+"""
+
+
+def test_the_schedule_parameters_are_found_by_scope_not_by_short_name(tmp_path, capsys):
+    """The sample() reads the class's startTime and Ts; the step's startTime is another
+    parameter: setting it moves the step (z(t) = 1 - exp(-(t - t0)) after the step at t0,
+    the lag's analytic response) and leaves the schedule; setting the schedule's own
+    startTime or Ts is refused in one line."""
+    spec = _mo(tmp_path, SAME_NAME, "Q")
+    assert import_class(spec).metadata["modelica"]["constants"] == {"Ts": 0.01, "startTime": 0.0}
+    out = tmp_path / "q.csv"
+    args = ["simulate", spec, "--stop", "1", "--dt", "1e-3", "--method", "dop853",
+            "--set", "step.startTime=0.5", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0, capsys.readouterr().err
+    data = _csv(out)
+    t, z = data["time"], data["z"]
+    np.testing.assert_allclose(z[t <= 0.5], 0.0, atol=1e-12)
+    late = t >= 0.5
+    np.testing.assert_allclose(z[late], 1 - np.exp(-(t[late] - 0.5)), rtol=0, atol=1e-8)
+    # the schedule kept its ticks: u at the tick is 2 (1 - x) of the exact discrete loop
+    a, x, us = np.exp(-0.01), 1.0, []
+    for _ in range(20):
+        us.append(2 * (1 - x))
+        x = a * x + (1 - a) * us[-1]
+    ticks = [int(np.argmin(np.abs(t - k * 0.01))) for k in range(20)]
+    np.testing.assert_allclose(data["u"][ticks], us, rtol=0, atol=1e-9)
+    capsys.readouterr()
+    for name in ("startTime", "Ts"):
+        assert main([*args[:-4], "--set", f"{name}=0.002"]) == 1
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err, err
+        assert re.search(rf"Q\.mo:17: .*sample\(\) that reads the parameter '{name}'", err), err
