@@ -69,8 +69,8 @@ Refused with the construct, the file and the line: event clocks, clocks of other
 or anchors, ``backSample`` (its value needs a later tick of its argument), clocked
 ``when`` clauses with a guard or ``elsewhen``, ``pre()`` in a clocked partition, an
 initial equation of a clocked variable, and a parameter modifier of the import that a
-clock interval is written with (rumoca evaluated the interval before the modifier
-applies).
+clock interval is written with or that its binding reads (rumoca evaluated the interval
+before the modifier applies; those parameters are constants of the model).
 
 Clocks of ``when sample(start, interval)`` clauses, which rumoca lists in the same
 table, are not clocked partitions: :attr:`ClockedPartitions.when_clocks` leaves them to
@@ -108,7 +108,6 @@ SAMPLE_NAME, HOLD_NAME = "sampled", "held"
 TICKS_NAME = "clock_ticks"
 
 _WHEN_SAMPLE = re.compile(r"\s*sample\s*\(")
-_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 @dataclass(frozen=True)
@@ -205,7 +204,6 @@ class ClockedPartitions:
         self._sampled_outputs: dict[int, RealOutput] = {}  # continuous SX hash -> output
         self._recorded: dict[int, str] = {}  # clocked SX hash -> its observed name
         self.sample_equations: list[tuple[ca.SX, str]] = []
-        self._check_modifiers()
 
     @property
     def active(self) -> bool:
@@ -251,19 +249,24 @@ class ClockedPartitions:
         return Lattice(period, phase)
 
     def _check_modifiers(self) -> None:
-        """Refuse an import modifier of a parameter that a clock interval is written with:
-        rumoca evaluated the interval from the source's value."""
-        if not self.tr.overrides or not self.lattices:
-            return
-        short = {name.rsplit(".", 1)[-1]: name for name in self.tr.overrides}
+        """The parameters a clock interval is written with (and those their bindings read)
+        become constants of the model, and an import modifier of one is refused: rumoca
+        evaluated the interval from the source's values.  Which parameters:
+        :func:`~mbd.models.modelica.sampled.schedule_parameters` (as for ``sample()``),
+        where the instance of a ``Clock()`` is not known (rumoca drops the Clock variable;
+        the clocked variables it owns may sit in any instance), so a name takes every
+        parameter whose name ends with it."""
+        from mbd.models.modelica.sampled import fix_schedule, schedule_parameters
+
         for k in self.lattices:
             prov = (self.dae.storage["clocks"][k] or {}).get("provenance")
             text = self.dae.span_text(prov)
-            hit = next((short[w] for w in _IDENTIFIER.findall(text) if w in short), None)
-            if hit is not None:
+            overridden = fix_schedule(self.tr, schedule_parameters(self.tr, text, None))
+            if overridden:
                 self._refuse(prov, f"the clock `{text.strip()}` with an interval of parameter "
-                             f"'{hit}' set by the import (rumoca fixes clock intervals before "
-                             "modifiers apply); change it in the Modelica source")  # fmt: skip
+                             f"'{overridden[0]}' set by the import (rumoca fixes clock "
+                             "intervals before modifiers apply); change it in the Modelica "
+                             "source")  # fmt: skip
 
     def partition_of(self, clock: int) -> _Partition:
         return self.partitions[self.lattices[clock]]
@@ -521,6 +524,7 @@ class ClockedPartitions:
     # ------------------------------------------------------------------ equations
     def clocked_equations(self) -> None:
         """Build the clocked equations into their partitions."""
+        self._check_modifiers()
         storage = self.dae.storage
         for eq in storage.get("discrete_real_equations") or []:
             if not self.claims_equation(eq):

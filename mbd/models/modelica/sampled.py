@@ -77,9 +77,11 @@ __all__ = [
     "SampleClock",
     "SampledController",
     "SampledParts",
+    "fix_schedule",
     "sample_clock_of",
     "sample_clocks",
     "sampled_parts",
+    "schedule_parameters",
 ]
 
 #: The name of the sampled component of one period (``controller_<k>`` for several).
@@ -709,55 +711,21 @@ class SampledParts:
         constants of the model: rumoca fixes the schedule with their values at loading,
         so a later value could not move it (Modelica spec 3.6, section 3.7.5: start and
         interval are parameter expressions).  A value set for one before flattening
-        (``--set``) is refused, as the schedule would not follow it (see
-        :meth:`schedule_parameters` for which they are)."""
-        tr = self.tr
-        todo = [sym for index in self.schedule_parameters()
-                for sym in tr.symbols[index].reshape(-1)]  # fmt: skip
-        seen: set[int] = set()
-        while todo:  # each parameter once: bounded by the number of parameters
-            sym = todo.pop()
-            h = sym.element_hash()
-            if h in seen or h not in tr.decls:
-                continue
-            seen.add(h)
-            todo.extend(ca.symvar(tr.bindings.get(h, ca.SX(0.0))))
-            name = tr.out.names.get(tr.decls[h].name, tr.decls[h].name)
-            if name in tr._overridden:
-                where = self.parts[0].where
-                self._refuse(where, f"a sample() that reads the parameter '{name}', given a "
-                             "value before flattening (rumoca fixes the sample schedule "
-                             "when it loads the class; change it in the source)")  # fmt: skip
-            tr.make_structural(sym)
-
-    def schedule_parameters(self) -> set[int]:
-        """The indices of the parameters that the ``sample()`` calls name.  rumoca keeps of
-        a ``sample(start, interval)`` its evaluated schedule and the span of its text, no
-        expression, so the names of that text are looked up as Modelica looks them up
-        (spec 3.6, section 5.3): in the instance whose clause it is, then outward.  That
-        instance encloses every variable the clock's clauses assign (and the Booleans
-        equal to the clock, as the MSL's ``sampleTrigger``), so each instance prefix of
-        those variables is searched: a name may take a parameter of an enclosing instance
-        besides its own, never miss its own, and a parameter of an unrelated instance
-        (a source's ``startTime``) is not taken.  Where a clock has no such variable, a
-        name takes every parameter whose name ends with it."""
-        params = {v["name"]: index for index, v in enumerate(self.dae.variables)
-                  if v["role"] in _PARAMETER_ROLES and index in self.tr.symbols}  # fmt: skip
+        (``--set``) is refused, as the schedule would not follow it.  Which parameters
+        the text of a ``sample()`` names: :func:`schedule_parameters`, looked up from the
+        instances of its clauses (each that holds a variable the clock's clauses assign,
+        or a Boolean equal to the clock, as the MSL's ``sampleTrigger``)."""
         clocks = self.dae.storage.get("clocks") or []
-        out: set[int] = set()
         for k, part in self.clock_part.items():
-            names = set(_NAME.findall(self.dae.span_text(clocks[k].get("provenance"))))
-            names = {re.sub(r"\s+", "", n) for n in names} - {"sample"}
-            prefixes = {""}
-            for index in (*part.owned, *part.scope):
-                path = self.dae.variables[index]["name"].split(".")[:-1]
-                prefixes |= {".".join(path[:n]) + "." for n in range(1, len(path) + 1)}
-            if not part.owned and not part.scope:  # no instance known: every match
-                out |= {i for p, i in params.items() for n in names
-                        if p == n or p.endswith("." + n)}  # fmt: skip
-                continue
-            out |= {params[q + n] for q in prefixes for n in names if q + n in params}
-        return out
+            text = self.dae.span_text(clocks[k].get("provenance"))
+            scope = [self.dae.variables[i]["name"] for i in (*part.owned, *part.scope)]
+            fixed = schedule_parameters(self.tr, text, scope or None)
+            overridden = fix_schedule(self.tr, fixed)
+            if overridden:
+                self._refuse(part.where, f"a sample() that reads the parameter "
+                             f"'{overridden[0]}', given a value before flattening (rumoca "
+                             "fixes the sample schedule when it loads the class; change it "
+                             "in the source)")  # fmt: skip
 
     def _build_part(self, part: _Part) -> None:
         tr = self.tr
@@ -918,6 +886,49 @@ def _local_name(comp: Component, sym: ca.SX) -> str:
     path = var.path
     prefix = comp.path + "."
     return path[len(prefix) :].rstrip(".") if path.startswith(prefix) else var.name
+
+
+def schedule_parameters(tr: _Translator, text: str, scope: list[str] | None) -> set[int]:
+    """The indices of the parameters that the source text of a clock (``sample(start,
+    interval)``, ``Clock(interval)``) names.  rumoca keeps of a clock its evaluated
+    schedule and the span of its text, no expression, so the text's (dotted) names are
+    looked up as Modelica looks them up (spec 3.6, section 5.3): in the instance whose
+    equation it is, then outward.  ``scope``: names of variables in that instance or
+    inside it (each of their instance prefixes is searched, so a name may take a
+    parameter of an enclosing instance besides its own, never miss its own, and never
+    takes one of an unrelated instance, as a source's ``startTime``); None where that
+    instance is not known: then a name takes every parameter whose name ends with it."""
+    names = {re.sub(r"\s+", "", n) for n in _NAME.findall(text)} - {"sample", "Clock"}
+    params = {v["name"]: index for index, v in enumerate(tr.dae.variables)
+              if v["role"] in _PARAMETER_ROLES and index in tr.symbols}  # fmt: skip
+    if scope is None:
+        return {i for p, i in params.items() for n in names if p == n or p.endswith("." + n)}
+    prefixes = {""}
+    for name in scope:
+        path = name.split(".")[:-1]
+        prefixes |= {".".join(path[:n]) + "." for n in range(1, len(path) + 1)}
+    return {params[q + n] for q in prefixes for n in names if q + n in params}
+
+
+def fix_schedule(tr: _Translator, indices: set[int]) -> list[str]:
+    """Make the parameters ``indices`` and those their bindings read constants of the
+    model (rumoca fixed a clock's schedule with their values); the names of those among
+    them that were given a value before flattening, which the schedule cannot follow."""
+    todo = [sym for index in indices for sym in tr.symbols[index].reshape(-1)]
+    seen: set[int] = set()
+    overridden = []
+    while todo:  # each parameter once: bounded by the number of parameters
+        sym = todo.pop()
+        h = sym.element_hash()
+        if h in seen or h not in tr.decls:
+            continue
+        seen.add(h)
+        todo.extend(ca.symvar(tr.bindings.get(h, ca.SX(0.0))))
+        name = tr.out.names.get(tr.decls[h].name, tr.decls[h].name)
+        if name in tr._overridden:
+            overridden.append(name)
+        tr.make_structural(sym)
+    return sorted(overridden)
 
 
 def sampled_parts(tr: _Translator) -> SampledParts | None:

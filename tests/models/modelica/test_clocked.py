@@ -476,3 +476,30 @@ def test_a_solver_clock_is_refused_by_rumoca_with_its_file(tmp_path, capsys):
     assert main(["codegen", spec, "-o", str(tmp_path / "code")]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "S.mo:1:" in err and "Clock" in err, err
+
+
+def test_the_parameters_a_clock_interval_binding_reads_are_constants_and_refused(tmp_path):
+    """Clock(T) with T = 2 T0: rumoca evaluated T from T0 too, so T0 is a constant of the
+    model and setting it is refused (it was taken silently, the clock staying at 10 ms);
+    a parameter read by no clock stays a parameter."""
+    spec = _write(tmp_path, textwrap.dedent("""\
+        model B
+          parameter Real T0 = 0.005;
+          parameter Real T = 2*T0;
+          parameter Real k = 2;
+          Real x(start = 1, fixed = true);
+          Real xd, ud;
+          Clock c = Clock(T);
+        equation
+          xd = sample(x, c);
+          ud = k*(1 - xd);
+          der(x) = -x + hold(ud);
+        end B;
+        """))  # fmt: skip
+    system = import_class(spec)
+    assert system.discrete.Ts == 0.01 and system.parameter_names == ("k",)
+    assert system.metadata["modelica"]["constants"] == {"T0": 0.005, "T": 0.01}
+    assert import_class(spec, parameters={"k": 3.0}).p0[0] == 3.0
+    for name in ("T0", "T"):
+        with pytest.raises(UnsupportedConstruct, match=rf"B\.mo:7: .*parameter '{name}' set by"):
+            import_class(spec, parameters={name: 0.02})
