@@ -21,7 +21,10 @@ location: it is a sampled component of mbd (:meth:`mbd.models.Component.sample`,
 - a discrete variable read by the continuous equations (``v`` or ``pre(v)``: equal
   between ticks) is an output, held between ticks; the continuous side reads it through
   the component ``plant`` (its inputs; its outputs carry the continuous variables to the
-  controller);
+  controller); so is a top-level ``output`` a clause assigns (the class's output); the
+  other variables are internal to the controller (no output struct member, DBC signal
+  or HIL frame), recorded only where asked for (``import_class(record_internal=...)``,
+  which ``mbd simulate`` gives);
 - ``time`` in the clause is the tick's instant ``start + k interval``, from a tick
   counter ``modelica_tick`` (a discrete state) that exists only when a clause reads it;
   relations in the clause are evaluated at the tick, as written (no event is needed);
