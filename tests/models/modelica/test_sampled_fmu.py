@@ -141,9 +141,11 @@ def test_the_closed_loop_fmu_equals_mil_at_every_communication_point(loops, name
     mil = simulate(system, stop, dt=dt, inputs=inputs)
     _equal_at(res, mil, names, system.discrete.state_names, Ts)
     assert len(res) == round(stop / Ts * divisor) + 1
-    # the loop moved: the plant's state and some controller output change
+    # the loop moved: the plant's state and some controller output or state change (a
+    # controller that nothing continuous reads, as Conversions', has no output)
     assert np.ptp(res[system.continuous.state_names[0]]) > 0.05
-    assert max(np.ptp(res[n]) for n in system.discrete.output_names) > 0.05
+    disc = system.discrete
+    assert max(np.ptp(res[n]) for n in (*disc.output_names, *disc.state_names)) > 0.05
 
 
 @pytest.mark.parametrize("name", list(CLASSES))
@@ -247,7 +249,7 @@ def test_the_controller_part_steps_as_mil_tick_by_tick(tmp_path, name, fmi):
     finally:
         inst.terminate()
         inst.freeInstance()
-    assert max(np.ptp(mil[n][ticks]) for n in disc.output_names) > 0.05
+    assert max(np.ptp(mil[n][ticks]) for n in names) > 0.05  # outputs and states
 
 
 def test_the_default_part_of_a_sampled_class_is_refused_in_one_line(tmp_path, capsys):
