@@ -26,6 +26,7 @@ STARTS_PROCESSES = {
     "hil/lifecycle.py": "the HIL session re-executed under unshare",
     "hil/session.py": "the target executable and ip link",
     "demo/hil_step.py": "the `mbd hil` command of the demo's HIL step",
+    "models/modelica/rumoca_worker.py": "the rumoca worker (this Python, bounded by RLIMIT_AS)",
 }
 
 _PROCESS_MODULES = {"subprocess", "pty", "asyncio.subprocess"}

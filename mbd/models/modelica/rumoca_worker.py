@@ -41,6 +41,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from mbd.errors import MbdError
 from mbd.models.modelica.errors import ModelicaSourceError
 
 __all__ = [
@@ -161,7 +162,7 @@ class _Worker:
         return "memory" if code == 2 else "crashed"
 
 
-class _WorkerLost(Exception):
+class _WorkerLost(MbdError):
     """The worker ended or overran its time: ``reason`` is timeout, memory or crashed."""
 
     def __init__(self, reason: str) -> None:
