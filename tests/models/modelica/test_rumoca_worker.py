@@ -64,9 +64,7 @@ def _decays(path: str) -> None:
     assert float(np.asarray(res["x"])[-1]) == pytest.approx(math.exp(-1.0), rel=1e-7)
 
 
-def test_a_class_beyond_the_memory_bound_is_refused_and_the_next_load_works(
-    hostile, monkeypatch
-):
+def test_a_class_beyond_the_memory_bound_is_refused_and_the_next_load_works(hostile, monkeypatch):
     monkeypatch.setenv("MBD_RUMOCA_MEMORY_GB", "2")
     with pytest.raises(ModelicaSourceError) as refused:
         import_class(f"{hostile}:Hostile.Loop")
