@@ -32,8 +32,8 @@ __all__ = [
     "Entry",
     "ModelFileError",
     "UnknownModel",
-    "load",
     "is_modelica_model",
+    "load",
     "load_command_model",
     "load_ir",
     "load_model",
@@ -227,12 +227,11 @@ def load_model(
     a Modelica class before it is flattened, so that start values bound to them follow;
     ``record_internal``: patterns of a Modelica controller's internal variables to record,
     see :func:`mbd.models.modelica.import_class`)."""
-    from mbd.models.modelica.importer import is_modelica_spec
 
     if spec.lower().endswith(".json"):
         return load_ir(spec)
     kwargs: dict = {"modelica_path": modelica_path} if modelica_path else {}
-    modelica = spec not in CATALOG and is_modelica_spec(spec)
+    modelica = is_modelica_model(spec)
     if modelica_parameters and modelica:
         kwargs["parameters"] = dict(modelica_parameters)
     if record_internal and modelica:

@@ -14,14 +14,12 @@ master's socket (``/proc/net/udp``).
 from __future__ import annotations
 
 import json
-import os
-import socket
-import time
 from pathlib import Path
 
 import cantools
 import numpy as np
 import pytest
+from stalled_reader import stall_reader
 
 from mbd.calibration.xcp_master import A2lDescription, A2lEvent, A2lItem
 from mbd.hil.bus import parse_bus
@@ -94,18 +92,7 @@ def _stall_the_masters_reader(monkeypatch, stall: float) -> None:
 
     def start(self) -> None:
         started(self)
-        bus = self.connection.bus
-        with socket.socket(fileno=os.dup(bus.fileno())) as sock:
-            default = int(Path("/proc/sys/net/core/rmem_default").read_text())
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, default // 2)
-        recv, stalls = bus.recv, [stall]
-
-        def stalled_recv(timeout=None):
-            if stalls:
-                time.sleep(stalls.pop())
-            return recv(timeout)
-
-        bus.recv = stalled_recv
+        stall_reader(self.connection.bus, stall)
 
     monkeypatch.setattr(XcpMeasurer, "start", start)
 

@@ -12,7 +12,6 @@ import json
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rt_support import Peer, limited_pi, read_log, start_target
+from stalled_reader import stall_reader
 
 pytestmark = pytest.mark.netns
 BUILD_DIR = "MBD_XCP_CLI_TEST_BUILD"
@@ -193,17 +193,7 @@ def _stall_the_masters_reader(monkeypatch, stall: float) -> None:
     def start_daq(self, lists):
         measured = started(self, lists)
         (bus,) = buses
-        with socket.socket(fileno=os.dup(bus.fileno())) as sock:
-            default = int(Path("/proc/sys/net/core/rmem_default").read_text())
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, default // 2)
-        recv, stalls = bus.recv, [stall]
-
-        def stalled_recv(timeout=None):
-            if stalls:
-                time.sleep(stalls.pop())
-            return recv(timeout)
-
-        bus.recv = stalled_recv
+        stall_reader(bus, stall)
         return measured
 
     monkeypatch.setattr(mbd.hil.bus, "open_bus", open_bus)
